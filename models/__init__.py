@@ -1,0 +1,8 @@
+"""Physics and control laws of an under-actuated AUV (Santhakumar & Asokan), pure numpy.
+
+Modules: ``parameters`` (vehicle data files), ``kinematics`` (J(eta), eq. 3-5),
+``dynamics`` (6-DOF model, eq. 1-2, 6-8), ``actuators``, ``integrator`` (RK4),
+``plant`` (the vehicle integrated over a step), ``current`` (eq. 30-31, disturbances),
+``trajectory`` (reference paths and LOS guidance), ``control`` (MBC, PID, SMC:
+eq. 13, 28, 29) and ``roll`` (zero dynamics, eq. 24-27). Nothing here imports FMI.
+"""

@@ -1,0 +1,364 @@
+"""Tracking control laws of the paper: MBC (eq. 13), PID (eq. 28), SMC (eq. 29).
+
+All three act on the actuated earth-frame states ``eta^a = [x, theta, psi]`` (eq. 9-11)
+and share one interface and one force-to-command mapping:
+
+1. the law gives a desired generalised force as a linear condition on the body force
+   tau, ``P tau = t`` (P is 3x6; for the paper's form P = S_a J^-T, the actuated rows of
+   ``B_eta = J^-T B``, eq. 7);
+2. :func:`force_to_command` solves ``P tau(f) = t`` for ``f = [T, delta_s, delta_r]``
+   (``tau(f) = B f`` plus the surfaces' quadratic terms, so the solve is a few Newton
+   steps on ``P B(f)``), with the surfaces' ``u|u|`` effectiveness floored at a documented
+   speed, because ``B`` is singular at zero speed;
+3. the command is saturated at the controller model's actuator limits.
+
+Errors: ``e = eta_d^a - eta^a`` with the angle errors wrapped to (-pi, pi], and
+``e_dot = eta_d_dot^a - eta_dot^a`` with ``eta_dot = J(eta) nu`` (the paper's eta tilde).
+"""
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from .actuators import limits
+from .dynamics import VehicleModel, earth_frame_terms
+from .errors import ModelError, ParameterError
+from .kinematics import J_dot, J_inv, Rzyx, Tzyx, ssa
+
+#: Indices of the actuated states x, theta, psi in eta (eq. 9).
+ACTUATED = (0, 4, 5)
+_A = np.array(ACTUATED)
+
+
+def _gain_vector(name: str, values, *, positive: bool = True) -> np.ndarray:
+    arr = np.asarray(values, dtype=float)
+    if arr.shape != (3,):
+        raise ParameterError(f"{name} = {values!r}: must be 3 diagonal values (x, theta, psi)")
+    for label, v in zip(("x", "theta", "psi"), arr):
+        if not math.isfinite(v) or (v <= 0 if positive else v < 0):
+            kind = "positive" if positive else "non-negative"
+            raise ParameterError(f"{name}[{label}] = {v!r}: must be finite and {kind}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _positive(name: str, value: float, *, strict: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or (value <= 0 if strict else value < 0):
+        raise ParameterError(f"{name} = {value!r}: must be finite and {'positive' if strict else 'non-negative'}")
+    return float(value)
+
+
+class ControlError(ModelError):
+    """The control law cannot produce a command (e.g. the input matrix is singular)."""
+
+
+# --------------------------------------------------------------------------- mapping
+
+@dataclass(frozen=True)
+class CommandMapping:
+    """Options of the force-to-command mapping shared by the three controllers.
+
+    ``speed_floor``: the surfaces' effectiveness ``u|u|`` is taken as at least
+    ``speed_floor^2`` when the mapping is inverted (forward motion assumed), so that the
+    inverse exists at zero speed; below that speed the commands are smaller than an exact
+    inverse would give (and would saturate anyway).
+    ``recompute_thrust``: after the surfaces are saturated, the thrust is solved again from
+    the surge row with the surfaces at their limited angles, so that it compensates the
+    drag the surfaces really make (the surge row is the only one that thrust drives).
+    """
+
+    speed_floor: float = 0.3        #: m/s
+    recompute_thrust: bool = True
+    max_iterations: int = 20        #: Newton iterations (-)
+    tolerance: float = 1e-12        #: relative step size that ends the iteration (-)
+
+    def __post_init__(self) -> None:
+        _positive("mapping.speed_floor", self.speed_floor)
+        _positive("mapping.tolerance", self.tolerance)
+        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
+                or self.max_iterations < 1:
+            raise ParameterError(f"mapping.max_iterations = {self.max_iterations!r}: must be a positive integer")
+
+
+def effective_speed(u: float, mapping: CommandMapping) -> float:
+    """Surge speed at which the inverse evaluates the surfaces: sqrt(max(u|u|, floor^2))."""
+    return math.sqrt(max(u * abs(u), mapping.speed_floor ** 2))
+
+
+def force_to_command(model: VehicleModel, P: np.ndarray, target: np.ndarray, u: float,
+                     mapping: CommandMapping) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Solve ``P tau(f) = target`` for f = [T, delta_s, delta_r].
+
+    Returns (f, f_saturated, saturated): the exact solution, the command within the
+    actuator limits, and per channel whether the limit was hit. ``tau(f)`` is the
+    model's control force at the floored surge speed (see :class:`CommandMapping`).
+    Raises :class:`ControlError` if ``P B`` is singular.
+    """
+    u_eff = effective_speed(u, mapping)
+    f = np.zeros(3)
+    for _ in range(mapping.max_iterations):
+        residual = P @ model.control_force(u_eff, f) - target
+        A = P @ model.control_jacobian(u_eff, f)
+        try:
+            df = np.linalg.solve(A, residual)
+        except np.linalg.LinAlgError:
+            raise ControlError(f"the actuated input matrix P B is singular at u = {u!r} m/s "
+                               f"(det = {np.linalg.det(A)!r})") from None
+        f = f - df
+        if np.all(np.abs(df) <= mapping.tolerance * (1.0 + np.abs(f))):
+            break
+    if not np.all(np.isfinite(f)):
+        raise ControlError(f"the force-to-command mapping gave a non-finite command {f!r}")
+    lim = limits(model.params.actuators)
+    saturated = np.abs(f) > lim
+    f_sat = np.minimum(np.maximum(f, -lim), lim)
+    if mapping.recompute_thrust and saturated[1:].any():
+        trial = f_sat.copy()
+        trial[0] = 0.0
+        surge = P[0] @ model.control_force(u_eff, trial)
+        dT = P[0] @ model.control_jacobian(u_eff, trial)[:, 0]
+        if dT != 0.0:
+            thrust = (target[0] - surge) / dT
+            saturated[0] = abs(thrust) > lim[0]
+            f_sat[0] = min(max(thrust, -lim[0]), lim[0])
+    return f, f_sat, saturated
+
+
+# --------------------------------------------------------------------------- controllers
+
+@dataclass(frozen=True, eq=False)
+class ControlOutput:
+    """One evaluation of a control law."""
+
+    f: np.ndarray        #: command within the limits [T, delta_s, delta_r] (N, rad, rad)
+    f_raw: np.ndarray    #: exact solution of the mapping, before saturation
+    saturated: np.ndarray  #: per channel, True where the limit was hit
+    target: np.ndarray   #: the desired generalised force t of P tau = t
+    e: np.ndarray        #: position error [x, theta, psi] (m, rad, rad)
+    e_dot: np.ndarray    #: velocity error (m/s, rad/s, rad/s)
+
+
+def tracking_errors(eta: np.ndarray, eta_dot: np.ndarray, eta_d: np.ndarray,
+                    eta_d_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """e = eta_d^a - eta^a (angles wrapped) and e_dot = eta_d_dot^a - eta_dot^a."""
+    e = np.array([eta_d[0] - eta[0], ssa(eta_d[1] - eta[4]), ssa(eta_d[2] - eta[5])])
+    e_dot = np.asarray(eta_d_dot, dtype=float) - eta_dot[_A]
+    return e, e_dot
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingController(ABC):
+    """Interface of the three control laws.
+
+    ``model`` is the controller's own internal model (the plant's by default; a
+    different parameter set models a mismatch); it also defines the force-to-command
+    mapping and the actuator limits. Controller state (the PID integral) is passed in
+    and returned, never kept: ``command`` evaluates the law at one instant and
+    ``advance`` integrates the state over one step with the error of that instant.
+    """
+
+    model: VehicleModel
+    mapping: CommandMapping = field(default_factory=CommandMapping)
+    name: ClassVar[str] = ""
+
+    def initial_state(self) -> np.ndarray:
+        """Controller state at t = 0 (empty for memoryless laws)."""
+        return np.zeros(0)
+
+    def advance(self, state: np.ndarray, output: ControlOutput, h: float) -> np.ndarray:
+        """State after one step of length h that began with ``output``."""
+        return state
+
+    @abstractmethod
+    def law(self, eta: np.ndarray, nu: np.ndarray, eta_dot: np.ndarray, e: np.ndarray,
+            e_dot: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray, eta_d_ddot: np.ndarray,
+            state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return (P, target) of the condition P tau = target on the body force."""
+
+    def command(self, eta: np.ndarray, nu: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
+                eta_d_ddot: np.ndarray, state: np.ndarray | None = None) -> ControlOutput:
+        """Evaluate the law at measured (eta, nu) and reference (eta_d, eta_d_dot, eta_d_ddot)
+        of the actuated states [x, theta, psi]."""
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        R = Rzyx(eta[3], eta[4], eta[5])
+        T = Tzyx(eta[3], eta[4])  # raises at theta = +/-90 deg
+        eta_dot = np.concatenate((R @ nu[:3], T @ nu[3:]))
+        e, e_dot = tracking_errors(eta, eta_dot, eta_d, eta_d_dot)
+        P, target = self.law(eta, nu, eta_dot, e, e_dot, np.asarray(eta_d, dtype=float),
+                             np.asarray(eta_d_dot, dtype=float), np.asarray(eta_d_ddot, dtype=float),
+                             self.initial_state() if state is None else state)
+        f_raw, f, saturated = force_to_command(self.model, P, target, nu[0], self.mapping)
+        return ControlOutput(f=f, f_raw=f_raw, saturated=saturated, target=target, e=e, e_dot=e_dot)
+
+
+def _actuated_rows_JinvT(eta: np.ndarray) -> np.ndarray:
+    """S_a J^-T: the actuated rows of J^-T, so that B_eta^a f = S_a J^-T B f (eq. 7)."""
+    return J_inv(eta).T[_A]
+
+
+@dataclass(frozen=True)
+class MBCGains:
+    """Gains of the model-based controller (eq. 13); paper section 4 values by default.
+
+    ``epsilon`` is the constant of the Lyapunov function (eq. 12); the closed loop is
+    well-posed only if ``lambda_min(K_D) > epsilon > 0``.
+    """
+
+    K_P: tuple[float, float, float] = (16.0, 20.0, 20.0)  #: 1/s^2
+    K_D: tuple[float, float, float] = (4.0, 2.0, 10.0)    #: 1/s
+    epsilon: float = 0.1                                  #: 1/s
+
+    def __post_init__(self) -> None:
+        _gain_vector("MBC K_P", self.K_P)
+        K_D = _gain_vector("MBC K_D", self.K_D)
+        _positive("MBC epsilon", self.epsilon)
+        if not K_D.min() > self.epsilon:
+            raise ParameterError(f"MBC gains: lambda_min(K_D) = {K_D.min()!r} must exceed "
+                                 f"epsilon = {self.epsilon!r} > 0 (eq. 12)")
+
+
+@dataclass(frozen=True, eq=False)
+class MBC(TrackingController):
+    """Model-based control (eq. 13): tau^a = M^a (eta_d_ddot + K_D e_dot + K_P e) + C^a v + D^a v + g^a.
+
+    ``form = "paper"``: the actuated rows/columns of the earth-frame terms of eq. 6-7
+    (eq. 11 neglects the coupling with the non-actuated states), mapped through
+    B_eta^a. ``form = "full"``: an exact inverse of the full 6-DOF model for the
+    actuated accelerations (collocated partial feedback linearisation): the command makes
+    ``(J nu_dot + J_dot nu)^a = eta_d_ddot + K_D e_dot + K_P e`` hold exactly for the
+    controller's model, so the error obeys eq. 15 when the model is exact.
+    ``damping_velocity``: the velocity v that multiplies C^a and D^a, the measured
+    ``eta_dot^a`` (the exact cancellation that the proof, eq. 14, assumes) or the
+    desired ``eta_d_dot^a`` (eq. 13 as printed). Applies to the paper form.
+    """
+
+    gains: MBCGains = field(default_factory=MBCGains)
+    form: str = "paper"
+    damping_velocity: str = "measured"
+    name: ClassVar[str] = "mbc"
+
+    def __post_init__(self) -> None:
+        if self.form not in ("paper", "full"):
+            raise ParameterError(f"MBC form = {self.form!r}: must be 'paper' or 'full'")
+        if self.damping_velocity not in ("measured", "desired"):
+            raise ParameterError(f"MBC damping_velocity = {self.damping_velocity!r}: "
+                                 "must be 'measured' or 'desired'")
+
+    def law(self, eta, nu, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
+        K_P = np.asarray(self.gains.K_P)
+        K_D = np.asarray(self.gains.K_D)
+        v = eta_d_ddot + K_D * e_dot + K_P * e
+        m = self.model
+        if self.form == "full":
+            Jm = np.zeros((6, 6))
+            Jm[:3, :3] = Rzyx(eta[3], eta[4], eta[5])
+            Jm[3:, 3:] = Tzyx(eta[3], eta[4])
+            JMinv = Jm @ m.M_inv
+            n = m.coriolis_matrix(nu) @ nu + m.damping_force(nu) + m.restoring_force(eta)
+            target = v - (J_dot(eta, nu) @ nu)[_A] + (JMinv @ n)[_A]
+            return JMinv[_A], target
+        terms = earth_frame_terms(m, eta, nu)
+        vel = eta_dot[_A] if self.damping_velocity == "measured" else eta_d_dot
+        ix = np.ix_(_A, _A)
+        target = (terms.M_eta[ix] @ v + (terms.C_eta[ix] + terms.D_eta[ix]) @ vel
+                  + terms.g_eta[_A])
+        return terms.J_inv.T[_A], target
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Gains of the PID controller (eq. 28): K_P = 250 I, K_I = 0.1 I, K_D = 500 I (section 4)."""
+
+    K_P: tuple[float, float, float] = (250.0, 250.0, 250.0)  #: N/m, N m/rad
+    K_I: tuple[float, float, float] = (0.1, 0.1, 0.1)        #: N/(m s), N m/(rad s)
+    K_D: tuple[float, float, float] = (500.0, 500.0, 500.0)  #: N s/m, N m s/rad
+
+    def __post_init__(self) -> None:
+        _gain_vector("PID K_P", self.K_P)
+        _gain_vector("PID K_I", self.K_I, positive=False)
+        _gain_vector("PID K_D", self.K_D, positive=False)
+
+
+@dataclass(frozen=True, eq=False)
+class PID(TrackingController):
+    """PID control (eq. 28): B_eta^a f = K_P e + K_D e_dot + K_I int e dt.
+
+    The integral is the controller state; it is advanced by forward Euler, z[n+1] =
+    z[n] + h e[n], so the command at t_n uses the integral of the errors before t_n.
+    """
+
+    gains: PIDGains = field(default_factory=PIDGains)
+    name: ClassVar[str] = "pid"
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(3)
+
+    def advance(self, state: np.ndarray, output: ControlOutput, h: float) -> np.ndarray:
+        return state + h * output.e
+
+    def law(self, eta, nu, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
+        g = self.gains
+        target = np.asarray(g.K_P) * e + np.asarray(g.K_D) * e_dot + np.asarray(g.K_I) * state
+        return _actuated_rows_JinvT(eta), target
+
+
+@dataclass(frozen=True)
+class SMCGains:
+    """Gains of the sliding-mode controller (eq. 29); section 4 values by default."""
+
+    lam: float = 0.3                                   #: bandwidth lambda (1/s)
+    phi: float = 15.0                                  #: boundary layer thickness (m/s, rad/s)
+    K_s: tuple[float, float, float] = (120.0, 120.0, 120.0)  #: N s/m, N m s/rad
+    K: tuple[float, float, float] = (20.0, 20.0, 20.0)       #: N, N m
+
+    def __post_init__(self) -> None:
+        _positive("SMC lambda", self.lam)
+        _positive("SMC phi", self.phi)
+        _gain_vector("SMC K_s", self.K_s)
+        _gain_vector("SMC K", self.K, positive=False)
+
+
+@dataclass(frozen=True, eq=False)
+class SMC(TrackingController):
+    """Sliding-mode control (eq. 29) in the Slotine-Li form.
+
+    s = e_dot + lambda e, eta_r_dot = eta_d_dot + lambda e, eta_r_ddot = eta_d_ddot + lambda e_dot,
+    tau^a = M^a eta_r_ddot + C^a eta_r_dot + D^a eta_r_dot + K_s s + K sat(s / phi).
+
+    Eq. 29 as printed, f = -B^-1 (K_s s + K sat(s/phi) + Lambda) with
+    Lambda = M eta_r_ddot - C eta_r_dot - D eta_r_dot, has signs that no single error
+    convention makes consistent; this is the standard form with the paper's terms (no
+    restoring term, as in the paper's Lambda). M^a, C^a, D^a as in the MBC's paper form,
+    evaluated at the measured velocity.
+    """
+
+    gains: SMCGains = field(default_factory=SMCGains)
+    name: ClassVar[str] = "smc"
+
+    def law(self, eta, nu, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
+        g = self.gains
+        s = e_dot + g.lam * e
+        r_dot = eta_d_dot + g.lam * e
+        r_ddot = eta_d_ddot + g.lam * e_dot
+        terms = earth_frame_terms(self.model, eta, nu)
+        ix = np.ix_(_A, _A)
+        target = (terms.M_eta[ix] @ r_ddot + (terms.C_eta[ix] + terms.D_eta[ix]) @ r_dot
+                  + np.asarray(g.K_s) * s + np.asarray(g.K) * np.clip(s / g.phi, -1.0, 1.0))
+        return terms.J_inv.T[_A], target
+
+
+CONTROLLERS: dict[str, type[TrackingController]] = {"mbc": MBC, "pid": PID, "smc": SMC}
+
+
+def controller_class(name: str) -> type[TrackingController]:
+    """The controller class registered under ``name`` (mbc, pid, smc)."""
+    try:
+        return CONTROLLERS[name]
+    except KeyError:
+        raise ParameterError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})") from None

@@ -1,0 +1,137 @@
+"""Kinematics of a marine craft in 6 DOF (paper eq. 3-5; Fossen 2011, ch. 2).
+
+Conventions: NED earth frame, body frame x forward, y starboard, z down;
+``eta = [x, y, z, phi, theta, psi]`` (m, m, m, rad, rad, rad) and
+``nu = [u, v, w, p, q, r]`` (m/s, m/s, m/s, rad/s, rad/s, rad/s).
+Euler angles in the zyx convention (Fossen eq. 2.18 and 2.29).
+
+The Euler-angle transformation T(theta) is singular at theta = +/-90 deg; every
+function that needs 1/cos(theta) raises :class:`KinematicSingularityError` there
+instead of returning inf or NaN.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import KinematicSingularityError
+
+#: Smallest |cos(theta)| accepted before T(theta) is declared singular (-).
+#: cos(theta) = 1e-6 is theta = 89.99994 deg.
+COS_THETA_MIN = 1e-6
+
+
+def ssa(angle):
+    """Smallest signed angle: map an angle (rad) to (-pi, pi] (Fossen eq. 9.?, ``ssa``).
+
+    Works on floats and on numpy arrays.
+    """
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+def Smtrx(a: np.ndarray) -> np.ndarray:
+    """Skew-symmetric matrix S(a) with S(a) b = a x b (Fossen eq. 2.11)."""
+    return np.array([[0.0, -a[2], a[1]],
+                     [a[2], 0.0, -a[0]],
+                     [-a[1], a[0], 0.0]])
+
+
+def check_pitch(theta: float) -> float:
+    """Return cos(theta), or raise if the Euler-angle kinematics are singular there."""
+    c = math.cos(theta)
+    if not abs(c) > COS_THETA_MIN:  # also catches NaN
+        raise KinematicSingularityError(
+            f"Euler-angle kinematics are singular at pitch theta = {theta!r} rad "
+            f"({math.degrees(theta) if math.isfinite(theta) else theta} deg): "
+            "|cos(theta)| must exceed %g" % COS_THETA_MIN)
+    return c
+
+
+def Rzyx(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Rotation matrix R(Theta) from body to NED (Fossen eq. 2.18)."""
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    return np.array([
+        [cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth],
+        [spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi],
+        [-sth, cth * sphi, cth * cphi]])
+
+
+def Tzyx(phi: float, theta: float) -> np.ndarray:
+    """Angular-velocity transformation T(Theta): Theta_dot = T omega (Fossen eq. 2.29).
+
+    Raises KinematicSingularityError at theta = +/-90 deg.
+    """
+    cth = check_pitch(theta)
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    tth = math.sin(theta) / cth
+    return np.array([[1.0, sphi * tth, cphi * tth],
+                     [0.0, cphi, -sphi],
+                     [0.0, sphi / cth, cphi / cth]])
+
+
+def Tzyx_inv(phi: float, theta: float) -> np.ndarray:
+    """Closed-form inverse of T(Theta): omega = T^-1 Theta_dot (Fossen eq. 2.28)."""
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    return np.array([[1.0, 0.0, -sth],
+                     [0.0, cphi, cth * sphi],
+                     [0.0, -sphi, cth * cphi]])
+
+
+def J(eta: np.ndarray) -> np.ndarray:
+    """Kinematic transformation J(eta) = diag(R, T), eta_dot = J(eta) nu (paper eq. 3-4)."""
+    out = np.zeros((6, 6))
+    out[:3, :3] = Rzyx(eta[3], eta[4], eta[5])
+    out[3:, 3:] = Tzyx(eta[3], eta[4])
+    return out
+
+
+def J_inv(eta: np.ndarray) -> np.ndarray:
+    """Closed-form inverse J(eta)^-1 = diag(R^T, T^-1) (used in paper eq. 5 and 7).
+
+    Defined for every eta, but J itself is singular at theta = +/-90 deg, so this
+    raises there too: the earth-frame model of eq. 6-7 does not exist at that pitch.
+    """
+    check_pitch(eta[4])
+    out = np.zeros((6, 6))
+    out[:3, :3] = Rzyx(eta[3], eta[4], eta[5]).T
+    out[3:, 3:] = Tzyx_inv(eta[3], eta[4])
+    return out
+
+
+def J_dot(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """Time derivative of J(eta) along the motion (needed by C_eta, paper eq. 7).
+
+    R_dot = R S(omega) (Fossen eq. 2.56) and T_dot = dT/dphi phi_dot + dT/dtheta theta_dot,
+    with [phi_dot, theta_dot, psi_dot] = T omega.
+    """
+    phi, theta = eta[3], eta[4]
+    cth = check_pitch(theta)
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    sth = math.sin(theta)
+    tth = sth / cth
+    omega = nu[3:]
+    R = Rzyx(phi, theta, eta[5])
+    T = Tzyx(phi, theta)
+    phi_dot, theta_dot, _ = T @ omega
+    dT_dphi = np.array([[0.0, cphi * tth, -sphi * tth],
+                        [0.0, -sphi, -cphi],
+                        [0.0, cphi / cth, -sphi / cth]])
+    sec2 = 1.0 / (cth * cth)
+    dT_dtheta = np.array([[0.0, sphi * sec2, cphi * sec2],
+                          [0.0, 0.0, 0.0],
+                          [0.0, sphi * sth * sec2, cphi * sth * sec2]])
+    out = np.zeros((6, 6))
+    out[:3, :3] = R @ Smtrx(omega)
+    out[3:, 3:] = dT_dphi * phi_dot + dT_dtheta * theta_dot
+    return out
+
+
+def eta_dot(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """Earth-frame velocity eta_dot = J(eta) nu (paper eq. 3)."""
+    R = Rzyx(eta[3], eta[4], eta[5])
+    T = Tzyx(eta[3], eta[4])
+    return np.concatenate((R @ nu[:3], T @ nu[3:]))

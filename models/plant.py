@@ -1,0 +1,104 @@
+"""The vehicle plant: 6-DOF dynamics, kinematics and actuators integrated together.
+
+State ``x = [eta (6), nu (6), a (3)]`` (SI): earth-fixed position and Euler angles,
+body velocities, actuator states [T, delta_s, delta_r]. Over one step of length h the
+command, the earth-frame current and the disturbance force are held constant
+(zero-order hold) and the state advances by one RK4 step (SPEC 3).
+"""
+from __future__ import annotations
+
+
+import numpy as np
+
+from .actuators import actuator_rate, is_ideal, saturate
+from .dynamics import VehicleModel
+from .errors import NonFiniteError
+from .integrator import rk4_step
+from .kinematics import Rzyx, Tzyx
+
+STATE_SIZE = 15
+ETA = slice(0, 6)
+NU = slice(6, 12)
+ACT = slice(12, 15)
+
+
+def initial_state(eta0: np.ndarray, nu0: np.ndarray, a0: np.ndarray | None = None) -> np.ndarray:
+    """Assemble the plant state from initial eta, nu and (optionally) actuator states."""
+    x = np.zeros(STATE_SIZE)
+    x[ETA] = eta0
+    x[NU] = nu0
+    if a0 is not None:
+        x[ACT] = a0
+    check_finite("initial state", x)
+    return x
+
+
+def check_finite(what: str, values: np.ndarray) -> None:
+    """Raise :class:`NonFiniteError` naming ``what`` and the first bad index."""
+    values = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(values)):
+        bad = int(np.flatnonzero(~np.isfinite(values))[0])
+        raise NonFiniteError(f"{what}[{bad}] = {float(values[bad])!r}: must be finite")
+
+
+def derivative(model: VehicleModel, x: np.ndarray, c_sat: np.ndarray,
+               v_c_e: np.ndarray | None, tau_d: np.ndarray | None) -> np.ndarray:
+    """x_dot of the plant: eta_dot = J(eta) nu (eq. 3), nu_dot (eq. 1, 33), a_dot."""
+    eta, nu, a = x[ETA], x[NU], x[ACT]
+    R = Rzyx(eta[3], eta[4], eta[5])
+    T = Tzyx(eta[3], eta[4])  # raises at theta = +/-90 deg
+    u_r = nu[0] if v_c_e is None else nu[0] - R[:, 0] @ v_c_e
+    tau = model.control_force(u_r, a)
+    if tau_d is not None:
+        tau = tau + tau_d
+    xd = np.empty(STATE_SIZE)
+    xd[0:3] = R @ nu[:3]
+    xd[3:6] = T @ nu[3:]
+    xd[NU] = model.acceleration(eta, nu, tau, v_c_e)
+    xd[ACT] = actuator_rate(a, c_sat, model.params.actuators)
+    return xd
+
+
+def step(model: VehicleModel, x: np.ndarray, cmd: np.ndarray, h: float,
+         v_c_e: np.ndarray | None = None, tau_d: np.ndarray | None = None) -> np.ndarray:
+    """Advance the plant state by one RK4 step of length h; returns a new state.
+
+    ``cmd`` = [T, delta_s, delta_r] (N, rad, rad) is saturated here; ``v_c_e`` is the
+    earth-frame current (m/s), ``tau_d`` a body-frame disturbance force/moment (N, N m).
+    """
+    check_finite("command", cmd)
+    if v_c_e is not None:
+        check_finite("current velocity", v_c_e)
+    if tau_d is not None:
+        check_finite("disturbance", tau_d)
+    act = model.params.actuators
+    c_sat = saturate(np.asarray(cmd, dtype=float), act)
+    x0 = np.array(x, dtype=float)
+    ideal = is_ideal(act)
+    if ideal.any():
+        x0[12:15][ideal] = c_sat[ideal]
+    x1 = rk4_step(lambda s: derivative(model, s, c_sat, v_c_e, tau_d), x0, h)
+    if not np.all(np.isfinite(x1)):
+        raise NonFiniteError("vehicle state diverged (non-finite after the integration step)")
+    return x1
+
+
+def outputs_eta_dot(x: np.ndarray) -> np.ndarray:
+    """eta_dot = J(eta) nu of a plant state."""
+    eta, nu = x[ETA], x[NU]
+    return np.concatenate((Rzyx(eta[3], eta[4], eta[5]) @ nu[:3], Tzyx(eta[3], eta[4]) @ nu[3:]))
+
+
+def kinetic_energy(model: VehicleModel, x: np.ndarray) -> float:
+    """Kinetic energy 1/2 nu^T M nu, rigid body plus added mass (J)."""
+    nu = x[NU]
+    return 0.5 * float(nu @ model.M @ nu)
+
+
+def total_energy(model: VehicleModel, x: np.ndarray) -> float:
+    """Kinetic plus potential energy of a plant state (J); conserved without damping."""
+    return kinetic_energy(model, x) + model.potential_energy(x[ETA])
+
+
+__all__ = ["STATE_SIZE", "ETA", "NU", "ACT", "initial_state", "check_finite", "derivative",
+           "step", "outputs_eta_dot", "kinetic_energy", "total_energy"]

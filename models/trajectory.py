@@ -1,0 +1,595 @@
+"""Reference trajectories of the actuated states and line-of-sight guidance (SPEC §5).
+
+The paper (Santhakumar & Asokan, §4 and Fig. 4, 6, 8) controls only the actuated
+earth-frame states x, theta and psi. A trajectory here is therefore
+
+* a forward-speed profile along earth x (:class:`SpeedProfile`): the vehicle's
+  desired x_d(t), with raised-cosine acceleration and deceleration ramps;
+* a 3-D path given as a graph over earth x: y_d(x) (lateral, east/starboard) and
+  z_d(x) (vertical, NED so z is *down*), each a sum of :class:`Shape` elements
+  ("bump": out and back, "step": a smooth change of level);
+* the actuated references x_d(t), theta_d = atan(-dz_d/dx), psi_d = atan(dy_d/dx)
+  (path tangent), with their first and second time derivatives obtained
+  analytically by the chain rule from the x-derivatives of the path (up to the third)
+  and xdot_d, xddot_d (:func:`reference`, :func:`reference_arrays`).
+
+Everything is closed-form: no numerical integration, no finite differences. At the
+ends of a bump or step the second x-derivative of the path jumps (so theta_ddot and
+psi_ddot jump); that is the trajectory as specified, it is not smoothed.
+
+Optional line-of-sight guidance (:class:`LOSGuidance`, off by default) adds
+quasi-static cross-track corrections to theta_d and psi_d (:func:`guided_reference`).
+
+The formulas and the parameter values of the shipped trajectories (``fig4``,
+``complex``, ``depth``) are documented in ``docs/trajectories.md``.
+
+Units: m, s, rad. NED frame: x north/forward, y east/starboard, z down; theta
+positive nose-up, psi positive to starboard.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from .errors import ParameterError
+from .kinematics import ssa
+
+__all__ = [
+    "SHAPE_KINDS",
+    "SpeedProfile",
+    "Shape",
+    "Trajectory",
+    "ActuatedReference",
+    "LOSGuidance",
+    "path_axis",
+    "path_axis_array",
+    "reference",
+    "reference_arrays",
+    "guided_reference",
+    "fig4_trajectory",
+    "complex_trajectory",
+    "depth_trajectory",
+    "TRAJECTORIES",
+    "get_trajectory",
+]
+
+#: Path-shape kinds accepted by :class:`Shape`.
+SHAPE_KINDS = ("bump", "step")
+
+_TWO_PI = 2.0 * math.pi
+#: Number of components of the 6-DOF pose eta = [x, y, z, phi, theta, psi].
+_ETA_SIZE = 6
+#: Default limit of a line-of-sight correction angle (rad): pi/12 rad = 15 deg.
+LOS_MAX_CORRECTION_DEFAULT = math.pi / 12.0
+#: Default look-ahead distance of the line-of-sight guidance (m).
+LOS_LOOKAHEAD_DEFAULT = 10.0
+
+
+def _finite(owner: str, name: str, value: object) -> float:
+    """Return ``value`` as a float, or raise ParameterError naming ``owner.name``."""
+    if isinstance(value, bool):
+        raise ParameterError(f"{owner}.{name} must be a real number, got {value!r}")
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ParameterError(f"{owner}.{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{owner}.{name} must be finite, got {value!r}")
+    return v
+
+
+# --------------------------------------------------------------------------- speed
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """Forward-speed profile along earth x (SPEC §5; paper §4, Fig. 4(b)).
+
+    U(t) = dx_d/dt, with h = U_max/2 and omega = pi/T_ramp:
+
+    * 0 <= t <= T_ramp:                 U = h (1 - cos(omega t))
+    * T_ramp < t < duration - T_ramp:   U = U_max
+    * duration - T_ramp <= t <= duration, s = duration - t:   U = h (1 - cos(omega s))
+    * t > duration: U = 0; t < 0 is treated as t = 0.
+
+    x_d(t) is the closed-form integral (x_d(0) = 0), x_d(duration) = U_max (duration - T_ramp).
+    """
+
+    U_max: float = 1.5       #: cruise speed (m/s)
+    T_ramp: float = 20.0     #: duration of each raised-cosine ramp (s)
+    duration: float = 200.0  #: total duration; the speed is 0 at and after it (s)
+
+    # Derived constants (not part of the identity of the profile).
+    _half: float = field(init=False, repr=False, compare=False)
+    _omega: float = field(init=False, repr=False, compare=False)
+    _inv_omega: float = field(init=False, repr=False, compare=False)
+    _t_decel: float = field(init=False, repr=False, compare=False)
+    _x_cruise0: float = field(init=False, repr=False, compare=False)
+    _x_total: float = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        owner = "SpeedProfile"
+        U_max = _finite(owner, "U_max", self.U_max)
+        T_ramp = _finite(owner, "T_ramp", self.T_ramp)
+        duration = _finite(owner, "duration", self.duration)
+        if U_max <= 0.0:
+            raise ParameterError(f"{owner}.U_max must be > 0 m/s, got {self.U_max!r}")
+        if T_ramp <= 0.0:
+            raise ParameterError(f"{owner}.T_ramp must be > 0 s, got {self.T_ramp!r}")
+        if duration < 2.0 * T_ramp:
+            raise ParameterError(
+                f"{owner}.duration must be >= 2*T_ramp = {2.0 * T_ramp!r} s, got {self.duration!r}")
+        set_ = object.__setattr__
+        set_(self, "U_max", U_max)
+        set_(self, "T_ramp", T_ramp)
+        set_(self, "duration", duration)
+        set_(self, "_half", 0.5 * U_max)
+        set_(self, "_omega", math.pi / T_ramp)
+        set_(self, "_inv_omega", T_ramp / math.pi)
+        set_(self, "_t_decel", duration - T_ramp)
+        set_(self, "_x_cruise0", 0.5 * U_max * T_ramp)
+        set_(self, "_x_total", U_max * (duration - T_ramp))
+
+    @property
+    def distance(self) -> float:
+        """Total distance travelled, x_d(duration) = U_max (duration - T_ramp) (m)."""
+        return self._x_total
+
+    def evaluate(self, t: float) -> tuple[float, float, float]:
+        """(x_d, xdot_d, xddot_d) at time t (m, m/s, m/s^2), closed form (SPEC §5)."""
+        if t <= 0.0:
+            return 0.0, 0.0, 0.0
+        h = self._half
+        w = self._omega
+        if t <= self.T_ramp:
+            a = w * t
+            return (h * (t - math.sin(a) * self._inv_omega),
+                    h * (1.0 - math.cos(a)),
+                    h * w * math.sin(a))
+        if t < self._t_decel:
+            return self._x_cruise0 + self.U_max * (t - self.T_ramp), self.U_max, 0.0
+        if t <= self.duration:
+            s = self.duration - t
+            a = w * s
+            return (self._x_total - h * (s - math.sin(a) * self._inv_omega),
+                    h * (1.0 - math.cos(a)),
+                    0.0 - h * w * math.sin(a))
+        return self._x_total, 0.0, 0.0
+
+    def evaluate_array(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vectorised :meth:`evaluate`: (x_d, xdot_d, xddot_d) arrays of the shape of ``t``."""
+        t = np.asarray(t, dtype=float)
+        h = self._half
+        w = self._omega
+        tc = t                   # ramp-up branch: same operations as the scalar version
+        s = self.duration - t    # ramp-down branch: s = duration - t
+        a_up = w * tc
+        a_dn = w * s
+        up = (t > 0.0) & (t <= self.T_ramp)
+        cruise = (t > self.T_ramp) & (t < self._t_decel)
+        down = (t >= self._t_decel) & (t <= self.duration) & ~up & ~cruise
+        after = t > self.duration
+        x = np.select(
+            [up, cruise, down, after],
+            [h * (tc - np.sin(a_up) * self._inv_omega),
+             self._x_cruise0 + self.U_max * (t - self.T_ramp),
+             self._x_total - h * (s - np.sin(a_dn) * self._inv_omega),
+             self._x_total], 0.0)
+        xd = np.select(
+            [up, cruise, down],
+            [h * (1.0 - np.cos(a_up)), self.U_max, h * (1.0 - np.cos(a_dn))], 0.0)
+        xdd = np.select(
+            [up, down], [h * w * np.sin(a_up), 0.0 - h * w * np.sin(a_dn)], 0.0)
+        return x, xd, xdd
+
+    def x_d(self, t: float) -> float:
+        """Desired earth x at time t (m)."""
+        return self.evaluate(t)[0]
+
+    def xdot_d(self, t: float) -> float:
+        """Desired forward speed dx_d/dt at time t (m/s)."""
+        return self.evaluate(t)[1]
+
+    def xddot_d(self, t: float) -> float:
+        """Desired forward acceleration d2x_d/dt2 at time t (m/s^2)."""
+        return self.evaluate(t)[2]
+
+
+# --------------------------------------------------------------------------- shapes
+
+
+@dataclass(frozen=True)
+class Shape:
+    """One element of a path axis, a function of earth x (SPEC §5).
+
+    With xi = (x - start)/width:
+
+    * ``bump``: f = A/2 (1 - cos(2 pi xi)) for xi in [0, 1], 0 elsewhere (out and back);
+    * ``step``: f = A/2 (1 - cos(pi xi)) for xi in [0, 1], A for xi > 1, 0 before.
+
+    The first three x-derivatives are analytic (zero outside [0, 1]); at xi = 0 and
+    xi = 1 the interval is closed, so the inside formulas apply there.
+    """
+
+    kind: str            #: "bump" or "step"
+    amplitude: float     #: A, may be negative (m)
+    start: float         #: x where the shape begins (m)
+    width: float         #: length along x (m), > 0
+
+    _k: float = field(init=False, repr=False, compare=False)      # rad/m
+    _hk: float = field(init=False, repr=False, compare=False)
+    _hk2: float = field(init=False, repr=False, compare=False)
+    _hk3: float = field(init=False, repr=False, compare=False)
+    _end: float = field(init=False, repr=False, compare=False)    # m
+
+    def __post_init__(self) -> None:
+        owner = "Shape"
+        if self.kind not in SHAPE_KINDS:
+            raise ParameterError(
+                f"{owner}.kind must be one of {', '.join(SHAPE_KINDS)}, got {self.kind!r}")
+        amplitude = _finite(owner, "amplitude", self.amplitude)
+        start = _finite(owner, "start", self.start)
+        width = _finite(owner, "width", self.width)
+        if width <= 0.0:
+            raise ParameterError(f"{owner}.width must be > 0 m, got {self.width!r}")
+        k = (_TWO_PI if self.kind == "bump" else math.pi) / width
+        h = 0.5 * amplitude
+        set_ = object.__setattr__
+        set_(self, "amplitude", amplitude)
+        set_(self, "start", start)
+        set_(self, "width", width)
+        set_(self, "_k", k)
+        set_(self, "_hk", h * k)
+        set_(self, "_hk2", h * k * k)
+        set_(self, "_hk3", h * k * k * k)
+        set_(self, "_end", start + width)
+
+    @property
+    def end(self) -> float:
+        """x where the shape ends, start + width (m)."""
+        return self._end
+
+    def evaluate(self, x: float) -> tuple[float, float, float, float]:
+        """(f, df/dx, d2f/dx2, d3f/dx3) at x (m, -, 1/m, 1/m^2)."""
+        d = x - self.start
+        if d < 0.0:
+            return 0.0, 0.0, 0.0, 0.0
+        if x > self._end:
+            if self.kind == "step":
+                return self.amplitude, 0.0, 0.0, 0.0
+            return 0.0, 0.0, 0.0, 0.0
+        a = self._k * d
+        s = math.sin(a)
+        c = math.cos(a)
+        return 0.5 * self.amplitude * (1.0 - c), self._hk * s, self._hk2 * c, 0.0 - self._hk3 * s
+
+    def evaluate_array(self, x: np.ndarray) -> np.ndarray:
+        """Vectorised :meth:`evaluate`: array (4, N) of f and its first three x-derivatives."""
+        x = np.asarray(x, dtype=float)
+        d = x - self.start
+        inside = (d >= 0.0) & (x <= self._end)
+        a = self._k * np.where(inside, d, 0.0)
+        s = np.sin(a)
+        c = np.cos(a)
+        out = np.zeros((4,) + x.shape)
+        out[0] = np.where(inside, 0.5 * self.amplitude * (1.0 - c), 0.0)
+        out[1] = np.where(inside, self._hk * s, 0.0)
+        out[2] = np.where(inside, self._hk2 * c, 0.0)
+        out[3] = np.where(inside, 0.0 - self._hk3 * s, 0.0)
+        if self.kind == "step":
+            out[0] = np.where(x > self._end, self.amplitude, out[0])
+        return out
+
+
+def path_axis(shapes: Sequence[Shape], x: float) -> tuple[float, float, float, float]:
+    """Sum of the shapes of one path axis at x: (f, f', f'', f''') (SPEC §5)."""
+    f0 = f1 = f2 = f3 = 0.0
+    for shape in shapes:
+        g0, g1, g2, g3 = shape.evaluate(x)
+        f0 += g0
+        f1 += g1
+        f2 += g2
+        f3 += g3
+    return f0, f1, f2, f3
+
+
+def path_axis_array(shapes: Sequence[Shape], x: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`path_axis`: array (4, N) of the summed f, f', f'', f'''."""
+    x = np.asarray(x, dtype=float)
+    total = np.zeros((4,) + x.shape)
+    for shape in shapes:
+        total += shape.evaluate_array(x)
+    return total
+
+
+# --------------------------------------------------------------------------- trajectory
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A reference trajectory: speed profile along x and the path y_d(x), z_d(x) (SPEC §5)."""
+
+    speed: SpeedProfile
+    lateral: tuple[Shape, ...]    #: shapes summed into y_d(x) (m, positive to starboard)
+    vertical: tuple[Shape, ...]   #: shapes summed into z_d(x) (m, positive DOWN)
+    name: str
+
+    def __post_init__(self) -> None:
+        owner = "Trajectory"
+        if not isinstance(self.speed, SpeedProfile):
+            raise ParameterError(f"{owner}.speed must be a SpeedProfile, got {self.speed!r}")
+        for axis in ("lateral", "vertical"):
+            value = getattr(self, axis)
+            if isinstance(value, Shape):
+                value = (value,)
+            try:
+                shapes = tuple(value)
+            except TypeError:
+                raise ParameterError(
+                    f"{owner}.{axis} must be a tuple of Shape, got {value!r}") from None
+            for shape in shapes:
+                if not isinstance(shape, Shape):
+                    raise ParameterError(
+                        f"{owner}.{axis} must contain only Shape, got {shape!r}")
+            object.__setattr__(self, axis, shapes)
+        if not isinstance(self.name, str) or not self.name:
+            raise ParameterError(f"{owner}.name must be a non-empty string, got {self.name!r}")
+
+    def y_d(self, x: float) -> float:
+        """Desired lateral position at earth x (m)."""
+        return path_axis(self.lateral, x)[0]
+
+    def z_d(self, x: float) -> float:
+        """Desired vertical position (NED, down positive) at earth x (m)."""
+        return path_axis(self.vertical, x)[0]
+
+    @property
+    def path_end(self) -> float:
+        """Largest x at which a shape of the path still changes (m); 0 without shapes."""
+        return max((s.end for s in self.lateral + self.vertical), default=0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class ActuatedReference:
+    """Reference of the actuated earth-frame states at one time (SPEC §5, §6).
+
+    All arrays are float, length 3 and read-only (copies of what was passed in).
+    """
+
+    eta_d: np.ndarray        #: [x_d, theta_d, psi_d] (m, rad, rad)
+    eta_d_dot: np.ndarray    #: time derivative (m/s, rad/s, rad/s)
+    eta_d_ddot: np.ndarray   #: second time derivative (m/s^2, rad/s^2, rad/s^2)
+    path: np.ndarray         #: desired 3-D point [x_d, y_d, z_d] (m)
+
+    def __post_init__(self) -> None:
+        for name in ("eta_d", "eta_d_dot", "eta_d_ddot", "path"):
+            arr = np.array(getattr(self, name), dtype=float)
+            if arr.shape != (3,):
+                raise ParameterError(
+                    f"ActuatedReference.{name} must have shape (3,), got shape {arr.shape}")
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+
+def _tangent_angle(g: float, g1: float, g2: float) -> tuple[float, float, float]:
+    """angle = atan(g(x)) and its first two x-derivatives, from g, g', g'' (SPEC §5).
+
+    d(angle)/dx = g'/(1+g^2); d2(angle)/dx2 = g''/(1+g^2) - 2 g g'^2/(1+g^2)^2.
+    """
+    q = 1.0 + g * g
+    d1 = g1 / q
+    return math.atan(g), d1, g2 / q - 2.0 * g * g1 * g1 / (q * q)
+
+
+def _tangent_angle_array(g: np.ndarray, g1: np.ndarray,
+                         g2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vectorised :func:`_tangent_angle` (same operations, same order)."""
+    q = 1.0 + g * g
+    d1 = g1 / q
+    return np.arctan(g), d1, g2 / q - 2.0 * g * g1 * g1 / (q * q)
+
+
+def reference(traj: Trajectory, t: float) -> ActuatedReference:
+    """Actuated reference [x_d, theta_d, psi_d] and its time derivatives at time t (SPEC §5).
+
+    x_d(t) from the speed profile; y_d, z_d and their x-derivatives at x_d;
+    theta_d = atan(g) with g = -dz_d/dx, psi_d = atan(g) with g = dy_d/dx;
+    angle_dot = angle' xdot_d, angle_ddot = angle'' xdot_d^2 + angle' xddot_d.
+    """
+    t = float(t)
+    if not math.isfinite(t):
+        raise ParameterError(f"reference: time t must be finite, got {t!r}")
+    x, xd, xdd = traj.speed.evaluate(t)
+    y, y1, y2, y3 = path_axis(traj.lateral, x)
+    z, z1, z2, z3 = path_axis(traj.vertical, x)
+    th, th1, th2 = _tangent_angle(0.0 - z1, 0.0 - z2, 0.0 - z3)  # g = -z'
+    ps, ps1, ps2 = _tangent_angle(y1, y2, y3)
+    xd2 = xd * xd
+    return ActuatedReference(
+        eta_d=(x, th, ps),
+        eta_d_dot=(xd, th1 * xd, ps1 * xd),
+        eta_d_ddot=(xdd, th2 * xd2 + th1 * xdd, ps2 * xd2 + ps1 * xdd),
+        path=(x, y, z))
+
+
+def reference_arrays(traj: Trajectory, t: np.ndarray) -> dict[str, np.ndarray]:
+    """Vectorised :func:`reference` over a 1-D array of times (for plots and metrics).
+
+    Returns a dict of arrays of length N = len(t):
+
+    * ``"t"``; ``"x"``, ``"theta"``, ``"psi"`` (= eta_d); ``"x_dot"``, ``"theta_dot"``,
+      ``"psi_dot"`` (= eta_d_dot); ``"x_ddot"``, ``"theta_ddot"``, ``"psi_ddot"``
+      (= eta_d_ddot); ``"y"``, ``"z"`` (path; its x is ``"x"``);
+    * stacked (N, 3) arrays ``"eta_d"``, ``"eta_d_dot"``, ``"eta_d_ddot"``, ``"path"``,
+      row i equal to the arrays of ``reference(traj, t[i])``.
+
+    The values equal the scalar version to rounding of the transcendental functions
+    (numpy's sin/cos/arctan against the math module's; about 1 ulp).
+    """
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    if t.ndim != 1:
+        raise ParameterError(f"reference_arrays: t must be 1-D, got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise ParameterError("reference_arrays: t must be finite, got non-finite values")
+    x, xd, xdd = traj.speed.evaluate_array(t)
+    y = path_axis_array(traj.lateral, x)
+    z = path_axis_array(traj.vertical, x)
+    th, th1, th2 = _tangent_angle_array(0.0 - z[1], 0.0 - z[2], 0.0 - z[3])  # g = -z'
+    ps, ps1, ps2 = _tangent_angle_array(y[1], y[2], y[3])
+    xd2 = xd * xd
+    out = {
+        "t": t, "x": x, "theta": th, "psi": ps,
+        "x_dot": xd, "theta_dot": th1 * xd, "psi_dot": ps1 * xd,
+        "x_ddot": xdd, "theta_ddot": th2 * xd2 + th1 * xdd, "psi_ddot": ps2 * xd2 + ps1 * xdd,
+        "y": y[0], "z": z[0],
+    }
+    out["eta_d"] = np.column_stack((out["x"], out["theta"], out["psi"]))
+    out["eta_d_dot"] = np.column_stack((out["x_dot"], out["theta_dot"], out["psi_dot"]))
+    out["eta_d_ddot"] = np.column_stack((out["x_ddot"], out["theta_ddot"], out["psi_ddot"]))
+    out["path"] = np.column_stack((out["x"], out["y"], out["z"]))
+    return out
+
+
+# --------------------------------------------------------------------------- guidance
+
+
+@dataclass(frozen=True)
+class LOSGuidance:
+    """Optional line-of-sight cross-track correction of theta_d and psi_d (SPEC §5).
+
+    Off by default: the paper feeds back no y or z error at all.
+    """
+
+    enabled: bool = False
+    lookahead: float = LOS_LOOKAHEAD_DEFAULT            #: look-ahead distance Delta (m), > 0
+    max_correction: float = LOS_MAX_CORRECTION_DEFAULT  #: limit of each correction (rad), in (0, pi/2)
+
+    def __post_init__(self) -> None:
+        owner = "LOSGuidance"
+        if not isinstance(self.enabled, (bool, np.bool_)):
+            raise ParameterError(f"{owner}.enabled must be a bool, got {self.enabled!r}")
+        lookahead = _finite(owner, "lookahead", self.lookahead)
+        max_correction = _finite(owner, "max_correction", self.max_correction)
+        if lookahead <= 0.0:
+            raise ParameterError(f"{owner}.lookahead must be > 0 m, got {self.lookahead!r}")
+        if not 0.0 < max_correction < 0.5 * math.pi:
+            raise ParameterError(
+                f"{owner}.max_correction must be in (0, pi/2) rad, got {self.max_correction!r}")
+        object.__setattr__(self, "enabled", bool(self.enabled))
+        object.__setattr__(self, "lookahead", lookahead)
+        object.__setattr__(self, "max_correction", max_correction)
+
+    def corrections(self, traj: Trajectory, eta: Sequence[float]) -> tuple[float, float]:
+        """(theta correction, psi correction) in rad for the vehicle pose eta.
+
+        Errors at the vehicle's own x = eta[0]: e_y = y - y_d(x), e_z = z - z_d(x);
+        with the path angles there (theta_p = atan(-z_d'), psi_p = atan(y_d')):
+        d_psi = -atan(e_y cos(psi_p)/Delta), d_theta = +atan(e_z cos(theta_p)/Delta),
+        each clipped to +/- max_correction. Vehicle to starboard -> turn to port;
+        vehicle below the path (z larger) -> nose up.
+        """
+        if len(eta) != _ETA_SIZE:
+            raise ParameterError(f"guided_reference: eta must have {_ETA_SIZE} components, "
+                                 f"got {len(eta)}")
+        xv, yv, zv = float(eta[0]), float(eta[1]), float(eta[2])
+        if not (math.isfinite(xv) and math.isfinite(yv) and math.isfinite(zv)):
+            raise ParameterError(f"guided_reference: eta[0:3] must be finite, got {(xv, yv, zv)!r}")
+        y, y1, _, _ = path_axis(traj.lateral, xv)
+        z, z1, _, _ = path_axis(traj.vertical, xv)
+        e_y = yv - y
+        e_z = zv - z
+        # cos(atan(g)) = 1/sqrt(1 + g^2)
+        d_psi = -math.atan(e_y / math.sqrt(1.0 + y1 * y1) / self.lookahead)
+        d_theta = math.atan(e_z / math.sqrt(1.0 + z1 * z1) / self.lookahead)
+        lim = self.max_correction
+        return min(max(d_theta, -lim), lim), min(max(d_psi, -lim), lim)
+
+
+def guided_reference(traj: Trajectory, t: float, eta: Sequence[float],
+                     guidance: LOSGuidance) -> ActuatedReference:
+    """The reference of :func:`reference`, with LOS corrections if enabled (SPEC §5).
+
+    Disabled: returns ``reference(traj, t)`` unchanged. Enabled: theta_d and psi_d get
+    the corrections of :meth:`LOSGuidance.corrections` (wrapped with ``ssa``). The
+    corrections are quasi-static: eta_d_dot, eta_d_ddot and path stay those of the path.
+    """
+    ref = reference(traj, t)
+    if not guidance.enabled:
+        return ref
+    d_theta, d_psi = guidance.corrections(traj, eta)
+    x_d, theta_d, psi_d = ref.eta_d
+    return ActuatedReference(
+        eta_d=(x_d, ssa(theta_d + d_theta), ssa(psi_d + d_psi)),
+        eta_d_dot=ref.eta_d_dot, eta_d_ddot=ref.eta_d_ddot, path=ref.path)
+
+
+# --------------------------------------------------------------------------- the paper's paths
+
+# Every value below is a keyword argument with its unit in a comment; the same
+# values are tabulated in docs/trajectories.md.
+
+
+def fig4_trajectory() -> Trajectory:
+    """The paper's Fig. 4 trajectory exactly as SPEC §5: sway out and in, heave up and down.
+
+    Speed 1.5 m/s, 20 s ramps, 200 s (x_d(200) = 270 m); y_d: bump +5 m on [60, 140] m;
+    z_d: bump -5 m (up) on [160, 260] m.
+    """
+    return Trajectory(
+        speed=SpeedProfile(U_max=1.5, T_ramp=20.0, duration=200.0),  # m/s, s, s
+        # sway out and in: A_y = 5 m, x_1 = 60 m, w_y = 80 m
+        lateral=(Shape(kind="bump", amplitude=5.0, start=60.0, width=80.0),),
+        # heave up and down: z_d = -A_z bump, A_z = 5 m (negative z is up), x_2 = 160 m, w_z = 100 m
+        vertical=(Shape(kind="bump", amplitude=-5.0, start=160.0, width=100.0),),
+        name="fig4")
+
+
+def complex_trajectory() -> Trajectory:
+    """The "complex 3-D trajectory" in the spirit of the paper's Fig. 6 (values: docs/trajectories.md).
+
+    Same speed as Fig. 4 (1.5 m/s, 20 s ramps, 200 s, 270 m). Lateral S-curve: bump
+    +5 m on [40, 100] m then bump -5 m on [100, 160] m. Vertical, overlapping the S:
+    bump -4 m (up) on [70, 150] m, then a step +3 m (deeper) on [170, 230] m.
+    """
+    return Trajectory(
+        speed=SpeedProfile(U_max=1.5, T_ramp=20.0, duration=200.0),  # m/s, s, s
+        lateral=(Shape(kind="bump", amplitude=5.0, start=40.0, width=60.0),     # m: out to starboard
+                 Shape(kind="bump", amplitude=-5.0, start=100.0, width=60.0)),  # m: out to port
+        vertical=(Shape(kind="bump", amplitude=-4.0, start=70.0, width=80.0),   # m: up 4 m and back
+                  Shape(kind="step", amplitude=3.0, start=170.0, width=60.0)),  # m: 3 m deeper
+        name="complex")
+
+
+def depth_trajectory() -> Trajectory:
+    """Depth-only dive manoeuvre in the spirit of the paper's Fig. 8 (docs/trajectories.md).
+
+    Speed 1.0 m/s, 10 s ramps, 120 s (110 m); z_d: step +2 m (2 m deeper) on [30, 90] m,
+    reached at t = 95 s, before the final ramp (t >= 110 s, x >= 105 m); no lateral motion.
+    """
+    return Trajectory(
+        speed=SpeedProfile(U_max=1.0, T_ramp=10.0, duration=120.0),  # m/s, s, s
+        lateral=(),
+        vertical=(Shape(kind="step", amplitude=2.0, start=30.0, width=60.0),),  # m: dive 2 m
+        name="depth")
+
+
+#: Registry of the shipped trajectories: name -> factory (read-only mapping).
+TRAJECTORIES: Mapping[str, Callable[[], Trajectory]] = MappingProxyType({
+    "fig4": fig4_trajectory,
+    "complex": complex_trajectory,
+    "depth": depth_trajectory,
+})
+
+
+def get_trajectory(name: str) -> Trajectory:
+    """The shipped trajectory called ``name``; ParameterError listing the known names otherwise."""
+    try:
+        factory = TRAJECTORIES[name]
+    except (KeyError, TypeError):
+        raise ParameterError(
+            f"unknown trajectory {name!r}; known trajectories: {', '.join(TRAJECTORIES)}") from None
+    return factory()

@@ -1,0 +1,1 @@
+"""Co-simulation master, scenarios, sweeps, Taguchi tuning and exports of the AUV toolkit."""

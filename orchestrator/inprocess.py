@@ -1,0 +1,173 @@
+"""The closed loop stepped in-process, without FMI: the reference for the co-simulation.
+
+Timing (the sampled-data loop that the Gauss-Seidel co-simulation reproduces exactly):
+at every communication point t_n = n h, with the plant state x_n,
+
+1. the environment gives the current and disturbance held over [t_n, t_n+1];
+2. the reference is evaluated at t_n (LOS guidance, if on, from the measured eta_n);
+3. the controller computes the command c_n from the measurement (eta_n, nu_n), the
+   reference at t_n and its state z_n;
+4. the plant integrates [t_n, t_n+1] with c_n held (RK4), and the controller state
+   advances with the error of t_n.
+
+So each command is computed from the measurement and the reference of the same
+instant, and acts at once: no step of delay between measurement and actuation.
+Row n of the record holds x_n, the reference, the command and the environment of t_n;
+the last row (t_N) holds the command the controller would apply next.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from models import plant
+from models.control import TrackingController
+from models.current import CurrentParameters, initial_deviation, make_generator, sample
+from models.dynamics import VehicleModel
+from models.errors import ModelError, ParameterError
+from models.trajectory import LOSGuidance, Trajectory, guided_reference
+
+from .timeseries import Signal, TimeSeries
+
+#: Communication step of the paper and of every run (s).
+STEP_SIZE = 0.01
+
+_DOF = ("x", "y", "z", "phi", "theta", "psi")
+_VEL = ("u", "v", "w", "p", "q", "r")
+_CMD = ("thrust", "stern", "rudder")
+_ACT_UNITS = ("N", "rad", "rad")
+_LIN_ANG = ("m", "m", "m", "rad", "rad", "rad")
+
+#: Recorded signals, named as the FMU variables that carry them (SPEC 2).
+SIGNALS: tuple[Signal, ...] = (
+    (Signal("time", "s"),)
+    + tuple(Signal(f"eta.{d}", u) for d, u in zip(_DOF, _LIN_ANG))
+    + tuple(Signal(f"nu.{v}", u + "/s") for v, u in zip(_VEL, _LIN_ANG))
+    + tuple(Signal(f"eta_dot.{d}", u + "/s") for d, u in zip(_DOF, _LIN_ANG))
+    + tuple(Signal(f"act.{c}", u) for c, u in zip(_CMD, _ACT_UNITS))
+    + tuple(Signal(f"cmd.{c}", u) for c, u in zip(_CMD, _ACT_UNITS))
+    + tuple(Signal(f"ref.{d}", u) for d, u in zip(("x", "theta", "psi"), ("m", "rad", "rad")))
+    + tuple(Signal(f"ref_dot.{d}", u) for d, u in zip(("x", "theta", "psi"), ("m/s", "rad/s", "rad/s")))
+    + tuple(Signal(f"ref_ddot.{d}", u) for d, u in zip(("x", "theta", "psi"), ("m/s2", "rad/s2", "rad/s2")))
+    + tuple(Signal(f"path.{d}", "m") for d in ("x", "y", "z"))
+    + tuple(Signal(f"current.{d}", "m/s") for d in ("u", "v", "w"))
+    + tuple(Signal(f"disturbance.{d}", u) for d, u in zip("XYZKMN", ("N",) * 3 + ("N.m",) * 3))
+    + tuple(Signal(f"saturated.{c}", "1") for c in _CMD)
+)
+
+
+@dataclass(frozen=True)
+class Failure:
+    """Why a run stopped early: the component, the time and the message."""
+
+    component: str
+    time: float
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.component} failed at t = {self.time:.2f} s: {self.message}"
+
+
+@dataclass(frozen=True, eq=False)
+class LoopSetup:
+    """Everything one closed-loop run needs."""
+
+    plant: VehicleModel
+    controller: TrackingController
+    trajectory: Trajectory
+    guidance: LOSGuidance = field(default_factory=LOSGuidance)
+    current: CurrentParameters = field(default_factory=CurrentParameters)
+    eta0: tuple[float, ...] = (0.0,) * 6   #: initial eta (m, rad)
+    nu0: tuple[float, ...] = (0.0,) * 6    #: initial nu (m/s, rad/s)
+    duration: float | None = None          #: s; default: the trajectory's duration
+    step_size: float = STEP_SIZE           #: s
+
+    def steps(self) -> int:
+        """Number of communication steps N (duration = N h exactly)."""
+        duration = self.trajectory.speed.duration if self.duration is None else self.duration
+        if not (math.isfinite(duration) and duration > 0):
+            raise ParameterError(f"duration = {duration!r}: must be a positive number of seconds")
+        if not (math.isfinite(self.step_size) and self.step_size > 0):
+            raise ParameterError(f"step_size = {self.step_size!r}: must be positive")
+        n = round(duration / self.step_size)
+        if n < 1 or abs(n * self.step_size - duration) > 1e-9 * max(1.0, duration):
+            raise ParameterError(f"duration = {duration!r} s is not a whole number of "
+                                 f"{self.step_size} s steps")
+        return n
+
+
+@dataclass(frozen=True, eq=False)
+class LoopResult:
+    """The record of a run, and how it ended."""
+
+    series: TimeSeries
+    steps: int                    #: communication steps requested
+    steps_done: int               #: steps completed
+    wall_s: float                 #: wall-clock time of the loop (s)
+    failure: Failure | None = None
+
+
+def run(setup: LoopSetup, *, record_every: int = 1,
+        progress: Callable[[int, int], None] | None = None, progress_every: int = 500) -> LoopResult:
+    """Run the closed loop; a failing component ends the run and is reported, not raised."""
+    if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
+        raise ParameterError(f"record_every = {record_every!r}: must be a positive integer")
+    N = setup.steps()
+    h = setup.step_size
+    model, ctrl, traj = setup.plant, setup.controller, setup.trajectory
+    x = plant.initial_state(np.asarray(setup.eta0, dtype=float), np.asarray(setup.nu0, dtype=float))
+    z = ctrl.initial_state()
+    rng = make_generator(setup.current)
+    deviation = initial_deviation()
+    series = TimeSeries(SIGNALS, N // record_every + 1)
+    row = np.empty(len(SIGNALS))
+    failure = None
+    done = 0
+    start = time.perf_counter()
+    for n in range(N + 1):
+        t = n * h
+        stage = "OceanCurrent"
+        try:
+            env, next_deviation = sample(setup.current, deviation, rng, h)
+            stage = "Reference"
+            ref = guided_reference(traj, t, x[plant.ETA], setup.guidance)
+            stage = ctrl.name.upper()
+            out = ctrl.command(x[plant.ETA], x[plant.NU], ref.eta_d, ref.eta_d_dot,
+                               ref.eta_d_ddot, z)
+        except ModelError as exc:
+            failure = Failure(stage, t, str(exc))
+            break
+        if n % record_every == 0:
+            row[0] = t
+            row[1:13] = x[:12]
+            row[13:19] = plant.outputs_eta_dot(x)
+            row[19:22] = x[plant.ACT]
+            row[22:25] = out.f
+            row[25:28] = ref.eta_d
+            row[28:31] = ref.eta_d_dot
+            row[31:34] = ref.eta_d_ddot
+            row[34:37] = ref.path
+            row[37:40] = env.v_c_e
+            row[40:46] = env.tau_d
+            row[46:49] = out.saturated
+            series.append(row)
+        if n == N:
+            break
+        try:
+            x = plant.step(model, x, out.f, h, env.v_c_e, env.tau_d)
+        except ModelError as exc:
+            failure = Failure("Vehicle", t, str(exc))
+            break
+        z = ctrl.advance(z, out, h)
+        deviation = next_deviation
+        done = n + 1
+        if progress is not None and done % progress_every == 0:
+            progress(done, N)
+    wall = time.perf_counter() - start
+    if progress is not None and failure is None:
+        progress(N, N)
+    return LoopResult(series=series, steps=N, steps_done=done, wall_s=wall, failure=failure)
