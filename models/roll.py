@@ -46,7 +46,8 @@ def roll_matrix(p: VehicleParameters, U: float) -> np.ndarray:
     if not inertia > 0:
         raise ParameterError(f"{p.name}: I_x - K_pdot = {inertia!r} must be positive")
     stiffness = p.r_G[2] * p.W - p.r_B[2] * p.B
-    return np.array([[p.linear["K_p"] * abs(U) / inertia, -stiffness / inertia],
+    # "+ 0.0" turns the -0.0 of K_p * 0 into 0.0
+    return np.array([[p.linear["K_p"] * abs(U) / inertia + 0.0, -stiffness / inertia],
                      [1.0, 0.0]])
 
 

@@ -551,16 +551,19 @@ def fig4_trajectory() -> Trajectory:
 def complex_trajectory() -> Trajectory:
     """The "complex 3-D trajectory" in the spirit of the paper's Fig. 6 (values: docs/trajectories.md).
 
-    Same speed as Fig. 4 (1.5 m/s, 20 s ramps, 200 s, 270 m). Lateral S-curve: bump
-    +5 m on [40, 100] m then bump -5 m on [100, 160] m. Vertical, overlapping the S:
-    bump -4 m (up) on [70, 150] m, then a step +3 m (deeper) on [170, 230] m.
+    The paper gives this path only as a figure. It combines fig4's shapes at fig4's
+    slopes and curvatures (sway bumps 80 m wide, heave bump 100 m wide), so that it is
+    no harder to follow than Fig. 4 but moves in sway and heave at the same time and
+    turns both ways. Same speed as Fig. 4 (1.5 m/s, 20 s ramps, 200 s, 270 m). Lateral:
+    bump +5 m on [40, 120] m, then bump -5 m on [140, 220] m. Vertical: bump -5 m (up) on
+    [60, 160] m, then a step +3 m (deeper) on [170, 250] m.
     """
     return Trajectory(
         speed=SpeedProfile(U_max=1.5, T_ramp=20.0, duration=200.0),  # m/s, s, s
-        lateral=(Shape(kind="bump", amplitude=5.0, start=40.0, width=60.0),     # m: out to starboard
-                 Shape(kind="bump", amplitude=-5.0, start=100.0, width=60.0)),  # m: out to port
-        vertical=(Shape(kind="bump", amplitude=-4.0, start=70.0, width=80.0),   # m: up 4 m and back
-                  Shape(kind="step", amplitude=3.0, start=170.0, width=60.0)),  # m: 3 m deeper
+        lateral=(Shape(kind="bump", amplitude=5.0, start=40.0, width=80.0),     # m: out to starboard
+                 Shape(kind="bump", amplitude=-5.0, start=140.0, width=80.0)),  # m: out to port
+        vertical=(Shape(kind="bump", amplitude=-5.0, start=60.0, width=100.0),  # m: up 5 m and back
+                  Shape(kind="step", amplitude=3.0, start=170.0, width=80.0)),  # m: 3 m deeper
         name="complex")
 
 

@@ -166,8 +166,9 @@ def test_complex_and_depth_definitions():
     cx = get_trajectory("complex")
     assert cx.path_end <= cx.speed.distance  # the path stays within the travelled 270 m
     assert len(cx.lateral) == 2 and len(cx.vertical) == 2
-    assert cx.y_d(70.0) == pytest.approx(5.0) and cx.y_d(130.0) == pytest.approx(-5.0)
-    assert cx.z_d(110.0) == pytest.approx(-4.0) and cx.z_d(260.0) == pytest.approx(3.0)
+    assert cx.y_d(80.0) == pytest.approx(5.0) and cx.y_d(180.0) == pytest.approx(-5.0)
+    assert cx.y_d(130.0) == 0.0  # straight between the two turns
+    assert cx.z_d(110.0) == pytest.approx(-5.0) and cx.z_d(260.0) == pytest.approx(3.0)
     dp = get_trajectory("depth")
     assert dp.lateral == ()
     sp = dp.speed
