@@ -41,7 +41,7 @@ def _gain_vector(name: str, values, *, positive: bool = True) -> np.ndarray:
     for label, v in zip(("x", "theta", "psi"), arr):
         if not math.isfinite(v) or (v <= 0 if positive else v < 0):
             kind = "positive" if positive else "non-negative"
-            raise ParameterError(f"{name}[{label}] = {v!r}: must be finite and {kind}")
+            raise ParameterError(f"{name}[{label}] = {float(v)!r}: must be finite and {kind}")
     arr.setflags(write=False)
     return arr
 
@@ -219,7 +219,7 @@ class MBCGains:
         K_D = _gain_vector("MBC K_D", self.K_D)
         _positive("MBC epsilon", self.epsilon)
         if not K_D.min() > self.epsilon:
-            raise ParameterError(f"MBC gains: lambda_min(K_D) = {K_D.min()!r} must exceed "
+            raise ParameterError(f"MBC gains: lambda_min(K_D) = {float(K_D.min())!r} must exceed "
                                  f"epsilon = {self.epsilon!r} > 0 (eq. 12)")
 
 

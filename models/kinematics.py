@@ -17,9 +17,12 @@ import numpy as np
 
 from .errors import KinematicSingularityError
 
-#: Smallest |cos(theta)| accepted before T(theta) is declared singular (-).
-#: cos(theta) = 1e-6 is theta = 89.99994 deg.
-COS_THETA_MIN = 1e-6
+#: Largest |pitch| at which the Euler-angle kinematics are used (rad). Near +/-90 deg
+#: 1/cos(theta) grows without bound and a fixed-step integrator would step across the
+#: singularity with meaningless roll and yaw rates, so 89 deg is the margin.
+PITCH_LIMIT = math.radians(89.0)
+#: Smallest |cos(theta)| accepted, cos(PITCH_LIMIT) (-).
+COS_THETA_MIN = math.cos(PITCH_LIMIT)
 
 
 def ssa(angle):
@@ -41,10 +44,11 @@ def check_pitch(theta: float) -> float:
     """Return cos(theta), or raise if the Euler-angle kinematics are singular there."""
     c = math.cos(theta)
     if not abs(c) > COS_THETA_MIN:  # also catches NaN
+        theta = float(theta)
+        deg = f" ({math.degrees(theta):.2f} deg)" if math.isfinite(theta) else ""
         raise KinematicSingularityError(
-            f"Euler-angle kinematics are singular at pitch theta = {theta!r} rad "
-            f"({math.degrees(theta) if math.isfinite(theta) else theta} deg): "
-            "|cos(theta)| must exceed %g" % COS_THETA_MIN)
+            f"Euler-angle kinematics: pitch theta = {theta!r} rad{deg} is beyond the limit of "
+            f"{math.degrees(PITCH_LIMIT):g} deg (singular at +/-90 deg)")
     return c
 
 

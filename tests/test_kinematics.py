@@ -45,7 +45,7 @@ def test_J_dot_matches_finite_differences_along_the_motion(rng):
         np.testing.assert_allclose(J_dot(eta, nu), fd, atol=1e-6)
 
 
-@pytest.mark.parametrize("theta", [math.pi / 2, -math.pi / 2, math.pi / 2 + 1e-9, float("nan")])
+@pytest.mark.parametrize("theta", [math.pi / 2, -math.pi / 2, math.radians(89.5), math.pi / 2 + 1e-9, float("nan")])
 def test_pitch_singularity_is_reported_not_nan(theta):
     eta = np.array([0, 0, 0, 0.1, theta, 0.2])
     for f in (J, J_inv, lambda e: J_dot(e, np.ones(6)), lambda e: eta_dot(e, np.ones(6))):

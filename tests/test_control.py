@@ -1,0 +1,194 @@
+"""The control laws (eq. 13, 28, 29) and the shared force-to-command mapping."""
+import math
+
+import numpy as np
+import pytest
+
+from models import plant
+from models.control import (MBC, PID, SMC, CommandMapping, MBCGains, PIDGains, SMCGains,
+                            controller_class, force_to_command)
+from models.dynamics import VehicleModel
+from models.errors import KinematicSingularityError, ParameterError
+from models.kinematics import J, J_dot, J_inv
+from models.parameters import ActuatorParameters
+
+#: Actuators that are ideal (no lag) and never saturate, for the exactness tests.
+IDEAL = ActuatorParameters(thrust_max=1e12, thrust_time_constant=0.0, surface_max=1e6,
+                           surface_time_constant=0.0, surface_rate_max=1e12)
+
+
+@pytest.fixture(scope="module")
+def ideal_model(flatfish):
+    return VehicleModel.from_parameters(flatfish.replace(actuators=IDEAL))
+
+
+def _state(rng):
+    eta = np.array([rng.uniform(-5, 5), rng.uniform(-2, 2), rng.uniform(-2, 2),
+                    rng.uniform(-0.2, 0.2), rng.uniform(-0.3, 0.3), rng.uniform(-1, 1)])
+    nu = np.array([rng.uniform(0.8, 1.8), *rng.normal(size=5) * [0.1, 0.1, 0.05, 0.05, 0.05]])
+    return eta, nu
+
+
+def _reference(rng):
+    return rng.normal(size=3) * [1, 0.1, 0.3], rng.normal(size=3) * [0.2, 0.05, 0.05], rng.normal(size=3) * 0.02
+
+
+def test_full_mbc_is_an_exact_inverse_of_the_model(ideal_model, rng):
+    # the plant's actuated earth-frame acceleration equals eta_d_ddot + K_D e_dot + K_P e
+    ctrl = MBC(model=ideal_model, form="full")
+    K_P, K_D = np.array(ctrl.gains.K_P), np.array(ctrl.gains.K_D)
+    for _ in range(20):
+        eta, nu = _state(rng)
+        eta_d, eta_d_dot, eta_d_ddot = _reference(rng)
+        out = ctrl.command(eta, nu, eta_d, eta_d_dot, eta_d_ddot)
+        assert not out.saturated.any()
+        tau = ideal_model.control_force(nu[0], out.f)
+        eta_ddot = J(eta) @ ideal_model.acceleration(eta, nu, tau) + J_dot(eta, nu) @ nu
+        v = eta_d_ddot + K_D * out.e_dot + K_P * out.e
+        np.testing.assert_allclose(eta_ddot[[0, 4, 5]], v, rtol=1e-9, atol=1e-9)
+
+
+def test_paper_mbc_cancels_the_actuated_block_exactly(ideal_model, rng):
+    # eq. 11/13: M^a eta_ddot^a + C^a eta_dot^a + D^a eta_dot^a + g^a = B^a f holds with f of eq. 13
+    from models.dynamics import earth_frame_terms
+    ctrl = MBC(model=ideal_model)
+    for _ in range(10):
+        eta, nu = _state(rng)
+        eta_d, eta_d_dot, eta_d_ddot = _reference(rng)
+        out = ctrl.command(eta, nu, eta_d, eta_d_dot, eta_d_ddot)
+        t = earth_frame_terms(ideal_model, eta, nu)
+        a = [0, 4, 5]
+        v = eta_d_ddot + np.array(ctrl.gains.K_D) * out.e_dot + np.array(ctrl.gains.K_P) * out.e
+        expected = t.M_eta[np.ix_(a, a)] @ v + (t.C_eta + t.D_eta)[np.ix_(a, a)] @ t.eta_dot[a] + t.g_eta[a]
+        B_eta_f = (J_inv(eta).T @ ideal_model.control_force(nu[0], out.f))[a]
+        np.testing.assert_allclose(B_eta_f, expected, rtol=1e-9, atol=1e-6)
+
+
+def _closed_loop_error(model, h, t_end, e0):
+    """Simulate the full-form MBC from an initial error; return times and x, theta, psi errors."""
+    ctrl = MBC(model=model, form="full")
+    eta0 = np.array([-e0[0], 0, 0, 0, -e0[1], -e0[2]])
+    x = plant.initial_state(eta0, np.array([1.2, 0, 0, 0, 0, 0]))
+    ts, es = [], []
+    for n in range(round(t_end / h) + 1):
+        t = n * h
+        ref = (np.array([1.2 * t, 0, 0]), np.array([1.2, 0, 0]), np.zeros(3))
+        out = ctrl.command(x[:6], x[6:12], *ref)
+        ts.append(t)
+        es.append(out.e)
+        x = plant.step(model, x, out.f, h)
+    return np.array(ts), np.array(es)
+
+
+def _analytic_error(t, e0, kp, kd):
+    """Solution of e_ddot + kd e_dot + kp e = 0 with e(0) = e0, e_dot(0) = 0 (eq. 15)."""
+    disc = kd * kd - 4 * kp
+    if disc < 0:
+        a, w = -kd / 2, math.sqrt(-disc) / 2
+        return e0 * np.exp(a * t) * (np.cos(w * t) - a / w * np.sin(w * t))
+    if disc == 0:
+        a = -kd / 2
+        return e0 * np.exp(a * t) * (1 - a * t)
+    r1, r2 = (-kd + math.sqrt(disc)) / 2, (-kd - math.sqrt(disc)) / 2
+    return e0 * (r2 * np.exp(r1 * t) - r1 * np.exp(r2 * t)) / (r2 - r1)
+
+
+def test_closed_loop_error_obeys_eq15(ideal_model):
+    e0 = np.array([0.5, 0.05, 0.08])
+    gains = MBCGains()
+    errs = {}
+    for h in (0.01, 0.001):
+        t, e = _closed_loop_error(ideal_model, h, 6.0, e0)
+        ref = np.column_stack([_analytic_error(t, e0[i], gains.K_P[i], gains.K_D[i]) for i in range(3)])
+        errs[h] = np.max(np.abs(e - ref), axis=0) / e0
+    # the command is held over each step (zero-order hold), so the match is first order in h
+    assert np.all(errs[0.01] < 0.06)
+    assert np.all(errs[0.001] < 0.006)
+    assert np.all(errs[0.001] < errs[0.01] / 5)
+
+
+def test_mapping_solves_the_nonlinear_surface_terms(model, rng):
+    for _ in range(10):
+        eta, nu = _state(rng)
+        P = J_inv(eta).T[[0, 4, 5]]
+        target = rng.normal(size=3) * [50, 20, 20]
+        f, f_sat, sat = force_to_command(model, P, target, nu[0], CommandMapping())
+        np.testing.assert_allclose(P @ model.control_force(nu[0], f), target, rtol=1e-9, atol=1e-9)
+
+
+def test_speed_floor_keeps_the_inverse_finite_at_rest(model):
+    out = MBC(model=model).command(np.zeros(6), np.zeros(6), np.array([0, 0.1, 0.1]),
+                                   np.zeros(3), np.zeros(3))
+    assert np.all(np.isfinite(out.f))
+    assert out.saturated[1:].all()  # at rest the surfaces can do nothing: both saturate
+    lim = model.params.actuators.surface_max
+    assert np.all(np.abs(out.f[1:]) == pytest.approx(lim))
+
+
+def test_thrust_is_recomputed_for_the_drag_of_saturated_surfaces(model):
+    eta, nu = np.zeros(6), np.array([1.5, 0, 0, 0, 0, 0])
+    big_turn = (np.array([0.0, 0.0, 0.5]), np.array([1.5, 0.0, 0.0]), np.zeros(3))
+    with_recompute = MBC(model=model).command(eta, nu, *big_turn)
+    without = MBC(model=model, mapping=CommandMapping(recompute_thrust=False)).command(eta, nu, *big_turn)
+    assert with_recompute.saturated[2] and not with_recompute.saturated[0]
+    # the recomputed thrust balances the surge row with the rudder at its limit
+    P = J_inv(eta).T[[0, 4, 5]]
+    surge = P[0] @ model.control_force(1.5, with_recompute.f)
+    assert surge == pytest.approx(with_recompute.target[0], rel=1e-9)
+    assert without.f[0] > with_recompute.f[0]
+
+
+def test_pid_integral_is_forward_euler_of_the_error(model):
+    ctrl = PID(model=model)
+    state = ctrl.initial_state()
+    out = ctrl.command(np.zeros(6), np.array([1, 0, 0, 0, 0, 0.0]), np.array([1.0, 0.1, -0.2]),
+                       np.array([1, 0, 0.0]), np.zeros(3), state)
+    state = ctrl.advance(state, out, 0.01)
+    np.testing.assert_allclose(state, 0.01 * np.array([1.0, 0.1, -0.2]))
+    out2 = ctrl.command(np.zeros(6), np.array([1, 0, 0, 0, 0, 0.0]), np.array([1.0, 0.1, -0.2]),
+                        np.array([1, 0, 0.0]), np.zeros(3), state)
+    np.testing.assert_allclose(out2.target - out.target, np.array(PIDGains().K_I) * state)
+
+
+def test_angle_errors_are_wrapped(model):
+    eta = np.array([0, 0, 0, 0, 0, math.radians(179)])
+    out = PID(model=model).command(eta, np.array([1, 0, 0, 0, 0, 0.0]),
+                                   np.array([0, 0, math.radians(-179)]), np.zeros(3), np.zeros(3))
+    assert out.e[2] == pytest.approx(math.radians(2))
+
+
+def test_smc_with_zero_error_gives_the_feedforward_only(model):
+    eta, nu = np.zeros(6), np.array([1.5, 0, 0, 0, 0, 0])
+    out = SMC(model=model).command(eta, nu, np.zeros(3), np.array([1.5, 0, 0]), np.zeros(3))
+    np.testing.assert_allclose(out.e, 0)
+    # the surge feedforward is the damping at 1.5 m/s: D_eta[x, x] * 1.5
+    assert out.target[0] == pytest.approx(-(model.D_L[0, 0] * 1.5 + model.D_Q[0, 0] * 1.5) * 1.5)
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: MBCGains(K_D=(4.0, 0.05, 10.0)), r"lambda_min\(K_D\) = 0.05 must exceed epsilon"),
+    (lambda: MBCGains(K_P=(16.0, -20.0, 20.0)), r"MBC K_P\[theta\] = -20.0"),
+    (lambda: MBCGains(K_P=(16.0, float("nan"), 20.0)), r"MBC K_P\[theta\] = nan"),
+    (lambda: MBCGains(epsilon=0.0), "MBC epsilon = 0.0"),
+    (lambda: PIDGains(K_P=(0, 1, 1)), r"PID K_P\[x\] = 0.0"),
+    (lambda: PIDGains(K_I=(-1, 0, 0)), r"PID K_I\[x\] = -1.0"),
+    (lambda: SMCGains(phi=0.0), "SMC phi = 0.0"),
+    (lambda: SMCGains(lam=-0.3), "SMC lambda = -0.3"),
+    (lambda: CommandMapping(speed_floor=0.0), "mapping.speed_floor = 0.0"),
+])
+def test_bad_gains_are_refused_naming_the_value(make, match):
+    with pytest.raises(ParameterError, match=match):
+        make()
+
+
+def test_unknown_controller_and_form_are_refused(model):
+    with pytest.raises(ParameterError, match="unknown controller 'lqr'"):
+        controller_class("lqr")
+    with pytest.raises(ParameterError, match="MBC form = 'exact'"):
+        MBC(model=model, form="exact")
+
+
+def test_controller_refuses_the_pitch_singularity(model):
+    with pytest.raises(KinematicSingularityError):
+        MBC(model=model).command(np.array([0, 0, 0, 0, math.pi / 2, 0]), np.ones(6),
+                                 np.zeros(3), np.zeros(3), np.zeros(3))
