@@ -197,6 +197,23 @@ class TrackingController(ABC):
         return ControlOutput(f=f, f_raw=f_raw, saturated=saturated, target=target, e=e, e_dot=e_dot)
 
 
+def _coupling(terms, form: str, vel_a: np.ndarray, eta_dot: np.ndarray) -> np.ndarray:
+    """The (C_eta + D_eta) term of the actuated rows, multiplying the velocity vel_a.
+
+    ``"paper"``: the actuated block only (eq. 11), (C + D)^a vel_a. ``"rows"``: the full
+    actuated rows times the velocity whose actuated part is vel_a and whose non-actuated
+    part (y_dot, z_dot, phi_dot) is the measured one. In the earth frame the coupling of
+    the yaw row with x_dot and with y_dot nearly cancel when the vehicle is turned; the
+    block keeps one and drops the other.
+    """
+    ix = np.ix_(_A, _A)
+    if form == "paper":
+        return (terms.C_eta[ix] + terms.D_eta[ix]) @ vel_a
+    w = eta_dot.copy()
+    w[_A] = vel_a
+    return (terms.C_eta[_A] + terms.D_eta[_A]) @ w
+
+
 def _actuated_rows_JinvT(eta: np.ndarray) -> np.ndarray:
     """S_a J^-T: the actuated rows of J^-T, so that B_eta^a f = S_a J^-T B f (eq. 7)."""
     return J_inv(eta).T[_A]
@@ -229,7 +246,8 @@ class MBC(TrackingController):
 
     ``form = "paper"``: the actuated rows/columns of the earth-frame terms of eq. 6-7
     (eq. 11 neglects the coupling with the non-actuated states), mapped through
-    B_eta^a. ``form = "full"``: an exact inverse of the full 6-DOF model for the
+    B_eta^a. ``form = "rows"``: the C and D terms use the full actuated rows, with the
+    measured non-actuated velocities (see :func:`_coupling`). ``form = "full"``: an exact inverse of the full 6-DOF model for the
     actuated accelerations (collocated partial feedback linearisation): the command makes
     ``(J nu_dot + J_dot nu)^a = eta_d_ddot + K_D e_dot + K_P e`` hold exactly for the
     controller's model, so the error obeys eq. 15 when the model is exact.
@@ -244,8 +262,8 @@ class MBC(TrackingController):
     name: ClassVar[str] = "mbc"
 
     def __post_init__(self) -> None:
-        if self.form not in ("paper", "full"):
-            raise ParameterError(f"MBC form = {self.form!r}: must be 'paper' or 'full'")
+        if self.form not in ("paper", "rows", "full"):
+            raise ParameterError(f"MBC form = {self.form!r}: must be 'paper', 'rows' or 'full'")
         if self.damping_velocity not in ("measured", "desired"):
             raise ParameterError(f"MBC damping_velocity = {self.damping_velocity!r}: "
                                  "must be 'measured' or 'desired'")
@@ -265,8 +283,7 @@ class MBC(TrackingController):
             return JMinv[_A], target
         terms = earth_frame_terms(m, eta, nu)
         vel = eta_dot[_A] if self.damping_velocity == "measured" else eta_d_dot
-        ix = np.ix_(_A, _A)
-        target = (terms.M_eta[ix] @ v + (terms.C_eta[ix] + terms.D_eta[ix]) @ vel
+        target = (terms.M_eta[np.ix_(_A, _A)] @ v + _coupling(terms, self.form, vel, eta_dot)
                   + terms.g_eta[_A])
         return terms.J_inv.T[_A], target
 
@@ -335,11 +352,17 @@ class SMC(TrackingController):
     Lambda = M eta_r_ddot - C eta_r_dot - D eta_r_dot, has signs that no single error
     convention makes consistent; this is the standard form with the paper's terms (no
     restoring term, as in the paper's Lambda). M^a, C^a, D^a as in the MBC's paper form,
-    evaluated at the measured velocity.
+    evaluated at the measured velocity. ``form`` as for the MBC: ``"paper"`` (the actuated
+    block) or ``"rows"`` (full actuated rows of C and D, see :func:`_coupling`).
     """
 
     gains: SMCGains = field(default_factory=SMCGains)
+    form: str = "paper"
     name: ClassVar[str] = "smc"
+
+    def __post_init__(self) -> None:
+        if self.form not in ("paper", "rows"):
+            raise ParameterError(f"SMC form = {self.form!r}: must be 'paper' or 'rows'")
 
     def law(self, eta, nu, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
         g = self.gains
@@ -347,8 +370,7 @@ class SMC(TrackingController):
         r_dot = eta_d_dot + g.lam * e
         r_ddot = eta_d_ddot + g.lam * e_dot
         terms = earth_frame_terms(self.model, eta, nu)
-        ix = np.ix_(_A, _A)
-        target = (terms.M_eta[ix] @ r_ddot + (terms.C_eta[ix] + terms.D_eta[ix]) @ r_dot
+        target = (terms.M_eta[np.ix_(_A, _A)] @ r_ddot + _coupling(terms, self.form, r_dot, eta_dot)
                   + np.asarray(g.K_s) * s + np.asarray(g.K) * np.clip(s / g.phi, -1.0, 1.0))
         return terms.J_inv.T[_A], target
 

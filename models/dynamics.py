@@ -83,6 +83,7 @@ class VehicleModel:
     M_A: np.ndarray      #: added mass matrix, symmetric
     M: np.ndarray        #: M_RB + M_A (eq. 2)
     M_inv: np.ndarray    #: M^-1
+    M_A_C: np.ndarray    #: the added mass that C_A is built from (zero if the set excludes C_A)
     D_L: np.ndarray      #: linear derivatives per unit speed: D(nu) contains -U D_L
     D_Q: np.ndarray      #: quadratic terms: D(nu)_ij contains -D_Q_ij |nu_j|
     C_lin: np.ndarray    #: 6x2 linear surface coefficients (per u|u|)
@@ -135,7 +136,8 @@ class VehicleModel:
             target = C_lin if not quad else (C_even if i == 0 else C_odd)
             target[i, s] += value
         return cls(params=p, M_RB=_readonly(M_RB), M_A=_readonly(M_A), M=_readonly(M),
-                   M_inv=_readonly(np.linalg.inv(M)), D_L=_readonly(D_L), D_Q=_readonly(D_Q),
+                   M_inv=_readonly(np.linalg.inv(M)),
+                   M_A_C=_readonly(M_A if p.added_mass_coriolis else np.zeros((6, 6))), D_L=_readonly(D_L), D_Q=_readonly(D_Q),
                    C_lin=_readonly(C_lin), C_odd=_readonly(C_odd), C_even=_readonly(C_even))
 
     # ------------------------------------------------------------------ terms
@@ -173,7 +175,7 @@ class VehicleModel:
 
     def coriolis_matrix(self, nu: np.ndarray, nu_r: np.ndarray | None = None) -> np.ndarray:
         """C(nu) = C_RB(nu) + C_A(nu_r) (eq. 2; nu_r = nu without current)."""
-        return m2c(self.M_RB, nu) + m2c(self.M_A, nu if nu_r is None else nu_r)
+        return m2c(self.M_RB, nu) + m2c(self.M_A_C, nu if nu_r is None else nu_r)
 
     def control_force(self, u_r: float, f: np.ndarray) -> np.ndarray:
         """tau from f = [T, delta_s, delta_r] at surge speed u_r (the paper's B f, eq. 1)."""
@@ -201,7 +203,7 @@ class VehicleModel:
         """
         if v_c_e is None:
             nu_r = nu
-            rhs = tau - coriolis_force(self.M, nu)
+            rhs = tau - coriolis_force(self.M_RB + self.M_A_C, nu)
         else:
             R = Rzyx(eta[3], eta[4], eta[5])
             v_c_b = R.T @ v_c_e
@@ -209,7 +211,7 @@ class VehicleModel:
             nu_r[:3] -= v_c_b
             nu_c_dot = np.zeros(6)
             nu_c_dot[:3] = -cross(nu[3:], v_c_b)
-            rhs = (tau - coriolis_force(self.M_RB, nu) - coriolis_force(self.M_A, nu_r)
+            rhs = (tau - coriolis_force(self.M_RB, nu) - coriolis_force(self.M_A_C, nu_r)
                    + self.M_A @ nu_c_dot)
         rhs -= self.damping_force(nu_r) + self.restoring_force(eta)
         return self.M_inv @ rhs

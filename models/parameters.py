@@ -148,6 +148,9 @@ class VehicleParameters:
     quadratic: Mapping[str, float]
     control: Mapping[str, float]
     actuators: ActuatorParameters = ActuatorParameters()
+    #: include C_A(nu_r) (Munk moments) in C(nu) (eq. 2). False models a set whose
+    #: measured (PMM) derivatives already contain the ideal-fluid terms.
+    added_mass_coriolis: bool = True
     sources: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -171,6 +174,9 @@ class VehicleParameters:
                 parse_coefficient_name(group, name)
                 _finite(f"hydrodynamics.{group}.{name}", value)
             object.__setattr__(self, group, MappingProxyType(dict(coeffs)))
+        if not isinstance(self.added_mass_coriolis, bool):
+            raise ParameterError(f"hydrodynamics.added_mass_coriolis = {self.added_mass_coriolis!r}: "
+                                 "must be true or false")
         object.__setattr__(self, "sources", MappingProxyType(dict(self.sources)))
 
     @property
@@ -277,7 +283,7 @@ def parse_vehicle(doc: Mapping[str, Any], origin: str = "<parameters>") -> Vehic
     system = hydro.get("system")
     if system not in ("prime", "dimensional"):
         raise ParameterError(f"{origin}: hydrodynamics.system = {system!r}: must be 'prime' or 'dimensional'")
-    unknown_groups = set(hydro) - {"system", *HYDRO_GROUPS}
+    unknown_groups = set(hydro) - {"system", "added_mass_coriolis", *HYDRO_GROUPS}
     if unknown_groups:
         raise ParameterError(f"{origin}: hydrodynamics: unknown group(s) {sorted(unknown_groups)}")
     groups: dict[str, dict[str, float]] = {}
@@ -312,6 +318,7 @@ def parse_vehicle(doc: Mapping[str, Any], origin: str = "<parameters>") -> Vehic
             name=name, rho=rho, g=g, m=m, L=L, r_G=r_G, r_B=r_B,
             I_g=((Ix, -Ixy, -Ixz), (-Ixy, Iy, -Iyz), (-Ixz, -Iyz, Iz)),
             B=(m + excess) * g, actuators=ActuatorParameters(**act),
+            added_mass_coriolis=hydro.get("added_mass_coriolis", True),
             sources=sources, **groups)
     except ParameterError as exc:
         raise ParameterError(f"{origin}: {exc}") from None

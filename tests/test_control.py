@@ -192,3 +192,32 @@ def test_controller_refuses_the_pitch_singularity(model):
     with pytest.raises(KinematicSingularityError):
         MBC(model=model).command(np.array([0, 0, 0, 0, math.pi / 2, 0]), np.ones(6),
                                  np.zeros(3), np.zeros(3), np.zeros(3))
+
+
+def test_rows_form_equals_paper_form_without_non_actuated_motion(model):
+    # straight and level: y_dot = z_dot = phi_dot = 0, so the dropped columns contribute nothing
+    eta, nu = np.zeros(6), np.array([1.5, 0, 0, 0, 0.01, 0.02])
+    ref = (np.array([0.1, 0.02, 0.03]), np.array([1.5, 0, 0]), np.zeros(3))
+    for cls in (MBC, SMC):
+        a = cls(model=model, form="paper").command(eta, nu, *ref)
+        b = cls(model=model, form="rows").command(eta, nu, *ref)
+        np.testing.assert_allclose(a.target, b.target, rtol=1e-12)
+
+
+def test_rows_form_keeps_the_coupling_with_the_measured_sway(model):
+    # heading 11 deg: y_dot = u sin(psi); the yaw row's x_dot and y_dot couplings nearly cancel
+    eta = np.array([0, 0, 0, 0, 0, math.radians(11)])
+    nu = np.array([1.5, -0.03, 0, 0, 0, 0.07])
+    ref = (np.array([0, 0, math.radians(9)]), np.array([1.5, 0, 0.02]), np.zeros(3))
+    from models.dynamics import earth_frame_terms
+    t = earth_frame_terms(model, eta, nu)
+    rows = SMC(model=model, form="rows").command(eta, nu, *ref)
+    paper = SMC(model=model, form="paper").command(eta, nu, *ref)
+    dropped = (t.C_eta + t.D_eta)[5, [1, 2, 3]] @ t.eta_dot[[1, 2, 3]]
+    assert rows.target[2] - paper.target[2] == pytest.approx(dropped, rel=1e-9)
+    assert abs(dropped) > 100  # N m: large against the SMC's yaw stiffness of ~570 N m/rad
+
+
+def test_unknown_smc_form_is_refused(model):
+    with pytest.raises(ParameterError, match="SMC form = 'full'"):
+        SMC(model=model, form="full")
