@@ -100,18 +100,33 @@ def initial_deviation() -> np.ndarray:
     return np.zeros(N_GAUSS_MARKOV)
 
 
+def draw(rng: np.random.Generator) -> np.ndarray:
+    """The random numbers of one step: 6 uniforms on [-1, 1), then 3 standard normals."""
+    return np.concatenate((rng.uniform(-1.0, 1.0, N_DISTURBANCE),
+                           rng.standard_normal(N_GAUSS_MARKOV)))
+
+
+def environment(p: CurrentParameters, deviation: np.ndarray, draws: np.ndarray) -> EnvironmentSample:
+    """Current (with its Gauss-Markov deviations) and disturbance of one step."""
+    V = max(p.V_c + deviation[0], 0.0)
+    v_c_e = current_velocity(V, p.alpha + deviation[1], p.beta + deviation[2])
+    tau_d = np.concatenate((p.force_amplitude * draws[:3], p.moment_amplitude * draws[3:6]))
+    return EnvironmentSample(v_c_e=v_c_e, tau_d=tau_d)
+
+
+def advance(p: CurrentParameters, deviation: np.ndarray, draws: np.ndarray, h: float) -> np.ndarray:
+    """Gauss-Markov deviations one step of length h later (exact discretisation)."""
+    phi = math.exp(-h / p.time_constant)
+    sigma = np.array([p.sigma_V, p.sigma_alpha, p.sigma_beta])
+    return phi * deviation + sigma * math.sqrt(1.0 - phi * phi) * draws[N_DISTURBANCE:]
+
+
 def sample(p: CurrentParameters, deviation: np.ndarray, rng: np.random.Generator,
            h: float) -> tuple[EnvironmentSample, np.ndarray]:
     """The environment over [t_n, t_n + h] and the deviations at t_n + h.
 
-    ``deviation`` is not modified; ``rng`` advances by 9 draws (it is the caller's
-    stream of random numbers, passed explicitly).
+    ``deviation`` is not modified; ``rng`` advances by one :func:`draw` (it is the
+    caller's stream of random numbers, passed explicitly).
     """
-    V = max(p.V_c + deviation[0], 0.0)
-    v_c_e = current_velocity(V, p.alpha + deviation[1], p.beta + deviation[2])
-    draws = rng.uniform(-1.0, 1.0, N_DISTURBANCE)
-    tau_d = np.concatenate((p.force_amplitude * draws[:3], p.moment_amplitude * draws[3:]))
-    phi = math.exp(-h / p.time_constant)
-    sigma = np.array([p.sigma_V, p.sigma_alpha, p.sigma_beta])
-    new_deviation = phi * deviation + sigma * math.sqrt(1.0 - phi * phi) * rng.standard_normal(N_GAUSS_MARKOV)
-    return EnvironmentSample(v_c_e=v_c_e, tau_d=tau_d), new_deviation
+    draws = draw(rng)
+    return environment(p, deviation, draws), advance(p, deviation, draws, h)

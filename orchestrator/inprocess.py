@@ -56,7 +56,7 @@ SIGNALS: tuple[Signal, ...] = (
     + tuple(Signal(f"path.{d}", "m") for d in ("x", "y", "z"))
     + tuple(Signal(f"current.{d}", "m/s") for d in ("u", "v", "w"))
     + tuple(Signal(f"disturbance.{d}", u) for d, u in zip("XYZKMN", ("N",) * 3 + ("N.m",) * 3))
-    + tuple(Signal(f"saturated.{c}", "1") for c in _CMD)
+    + tuple(Signal(f"saturation.{c}", "") for c in _CMD)
 )
 
 

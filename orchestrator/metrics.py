@@ -77,7 +77,7 @@ def summarize(series: TimeSeries) -> dict[str, object]:
     cruise_metrics = {d: dof_metrics(errors[d][cruise]) for d in DOFS}
     within = {d: bool(cruise.any() and cruise_metrics[d]["max_abs"] <= limit_of(d)) for d in DOFS}
     applied = slice(0, max(series.rows - 1, 0))  # the last row's command is not applied
-    saturation = {c: float(100.0 * np.mean(series[f"saturated.{c}"][applied])) if series.rows > 1 else 0.0
+    saturation = {c: float(100.0 * np.mean(series[f"saturation.{c}"][applied])) if series.rows > 1 else 0.0
                   for c in ("thrust", "stern", "rudder")}
     return {
         "metrics": metrics,

@@ -1,0 +1,71 @@
+"""OceanCurrent FMU: current velocity and white disturbances (models.current, SPEC 4)."""
+from __future__ import annotations
+
+import numpy as np
+
+from fmus.support import AuvSlave, Var, vector
+from models import current
+from models.current import CurrentParameters
+
+_FIELDS = (("V_c", "mean current speed", "m/s"), ("alpha", "angle of attack of the current", "rad"),
+           ("beta", "side-slip angle of the current", "rad"),
+           ("sigma_V", "stationary std of the Gauss-Markov speed deviation", "m/s"),
+           ("sigma_alpha", "stationary std of the alpha deviation", "rad"),
+           ("sigma_beta", "stationary std of the beta deviation", "rad"),
+           ("time_constant", "Gauss-Markov time constant", "s"),
+           ("force_amplitude", "bound of each white disturbance force (uniform)", "N"),
+           ("moment_amplitude", "bound of each white disturbance moment (uniform)", "N.m"))
+_DEFAULT = CurrentParameters()
+
+
+class OceanCurrent(AuvSlave):
+    """Earth-frame current (eq. 30-31) with optional Gauss-Markov variation, and white
+    body-frame disturbances drawn once per communication step from a seeded generator.
+
+    The output after doStep(t, h) is what acts over [t + h, t + 2h]; the output at the
+    start time, drawn at initialisation, acts over the first step.
+    """
+
+    description = "Ocean current (Santhakumar & Asokan eq. 30-31) and white disturbance forces"
+    PARAMETERS = tuple(Var(name, "parameter", text, getattr(_DEFAULT, name), unit)
+                       for name, text, unit in _FIELDS) + (
+        Var("seed", "parameter", "seed of the PCG64 random generator", 0, type="Integer"),)
+    INPUTS = ()
+    OUTPUTS = (vector("current", ("u", "v", "w"), "output", "m/s", "ocean current velocity, earth frame")
+               + vector("disturbance", ("X", "Y", "Z"), "output", "N", "disturbance force, body frame")
+               + vector("disturbance", ("K", "M", "N"), "output", "N.m", "disturbance moment, body frame"))
+
+    def configure(self, p):
+        self.params = CurrentParameters(**{name: float(p[name]) for name, _, _ in _FIELDS},
+                                        seed=int(p["seed"]))
+
+    def _outputs(self):
+        env = current.environment(self.params, self.deviation, self.draws)
+        return np.concatenate((env.v_c_e, env.tau_d))
+
+    def initial_outputs(self, inputs):
+        self.configure(self.parameters())
+        draws = current.draw(current.make_generator(self.params))
+        env = current.environment(self.params, current.initial_deviation(), draws)
+        return np.concatenate((env.v_c_e, env.tau_d))
+
+    def start(self, inputs):
+        self.rng = current.make_generator(self.params)
+        self.deviation = current.initial_deviation()
+        self.draws = current.draw(self.rng)
+        return self._outputs()
+
+    def step(self, t_next, h, inputs):
+        self.deviation = current.advance(self.params, self.deviation, self.draws, h)
+        self.draws = current.draw(self.rng)
+        return self._outputs()
+
+    def get_state(self):
+        return {"rng": self.rng.bit_generator.state, "deviation": self.deviation.tolist(),
+                "draws": self.draws.tolist()}
+
+    def set_state(self, state):
+        self.rng = current.make_generator(self.params)
+        self.rng.bit_generator.state = state["rng"]
+        self.deviation = np.array(state["deviation"])
+        self.draws = np.array(state["draws"])

@@ -1,0 +1,78 @@
+"""Vehicle FMU: the 6-DOF plant (models.plant) with its actuators (SPEC 2, 3)."""
+from __future__ import annotations
+
+import numpy as np
+
+from fmus.support import (CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, AuvSlave, Var, vector)
+from models import plant
+from models.dynamics import VehicleModel
+from models.parameters import ActuatorParameters, load_vehicle
+
+_ACT = ActuatorParameters()
+
+
+class Vehicle(AuvSlave):
+    """Under-actuated AUV plant: RK4 over each step, commands, current and disturbance held."""
+
+    description = ("6-DOF AUV plant (Santhakumar & Asokan; Fossen 2011): RK4 at the communication "
+                   "step, actuator lag, rate limit and saturation, ocean current through nu_r")
+    PARAMETERS = (
+        Var("vehicle", "parameter", "parameter set: a name under models/data (flatfish) or a TOML path",
+            "flatfish", type="String"),
+        Var("buoyancy_excess_mass", "parameter", "B = (m + this) g; 5 kg is the paper's B = 14391.27 N",
+            0.0, "kg"),
+        Var("added_mass_coriolis", "parameter", "include C_A(nu_r) (Munk moments) in C(nu)",
+            True, type="Boolean"),
+        Var("actuators.thrust_max", "parameter", "thrust saturation", _ACT.thrust_max, "N"),
+        Var("actuators.thrust_time_constant", "parameter", "thrust lag (0: ideal)",
+            _ACT.thrust_time_constant, "s"),
+        Var("actuators.surface_max", "parameter", "stern and rudder saturation", _ACT.surface_max, "rad"),
+        Var("actuators.surface_time_constant", "parameter", "stern and rudder lag (0: ideal)",
+            _ACT.surface_time_constant, "s"),
+        Var("actuators.surface_rate_max", "parameter", "stern and rudder rate limit",
+            _ACT.surface_rate_max, "rad/s"),
+    ) + vector("eta0", ETA, "parameter", ETA_UNITS, "initial earth-fixed position and attitude") \
+      + vector("nu0", NU, "parameter", NU_UNITS, "initial body velocity")
+    INPUTS = (
+        vector("cmd", CMD, "input", CMD_UNITS, "commanded thrust and control-surface angles")
+        + vector("current", ("u", "v", "w"), "input", "m/s", "ocean current velocity, earth frame")
+        + vector("disturbance", ("X", "Y", "Z"), "input", "N", "disturbance force, body frame")
+        + vector("disturbance", ("K", "M", "N"), "input", "N.m", "disturbance moment, body frame")
+    )
+    OUTPUTS = (
+        vector("eta", ETA, "output", ETA_UNITS, "earth-fixed position and Euler angles")
+        + vector("nu", NU, "output", NU_UNITS, "body-fixed linear and angular velocity")
+        + vector("eta_dot", ETA, "output", tuple(u + "/s" for u in ETA_UNITS), "earth-frame velocity J(eta) nu")
+        + vector("act", CMD, "output", CMD_UNITS, "actuator states (actual thrust and angles)")
+    )
+
+    def configure(self, p):
+        params = load_vehicle(p["vehicle"]).with_buoyancy_excess(float(p["buoyancy_excess_mass"]))
+        actuators = ActuatorParameters(**{k: float(p[f"actuators.{k}"]) for k in (
+            "thrust_max", "thrust_time_constant", "surface_max", "surface_time_constant",
+            "surface_rate_max")})
+        params = params.replace(actuators=actuators, added_mass_coriolis=bool(p["added_mass_coriolis"]))
+        self.model = VehicleModel.from_parameters(params)
+        self.x0 = plant.initial_state(np.array([p[f"eta0.{c}"] for c in ETA]),
+                                      np.array([p[f"nu0.{c}"] for c in NU]))
+
+    def _outputs(self, x):
+        return np.concatenate((x[:12], plant.outputs_eta_dot(x), x[plant.ACT]))
+
+    def initial_outputs(self, inputs):
+        self.configure(self.parameters())
+        return self._outputs(self.x0)
+
+    def start(self, inputs):
+        self.x = self.x0
+        return self._outputs(self.x)
+
+    def step(self, t_next, h, inputs):
+        self.x = plant.step(self.model, self.x, inputs[0:3], h, inputs[3:6], inputs[6:12])
+        return self._outputs(self.x)
+
+    def get_state(self):
+        return {"x": self.x.tolist()}
+
+    def set_state(self, state):
+        self.x = np.array(state["x"])

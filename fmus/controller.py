@@ -1,0 +1,114 @@
+"""What the three controller FMUs share: the interface and the controller's model (SPEC 2, 6).
+
+The three have identical inputs and outputs, so swapping one for another is a change of
+one FMU file. The controller's own model of the vehicle (the plant's parameter set by
+default, with optional mismatch factors) defines the force-to-command mapping and the
+saturation limits.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, AuvSlave, Var,
+                          vector)
+from models.control import CommandMapping
+from models.dynamics import VehicleModel
+from models.parameters import load_vehicle
+
+_MAP = CommandMapping()
+_LIMITS = load_vehicle("flatfish").actuators
+
+COMMON_PARAMETERS = (
+    Var("model.vehicle", "parameter", "the controller's parameter set (name or TOML path)", "flatfish",
+        type="String"),
+    Var("model.buoyancy_excess_mass", "parameter", "buoyancy of the controller's model: B = (m + this) g",
+        0.0, "kg"),
+    Var("model.added_mass_coriolis", "parameter", "the controller's model includes C_A(nu)", True,
+        type="Boolean"),
+    Var("model.added_mass_scale", "parameter", "mismatch factor on the model's added mass", 1.0),
+    Var("model.damping_scale", "parameter", "mismatch factor on the model's damping", 1.0),
+    Var("model.control_scale", "parameter", "mismatch factor on the model's control-surface terms", 1.0),
+    Var("limits.thrust_max", "parameter", "command saturation of thrust", _LIMITS.thrust_max, "N"),
+    Var("limits.surface_max", "parameter", "command saturation of the surface angles",
+        _LIMITS.surface_max, "rad"),
+    Var("mapping.speed_floor", "parameter", "surface effectiveness u|u| floored at this speed",
+        _MAP.speed_floor, "m/s"),
+    Var("mapping.recompute_thrust", "parameter", "re-solve thrust for the drag of saturated surfaces",
+        _MAP.recompute_thrust, type="Boolean"),
+)
+
+INPUTS = (
+    vector("eta", ETA, "input", ETA_UNITS, "measured earth-fixed position and attitude")
+    + vector("nu", NU, "input", NU_UNITS, "measured body velocity")
+    + vector("ref", ACTUATED, "input", ("m", "rad", "rad"), "reference of the actuated states")
+    + vector("ref_dot", ACTUATED, "input", ("m/s", "rad/s", "rad/s"), "first time derivative of ref")
+    + vector("ref_ddot", ACTUATED, "input", ("m/s2", "rad/s2", "rad/s2"), "second time derivative of ref")
+)
+
+OUTPUTS = (
+    vector("cmd", CMD, "output", CMD_UNITS, "commanded thrust and control-surface angles (saturated)")
+    + vector("saturation", CMD, "output", (None, None, None), "1 where the command hit its limit, else 0")
+)
+
+
+class ControllerSlave(AuvSlave):
+    """A tracking controller FMU; subclasses add their gains and build the law."""
+
+    INITIAL_DEPENDS_ON_INPUTS = True
+    INPUTS = INPUTS
+    OUTPUTS = OUTPUTS
+
+    def build_law(self, model: VehicleModel, mapping: CommandMapping, p: dict):  # pragma: no cover
+        raise NotImplementedError
+
+    def configure(self, p):
+        params = load_vehicle(p["model.vehicle"]).with_buoyancy_excess(float(p["model.buoyancy_excess_mass"]))
+        params = params.scaled(added_mass=float(p["model.added_mass_scale"]),
+                               damping=float(p["model.damping_scale"]),
+                               control=float(p["model.control_scale"]))
+        params = params.replace(
+            added_mass_coriolis=bool(p["model.added_mass_coriolis"]),
+            actuators=params.actuators.__class__(
+                thrust_max=float(p["limits.thrust_max"]), surface_max=float(p["limits.surface_max"]),
+                thrust_time_constant=params.actuators.thrust_time_constant,
+                surface_time_constant=params.actuators.surface_time_constant,
+                surface_rate_max=params.actuators.surface_rate_max))
+        mapping = CommandMapping(speed_floor=float(p["mapping.speed_floor"]),
+                                 recompute_thrust=bool(p["mapping.recompute_thrust"]))
+        self.law = self.build_law(VehicleModel.from_parameters(params), mapping, p)
+
+    def _evaluate(self, inputs, state):
+        out = self.law.command(inputs[0:6], inputs[6:12], inputs[12:15], inputs[15:18], inputs[18:21], state)
+        return out, np.concatenate((out.f, out.saturated.astype(float)))
+
+    def initial_outputs(self, inputs):
+        self.configure(self.parameters())
+        return self._evaluate(inputs, self.law.initial_state())[1]
+
+    def start(self, inputs):
+        self.state = self.law.initial_state()
+        self.out, y = self._evaluate(inputs, self.state)
+        return y
+
+    def step(self, t_next, h, inputs):
+        self.state = self.law.advance(self.state, self.out, h)
+        self.out, y = self._evaluate(inputs, self.state)
+        return y
+
+    def get_state(self):
+        o = self.out
+        return {"state": self.state.tolist(), "out": {k: getattr(o, k).tolist() for k in (
+            "f", "f_raw", "saturated", "target", "e", "e_dot")}}
+
+    def set_state(self, state):
+        from models.control import ControlOutput
+        self.state = np.array(state["state"])
+        o = state["out"]
+        self.out = ControlOutput(f=np.array(o["f"]), f_raw=np.array(o["f_raw"]),
+                                 saturated=np.array(o["saturated"], dtype=bool),
+                                 target=np.array(o["target"]), e=np.array(o["e"]), e_dot=np.array(o["e_dot"]))
+
+
+def gain_vector(p: dict, name: str) -> tuple[float, float, float]:
+    """The three diagonal values ``name.x``, ``name.theta``, ``name.psi``."""
+    return tuple(float(p[f"{name}.{c}"]) for c in ACTUATED)

@@ -1,0 +1,356 @@
+"""What every FMU of the project shares: variable declarations with units, storage,
+error handling, FMU state and a conformant modelDescription (SPEC 2).
+
+A slave declares its variables as :class:`Var` tuples (``PARAMETERS``, ``INPUTS``,
+``OUTPUTS``) and implements four hooks that call ``models``:
+
+``configure(params)``
+    check the parameter values and build the model objects (raise ``ValueError`` with a
+    message naming the variable and value to refuse them);
+``initial_outputs(inputs)``
+    the outputs at the start time from the parameters and the current inputs;
+    called whenever outputs are read in Initialization Mode, so it must not change state;
+``start(inputs)``
+    set the internal state at the end of Initialization Mode; returns the outputs;
+``step(t_next, h, inputs)``
+    advance over one communication step; returns the outputs at ``t_next``;
+and ``get_state``/``set_state`` for everything that is not a variable.
+
+Timing: an output read after ``doStep(t, h)`` is the value at ``t + h``. Outputs are
+computed in ``do_step`` only, so they do not depend directly on the inputs during
+stepping (``<Outputs>`` lists no dependencies); in Initialization Mode they are
+calculated from the parameters and inputs (``<InitialUnknowns>``).
+
+Errors: a Python exception never leaves an FMI call. A bad parameter is logged with
+status error at the end of Initialization Mode (PythonFMU cannot return an error
+status from an initialization call) and every later ``doStep`` returns discard; a
+non-finite input or a failing step is logged with status error and ``doStep`` returns
+discard. The message always names the variable and the value.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Sequence
+from xml.etree.ElementTree import Element, SubElement
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+#: Unit definitions: name -> (SI base-unit exponents, display unit, factor to display).
+UNITS: dict[str, tuple[dict[str, int], str | None, float]] = {
+    "m": ({"m": 1}, None, 1.0),
+    "m/s": ({"m": 1, "s": -1}, None, 1.0),
+    "m/s2": ({"m": 1, "s": -2}, None, 1.0),
+    "rad": ({"rad": 1}, "deg", 180.0 / math.pi),
+    "rad/s": ({"rad": 1, "s": -1}, "deg/s", 180.0 / math.pi),
+    "rad/s2": ({"rad": 1, "s": -2}, "deg/s2", 180.0 / math.pi),
+    "N": ({"kg": 1, "m": 1, "s": -2}, None, 1.0),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, None, 1.0),
+    "s": ({"s": 1}, None, 1.0),
+    "kg": ({"kg": 1}, None, 1.0),
+    "1/s": ({"s": -1}, None, 1.0),
+    "1/s2": ({"s": -2}, None, 1.0),
+    "N.s/m": ({"kg": 1, "s": -1}, None, 1.0),
+    "N/m": ({"kg": 1, "s": -2}, None, 1.0),
+    "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, None, 1.0),
+    "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, None, 1.0),
+    "N/(m.s)": ({"kg": 1, "s": -3}, None, 1.0),
+    "N.m/(rad.s)": ({"kg": 1, "m": 2, "s": -3, "rad": -1}, None, 1.0),
+}
+
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
+              "output": Fmi2Causality.output}
+
+#: Relative tolerance within which t + h is snapped to the step-index grid (-).
+GRID_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class Var:
+    """One FMU variable: structured name, causality, type, unit, start value, description."""
+
+    name: str
+    causality: str
+    description: str
+    start: Any = 0.0
+    unit: str | None = None
+    type: str = "Real"
+
+    def __post_init__(self) -> None:
+        if self.causality not in _CAUSALITY:
+            raise ValueError(f"{self.name}: unknown causality {self.causality!r}")
+        if self.type not in _TYPES:
+            raise ValueError(f"{self.name}: unknown type {self.type!r}")
+        if self.unit is not None and self.unit not in UNITS:
+            raise ValueError(f"{self.name}: unit {self.unit!r} has no definition")
+
+
+def vector(prefix: str, components: Sequence[str], causality: str, units: Sequence[str] | str,
+           description: str, starts: Sequence[float] | None = None) -> tuple[Var, ...]:
+    """Variables ``prefix.c`` for each component c (e.g. ``eta.x`` ... ``eta.psi``)."""
+    if isinstance(units, str):
+        units = [units] * len(components)
+    starts = [0.0] * len(components) if starts is None else starts
+    return tuple(Var(f"{prefix}.{c}", causality, f"{description}: {c}", float(s), u)
+                 for c, u, s in zip(components, units, starts))
+
+
+ETA = ("x", "y", "z", "phi", "theta", "psi")
+NU = ("u", "v", "w", "p", "q", "r")
+ETA_UNITS = ("m", "m", "m", "rad", "rad", "rad")
+NU_UNITS = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
+CMD = ("thrust", "stern", "rudder")
+CMD_UNITS = ("N", "rad", "rad")
+ACTUATED = ("x", "theta", "psi")
+
+
+def source_hash(folder: Path) -> str:
+    """SHA-256 over the .py and .toml files of a package folder (names and contents)."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(folder).rglob("*")):
+        if path.suffix in (".py", ".toml") and "__pycache__" not in path.parts:
+            digest.update(path.relative_to(folder).as_posix().encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+class AuvSlave(Fmi2Slave):
+    """Base class of the project's FMUs (see the module docstring)."""
+
+    PARAMETERS: ClassVar[tuple[Var, ...]] = ()
+    INPUTS: ClassVar[tuple[Var, ...]] = ()
+    OUTPUTS: ClassVar[tuple[Var, ...]] = ()
+    #: Outputs whose Initialization Mode value depends on the inputs.
+    INITIAL_DEPENDS_ON_INPUTS: ClassVar[bool] = False
+    description: ClassVar[str] = ""
+    author = "auv-cosim"
+    license = "MIT"
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self._decl = self.PARAMETERS + self.INPUTS + self.OUTPUTS
+        self._by_name = {v.name: i for i, v in enumerate(self._decl)}
+        self._real = np.zeros(len(self._decl))
+        self._other: dict[int, Any] = {}
+        for vr, var in enumerate(self._decl):
+            if var.type == "Real":
+                self._real[vr] = float(var.start)
+            else:
+                self._other[vr] = var.start
+            self.register_variable(self._scalar(var), nested=False)
+        n_par, n_in = len(self.PARAMETERS), len(self.INPUTS)
+        self._in = slice(n_par, n_par + n_in)
+        self._out = slice(n_par + n_in, len(self._decl))
+        self._init_mode = False
+        self._started = False
+        self._failed: str | None = None
+
+    # ------------------------------------------------------------------ declarations
+    def _scalar(self, var: Var):
+        kwargs: dict[str, Any] = dict(causality=_CAUSALITY[var.causality], description=var.description,
+                                      getter=lambda: None, setter=lambda value: None)
+        if var.causality == "parameter":
+            kwargs["variability"] = Fmi2Variability.fixed
+        elif var.type == "Real":
+            kwargs["variability"] = Fmi2Variability.continuous
+        else:
+            kwargs["variability"] = Fmi2Variability.discrete
+        if var.causality == "output":
+            kwargs["initial"] = Fmi2Initial.calculated
+        else:
+            kwargs["start"] = var.start
+        return _TYPES[var.type](var.name, **kwargs)
+
+    def to_xml(self, model_options: dict[str, str] = None) -> Element:  # noqa: B006 (PythonFMU API)
+        """PythonFMU's description plus units, initial unknowns and output dependencies."""
+        root = super().to_xml(model_options or {})
+        if self.description:
+            root.set("description", self.description)
+        used = sorted({v.unit for v in self._decl if v.unit})
+        units = Element("UnitDefinitions")
+        for name in used:
+            exponents, display, factor = UNITS[name]
+            unit = SubElement(units, "Unit", name=name)
+            SubElement(unit, "BaseUnit", {k: str(e) for k, e in exponents.items()})
+            if display:
+                SubElement(unit, "DisplayUnit", name=display, factor=repr(factor))
+        position = list(root).index(root.find("CoSimulation")) + 1
+        root.insert(position, units)
+        for sv in root.find("ModelVariables"):
+            var = self._decl[int(sv.get("valueReference"))]
+            typed = sv[0]
+            if var.unit:
+                typed.set("unit", var.unit)
+                if UNITS[var.unit][1]:
+                    typed.set("displayUnit", UNITS[var.unit][1])
+            if var.type == "Boolean" and "start" in typed.attrib:
+                typed.set("start", "true" if var.start else "false")
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        outputs = SubElement(structure, "Outputs")
+        initial = SubElement(structure, "InitialUnknowns")
+        input_indices = " ".join(str(self._by_name[v.name] + 1) for v in self.INPUTS)
+        for var in self.OUTPUTS:
+            index = str(self._by_name[var.name] + 1)
+            SubElement(outputs, "Unknown", index=index, dependencies="")
+            deps = input_indices if self.INITIAL_DEPENDS_ON_INPUTS else ""
+            SubElement(initial, "Unknown", index=index, dependencies=deps)
+        return root
+
+    # ------------------------------------------------------------------ hooks
+    def configure(self, params: dict[str, Any]) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def initial_outputs(self, inputs: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    def start(self, inputs: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    def step(self, t_next: float, h: float, inputs: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    def get_state(self) -> dict[str, Any]:
+        return {}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        pass
+
+    # ------------------------------------------------------------------ helpers
+    def parameters(self) -> dict[str, Any]:
+        """Current parameter values by name."""
+        out = {}
+        for vr, var in enumerate(self.PARAMETERS):
+            out[var.name] = self._real[vr] if var.type == "Real" else self._other[vr]
+        return out
+
+    def fail(self, message: str) -> None:
+        """Log an error and refuse every later step."""
+        self._failed = message
+        self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
+
+    def _check_inputs(self, inputs: np.ndarray) -> str | None:
+        bad = np.flatnonzero(~np.isfinite(inputs))
+        if bad.size:
+            var = self.INPUTS[int(bad[0])]
+            return f"input {var.name} = {float(inputs[bad[0]])!r} [{var.unit}] is not finite"
+        return None
+
+    # ------------------------------------------------------------------ FMI
+    def enter_initialization_mode(self) -> None:
+        self._init_mode = True
+
+    def exit_initialization_mode(self) -> None:
+        self._init_mode = False
+        try:
+            self.configure(self.parameters())
+            inputs = self._real[self._in].copy()
+            problem = self._check_inputs(inputs)
+            if problem:
+                raise ValueError(problem)
+            self._real[self._out] = self.start(inputs)
+            self._started = True
+        except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call
+            self.fail(f"initialization refused: {exc}")
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._failed is not None:
+            self.log(f"{self.instance_name}: refusing to step after an earlier error: {self._failed}",
+                     Fmi2Status.error)
+            return False
+        try:
+            if not self._started:
+                raise RuntimeError("doStep called before exitInitializationMode")
+            inputs = self._real[self._in].copy()
+            problem = self._check_inputs(inputs)
+            if problem:
+                self.fail(f"t = {current_time:.6g} s: {problem}")
+                return False
+            t_next = current_time + step_size
+            n = round(t_next / step_size)
+            if abs(n * step_size - t_next) <= GRID_TOLERANCE * step_size:
+                t_next = n * step_size  # on the fixed grid, time from the step index
+            outputs = self.step(t_next, step_size, inputs)
+            if not np.all(np.isfinite(outputs)):
+                bad = int(np.flatnonzero(~np.isfinite(outputs))[0])
+                raise ValueError(f"output {self.OUTPUTS[bad].name} became {float(outputs[bad])!r}")
+            self._real[self._out] = outputs
+            return True
+        except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call
+            self.fail(f"t = {current_time:.6g} s: {exc}")
+            return False
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        if self._init_mode:
+            try:
+                self._real[self._out] = self.initial_outputs(self._real[self._in].copy())
+            except Exception as exc:  # noqa: BLE001
+                self.log(f"{self.instance_name}: initial outputs not available yet: {exc}",
+                         Fmi2Status.warning)
+        return self._real[vrs].tolist()
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._real[vrs] = values
+
+    def _get_other(self, vrs: list[int], kind: type) -> list[Any]:
+        return [kind(self._other[vr]) for vr in vrs]
+
+    def _set_other(self, vrs: list[int], values: list[Any], kind: type) -> None:
+        for vr, value in zip(vrs, values):
+            self._other[vr] = kind(value)
+
+    def get_integer(self, vrs):
+        return self._get_other(vrs, int)
+
+    def get_boolean(self, vrs):
+        return self._get_other(vrs, bool)
+
+    def get_string(self, vrs):
+        return self._get_other(vrs, str)
+
+    def set_integer(self, vrs, values):
+        self._set_other(vrs, values, int)
+
+    def set_boolean(self, vrs, values):
+        self._set_other(vrs, values, bool)
+
+    def set_string(self, vrs, values):
+        self._set_other(vrs, values, str)
+
+    def _get_fmu_state(self) -> dict[str, Any]:
+        try:
+            return {"real": self._real.tolist(),
+                    "other": {str(k): v for k, v in self._other.items()},
+                    "started": self._started, "failed": self._failed,
+                    "internal": self.get_state() if self._started else {}}
+        except Exception as exc:  # noqa: BLE001
+            self.log(f"{self.instance_name}: cannot save the FMU state: {exc}", Fmi2Status.error)
+            return {}
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        try:
+            self._real[:] = state["real"]
+            self._other = {int(k): v for k, v in state["other"].items()}
+            self._started = state["started"]
+            self._failed = state["failed"]
+            if self._started:
+                self.configure(self.parameters())
+                self.set_state(state["internal"])
+        except Exception as exc:  # noqa: BLE001
+            self.fail(f"cannot restore the FMU state: {exc}")
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        return json.dumps(state).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
+        return json.loads(state.decode("utf-8"))

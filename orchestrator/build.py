@@ -1,0 +1,135 @@
+"""Build the six FMUs with PythonFMU, cached by source hash, and validate them with fmpy.
+
+Each FMU bundles its slave module, the ``fmus`` support package and the ``models``
+package in its resources, so that it runs on any Python 3 with numpy, independent of
+this project being installed. Options: no external tool needed (``needsExecutionTool
+= false``), FMU state get/set and serialisation. The hash of the sources goes into
+``resources/build_info.json``; a build is skipped while the hash is unchanged.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import pythonfmu
+
+ROOT = Path(__file__).resolve().parent.parent
+FMU_SOURCES = Path(__file__).resolve().parent.parent / "fmus"
+MODELS = Path(__file__).resolve().parent.parent / "models"
+DEFAULT_OUT = Path("build") / "fmus"
+BUILD_INFO = "resources/build_info.json"
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    """One FMU: its model name (FMU file name) and the slave module that defines it."""
+
+    name: str
+    module: str
+
+
+FMUS: tuple[FmuSpec, ...] = (
+    FmuSpec("Vehicle", "auv_vehicle"),
+    FmuSpec("OceanCurrent", "auv_current"),
+    FmuSpec("Reference", "auv_reference"),
+    FmuSpec("MBC", "auv_mbc"),
+    FmuSpec("PID", "auv_pid"),
+    FmuSpec("SMC", "auv_smc"),
+)
+CONTROLLER_FMUS = {"mbc": "MBC", "pid": "PID", "smc": "SMC"}
+
+
+class BuildError(ValueError):
+    """An FMU could not be built or fails validation."""
+
+
+def _package_files(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts
+                  and p.suffix in (".py", ".toml"))
+
+
+def source_hash() -> str:
+    """Hash of everything an FMU is made of: fmus/, models/, this recipe, the PythonFMU version."""
+    digest = hashlib.sha256(pythonfmu.__version__.encode())
+    digest.update(Path(__file__).read_bytes())  # the recipe is part of the product
+    for folder in (FMU_SOURCES, MODELS):
+        for path in _package_files(folder):
+            digest.update(path.relative_to(ROOT).as_posix().encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def built_hash(fmu: Path) -> str | None:
+    """The source hash recorded in a built FMU, or None."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            return json.loads(z.read(BUILD_INFO))["source_hash"]
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def _stage(staging: Path, module: str) -> Path:
+    """Copy models/, the shared part of fmus/ and the FMU's own slave into a staging folder."""
+    slaves = {spec.module + ".py" for spec in FMUS} - {module + ".py"}
+    for folder in (FMU_SOURCES, MODELS):
+        for path in _package_files(folder):
+            if folder is FMU_SOURCES and path.name in slaves:
+                continue
+            target = staging / folder.name / path.relative_to(folder)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path, target)
+    return staging
+
+
+def build_fmu(spec: FmuSpec, out: Path, digest: str) -> Path:
+    """Build one FMU into ``out`` and record the source hash in it."""
+    from pythonfmu.builder import FmuBuilder
+    with tempfile.TemporaryDirectory(prefix="auv_fmu_") as tmp:
+        staging = _stage(Path(tmp) / "src", spec.module)
+        info = Path(tmp) / "build_info.json"
+        info.write_text(json.dumps({"source_hash": digest, "fmu": spec.name,
+                                    "pythonfmu": pythonfmu.__version__}, indent=1))
+        script = staging / "fmus" / f"{spec.module}.py"
+        try:
+            path = FmuBuilder.build_FMU(
+                script, dest=out, project_files=[staging / "fmus", staging / "models", info],
+                needsExecutionTool=False, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        except Exception as exc:  # noqa: BLE001 - report any builder failure as one error
+            raise BuildError(f"building {spec.name} failed: {type(exc).__name__}: {exc}") from exc
+    path = Path(path)
+    if path.name != f"{spec.name}.fmu":
+        raise BuildError(f"building {spec.name} produced {path.name}")
+    return path
+
+
+def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str, ...] | None = None,
+              log=None) -> dict[str, Path]:
+    """Build the FMUs (all, or ``names``) into ``out``; unchanged ones are skipped."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    digest = source_hash()
+    built = {}
+    for spec in FMUS:
+        if names is not None and spec.name not in names:
+            continue
+        target = out / f"{spec.name}.fmu"
+        if not force and built_hash(target) == digest:
+            if log:
+                log(f"{spec.name}: up to date")
+        else:
+            build_fmu(spec, out, digest)
+            if log:
+                log(f"{spec.name}: built")
+        built[spec.name] = target
+    return built
+
+
+def validate(fmu: Path) -> list[str]:
+    """fmpy's validation problems of one FMU (empty if none)."""
+    from fmpy.validation import validate_fmu
+    return list(validate_fmu(str(fmu)))

@@ -1,0 +1,355 @@
+"""The co-simulation master on fmpy (SPEC 7): loads the system's FMUs, initialises them
+and steps them at a fixed communication step.
+
+Timing. t_n = n h from the step index. After ``doStep(t_n, h)`` an output is the value
+at t_n+1. Gauss-Seidel (default) steps the components in the system's order, Vehicle,
+OceanCurrent, Reference, controller, each on the newest outputs of the others:
+
+* the Vehicle integrates [t_n, t_n+1] with the command c_n and the environment w_n
+  that the controller and the current output at t_n;
+* the Reference then gets eta_n+1 and outputs the reference of t_n+1;
+* the controller gets eta_n+1, nu_n+1 and that reference and outputs c_n+1.
+
+So the command applied over [t_n, t_n+1] is computed from the measurement and the
+reference of t_n: no step of delay, exactly the in-process loop
+(:mod:`orchestrator.inprocess`). Initialization Mode computes c_0 from eta_0 the same
+way (outputs are calculated from the inputs there).
+
+Jacobi (what OSP libcosim does) steps every component on the outputs of t_n: the
+controller's output after the step, c_n+1, is computed from eta_n, and the Vehicle
+applies it over [t_n+1, t_n+2]: one step of delay between measurement and actuation
+(with guidance on, the Reference adds a second one to the guidance path).
+
+A component that fails (an error or discard status, a non-finite output, an error in
+its log) stops the run with its name, the time and its message; the rows recorded up
+to then are kept.
+"""
+from __future__ import annotations
+
+import ctypes
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .inprocess import Failure
+from .system import Component, SystemDescription, SystemError_, connect_by_name
+from .timeseries import Signal, TimeSeries
+
+COUPLINGS = ("gauss-seidel", "jacobi")
+_STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+_EXTRACTED: dict[Path, Path] = {}
+_TEMP_DIRS: list[tempfile.TemporaryDirectory] = []
+
+
+class MasterError(ValueError):
+    """The system cannot be loaded or set up (missing FMU, unknown variable, bad value)."""
+
+
+@dataclass(frozen=True)
+class VariableInfo:
+    name: str
+    value_reference: int
+    type: str
+    causality: str
+    unit: str
+
+
+def read_variables(fmu: Path, *, validate: bool = True) -> tuple[object, dict[str, VariableInfo]]:
+    """The model description of an FMU and its variables by name."""
+    from fmpy import read_model_description
+    fmu = Path(fmu)
+    if not fmu.is_file():
+        raise MasterError(f"FMU {str(fmu)!r} not found")
+    try:
+        md = read_model_description(str(fmu), validate=validate)
+    except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions on bad files
+        raise MasterError(f"FMU {fmu.name}: invalid model description: {exc}") from None
+    variables = {}
+    for v in md.modelVariables:
+        unit = v.unit or (v.declaredType.unit if getattr(v, "declaredType", None) is not None else None)
+        variables[v.name] = VariableInfo(v.name, v.valueReference, v.type, v.causality, unit or "")
+    return md, variables
+
+
+def _extract(fmu: Path) -> Path:
+    from fmpy import extract
+    fmu = Path(fmu).resolve()
+    if fmu not in _EXTRACTED:
+        tmp = tempfile.TemporaryDirectory(prefix=f"auv_{fmu.stem}_")
+        _TEMP_DIRS.append(tmp)
+        _EXTRACTED[fmu] = Path(extract(str(fmu), unzipdir=tmp.name))
+    return _EXTRACTED[fmu]
+
+
+class Instance:
+    """One loaded FMU instance with prepared value-reference arrays."""
+
+    def __init__(self, component: Component, fmu: Path, validate: bool) -> None:
+        from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
+                               fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE, free)
+        self.name = component.name
+        self.component = component
+        self.md, self.variables = read_variables(fmu, validate=validate)
+        self.messages: list[tuple[str, str]] = []
+
+        def logger(env, instance, status, category, message):
+            text = message.decode("utf-8", "replace") if message else ""
+            self.messages.append((_STATUS.get(status, str(status)), text))
+
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(_extract(fmu)),
+                               modelIdentifier=self.md.coSimulation.modelIdentifier,
+                               instanceName=component.name)
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+        self.outputs = [v for v in self.variables.values() if v.causality == "output" and v.type == "Real"]
+        self._out_vr = (ctypes.c_uint * len(self.outputs))(*[v.value_reference for v in self.outputs])
+        self._out_val = (ctypes.c_double * len(self.outputs))()
+        self.out_view = np.ctypeslib.as_array(self._out_val)
+        self.inputs_vr: ctypes.Array | None = None
+        self._in_val: ctypes.Array | None = None
+        self.in_view: np.ndarray | None = None
+        self.gather: np.ndarray | None = None
+
+    def connect_inputs(self, names: list[str], gather: np.ndarray) -> None:
+        n = len(names)
+        self.inputs_vr = (ctypes.c_uint * n)(*[self.variables[v].value_reference for v in names])
+        self._in_val = (ctypes.c_double * n)()
+        self.in_view = np.ctypeslib.as_array(self._in_val) if n else np.zeros(0)
+        self.gather = gather
+
+    def set_parameters(self) -> None:
+        for name, value in self.component.parameters.items():
+            var = self.variables.get(name)
+            if var is None or var.causality != "parameter":
+                raise MasterError(f"{self.name}: {self.component.fmu} has no parameter {name!r}")
+            s = self.slave
+            try:
+                if var.type == "Real":
+                    if isinstance(value, bool) or not isinstance(value, (int, float)):
+                        raise TypeError
+                    s.setReal([var.value_reference], [float(value)])
+                elif var.type == "Integer":
+                    if isinstance(value, bool) or not isinstance(value, int):
+                        raise TypeError
+                    s.setInteger([var.value_reference], [value])
+                elif var.type == "Boolean":
+                    if not isinstance(value, bool):
+                        raise TypeError
+                    s.setBoolean([var.value_reference], [value])
+                else:
+                    if not isinstance(value, str):
+                        raise TypeError
+                    s.setString([var.value_reference], [value])
+            except TypeError:
+                raise MasterError(f"{self.name}: parameter {name} = {value!r} is not a {var.type}") from None
+
+    def set_inputs(self, values: np.ndarray) -> None:
+        if self.in_view is not None and len(self.in_view):
+            self.in_view[:] = values
+            self.slave.fmi2SetReal(self.slave.component, self.inputs_vr, len(self.in_view), self._in_val)
+
+    def get_outputs(self) -> np.ndarray:
+        self.slave.fmi2GetReal(self.slave.component, self._out_vr, len(self.outputs), self._out_val)
+        return self.out_view
+
+    def last_error(self) -> str:
+        for status, text in reversed(self.messages):
+            if status in ("error", "fatal", "discard"):
+                return text
+        return ""
+
+    def close(self) -> None:
+        for call in (self.slave.terminate, self.slave.freeInstance):
+            try:
+                call()
+            except Exception:  # noqa: BLE001 - best effort after a failure
+                pass
+
+
+@dataclass(frozen=True, eq=False)
+class MasterResult:
+    """The record of a co-simulation run, and how it ended."""
+
+    series: TimeSeries
+    steps: int
+    steps_done: int
+    wall_s: float
+    coupling: str
+    failure: Failure | None = None
+
+
+def resolve_connections(system: SystemDescription, fmu_dir: Path, *, validate: bool = True
+                        ) -> SystemDescription:
+    """Fill in the connections by the naming rule if the description has none, and check them."""
+    variables = {}
+    for comp in system.components:
+        _, v = read_variables(Path(fmu_dir) / f"{comp.fmu}.fmu", validate=validate)
+        variables[comp.name] = v
+    connections = system.connections or connect_by_name(
+        system.components, {name: {k: x.causality for k, x in v.items()} for name, v in variables.items()})
+    for con in connections:
+        src = variables[con.source].get(con.source_variable)
+        dst = variables[con.target].get(con.target_variable)
+        if src is None or src.causality != "output":
+            raise SystemError_(f"connection source {con.source}.{con.source_variable} is not an output")
+        if dst is None or dst.causality != "input":
+            raise SystemError_(f"connection target {con.target}.{con.target_variable} is not an input")
+        if src.unit != dst.unit:
+            raise SystemError_(f"connection {con.source}.{con.source_variable} [{src.unit}] -> "
+                               f"{con.target}.{con.target_variable} [{dst.unit}]: units differ")
+    return SystemDescription(system.components, tuple(connections), system.step_size)
+
+
+class CoSimulation:
+    """A loaded system: FMU instances, the routing of outputs to inputs, the stepping."""
+
+    def __init__(self, system: SystemDescription, fmu_dir: Path, *, coupling: str = "gauss-seidel",
+                 validate: bool = True) -> None:
+        if coupling not in COUPLINGS:
+            raise MasterError(f"coupling {coupling!r}: must be one of {', '.join(COUPLINGS)}")
+        self.coupling = coupling
+        self.system = resolve_connections(system, fmu_dir, validate=validate)
+        self.instances: list[Instance] = []
+        try:
+            for comp in self.system.components:
+                self.instances.append(Instance(comp, Path(fmu_dir) / f"{comp.fmu}.fmu", validate))
+        except Exception:
+            self.close()
+            raise
+        # one flat vector of all Real outputs; each instance gathers its inputs from it
+        self.offsets, self.signals = {}, [Signal("time", "s")]
+        offset = 0
+        for inst in self.instances:
+            self.offsets[inst.name] = offset
+            offset += len(inst.outputs)
+            self.signals += [Signal(v.name, v.unit) for v in inst.outputs]
+        self.Y = np.zeros(offset)
+        index = {}
+        for inst in self.instances:
+            for k, v in enumerate(inst.outputs):
+                index[(inst.name, v.name)] = self.offsets[inst.name] + k
+        for inst in self.instances:
+            cons = [c for c in self.system.connections if c.target == inst.name]
+            inst.connect_inputs([c.target_variable for c in cons],
+                                np.array([index[(c.source, c.source_variable)] for c in cons], dtype=int))
+
+    # ------------------------------------------------------------------ phases
+    def _check_log(self, t: float) -> Failure | None:
+        for inst in self.instances:
+            for status, text in inst.messages:
+                if status in ("error", "fatal"):
+                    return Failure(inst.name, t, text)
+        return None
+
+    def initialize(self) -> Failure | None:
+        """Set parameters, propagate the initial values in order, leave Initialization Mode."""
+        for inst in self.instances:
+            inst.slave.setupExperiment(startTime=0.0)
+            inst.set_parameters()
+        for inst in self.instances:
+            inst.slave.enterInitializationMode()
+        for inst in self.instances:  # in Gauss-Seidel order: each sees its sources' values
+            inst.set_inputs(self.Y[inst.gather])
+            off = self.offsets[inst.name]
+            self.Y[off:off + len(inst.outputs)] = inst.get_outputs()
+        for inst in self.instances:
+            inst.slave.exitInitializationMode()
+        for inst in self.instances:
+            off = self.offsets[inst.name]
+            self.Y[off:off + len(inst.outputs)] = inst.get_outputs()
+        return self._check_log(0.0)
+
+    def _step(self, t: float, h: float) -> None:
+        if self.coupling == "gauss-seidel":
+            for inst in self.instances:
+                self._current = inst
+                inst.set_inputs(self.Y[inst.gather])
+                inst.slave.fmi2DoStep(inst.slave.component, t, h, 1)
+                off = self.offsets[inst.name]
+                self.Y[off:off + len(inst.outputs)] = inst.get_outputs()
+        else:
+            for inst in self.instances:
+                self._current = inst
+                inst.set_inputs(self.Y[inst.gather])
+            for inst in self.instances:
+                self._current = inst
+                inst.slave.fmi2DoStep(inst.slave.component, t, h, 1)
+            for inst in self.instances:
+                self._current = inst
+                off = self.offsets[inst.name]
+                self.Y[off:off + len(inst.outputs)] = inst.get_outputs()
+
+    def run(self, steps: int, *, record_every: int = 1,
+            progress: Callable[[int, int], None] | None = None, progress_every: int = 500) -> MasterResult:
+        """Initialise and run ``steps`` communication steps; never raises for FMU failures."""
+        from fmpy.fmi1 import FMICallException
+        h = self.system.step_size
+        series = TimeSeries(self.signals, steps // record_every + 1)
+        row = np.empty(len(self.signals))
+        start = time.perf_counter()
+        failure, done = None, 0
+        try:
+            failure = self.initialize()
+        except FMICallException as exc:
+            failure = self._failure_from(None, 0.0, exc)
+        if failure is None:
+            row[0], row[1:] = 0.0, self.Y
+            series.append(row)
+            for n in range(steps):
+                t = n * h
+                try:
+                    self._step(t, h)
+                except FMICallException as exc:
+                    failure = self._failure_from(self._current, t, exc)
+                    break
+                bad = np.flatnonzero(~np.isfinite(self.Y))
+                if bad.size:
+                    sig = self.signals[int(bad[0]) + 1]
+                    owner = next(i.name for i in reversed(self.instances) if self.offsets[i.name] <= bad[0])
+                    failure = Failure(owner, (n + 1) * h, f"output {sig.name} = {self.Y[bad[0]]!r}")
+                    break
+                done = n + 1
+                if done % record_every == 0:
+                    row[0] = done * h
+                    row[1:] = self.Y
+                    series.append(row)
+                if progress is not None and done % progress_every == 0:
+                    progress(done, steps)
+        wall = time.perf_counter() - start
+        return MasterResult(series=series, steps=steps, steps_done=done, wall_s=wall,
+                            coupling=self.coupling, failure=failure)
+
+    def _failure_from(self, inst: Instance | None, t: float, exc: Exception) -> Failure:
+        if inst is not None and inst.last_error():
+            return Failure(inst.name, t, inst.last_error())
+        logged = self._check_log(t)
+        if logged is not None:
+            return logged
+        return Failure(inst.name if inst else "master", t, str(exc))
+
+    def close(self) -> None:
+        for inst in self.instances:
+            inst.close()
+        self.instances = []
+
+    def __enter__(self) -> "CoSimulation":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def run_system(system: SystemDescription, fmu_dir: Path, steps: int, *, coupling: str = "gauss-seidel",
+               record_every: int = 1, validate: bool = True,
+               progress: Callable[[int, int], None] | None = None) -> MasterResult:
+    """Load, run and close a system."""
+    with CoSimulation(system, fmu_dir, coupling=coupling, validate=validate) as sim:
+        return sim.run(steps, record_every=record_every, progress=progress)
