@@ -47,7 +47,7 @@ class Vehicle(AuvSlave):
     )
 
     def configure(self, p):
-        params = load_vehicle(p["vehicle"]).with_buoyancy_excess(float(p["buoyancy_excess_mass"]))
+        params = load_vehicle(p["vehicle"], self.data_dir).with_buoyancy_excess(float(p["buoyancy_excess_mass"]))
         actuators = ActuatorParameters(**{k: float(p[f"actuators.{k}"]) for k in (
             "thrust_max", "thrust_time_constant", "surface_max", "surface_time_constant",
             "surface_rate_max")})

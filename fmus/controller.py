@@ -13,10 +13,10 @@ from fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS
                           vector)
 from models.control import CommandMapping
 from models.dynamics import VehicleModel
-from models.parameters import load_vehicle
+from models.parameters import ActuatorParameters, load_vehicle
 
 _MAP = CommandMapping()
-_LIMITS = load_vehicle("flatfish").actuators
+_LIMITS = ActuatorParameters()
 
 COMMON_PARAMETERS = (
     Var("model.vehicle", "parameter", "the controller's parameter set (name or TOML path)", "flatfish",
@@ -62,7 +62,7 @@ class ControllerSlave(AuvSlave):
         raise NotImplementedError
 
     def configure(self, p):
-        params = load_vehicle(p["model.vehicle"]).with_buoyancy_excess(float(p["model.buoyancy_excess_mass"]))
+        params = load_vehicle(p["model.vehicle"], self.data_dir).with_buoyancy_excess(float(p["model.buoyancy_excess_mass"]))
         params = params.scaled(added_mass=float(p["model.added_mass_scale"]),
                                damping=float(p["model.damping_scale"]),
                                control=float(p["model.control_scale"]))

@@ -42,6 +42,11 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
+# Load every module of the physics package now: FMUs of one build share this copy, and
+# the folder it came from (the first FMU's extracted resources) may be removed later.
+from models import (actuators, control, current, dynamics, errors, integrator,  # noqa: F401
+                    kinematics, parameters, plant, roll, trajectory)
+
 #: Unit definitions: name -> (SI base-unit exponents, display unit, factor to display).
 UNITS: dict[str, tuple[dict[str, int], str | None, float]] = {
     "m": ({"m": 1}, None, 1.0),
@@ -225,6 +230,14 @@ class AuvSlave(Fmi2Slave):
         pass
 
     # ------------------------------------------------------------------ helpers
+    @property
+    def data_dir(self) -> Path | None:
+        """The parameter-set folder bundled in this FMU's resources (None in-process)."""
+        if not self.resources:
+            return None
+        folder = Path(self.resources) / parameters.__name__.split(".")[0] / "data"
+        return folder if folder.is_dir() else None
+
     def parameters(self) -> dict[str, Any]:
         """Current parameter values by name."""
         out = {}

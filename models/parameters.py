@@ -213,9 +213,9 @@ class VehicleParameters:
 
 # --------------------------------------------------------------------------- loading
 
-def vehicle_names() -> list[str]:
-    """Names of the parameter sets shipped under ``models/data``."""
-    return sorted(p.stem for p in DATA_DIR.glob("*.toml"))
+def vehicle_names(data_dir: Path | None = None) -> list[str]:
+    """Names of the parameter sets shipped under ``models/data`` (or ``data_dir``)."""
+    return sorted(p.stem for p in (data_dir or DATA_DIR).glob("*.toml"))
 
 
 def _entry(doc: Mapping[str, Any], section: str, key: str, origin: str,
@@ -324,14 +324,18 @@ def parse_vehicle(doc: Mapping[str, Any], origin: str = "<parameters>") -> Vehic
         raise ParameterError(f"{origin}: {exc}") from None
 
 
-def load_vehicle(name_or_path: str | Path) -> VehicleParameters:
-    """Load a parameter set by name (``flatfish``) or from a TOML file path."""
+def load_vehicle(name_or_path: str | Path, data_dir: Path | None = None) -> VehicleParameters:
+    """Load a parameter set by name (``flatfish``) or from a TOML file path.
+
+    Names are looked up in ``data_dir`` (default: ``models/data``); an FMU passes its own
+    resources folder here.
+    """
     text = str(name_or_path)
     path = Path(text)
     if not (text.endswith(".toml") or path.is_file()):
-        path = DATA_DIR / f"{text}.toml"
+        path = (data_dir or DATA_DIR) / f"{text}.toml"
         if not path.is_file():
-            raise ParameterError(f"unknown vehicle {text!r} (known: {', '.join(vehicle_names())})")
+            raise ParameterError(f"unknown vehicle {text!r} (known: {', '.join(vehicle_names(data_dir))})")
     try:
         with open(path, "rb") as fh:
             doc = tomllib.load(fh)

@@ -14,6 +14,10 @@ So each command is computed from the measurement and the reference of the same
 instant, and acts at once: no step of delay between measurement and actuation.
 Row n of the record holds x_n, the reference, the command and the environment of t_n;
 the last row (t_N) holds the command the controller would apply next.
+
+The loop is written in the order of the FMU calls (values of t_0 first, as in
+Initialization Mode; then per step Vehicle, OceanCurrent, Reference, controller), so that
+the co-simulation reproduces it to the last bit, in either coupling scheme.
 """
 from __future__ import annotations
 
@@ -26,7 +30,8 @@ import numpy as np
 
 from models import plant
 from models.control import TrackingController
-from models.current import CurrentParameters, initial_deviation, make_generator, sample
+from models.current import (CurrentParameters, advance, draw, environment, initial_deviation,
+                            make_generator)
 from models.dynamics import VehicleModel
 from models.errors import ModelError, ParameterError
 from models.trajectory import LOSGuidance, Trajectory, guided_reference
@@ -111,62 +116,89 @@ class LoopResult:
     failure: Failure | None = None
 
 
-def run(setup: LoopSetup, *, record_every: int = 1,
+COUPLINGS = ("gauss-seidel", "jacobi")
+
+
+def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int = 1,
         progress: Callable[[int, int], None] | None = None, progress_every: int = 500) -> LoopResult:
-    """Run the closed loop; a failing component ends the run and is reported, not raised."""
+    """Run the closed loop; a failing component ends the run and is reported, not raised.
+
+    ``coupling="jacobi"`` reproduces the Jacobi co-simulation exactly: the controller and
+    the reference see the measurement of t_n while the vehicle steps with the command
+    they output at t_n, so each command acts one step after its measurement.
+    """
+    if coupling not in COUPLINGS:
+        raise ParameterError(f"coupling = {coupling!r}: must be one of {', '.join(COUPLINGS)}")
     if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
         raise ParameterError(f"record_every = {record_every!r}: must be a positive integer")
     N = setup.steps()
     h = setup.step_size
+    gauss_seidel = coupling == "gauss-seidel"
     model, ctrl, traj = setup.plant, setup.controller, setup.trajectory
     x = plant.initial_state(np.asarray(setup.eta0, dtype=float), np.asarray(setup.nu0, dtype=float))
-    z = ctrl.initial_state()
-    rng = make_generator(setup.current)
-    deviation = initial_deviation()
+    p_env = setup.current
+    rng = make_generator(p_env)
     series = TimeSeries(SIGNALS, N // record_every + 1)
     row = np.empty(len(SIGNALS))
     failure = None
     done = 0
+
+    def record(t: float) -> None:
+        row[0] = t
+        row[1:13] = x[:12]
+        row[13:19] = plant.outputs_eta_dot(x)
+        row[19:22] = x[plant.ACT]
+        row[22:25] = out.f
+        row[25:28] = ref.eta_d
+        row[28:31] = ref.eta_d_dot
+        row[31:34] = ref.eta_d_ddot
+        row[34:37] = ref.path
+        row[37:40] = env.v_c_e
+        row[40:46] = env.tau_d
+        row[46:49] = out.saturated
+        series.append(row)
+
     start = time.perf_counter()
-    for n in range(N + 1):
-        t = n * h
-        stage = "OceanCurrent"
-        try:
-            env, next_deviation = sample(setup.current, deviation, rng, h)
-            stage = "Reference"
-            ref = guided_reference(traj, t, x[plant.ETA], setup.guidance)
-            stage = ctrl.name.upper()
-            out = ctrl.command(x[plant.ETA], x[plant.NU], ref.eta_d, ref.eta_d_dot,
-                               ref.eta_d_ddot, z)
-        except ModelError as exc:
-            failure = Failure(stage, t, str(exc))
-            break
-        if n % record_every == 0:
-            row[0] = t
-            row[1:13] = x[:12]
-            row[13:19] = plant.outputs_eta_dot(x)
-            row[19:22] = x[plant.ACT]
-            row[22:25] = out.f
-            row[25:28] = ref.eta_d
-            row[28:31] = ref.eta_d_dot
-            row[31:34] = ref.eta_d_ddot
-            row[34:37] = ref.path
-            row[37:40] = env.v_c_e
-            row[40:46] = env.tau_d
-            row[46:49] = out.saturated
-            series.append(row)
-        if n == N:
-            break
-        try:
-            x = plant.step(model, x, out.f, h, env.v_c_e, env.tau_d)
-        except ModelError as exc:
-            failure = Failure("Vehicle", t, str(exc))
-            break
-        z = ctrl.advance(z, out, h)
-        deviation = next_deviation
-        done = n + 1
-        if progress is not None and done % progress_every == 0:
-            progress(done, N)
+    stage = "OceanCurrent"
+    try:  # the values of t_0, as the FMUs calculate them in Initialization Mode
+        deviation = initial_deviation()
+        draws = draw(rng)
+        env = environment(p_env, deviation, draws)
+        stage = "Reference"
+        ref = guided_reference(traj, 0.0, x[plant.ETA], setup.guidance)
+        stage = ctrl.name.upper()
+        z = ctrl.initial_state()
+        out = ctrl.command(x[plant.ETA], x[plant.NU], ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot, z)
+    except ModelError as exc:
+        failure = Failure(stage, 0.0, str(exc))
+    if failure is None:
+        record(0.0)
+        for n in range(N):
+            t_next = (n + 1) * h
+            try:
+                stage = "Vehicle"
+                x_next = plant.step(model, x, out.f, h, env.v_c_e, env.tau_d)
+                stage = "OceanCurrent"
+                deviation = advance(p_env, deviation, draws, h)
+                draws = draw(rng)
+                env_next = environment(p_env, deviation, draws)
+                measured = x_next if gauss_seidel else x
+                stage = "Reference"
+                ref_next = guided_reference(traj, t_next, measured[plant.ETA], setup.guidance)
+                stage = ctrl.name.upper()
+                seen = ref_next if gauss_seidel else ref
+                z = ctrl.advance(z, out, h)
+                out = ctrl.command(measured[plant.ETA], measured[plant.NU], seen.eta_d, seen.eta_d_dot,
+                                   seen.eta_d_ddot, z)
+            except ModelError as exc:
+                failure = Failure(stage, n * h, str(exc))
+                break
+            x, env, ref = x_next, env_next, ref_next
+            done = n + 1
+            if done % record_every == 0:
+                record(t_next)
+            if progress is not None and done % progress_every == 0:
+                progress(done, N)
     wall = time.perf_counter() - start
     if progress is not None and failure is None:
         progress(N, N)

@@ -11,13 +11,6 @@ from orchestrator.inprocess import STEP_SIZE, LoopSetup, run
 from orchestrator.metrics import ATTITUDE_LIMIT, POSITION_LIMIT, summarize, tracking_errors
 
 
-@pytest.fixture(scope="module")
-def fig4_runs(model):
-    traj = get_trajectory("fig4")
-    return {cls.name: run(LoopSetup(plant=model, controller=cls(model=model), trajectory=traj))
-            for cls in (MBC, PID, SMC)}
-
-
 def test_time_grid_is_the_step_index_times_h(fig4_runs):
     t = fig4_runs["mbc"].series["time"]
     assert t.size == 20001

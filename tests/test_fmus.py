@@ -1,0 +1,370 @@
+"""The six FMUs, built with PythonFMU into a temp folder and driven through fmpy (SPEC 2).
+
+Integration tier: real FMUs, fmpy's FMU2Slave, model-description validation on.
+Each FMU is compared with the same ``models`` calls made in-process.
+"""
+import json
+import math
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+
+from models import current, plant
+from models.control import MBC, PID, SMC, CommandMapping
+from models.current import CurrentParameters
+from models.dynamics import VehicleModel
+from models.trajectory import LOSGuidance, get_trajectory, guided_reference
+from orchestrator.build import FMUS, build_all, built_hash, bundle_names, source_hash, validate
+from orchestrator.master import Instance, _extract
+from orchestrator.system import Component
+
+H = 0.01
+
+
+class Driver:
+    """An FMU instance driven step by step through fmpy, with its log."""
+
+    def __init__(self, fmu_dir, fmu, name="i", parameters=None):
+        self.inst = Instance(Component(name, fmu, parameters or {}), fmu_dir / f"{fmu}.fmu", True)
+        self.v = self.inst.variables
+        self.s = self.inst.slave
+
+    def init(self, inputs=None):
+        self.s.setupExperiment(startTime=0.0)
+        self.inst.set_parameters()
+        self.s.enterInitializationMode()
+        if inputs:
+            self.set(inputs)
+        self.s.exitInitializationMode()
+
+    def set(self, values):
+        names = list(values)
+        self.s.setReal([self.v[n].value_reference for n in names], [float(values[n]) for n in names])
+
+    def get(self, names):
+        return np.array(self.s.getReal([self.v[n].value_reference for n in names]))
+
+    def step(self, n):
+        self.s.doStep(n * H, H)
+
+    def errors(self):
+        return [text for status, text in self.inst.messages if status == "error"]
+
+    def close(self):
+        self.inst.close()
+
+
+@pytest.fixture
+def drive(fmu_dir):
+    drivers = []
+
+    def make(fmu, name="i", parameters=None):
+        d = Driver(fmu_dir, fmu, name, parameters)
+        drivers.append(d)
+        return d
+    yield make
+    for d in drivers:
+        d.close()
+
+
+ETA = [f"eta.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
+NU = [f"nu.{c}" for c in "uvwpqr"]
+CMD = ["cmd.thrust", "cmd.stern", "cmd.rudder"]
+ENV = [f"current.{c}" for c in "uvw"] + [f"disturbance.{c}" for c in "XYZKMN"]
+REF = ([f"ref.{c}" for c in ("x", "theta", "psi")] + [f"ref_dot.{c}" for c in ("x", "theta", "psi")]
+       + [f"ref_ddot.{c}" for c in ("x", "theta", "psi")])
+
+
+# --------------------------------------------------------------------------- build and describe
+
+def test_all_six_build_and_validate_without_problems(fmu_dir):
+    for spec in FMUS:
+        fmu = fmu_dir / f"{spec.name}.fmu"
+        assert validate(fmu) == [], spec.name
+        md = read_model_description(str(fmu), validate=True)
+        assert md.coSimulation.needsExecutionTool is False
+        assert md.coSimulation.canGetAndSetFMUstate is True
+
+
+def test_build_is_cached_by_source_hash(fmu_dir):
+    digest = source_hash()
+    assert built_hash(fmu_dir / "Vehicle.fmu") == digest
+    before = (fmu_dir / "Vehicle.fmu").stat().st_mtime_ns
+    build_all(fmu_dir)
+    assert (fmu_dir / "Vehicle.fmu").stat().st_mtime_ns == before
+
+
+def test_every_variable_has_a_description_and_every_physical_real_a_unit(fmu_dir):
+    dimensionless = {"model.added_mass_scale", "model.damping_scale", "model.control_scale", "phi",
+                     "saturation.thrust", "saturation.stern", "saturation.rudder"}
+    for spec in FMUS:
+        md = read_model_description(str(fmu_dir / f"{spec.name}.fmu"))
+        units = {u.name for u in md.unitDefinitions}
+        for v in md.modelVariables:
+            assert v.description, f"{spec.name}.{v.name} has no description"
+            if v.type == "Real" and v.name not in dimensionless:
+                assert v.unit in units, f"{spec.name}.{v.name} has no declared unit"
+        angles = [v for v in md.modelVariables if v.unit == "rad"]
+        assert all(v.displayUnit == "deg" for v in angles)
+
+
+def test_outputs_have_no_direct_feedthrough_and_are_initial_unknowns(fmu_dir):
+    for spec in FMUS:
+        md = read_model_description(str(fmu_dir / f"{spec.name}.fmu"))
+        outputs = [v for v in md.modelVariables if v.causality == "output"]
+        assert [u.variable for u in md.outputs] == outputs
+        assert all(u.dependencies == [] for u in md.outputs)
+        assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
+
+
+def test_fmpy_info_lists_units_and_descriptions(fmu_dir):
+    out = subprocess.run([sys.executable, "-m", "fmpy.command_line", "info", str(fmu_dir / "Vehicle.fmu")],
+                         capture_output=True, text=True)
+    if out.returncode != 0:  # older fmpy layouts
+        out = subprocess.run([sys.executable, "-c", "import fmpy,sys; fmpy.dump(sys.argv[1])",
+                              str(fmu_dir / "Vehicle.fmu")], capture_output=True, text=True)
+    assert "eta.theta" in out.stdout and "rad" in out.stdout and "earth-fixed" in out.stdout
+
+
+# --------------------------------------------------------------------------- each FMU against models
+
+def test_vehicle_equals_the_plant_model(drive, flatfish, rng):
+    d = drive("Vehicle", parameters={"eta0.psi": 0.3, "nu0.u": 1.2})
+    d.init()
+    model = VehicleModel.from_parameters(flatfish)
+    x = plant.initial_state(np.array([0, 0, 0, 0, 0, 0.3]), np.array([1.2, 0, 0, 0, 0, 0]))
+    for n in range(100):
+        cmd = rng.uniform([-300, -0.5, -0.5], [300, 0.5, 0.5])
+        env = rng.normal(size=9) * [0.3, 0.3, 0.1, 20, 20, 20, 5, 5, 5]
+        d.set(dict(zip(CMD + ENV, np.concatenate((cmd, env)))))
+        d.step(n)
+        x = plant.step(model, x, cmd, H, env[:3], env[3:])
+        np.testing.assert_allclose(d.get(ETA + NU), x[:12], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(d.get(["act.thrust", "act.stern", "act.rudder"]), x[12:], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(d.get([f"eta_dot.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]),
+                                   plant.outputs_eta_dot(x), rtol=1e-12, atol=1e-12)
+
+
+def test_current_equals_the_current_model_and_is_seeded(drive):
+    params = {"V_c": 1.0, "alpha": math.radians(30), "beta": math.radians(30), "sigma_V": 0.1,
+              "sigma_beta": 0.05, "time_constant": 20.0, "force_amplitude": 50.0, "moment_amplitude": 50.0}
+    a = drive("OceanCurrent", "a", {**params, "seed": 11})
+    b = drive("OceanCurrent", "b", {**params, "seed": 11})
+    c = drive("OceanCurrent", "c", {**params, "seed": 12})
+    for d in (a, b, c):
+        d.init()
+    p = CurrentParameters(**params, seed=11)
+    rng, dev = current.make_generator(p), current.initial_deviation()
+    env, dev = current.sample(p, dev, rng, H)
+    np.testing.assert_allclose(a.get(ENV), np.concatenate((env.v_c_e, env.tau_d)), rtol=1e-12, atol=1e-12)
+    differs = False
+    for n in range(200):
+        for d in (a, b, c):
+            d.step(n)
+        env, dev = current.sample(p, dev, rng, H)
+        expected = np.concatenate((env.v_c_e, env.tau_d))
+        np.testing.assert_allclose(a.get(ENV), expected, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(a.get(ENV), b.get(ENV))  # same seed: bit-identical
+        differs |= not np.array_equal(a.get(ENV), c.get(ENV))
+    assert differs
+
+
+def test_reference_equals_the_trajectory_model_with_guidance(drive, rng):
+    d = drive("Reference", parameters={"guidance.enabled": True, "guidance.lookahead": 8.0})
+    traj, guidance = get_trajectory("fig4"), LOSGuidance(enabled=True, lookahead=8.0)
+    eta = np.array([0.0, 0.4, -0.2, 0, 0, 0])
+    d.init(dict(zip(ETA, eta)))
+    r = guided_reference(traj, 0.0, eta, guidance)
+    np.testing.assert_allclose(d.get(REF), np.concatenate((r.eta_d, r.eta_d_dot, r.eta_d_ddot)), atol=1e-12)
+    for n in range(0, 12000, 37):
+        eta = np.array([1.5 * n * H, *rng.normal(size=2), 0, 0, 0])
+        d.set(dict(zip(ETA, eta)))
+        d.s.doStep(n * H, H)
+        r = guided_reference(traj, (n + 1) * H, eta, guidance)
+        expected = np.concatenate((r.eta_d, r.eta_d_dot, r.eta_d_ddot, r.path))
+        np.testing.assert_allclose(d.get(REF + ["path.x", "path.y", "path.z"]), expected, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("law, fmu, params", [
+    (lambda m: MBC(model=m), "MBC", {}),
+    (lambda m: MBC(model=m, form="full"), "MBC", {"form": "full"}),
+    (lambda m: PID(model=m), "PID", {}),
+    (lambda m: SMC(model=m, form="rows"), "SMC", {"form": "rows"}),
+])
+def test_controllers_equal_their_control_laws(drive, model, rng, law, fmu, params):
+    d = drive(fmu, parameters=params)
+    ctrl = law(model)
+    state = ctrl.initial_state()
+
+    def random_inputs():
+        eta = rng.normal(size=6) * [1, 1, 1, 0.1, 0.2, 0.3]
+        nu = np.array([rng.uniform(0.5, 1.6), *(rng.normal(size=5) * 0.05)])
+        ref = rng.normal(size=9) * [1, 0.1, 0.1, 0.3, 0.02, 0.02, 0.01, 0.01, 0.01]
+        return np.concatenate((eta, nu, ref))
+
+    u = random_inputs()
+    d.init(dict(zip(ETA + NU + REF, u)))
+    out = ctrl.command(u[:6], u[6:12], u[12:15], u[15:18], u[18:21], state)
+    np.testing.assert_allclose(d.get(CMD), out.f, rtol=1e-12, atol=1e-12)
+    for n in range(50):
+        u = random_inputs()
+        d.set(dict(zip(ETA + NU + REF, u)))
+        d.step(n)
+        state = ctrl.advance(state, out, H)
+        out = ctrl.command(u[:6], u[6:12], u[12:15], u[15:18], u[18:21], state)
+        np.testing.assert_allclose(d.get(CMD), out.f, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(d.get(["saturation.thrust", "saturation.stern", "saturation.rudder"]),
+                                      out.saturated.astype(float))
+
+
+# --------------------------------------------------------------------------- instances, state, determinism
+
+def test_two_vehicle_instances_keep_independent_state(drive, model):
+    a = drive("Vehicle", "a", {"nu0.u": 1.0})
+    b = drive("Vehicle", "b", {"nu0.u": 1.0})
+    a.init()
+    b.init()
+    xa = xb = plant.initial_state(np.zeros(6), np.array([1.0, 0, 0, 0, 0, 0]))
+    for n in range(300):
+        a.set({"cmd.rudder": 0.2, "cmd.thrust": 150})
+        b.set({"cmd.rudder": -0.2, "cmd.thrust": 150})
+        a.step(n)
+        b.step(n)
+        xa = plant.step(model, xa, np.array([150, 0, 0.2]), H)
+        xb = plant.step(model, xb, np.array([150, 0, -0.2]), H)
+    psi_a, psi_b = a.get(["eta.psi"])[0], b.get(["eta.psi"])[0]
+    assert psi_a < -0.01 and psi_b > 0.01  # opposite turns
+    np.testing.assert_allclose(a.get(ETA + NU), xa[:12], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(b.get(ETA + NU), xb[:12], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("fmu, params, inputs", [
+    ("Vehicle", {"nu0.u": 1.0}, {"cmd.thrust": 150.0, "cmd.rudder": 0.1, "current.u": 0.3}),
+    ("OceanCurrent", {"V_c": 0.5, "sigma_V": 0.1, "force_amplitude": 50.0, "seed": 3}, {}),
+    ("PID", {}, {"eta.x": -1.0, "nu.u": 1.0, "ref.psi": 0.1, "ref_dot.x": 1.0}),
+])
+@pytest.mark.parametrize("serialize", [False, True])
+def test_state_restore_and_repeat_is_bit_identical(drive, fmu, params, inputs, serialize):
+    d = drive(fmu, parameters=params)
+    d.init(inputs)
+    outputs = [v.name for v in d.inst.outputs]
+    for n in range(20):
+        d.step(n)
+    state = d.s.getFMUstate()
+    if serialize:
+        state = d.s.deSerializeFMUstate(d.s.serializeFMUstate(state))
+    first = []
+    for n in range(20, 50):
+        d.step(n)
+        first.append(d.get(outputs))
+    d.s.setFMUstate(state)
+    for k, n in enumerate(range(20, 50)):
+        d.step(n)
+        np.testing.assert_array_equal(d.get(outputs), first[k])
+
+
+# --------------------------------------------------------------------------- refusals
+
+@pytest.mark.parametrize("fmu, params, message", [
+    ("MBC", {"K_D.theta": 0.05}, "lambda_min(K_D) = 0.05 must exceed epsilon"),
+    ("MBC", {"K_P.x": float("nan")}, "MBC K_P[x] = nan"),
+    ("MBC", {"form": "exact"}, "MBC form = 'exact'"),
+    ("Vehicle", {"actuators.thrust_max": -5.0}, "actuators.thrust_max = -5.0"),
+    ("Vehicle", {"vehicle": "submarine"}, "unknown vehicle 'submarine'"),
+    ("Vehicle", {"buoyancy_excess_mass": float("inf")}, "buoyancy_excess_mass = inf"),
+    ("OceanCurrent", {"V_c": -1.0}, "current.V_c = -1.0"),
+    ("OceanCurrent", {"seed": -4}, "current.seed = -4"),
+    ("Reference", {"trajectory": "circle"}, "unknown trajectory 'circle'"),
+    ("PID", {"K_P.psi": 0.0}, "PID K_P[psi] = 0.0"),
+    ("SMC", {"phi": 0.0}, "SMC phi = 0.0"),
+    ("SMC", {"mapping.speed_floor": -1.0}, "mapping.speed_floor = -1.0"),
+])
+def test_bad_parameter_is_refused_with_a_message_naming_it(drive, fmu, params, message):
+    d = drive(fmu, parameters=params)
+    d.init()
+    errors = d.errors()
+    assert errors and message in errors[0], errors
+    with pytest.raises(FMICallException, match="discard"):
+        d.step(0)
+
+
+def test_nan_input_is_refused_with_a_message(drive):
+    d = drive("Vehicle")
+    d.init()
+    d.set({"cmd.stern": float("nan")})
+    with pytest.raises(FMICallException, match="discard"):
+        d.step(0)
+    assert "input cmd.stern = nan [rad] is not finite" in d.errors()[0]
+    with pytest.raises(FMICallException):  # and it stays refused
+        d.step(1)
+
+
+def test_a_python_exception_inside_a_step_is_logged_not_raised(drive):
+    # pitch beyond the Euler-angle limit makes the plant raise inside do_step
+    d = drive("Vehicle", parameters={"eta0.theta": math.radians(88.9), "nu0.q": 2.0})
+    d.init()
+    with pytest.raises(FMICallException, match="discard"):
+        for n in range(10):
+            d.step(n)
+    assert any("pitch theta" in e for e in d.errors())
+
+
+# --------------------------------------------------------------------------- self-contained
+
+def test_fmus_run_in_a_fresh_process_from_their_bundled_models(fmu_dir, tmp_path):
+    """The project is made unimportable in the child; the FMUs must bring their own code."""
+    script = textwrap.dedent(f"""
+        import importlib.abc, importlib.machinery, json, sys
+        from pathlib import Path
+        BLOCKED = {{"models", "fmus", "orchestrator"}}
+        class OnlyFromFMUs(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path=None, target=None):
+                if name.split(".")[0] not in BLOCKED:
+                    return None
+                if "." in name:
+                    return None  # submodules follow their package's location
+                dirs = [p for p in sys.path if (Path(p) / "slavemodule.txt").is_file()]
+                spec = importlib.machinery.PathFinder.find_spec(name, dirs)
+                if spec is None:
+                    raise ModuleNotFoundError(f"{{name}} is only allowed from an FMU's resources")
+                return spec
+        sys.meta_path.insert(0, OnlyFromFMUs())
+        try:
+            import models
+            raise SystemExit("the project is importable in the child")
+        except ModuleNotFoundError:
+            pass
+        from fmpy import simulate_fmu
+        results = {{}}
+        for name in ("Vehicle", "OceanCurrent", "Reference", "MBC", "PID", "SMC"):
+            res = simulate_fmu(r"{fmu_dir}/" + name + ".fmu", stop_time=0.5, step_size=0.01,
+                               validate=True)
+            results[name] = float(res[res.dtype.names[1]][-1])
+        bundled = [m for m in sys.modules if m.startswith("auv_models_") and "." not in m]
+        results["models_file"] = sys.modules[bundled[0]].__file__
+        results["project_loaded"] = any(m.split(".")[0] in BLOCKED for m in sys.modules)
+        print(json.dumps(results))
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    results = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert "resources" in results.pop("models_file")
+    assert results.pop("project_loaded") is False
+    assert all(math.isfinite(v) for v in results.values())
+
+
+def test_extracted_fmu_contains_its_own_copy_of_models_under_the_build_name(fmu_dir):
+    resources = _extract(fmu_dir / "MBC.fmu") / "resources"
+    names = bundle_names(source_hash())
+    assert (resources / names["models"] / "control.py").is_file()
+    assert (resources / names["models"] / "data" / "flatfish.toml").is_file()
+    assert (resources / names["fmus"] / "support.py").is_file()
+    slaves = [p.name for p in resources.glob("auv_*.py")]
+    assert slaves == [f"auv_mbc_{source_hash()[:10]}.py"]  # only its own slave
+    code = (resources / names["fmus"] / "controller.py").read_text()
+    assert "from models" not in code and f"from {names['models']}.control import" in code
