@@ -19,6 +19,10 @@ from models.parameters import load_vehicle, vehicle_names
 from models.roll import PAPER_BUOYANCY_EXCESS_MASS, eigenvalue_locus, is_stable, roll_matrix
 
 from . import taguchi
+from .build import BuildError
+from .master import MasterError
+from .scenario import ScenarioError
+from .system import SystemError_
 from .taguchi import TaguchiError
 
 #: Speeds of the roll analysis, the paper's Fig. 3 range (m/s).
@@ -89,15 +93,120 @@ def cmd_taguchi_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- build, validate
+
+def cmd_build(args: argparse.Namespace) -> int:
+    from .build import build_all
+    log = None if args.quiet else (lambda text: print(text, file=sys.stderr))
+    built = build_all(Path(args.out), force=args.force, log=log)
+    for name, path in built.items():
+        print(path)
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from .build import FMUS, validate
+    folder = Path(args.dir)
+    if not folder.is_dir():
+        raise CliError(f"{str(folder)!r} is not a folder of FMUs (build them with: auv-cosim build)")
+    problems = 0
+    for spec in FMUS:
+        fmu = folder / f"{spec.name}.fmu"
+        if not fmu.is_file():
+            print(f"{spec.name}: missing ({fmu})")
+            problems += 1
+            continue
+        found = validate(fmu)
+        problems += len(found)
+        print(f"{spec.name}: " + ("no problems" if not found else "; ".join(found)))
+    return 0 if problems == 0 else 1
+
+
+# --------------------------------------------------------------------------- run, compare
+
+EXIT_RUN_FAILED = 1
+
+
+def _controllers(text: str) -> list[str]:
+    from models.control import CONTROLLERS
+    names = [c.strip() for c in text.split(",") if c.strip()]
+    for name in names:
+        if name not in CONTROLLERS:
+            raise CliError(f"--controllers: unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
+    if not names:
+        raise CliError("--controllers: give at least one controller")
+    return names
+
+
+def _run_one(scenario, args, folder: Path) -> tuple[dict, object]:
+    from .runner import Progress, run_scenario, write_run
+    bar = Progress(f"{scenario.name} {scenario.controller}", enabled=not args.quiet)
+    try:
+        result = run_scenario(scenario, fmu_dir=Path(args.fmus), coupling=args.coupling,
+                              record_every=args.decimate, progress=bar)
+    finally:
+        bar.close()
+    summary = write_run(folder, scenario, result)
+    if result.failure is not None:
+        print(f"auv-cosim: {scenario.name} with {scenario.controller}: {result.failure} "
+              f"(results up to then in {folder})", file=sys.stderr)
+    return summary, result
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .scenario import load_scenario
+    scenario = load_scenario(args.scenario)
+    if args.controller:
+        scenario = scenario.with_controller(args.controller)
+    folder = Path(args.out) if args.out else Path("results") / f"{scenario.name}-{scenario.controller}"
+    summary, result = _run_one(scenario, args, folder)
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    elif not args.quiet:
+        from .metrics import format_table
+        if "metrics" in summary:
+            print(format_table({scenario.controller.upper(): summary}))
+        print(f"results in {folder}")
+    return 0 if result.failure is None else EXIT_RUN_FAILED
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .runner import write_comparison
+    from .scenario import load_scenario
+    base = load_scenario(args.scenario)
+    folder = Path(args.out) if args.out else Path("results") / f"{base.name}-compare"
+    summaries, series, failed = {}, {}, False
+    for name in _controllers(args.controllers):
+        scenario = base.with_controller(name)
+        summary, result = _run_one(scenario, args, folder / name)
+        summaries[name], series[name] = summary, result.series
+        failed |= result.failure is not None
+    text = write_comparison(folder, base, series, summaries)
+    if args.json:
+        print(json.dumps({"scenario": base.name, "runs": list(summaries.values())}, indent=1))
+    elif not args.quiet:
+        print(text + f"\nresults in {folder}")
+    return EXIT_RUN_FAILED if failed else 0
+
+
 # --------------------------------------------------------------------------- reproduce
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
-    reproduce(Path(args.out), quiet=args.quiet)
-    return 0
+    return reproduce(Path(args.out), fmu_dir=Path(args.fmus), quiet=args.quiet)
 
 
 # --------------------------------------------------------------------------- parser
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} must be at least 1")
+    return value
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -106,10 +215,46 @@ def build_parser() -> argparse.ArgumentParser:
                     "as FMI co-simulation components.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("reproduce", help="run the paper's cases on defaults: results, tables, plots")
+    fmus_default = str(Path("build") / "fmus")
+
+    def run_options(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
+        p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed "
+                       "(default: build/fmus)")
+        p.add_argument("--decimate", type=_positive_int, default=1, metavar="K",
+                       help="record every K-th communication step (default: 1)")
+        p.add_argument("--json", action="store_true", help="print the summary as JSON")
+        p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+
+    p = sub.add_parser("reproduce", help="build the FMUs and run the paper's scenarios: results, tables, plots")
     p.add_argument("--out", default="results", help="output folder (default: results)")
+    p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs (default: build/fmus)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("run", help="run one scenario through the FMU co-simulation")
+    p.add_argument("scenario", help="a shipped scenario name (fig4, fig10, ...) or a TOML file")
+    p.add_argument("--controller", choices=("mbc", "pid", "smc"), help="override the scenario's controller")
+    p.add_argument("--out", help="output folder (default: results/<scenario>-<controller>)")
+    run_options(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("compare", help="run several controllers on one scenario: one table, one figure")
+    p.add_argument("scenario", help="a shipped scenario name or a TOML file")
+    p.add_argument("--controllers", default="mbc,pid,smc", help="comma-separated (default: mbc,pid,smc)")
+    p.add_argument("--out", help="output folder (default: results/<scenario>-compare)")
+    run_options(p)
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("build", help="build the six FMUs (skipped while their sources are unchanged)")
+    p.add_argument("--out", default=str(Path("build") / "fmus"), help="output folder (default: build/fmus)")
+    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.add_argument("--quiet", action="store_true", help="only print the FMU paths")
+    p.set_defaults(func=cmd_build)
+
+    p = sub.add_parser("validate", help="fmpy validation of every FMU; exit code 1 on any problem")
+    p.add_argument("dir", nargs="?", default=str(Path("build") / "fmus"), help="folder of FMUs (default: build/fmus)")
+    p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("roll", help="roll zero-dynamics analysis (paper section 3.2, Fig. 3)")
     p.add_argument("--vehicle", default="flatfish", help=f"parameter set ({', '.join(vehicle_names())}) "
@@ -139,7 +284,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ModelError, TaguchiError, CliError) as exc:
+    except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError) as exc:
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:

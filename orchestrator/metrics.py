@@ -68,6 +68,17 @@ def settling_time(t: np.ndarray, e: np.ndarray, limit: float) -> float | None:
     return None if last + 1 >= t.size else float(t[last + 1])
 
 
+def oscillation(t: np.ndarray, e: np.ndarray) -> dict[str, float | None]:
+    """Residual oscillation of an error signal: half its peak-to-peak about the mean,
+    and the period from the mean spacing of its mean crossings (None if under two cycles)."""
+    if e.size < 3:
+        return {"amplitude": 0.0, "period_s": None}
+    d = e - e.mean()
+    crossings = np.flatnonzero(np.signbit(d[1:]) != np.signbit(d[:-1]))
+    period = float(2.0 * np.mean(np.diff(t[crossings]))) if crossings.size >= 4 else None
+    return {"amplitude": float(0.5 * (d.max() - d.min())), "period_s": period}
+
+
 def summarize(series: TimeSeries) -> dict[str, object]:
     """The metrics part of a run summary (JSON-ready, SI units)."""
     errors = tracking_errors(series)
@@ -76,6 +87,12 @@ def summarize(series: TimeSeries) -> dict[str, object]:
     metrics = {d: dof_metrics(errors[d]) for d in DOFS}
     cruise_metrics = {d: dof_metrics(errors[d][cruise]) for d in DOFS}
     within = {d: bool(cruise.any() and cruise_metrics[d]["max_abs"] <= limit_of(d)) for d in DOFS}
+    settling = {d: settling_time(t, errors[d], limit_of(d)) for d in DOFS}
+    # residual oscillation over the cruise part after the error has settled within the limits
+    residual = {}
+    for d in DOFS:
+        after = cruise & (t >= (settling[d] if settling[d] is not None else np.inf))
+        residual[d] = oscillation(t[after], errors[d][after])
     applied = slice(0, max(series.rows - 1, 0))  # the last row's command is not applied
     saturation = {c: float(100.0 * np.mean(series[f"saturation.{c}"][applied])) if series.rows > 1 else 0.0
                   for c in ("thrust", "stern", "rudder")}
@@ -85,7 +102,8 @@ def summarize(series: TimeSeries) -> dict[str, object]:
         "total_sae": float(sum(metrics[d]["sae"] for d in ACTUATED_DOFS)),
         "within_limits": all(within.values()),
         "within_limits_per_dof": within,
-        "settling_time_s": {d: settling_time(t, errors[d], limit_of(d)) for d in DOFS},
+        "settling_time_s": settling,
+        "cruise_oscillation": residual,
         "saturation_percent": saturation,
     }
 

@@ -1,0 +1,133 @@
+"""Run scenarios through the FMU co-simulation and write their results (SPEC 7, 11).
+
+A run writes into its folder ``results.csv`` (every recorded signal at every step, or
+every k-th; SI units), ``units.json``, ``summary.json`` and the plots. The CSV is
+written also when a component fails: it holds the rows up to the failure.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+
+from .build import DEFAULT_OUT, build_all
+from .inprocess import LoopSetup
+from .master import MasterResult, run_system
+from .metrics import format_table, summarize
+from .plots import plot_commands, plot_errors, plot_path_3d
+from .scenario import Scenario
+from .timeseries import TimeSeries
+
+
+def summary_of(scenario: Scenario, result: MasterResult) -> dict:
+    """The JSON summary of a run (SI units: m, rad)."""
+    series = result.series
+    duration = float(series["time"][-1]) if series.rows else 0.0
+    summary = {"scenario": scenario.name, "controller": scenario.controller, "coupling": result.coupling,
+               "duration_s": duration, "steps": result.steps_done, "wall_s": result.wall_s,
+               "realtime_factor": duration / result.wall_s if result.wall_s > 0 else None,
+               "failure": None if result.failure is None else {
+                   "component": result.failure.component, "time_s": result.failure.time,
+                   "message": result.failure.message}}
+    if series.rows:
+        summary.update(summarize(series))
+    return summary
+
+
+class Progress:
+    """A one-line progress bar on stderr for runs longer than a couple of seconds."""
+
+    def __init__(self, label: str, enabled: bool = True, delay_s: float = 2.0) -> None:
+        self.label, self.enabled, self.delay = label, enabled and sys.stderr.isatty(), delay_s
+        self.start = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled or time.perf_counter() - self.start < self.delay:
+            return
+        width = 30
+        filled = int(width * done / total)
+        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {100 * done / total:5.1f} %")
+        sys.stderr.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+
+
+def run_scenario(scenario: Scenario, *, fmu_dir: Path = DEFAULT_OUT, coupling: str = "gauss-seidel",
+                 record_every: int = 1, progress: Callable[[int, int], None] | None = None) -> MasterResult:
+    """Build the FMUs if needed and run the scenario's system."""
+    build_all(fmu_dir)
+    return run_system(scenario.system(), fmu_dir, scenario.steps(), coupling=coupling,
+                      record_every=record_every, progress=progress)
+
+
+def write_run(folder: Path, scenario: Scenario, result: MasterResult, *, plots: bool = True) -> dict:
+    """Write CSV, units, summary and plots of one run; returns the summary."""
+    folder.mkdir(parents=True, exist_ok=True)
+    result.series.write_csv(folder / "results.csv")
+    result.series.write_units(folder / "units.json")
+    summary = summary_of(scenario, result)
+    (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    if plots and result.series.rows > 1:
+        runs = {scenario.controller.upper(): result.series}
+        plot_errors(runs, folder / "errors.png", title=f"{scenario.name} ({scenario.controller.upper()})")
+        plot_path_3d(runs, folder / "path3d.png", title=f"{scenario.name}: {scenario.description}")
+        plot_commands(runs, folder / "actuators.png", title=f"{scenario.name}: actuators")
+    return summary
+
+
+def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSeries],
+                     summaries: dict[str, dict]) -> str:
+    """The comparison table (comparison.md) and figures of several controllers on one scenario."""
+    folder.mkdir(parents=True, exist_ok=True)
+    table = format_table({name.upper(): s for name, s in summaries.items() if "metrics" in s})
+    failures = [f"- {name.upper()}: {s['failure']['component']} failed at t = {s['failure']['time_s']:.2f} s: "
+                f"{s['failure']['message']}" for name, s in summaries.items() if s["failure"]]
+    text = (f"# {scenario.name}: {scenario.description}\n\nMaximum |error| over the cruise part (reference "
+            f"speed >= 1 m/s); total SAE = SAE_x + SAE_theta + SAE_psi over the whole run (m, rad).\n\n"
+            + table + "\n" + ("\n" + "\n".join(failures) + "\n" if failures else ""))
+    (folder / "comparison.md").write_text(text)
+    plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1}
+    if plotted:
+        plot_errors(plotted, folder / "errors.png", title=f"{scenario.name}: tracking errors")
+        plot_path_3d(plotted, folder / "path3d.png", title=f"{scenario.name}: {scenario.description}")
+        plot_commands(plotted, folder / "actuators.png", title=f"{scenario.name}: actuators")
+    return text
+
+
+def inprocess_setup(scenario: Scenario) -> LoopSetup:
+    """The in-process loop of a scenario, configured by the FMU slave classes themselves,
+    so that both paths map parameters to models objects with one piece of code."""
+    from fmus.auv_current import OceanCurrent
+    from fmus.auv_mbc import MBC
+    from fmus.auv_pid import PID
+    from fmus.auv_reference import Reference
+    from fmus.auv_smc import SMC
+    from fmus.auv_vehicle import Vehicle
+    classes = {"Vehicle": Vehicle, "OceanCurrent": OceanCurrent, "Reference": Reference,
+               "MBC": MBC, "PID": PID, "SMC": SMC}
+    slaves = {}
+    for comp in scenario.system().components:
+        slave = classes[comp.fmu](instance_name=comp.name)
+        for name, value in comp.parameters.items():
+            vr = slave._by_name[name]
+            if slave._decl[vr].type == "Real":
+                slave._real[vr] = float(value)
+            else:
+                slave._other[vr] = value
+        slave.configure(slave.parameters())
+        slaves[comp.name] = slave
+    v, c, r = slaves["vehicle"], slaves["current"], slaves["reference"]
+    return LoopSetup(plant=v.model, controller=slaves["controller"].law, trajectory=r.traj,
+                     guidance=r.guidance, current=c.params, eta0=tuple(v.x0[:6]), nu0=tuple(v.x0[6:12]),
+                     duration=scenario.steps() * 0.01)
+
+
+__all__ = ["summary_of", "run_scenario", "write_run", "write_comparison", "inprocess_setup", "Progress",
+           "format_table", "np"]

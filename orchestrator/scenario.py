@@ -1,0 +1,268 @@
+"""Scenario files (TOML): which vehicle, controller, trajectory, current, disturbances,
+initial errors, duration, seed and parameter overrides (SPEC 7).
+
+Keys ending in ``_deg`` are in degrees (the file says so); everything else is SI. A
+parameter override is the FMU parameter's name and either a value in SI units or a
+table ``{ value = ..., unit = "deg" }`` (``deg``, ``deg/s`` or the SI unit itself).
+
+Every problem in a file (unknown key, wrong type, out-of-range value) is refused with a
+:class:`ScenarioError` naming the file, the key and the value.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+from models.control import CONTROLLERS
+from models.parameters import DATA_DIR as VEHICLE_DIR
+from models.parameters import vehicle_names
+from models.trajectory import TRAJECTORIES
+
+from .system import SystemDescription, standard_system
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+_DEG = math.pi / 180.0
+_UNIT_FACTORS = {"deg": _DEG, "deg/s": _DEG, "deg/s2": _DEG, "rad": 1.0, "rad/s": 1.0, "rad/s2": 1.0,
+                 "m": 1.0, "m/s": 1.0, "m/s2": 1.0, "N": 1.0, "N.m": 1.0, "s": 1.0, "kg": 1.0, "1/s": 1.0,
+                 "1/s2": 1.0, "-": 1.0}
+
+
+class ScenarioError(ValueError):
+    """A scenario file is missing, malformed or holds a bad value."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario, in SI units."""
+
+    name: str
+    description: str
+    vehicle: str
+    controller: str
+    trajectory: str
+    duration: float | None                 #: s; None: the trajectory's
+    seed: int
+    initial_offset: tuple[float, ...]      #: vehicle pose minus the path start [x y z phi theta psi]
+    initial_velocity: tuple[float, ...]    #: nu0 [u v w p q r]
+    current: Mapping[str, float]           #: OceanCurrent parameters
+    guidance: Mapping[str, Any]            #: Reference guidance parameters
+    vehicle_parameters: Mapping[str, Any]
+    controller_parameters: Mapping[str, Mapping[str, Any]]
+    source: str = ""
+    notes: str = ""
+
+    def with_controller(self, controller: str) -> "Scenario":
+        """The same scenario with another controller (its overrides, if any, apply)."""
+        check_controller(controller, f"controller {controller!r}")
+        return dataclasses.replace(self, controller=controller)
+
+    def system(self, step_size: float = 0.01) -> SystemDescription:
+        """The co-simulation system of this scenario."""
+        vehicle = {"vehicle": self.vehicle,
+                   **{f"eta0.{c}": v for c, v in zip(("x", "y", "z", "phi", "theta", "psi"),
+                                                     self.initial_pose())},
+                   **{f"nu0.{c}": v for c, v in zip("uvwpqr", self.initial_velocity)},
+                   **self.vehicle_parameters}
+        reference = {"trajectory": self.trajectory, **{f"guidance.{k}": v for k, v in self.guidance.items()}}
+        controller = {"model.vehicle": self.vehicle, **self.controller_parameters.get(self.controller, {})}
+        return standard_system(self.controller, vehicle=vehicle, current={**self.current, "seed": self.seed},
+                               reference=reference, controller_parameters=controller, step_size=step_size)
+
+    def initial_pose(self) -> tuple[float, ...]:
+        """eta0: the path's start (x, y, z at t = 0, attitude of the path tangent) plus the offset."""
+        from models.trajectory import get_trajectory, reference
+        r = reference(get_trajectory(self.trajectory), 0.0)
+        start = (r.path[0], r.path[1], r.path[2], 0.0, r.eta_d[1], r.eta_d[2])
+        return tuple(float(a + b) for a, b in zip(start, self.initial_offset))
+
+    def steps(self, step_size: float = 0.01) -> int:
+        from models.trajectory import get_trajectory
+        duration = self.duration if self.duration is not None else get_trajectory(self.trajectory).speed.duration
+        return round(duration / step_size)
+
+
+def check_controller(name: str, where: str) -> str:
+    if name not in CONTROLLERS:
+        raise ScenarioError(f"{where}: unknown controller (known: {', '.join(CONTROLLERS)})")
+    return name
+
+
+# --------------------------------------------------------------------------- validation
+
+def _where(origin: str, section: str, key: str) -> str:
+    return f"{origin}: {section}.{key}" if section else f"{origin}: {key}"
+
+
+def _number(origin, section, key, value, *, minimum=None, positive=False, maximum=None) -> float:
+    where = _where(origin, section, key)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{where} = {value!r}: must be a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ScenarioError(f"{where} = {value!r}: must be finite")
+    if positive and not value > 0:
+        raise ScenarioError(f"{where} = {value!r}: must be positive")
+    if minimum is not None and value < minimum:
+        raise ScenarioError(f"{where} = {value!r}: must be at least {minimum}")
+    if maximum is not None and value > maximum:
+        raise ScenarioError(f"{where} = {value!r}: must be at most {maximum}")
+    return value
+
+
+def _string(origin, section, key, value) -> str:
+    if not isinstance(value, str):
+        raise ScenarioError(f"{_where(origin, section, key)} = {value!r}: must be a string")
+    return value
+
+
+def _table(origin: str, doc: Mapping[str, Any], section: str, allowed: set[str]) -> Mapping[str, Any]:
+    table = doc.get(section, {})
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{origin}: [{section}] must be a table")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ScenarioError(f"{_where(origin, section, unknown[0])}: unknown key "
+                            f"(allowed: {', '.join(sorted(allowed))})")
+    return table
+
+
+def _override(origin: str, section: str, key: str, value: Any) -> Any:
+    where = _where(origin, section, key)
+    if isinstance(value, dict):
+        if set(value) != {"value", "unit"}:
+            raise ScenarioError(f"{where}: a table must be {{ value = ..., unit = ... }}")
+        unit = value["unit"]
+        if unit not in _UNIT_FACTORS:
+            raise ScenarioError(f"{where}: unit {unit!r} not understood (known: {', '.join(_UNIT_FACTORS)})")
+        return _number(origin, section, key, value["value"]) * _UNIT_FACTORS[unit]
+    if isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, int):
+        return value
+    return _number(origin, section, key, value)
+
+
+_TOP = {"scenario", "initial", "current", "guidance", "vehicle_parameters", "controller_parameters"}
+_SCENARIO_KEYS = {"name", "description", "vehicle", "controller", "trajectory", "duration", "seed", "source",
+                  "notes"}
+_INITIAL = {"x": 0, "y": 1, "z": 2, "phi_deg": 3, "theta_deg": 4, "psi_deg": 5}
+_VELOCITY = {"u": 0, "v": 1, "w": 2}
+_CURRENT = {"V_c": ("V_c", 1.0), "alpha_deg": ("alpha", _DEG), "beta_deg": ("beta", _DEG),
+            "sigma_V": ("sigma_V", 1.0), "sigma_alpha_deg": ("sigma_alpha", _DEG),
+            "sigma_beta_deg": ("sigma_beta", _DEG), "time_constant": ("time_constant", 1.0),
+            "force_amplitude": ("force_amplitude", 1.0), "moment_amplitude": ("moment_amplitude", 1.0)}
+_GUIDANCE = {"enabled", "lookahead", "max_correction_deg"}
+
+
+def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenario:
+    """Validate a parsed scenario document."""
+    unknown = sorted(set(doc) - _TOP)
+    if unknown:
+        raise ScenarioError(f"{origin}: [{unknown[0]}]: unknown section (allowed: {', '.join(sorted(_TOP))})")
+    s = _table(origin, doc, "scenario", _SCENARIO_KEYS)
+    name = _string(origin, "scenario", "name", s.get("name", Path(origin).stem))
+    vehicle = _string(origin, "scenario", "vehicle", s.get("vehicle", "flatfish"))
+    if vehicle not in vehicle_names() and not (vehicle.endswith(".toml") and Path(vehicle).is_file()):
+        raise ScenarioError(f"{origin}: scenario.vehicle = {vehicle!r}: this vehicle's parameter set is not "
+                            f"shipped yet (known: {', '.join(vehicle_names(VEHICLE_DIR))})")
+    controller = check_controller(_string(origin, "scenario", "controller", s.get("controller", "mbc")),
+                                  f"{origin}: scenario.controller = {s.get('controller')!r}")
+    trajectory = _string(origin, "scenario", "trajectory", s.get("trajectory", "fig4"))
+    if trajectory not in TRAJECTORIES:
+        raise ScenarioError(f"{origin}: scenario.trajectory = {trajectory!r}: unknown "
+                            f"(known: {', '.join(TRAJECTORIES)})")
+    duration = None
+    if "duration" in s:
+        duration = _number(origin, "scenario", "duration", s["duration"], positive=True)
+        if abs(round(duration / 0.01) * 0.01 - duration) > 1e-9:
+            raise ScenarioError(f"{origin}: scenario.duration = {duration!r}: must be a whole number of 0.01 s steps")
+    seed = s.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"{origin}: scenario.seed = {seed!r}: must be a non-negative integer")
+
+    init = _table(origin, doc, "initial", set(_INITIAL) | set(_VELOCITY))
+    offset = [0.0] * 6
+    for key, i in _INITIAL.items():
+        if key in init:
+            offset[i] = _number(origin, "initial", key, init[key]) * (_DEG if key.endswith("_deg") else 1.0)
+    velocity = [0.0] * 6
+    for key, i in _VELOCITY.items():
+        if key in init:
+            velocity[i] = _number(origin, "initial", key, init[key])
+    if abs(offset[4]) >= math.radians(89.0):
+        raise ScenarioError(f"{origin}: initial.theta_deg = {math.degrees(offset[4])!r}: must stay below 89 deg")
+
+    cur = _table(origin, doc, "current", set(_CURRENT))
+    current = {}
+    for key, (target, factor) in _CURRENT.items():
+        if key in cur:
+            nonneg = key in ("V_c", "sigma_V", "sigma_alpha_deg", "sigma_beta_deg", "force_amplitude",
+                             "moment_amplitude")
+            current[target] = _number(origin, "current", key, cur[key], minimum=0.0 if nonneg else None,
+                                      positive=key == "time_constant") * factor
+
+    gui = _table(origin, doc, "guidance", _GUIDANCE)
+    guidance: dict[str, Any] = {}
+    if "enabled" in gui:
+        if not isinstance(gui["enabled"], bool):
+            raise ScenarioError(f"{origin}: guidance.enabled = {gui['enabled']!r}: must be true or false")
+        guidance["enabled"] = gui["enabled"]
+    if "lookahead" in gui:
+        guidance["lookahead"] = _number(origin, "guidance", "lookahead", gui["lookahead"], positive=True)
+    if "max_correction_deg" in gui:
+        guidance["max_correction"] = _number(origin, "guidance", "max_correction_deg", gui["max_correction_deg"],
+                                             positive=True, maximum=89.0) * _DEG
+
+    vp = doc.get("vehicle_parameters", {})
+    if not isinstance(vp, dict):
+        raise ScenarioError(f"{origin}: [vehicle_parameters] must be a table")
+    vehicle_parameters = {k: _override(origin, "vehicle_parameters", k, v) for k, v in vp.items()}
+    cp = _table(origin, doc, "controller_parameters", set(CONTROLLERS))
+    controller_parameters = {}
+    for ctrl, table in cp.items():
+        if not isinstance(table, dict):
+            raise ScenarioError(f"{origin}: [controller_parameters.{ctrl}] must be a table")
+        controller_parameters[ctrl] = MappingProxyType(
+            {k: _override(origin, f"controller_parameters.{ctrl}", k, v) for k, v in table.items()})
+    return Scenario(name=name, description=_string(origin, "scenario", "description", s.get("description", "")),
+                    vehicle=vehicle, controller=controller, trajectory=trajectory, duration=duration, seed=seed,
+                    initial_offset=tuple(offset), initial_velocity=tuple(velocity),
+                    current=MappingProxyType(current), guidance=MappingProxyType(guidance),
+                    vehicle_parameters=MappingProxyType(vehicle_parameters),
+                    controller_parameters=MappingProxyType(controller_parameters),
+                    source=_string(origin, "scenario", "source", s.get("source", "")),
+                    notes=_string(origin, "scenario", "notes", s.get("notes", "")))
+
+
+def scenario_names() -> list[str]:
+    """The scenarios shipped with the package."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a shipped scenario by name (``fig4``) or a scenario file by path."""
+    text = str(name_or_path)
+    path = Path(text)
+    if not (text.endswith(".toml") or path.is_file()):
+        path = SCENARIO_DIR / f"{text}.toml"
+        if not path.is_file():
+            raise ScenarioError(f"unknown scenario {text!r} (shipped: {', '.join(scenario_names())})")
+    try:
+        doc = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file {str(path)!r} not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"scenario file {str(path)!r} cannot be read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+    return parse_scenario(doc, origin=path.name)
