@@ -39,10 +39,11 @@ def actuator_rate(a: np.ndarray, c_sat: np.ndarray, p: ActuatorParameters) -> np
 
     Ideal channels (time constant 0) have rate 0: their state is set, not integrated.
     """
-    tau = (p.thrust_time_constant, p.surface_time_constant, p.surface_time_constant)
-    rate = np.zeros(3)
-    for i in range(3):
-        if tau[i] > 0.0:
-            rate[i] = (c_sat[i] - a[i]) / tau[i]
-    rate[1:] = np.clip(rate[1:], -p.surface_rate_max, p.surface_rate_max)
-    return rate
+    rate = [0.0, 0.0, 0.0]
+    if p.thrust_time_constant > 0.0:
+        rate[0] = (c_sat[0] - a[0]) / p.thrust_time_constant
+    if p.surface_time_constant > 0.0:
+        limit = p.surface_rate_max
+        for i in (1, 2):
+            rate[i] = min(max((c_sat[i] - a[i]) / p.surface_time_constant, -limit), limit)
+    return np.array(rate)

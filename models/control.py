@@ -90,42 +90,71 @@ def effective_speed(u: float, mapping: CommandMapping) -> float:
     return math.sqrt(max(u * abs(u), mapping.speed_floor ** 2))
 
 
+def _solve3(A: list[list[float]], b: list[float]) -> list[float] | None:
+    """Solve a 3x3 system by Cramer's rule in plain floats; None if it is singular."""
+    (a, b1, c), (d, e, f), (g, h, i) = A
+    co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * co0 + b1 * co1 + c * co2
+    scale = max(abs(a), abs(b1), abs(c)) * max(abs(d), abs(e), abs(f)) * max(abs(g), abs(h), abs(i))
+    if not abs(det) > 1e-14 * scale:
+        return None
+    r0, r1, r2 = b
+    x0 = (r0 * co0 + b1 * (f * r2 - r1 * i) + c * (r1 * h - e * r2)) / det
+    x1 = (a * (r1 * i - f * r2) + r0 * co1 + c * (d * r2 - r1 * g)) / det
+    x2 = (a * (e * r2 - r1 * h) + b1 * (r1 * g - d * r2) + r0 * co2) / det
+    return [x0, x1, x2]
+
+
 def force_to_command(model: VehicleModel, P: np.ndarray, target: np.ndarray, u: float,
                      mapping: CommandMapping) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Solve ``P tau(f) = target`` for f = [T, delta_s, delta_r].
 
     Returns (f, f_saturated, saturated): the exact solution, the command within the
     actuator limits, and per channel whether the limit was hit. ``tau(f)`` is the
-    model's control force at the floored surge speed (see :class:`CommandMapping`).
-    Raises :class:`ControlError` if ``P B`` is singular.
+    model's control force (:meth:`VehicleModel.control_force`) at the floored surge
+    speed (see :class:`CommandMapping`): thrust along body x plus, per surface,
+    q (C_d delta + C_dd h(delta)) with q = u|u|. Projected through P, each row is
+    ``P_i0 T + sum_s (a_is delta_s + b_is delta_s|delta_s| + c_is delta_s^2)``; Newton's
+    method on these three equations converges in a few steps from zero. Raises
+    :class:`ControlError` if the Jacobian ``P B`` is singular.
     """
     u_eff = effective_speed(u, mapping)
-    f = np.zeros(3)
+    q = u_eff * abs(u_eff)
+    p0 = P[:, 0].tolist()
+    a = (q * (P @ model.C_lin)).tolist()
+    b = (q * (P @ model.C_odd)).tolist()
+    c = (q * (P @ model.C_even)).tolist()
+    t = [float(v) for v in target]
+
+    def residual(T: float, d0: float, d1: float) -> list[float]:
+        return [p0[i] * T + a[i][0] * d0 + b[i][0] * d0 * abs(d0) + c[i][0] * d0 * d0
+                + a[i][1] * d1 + b[i][1] * d1 * abs(d1) + c[i][1] * d1 * d1 - t[i] for i in range(3)]
+
+    T = d0 = d1 = 0.0
     for _ in range(mapping.max_iterations):
-        residual = P @ model.control_force(u_eff, f) - target
-        A = P @ model.control_jacobian(u_eff, f)
-        try:
-            df = np.linalg.solve(A, residual)
-        except np.linalg.LinAlgError:
-            raise ControlError(f"the actuated input matrix P B is singular at u = {u!r} m/s "
-                               f"(det = {np.linalg.det(A)!r})") from None
-        f = f - df
-        if np.all(np.abs(df) <= mapping.tolerance * (1.0 + np.abs(f))):
+        jac = [[p0[i], a[i][0] + 2.0 * (b[i][0] * abs(d0) + c[i][0] * d0),
+                a[i][1] + 2.0 * (b[i][1] * abs(d1) + c[i][1] * d1)] for i in range(3)]
+        step = _solve3(jac, residual(T, d0, d1))
+        if step is None:
+            raise ControlError(f"the actuated input matrix P B is singular at u = {u!r} m/s")
+        T, d0, d1 = T - step[0], d0 - step[1], d1 - step[2]
+        tol = mapping.tolerance
+        if (abs(step[0]) <= tol * (1.0 + abs(T)) and abs(step[1]) <= tol * (1.0 + abs(d0))
+                and abs(step[2]) <= tol * (1.0 + abs(d1))):
             break
+    f = np.array([T, d0, d1])
     if not np.all(np.isfinite(f)):
         raise ControlError(f"the force-to-command mapping gave a non-finite command {f!r}")
     lim = limits(model.params.actuators)
     saturated = np.abs(f) > lim
     f_sat = np.minimum(np.maximum(f, -lim), lim)
-    if mapping.recompute_thrust and saturated[1:].any():
-        trial = f_sat.copy()
-        trial[0] = 0.0
-        surge = P[0] @ model.control_force(u_eff, trial)
-        dT = P[0] @ model.control_jacobian(u_eff, trial)[:, 0]
-        if dT != 0.0:
-            thrust = (target[0] - surge) / dT
-            saturated[0] = abs(thrust) > lim[0]
-            f_sat[0] = min(max(thrust, -lim[0]), lim[0])
+    if mapping.recompute_thrust and saturated[1:].any() and p0[0] != 0.0:
+        # the surge row again, with the surfaces at their limited angles
+        s0, s1 = float(f_sat[1]), float(f_sat[2])
+        surfaces = residual(0.0, s0, s1)[0]  # = surface terms - t_0
+        thrust = -surfaces / p0[0]
+        saturated[0] = abs(thrust) > lim[0]
+        f_sat[0] = min(max(thrust, -lim[0]), lim[0])
     return f, f_sat, saturated
 
 

@@ -84,6 +84,7 @@ class VehicleModel:
     M: np.ndarray        #: M_RB + M_A (eq. 2)
     M_inv: np.ndarray    #: M^-1
     M_A_C: np.ndarray    #: the added mass that C_A is built from (zero if the set excludes C_A)
+    M_C: np.ndarray      #: M_RB + M_A_C: C(nu) = m2c(M_C, nu) when there is no current
     D_L: np.ndarray      #: linear derivatives per unit speed: D(nu) contains -U D_L
     D_Q: np.ndarray      #: quadratic terms: D(nu)_ij contains -D_Q_ij |nu_j|
     C_lin: np.ndarray    #: 6x2 linear surface coefficients (per u|u|)
@@ -137,7 +138,8 @@ class VehicleModel:
             target[i, s] += value
         return cls(params=p, M_RB=_readonly(M_RB), M_A=_readonly(M_A), M=_readonly(M),
                    M_inv=_readonly(np.linalg.inv(M)),
-                   M_A_C=_readonly(M_A if p.added_mass_coriolis else np.zeros((6, 6))), D_L=_readonly(D_L), D_Q=_readonly(D_Q),
+                   M_A_C=_readonly(M_A if p.added_mass_coriolis else np.zeros((6, 6))),
+                   M_C=_readonly(M_RB + (M_A if p.added_mass_coriolis else 0.0)), D_L=_readonly(D_L), D_Q=_readonly(D_Q),
                    C_lin=_readonly(C_lin), C_odd=_readonly(C_odd), C_even=_readonly(C_even))
 
     # ------------------------------------------------------------------ terms
@@ -175,7 +177,9 @@ class VehicleModel:
 
     def coriolis_matrix(self, nu: np.ndarray, nu_r: np.ndarray | None = None) -> np.ndarray:
         """C(nu) = C_RB(nu) + C_A(nu_r) (eq. 2; nu_r = nu without current)."""
-        return m2c(self.M_RB, nu) + m2c(self.M_A_C, nu if nu_r is None else nu_r)
+        if nu_r is None:
+            return m2c(self.M_C, nu)  # m2c is linear in the mass matrix
+        return m2c(self.M_RB, nu) + m2c(self.M_A_C, nu_r)
 
     def control_force(self, u_r: float, f: np.ndarray) -> np.ndarray:
         """tau from f = [T, delta_s, delta_r] at surge speed u_r (the paper's B f, eq. 1)."""
@@ -195,17 +199,19 @@ class VehicleModel:
         return B
 
     def acceleration(self, eta: np.ndarray, nu: np.ndarray, tau: np.ndarray,
-                     v_c_e: np.ndarray | None = None) -> np.ndarray:
+                     v_c_e: np.ndarray | None = None, R: np.ndarray | None = None) -> np.ndarray:
         """nu_dot of the body-frame equations of motion (eq. 1 with eq. 32-33).
 
         ``tau`` is the total external force (control plus disturbance), ``v_c_e`` the
-        current velocity in the earth frame (constant over the step), or None.
+        current velocity in the earth frame (constant over the step), or None; ``R`` is
+        R(Theta) of eta if the caller has it already.
         """
         if v_c_e is None:
             nu_r = nu
-            rhs = tau - coriolis_force(self.M_RB + self.M_A_C, nu)
+            rhs = tau - coriolis_force(self.M_C, nu)
         else:
-            R = Rzyx(eta[3], eta[4], eta[5])
+            if R is None:
+                R = Rzyx(eta[3], eta[4], eta[5])
             v_c_b = R.T @ v_c_e
             nu_r = nu.copy()
             nu_r[:3] -= v_c_b

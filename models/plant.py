@@ -54,7 +54,7 @@ def derivative(model: VehicleModel, x: np.ndarray, c_sat: np.ndarray,
     xd = np.empty(STATE_SIZE)
     xd[0:3] = R @ nu[:3]
     xd[3:6] = T @ nu[3:]
-    xd[NU] = model.acceleration(eta, nu, tau, v_c_e)
+    xd[NU] = model.acceleration(eta, nu, tau, v_c_e, R)
     xd[ACT] = actuator_rate(a, c_sat, model.params.actuators)
     return xd
 

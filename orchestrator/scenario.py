@@ -52,7 +52,7 @@ class Scenario:
     trajectory: str
     duration: float | None                 #: s; None: the trajectory's
     seed: int
-    initial_offset: tuple[float, ...]      #: vehicle pose minus the path start [x y z phi theta psi]
+    initial_error: tuple[float, ...]       #: tracking error at t = 0, desired minus actual (eta tilde)
     initial_velocity: tuple[float, ...]    #: nu0 [u v w p q r]
     current: Mapping[str, float]           #: OceanCurrent parameters
     guidance: Mapping[str, Any]            #: Reference guidance parameters
@@ -79,11 +79,12 @@ class Scenario:
                                reference=reference, controller_parameters=controller, step_size=step_size)
 
     def initial_pose(self) -> tuple[float, ...]:
-        """eta0: the path's start (x, y, z at t = 0, attitude of the path tangent) plus the offset."""
+        """eta0: the desired pose at t = 0 (path point, level, path tangent) minus the
+        initial tracking error, eta(0) = eta_d(0) - eta_tilde(0) (the paper's error sign)."""
         from models.trajectory import get_trajectory, reference
         r = reference(get_trajectory(self.trajectory), 0.0)
-        start = (r.path[0], r.path[1], r.path[2], 0.0, r.eta_d[1], r.eta_d[2])
-        return tuple(float(a + b) for a, b in zip(start, self.initial_offset))
+        desired = (r.path[0], r.path[1], r.path[2], 0.0, r.eta_d[1], r.eta_d[2])
+        return tuple(float(a - b) for a, b in zip(desired, self.initial_error))
 
     def steps(self, step_size: float = 0.01) -> int:
         from models.trajectory import get_trajectory
@@ -190,6 +191,7 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError(f"{origin}: scenario.seed = {seed!r}: must be a non-negative integer")
 
+    # [initial]: the tracking errors at t = 0, desired minus actual, and the initial speed
     init = _table(origin, doc, "initial", set(_INITIAL) | set(_VELOCITY))
     offset = [0.0] * 6
     for key, i in _INITIAL.items():
@@ -236,7 +238,7 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
             {k: _override(origin, f"controller_parameters.{ctrl}", k, v) for k, v in table.items()})
     return Scenario(name=name, description=_string(origin, "scenario", "description", s.get("description", "")),
                     vehicle=vehicle, controller=controller, trajectory=trajectory, duration=duration, seed=seed,
-                    initial_offset=tuple(offset), initial_velocity=tuple(velocity),
+                    initial_error=tuple(offset), initial_velocity=tuple(velocity),
                     current=MappingProxyType(current), guidance=MappingProxyType(guidance),
                     vehicle_parameters=MappingProxyType(vehicle_parameters),
                     controller_parameters=MappingProxyType(controller_parameters),

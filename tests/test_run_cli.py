@@ -65,7 +65,7 @@ def test_compare_writes_one_table_and_figures(fmu_dir, short_scenario, tmp_path,
 def test_a_failing_fmu_exits_non_zero_and_keeps_the_csv(fmu_dir, tmp_path):
     scen = tmp_path / "diverge.toml"
     # pitched up near the Euler limit and rising: the Vehicle refuses to step past 89 deg
-    scen.write_text('[scenario]\nname = "diverge"\nduration = 20.0\n[initial]\ntheta_deg = 88.0\n'
+    scen.write_text('[scenario]\nname = "diverge"\nduration = 20.0\n[initial]\ntheta_deg = -88.0\n'
                     '[vehicle_parameters]\n"nu0.q" = 0.05\n')
     out = tmp_path / "d"
     proc = _cli("run", str(scen), "--fmus", str(fmu_dir), "--out", str(out), "--quiet")

@@ -12,11 +12,11 @@ def test_the_paper_cases_are_shipped():
 
 def test_fig10_starts_with_the_paper_initial_errors():
     s = load_scenario("fig10")
-    pose = s.initial_pose()
-    assert pose[:3] == pytest.approx((1.2, 1.0, 0.8))
-    assert [math.degrees(a) for a in pose[3:]] == pytest.approx([20.0, 12.0, 16.0])
+    pose = s.initial_pose()  # eta(0) = eta_d(0) - error: behind, to port, above the path
+    assert pose[:3] == pytest.approx((-1.2, -1.0, -0.8))
+    assert [math.degrees(a) for a in pose[3:]] == pytest.approx([-20.0, -12.0, -16.0])
     vehicle = s.system().component("vehicle").parameters
-    assert vehicle["eta0.theta"] == pytest.approx(math.radians(12.0))
+    assert vehicle["eta0.theta"] == pytest.approx(math.radians(-12.0))
 
 
 def test_fig11_has_the_paper_current_and_disturbances():
