@@ -22,9 +22,11 @@ class MBC(ControllerSlave):
                      Var("form", "parameter", "paper (eq. 11 block), rows (full actuated rows) or full "
                          "(exact 6-DOF inverse)", "paper", type="String"),
                      Var("damping_velocity", "parameter", "C and D multiply the measured or the desired "
-                         "velocity (eq. 13 as printed)", "measured", type="String")))
+                         "velocity (eq. 13 as printed)", "measured", type="String"),
+                     Var("bandwidth_scaling", "parameter", "scale each axis' feedback bandwidth to what its "
+                         "actuator can give (a saturation remedy; not in the paper)", False, type="Boolean")))
 
     def build_law(self, model, mapping, p):
         gains = MBCGains(K_P=gain_vector(p, "K_P"), K_D=gain_vector(p, "K_D"), epsilon=float(p["epsilon"]))
         return MBCLaw(model=model, mapping=mapping, gains=gains, form=p["form"],
-                      damping_velocity=p["damping_velocity"])
+                      damping_velocity=p["damping_velocity"], bandwidth_scaling=bool(p["bandwidth_scaling"]))

@@ -37,7 +37,8 @@ class Reference(AuvSlave):
         self.guidance = LOSGuidance(enabled=bool(p["guidance.enabled"]),
                                     lookahead=float(p["guidance.lookahead"]),
                                     max_correction=float(p["guidance.max_correction"]))
-        self.t0 = 0.0
+
+    _start_time = 0.0  #: s, set by setupExperiment
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._start_time = float(start_time)
@@ -48,10 +49,10 @@ class Reference(AuvSlave):
 
     def initial_outputs(self, inputs):
         self.configure(self.parameters())
-        return self._outputs(getattr(self, "_start_time", 0.0), inputs)
+        return self._outputs(self._start_time, inputs)
 
     def start(self, inputs):
-        return self._outputs(getattr(self, "_start_time", 0.0), inputs)
+        return self._outputs(self._start_time, inputs)
 
     def step(self, t_next, h, inputs):
         return self._outputs(t_next, inputs)

@@ -283,11 +283,22 @@ class MBC(TrackingController):
     ``damping_velocity``: the velocity v that multiplies C^a and D^a, the measured
     ``eta_dot^a`` (the exact cancellation that the proof, eq. 14, assumes) or the
     desired ``eta_d_dot^a`` (eq. 13 as printed). Applies to the paper form.
+
+    ``bandwidth_scaling`` (off by default, the paper has none): a remedy for gains that
+    ask more than the actuators can give. Per actuated axis i the feedback's bandwidth is
+    scaled by the largest alpha_i in (0, 1] for which the axis' demand stays within what its
+    own actuator (thrust, stern, rudder) can produce at full deflection:
+    K_P,i -> alpha_i^2 K_P,i, K_D,i -> alpha_i K_D,i, the damping ratio unchanged. Small errors
+    see the paper's gains; large ones a bandwidth the actuator can follow, and the linear
+    switching line e_dot = -(K_P/K_D) e of the saturated law becomes the parabola
+    e_dot = -sign(e) sqrt(2 a |e|) / (2 zeta) (a: the axis' acceleration authority,
+    zeta: the damping ratio), the shape of the time-optimal switching curve.
     """
 
     gains: MBCGains = field(default_factory=MBCGains)
     form: str = "paper"
     damping_velocity: str = "measured"
+    bandwidth_scaling: bool = False
     name: ClassVar[str] = "mbc"
 
     def __post_init__(self) -> None:
@@ -298,23 +309,68 @@ class MBC(TrackingController):
                                  "must be 'measured' or 'desired'")
 
     def law(self, eta, nu, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
-        K_P = np.asarray(self.gains.K_P)
-        K_D = np.asarray(self.gains.K_D)
-        v = eta_d_ddot + K_D * e_dot + K_P * e
         m = self.model
+        d = np.asarray(self.gains.K_D) * e_dot  # the derivative and proportional feedback
+        p = np.asarray(self.gains.K_P) * e
         if self.form == "full":
             Jm = np.zeros((6, 6))
             Jm[:3, :3] = Rzyx(eta[3], eta[4], eta[5])
             Jm[3:, 3:] = Tzyx(eta[3], eta[4])
             JMinv = Jm @ m.M_inv
             n = m.coriolis_matrix(nu) @ nu + m.damping_force(nu) + m.restoring_force(eta)
-            target = v - (J_dot(eta, nu) @ nu)[_A] + (JMinv @ n)[_A]
-            return JMinv[_A], target
-        terms = earth_frame_terms(m, eta, nu)
-        vel = eta_dot[_A] if self.damping_velocity == "measured" else eta_d_dot
-        target = (terms.M_eta[np.ix_(_A, _A)] @ v + _coupling(terms, self.form, vel, eta_dot)
-                  + terms.g_eta[_A])
-        return terms.J_inv.T[_A], target
+            P, G = JMinv[_A], np.eye(3)
+            base = eta_d_ddot - (J_dot(eta, nu) @ nu)[_A] + (JMinv @ n)[_A]
+        else:
+            terms = earth_frame_terms(m, eta, nu)
+            vel = eta_dot[_A] if self.damping_velocity == "measured" else eta_d_dot
+            P, G = terms.J_inv.T[_A], terms.M_eta[np.ix_(_A, _A)]
+            base = G @ eta_d_ddot + _coupling(terms, self.form, vel, eta_dot) + terms.g_eta[_A]
+        if self.bandwidth_scaling:
+            alpha = _bandwidth_scale(m, P, G, base + G @ (d + p), d, p, nu[0], self.mapping)
+            d, p = alpha * d, alpha * alpha * p
+        return P, base + G @ (d + p)
+
+
+#: Relative margin inside the actuator authority that the bandwidth scaling aims at (-).
+_AUTHORITY_MARGIN = 1e-9
+
+
+def _bandwidth_scale(model: VehicleModel, P: np.ndarray, G: np.ndarray, target: np.ndarray,
+                     d: np.ndarray, p: np.ndarray, u: float, mapping: CommandMapping) -> np.ndarray:
+    """Per axis, the largest alpha in [0, 1] that keeps the demand within the authority of
+    the axis' own actuator (see :class:`MBC`, ``bandwidth_scaling``).
+
+    Axis i's demand with scaled feedback is target_i + G_ii (alpha y_i(alpha) - y_i(1)) with
+    y(alpha) = alpha d_i + alpha^2 p_i; its authority is P_i tau at full deflection of
+    actuator i either way, at the mapping's floored speed. Where the rest of the demand
+    alone is beyond the authority, scaling cannot help and alpha_i stays 1.
+    """
+    u_eff = effective_speed(u, mapping)
+    lim = limits(model.params.actuators)
+    alpha = np.ones(3)
+    for i in range(3):
+        full = np.zeros(3)
+        full[i] = lim[i]
+        ends = sorted((P[i] @ model.control_force(u_eff, full), P[i] @ model.control_force(u_eff, -full)))
+        ends = [(1.0 - _AUTHORITY_MARGIN) * v for v in ends]  # land inside the limits despite rounding
+        g = G[i, i]
+        rest = target[i] - g * (d[i] + p[i])  # the demand without the axis' own feedback
+        low, high = (ends[0] - rest) / g, (ends[1] - rest) / g
+        if not low <= d[i] + p[i] <= high:
+            if not low <= 0.0 <= high:
+                continue  # the rest of the demand alone exceeds the authority: no scaling helps
+            roots = []
+            for bound in (low, high):  # p a^2 + d a - bound = 0
+                if abs(p[i]) > 1e-300:
+                    disc = d[i] * d[i] + 4.0 * p[i] * bound
+                    if disc >= 0.0:
+                        sq = math.sqrt(disc)
+                        roots += [(-d[i] + sq) / (2.0 * p[i]), (-d[i] - sq) / (2.0 * p[i])]
+                elif d[i] != 0.0:
+                    roots.append(bound / d[i])
+            inside = [r for r in roots if 0.0 < r <= 1.0]
+            alpha[i] = min(inside) if inside else 0.0
+    return alpha
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from .runner import Progress, run_scenario, write_comparison, write_run
 from .scenario import ScenarioError, load_scenario
 
 #: The scenarios of the main job, in the paper's order.
-PAPER_SCENARIOS = ("fig4", "fig6", "fig8", "fig10", "fig11", "fig13", "table2", "servo_rate")
+PAPER_SCENARIOS = ("fig4", "fig6", "fig8", "fig10", "fig10_scaled", "fig11", "fig13", "table2", "servo_rate")
 CONTROLLERS = ("mbc", "pid", "smc")
 
 

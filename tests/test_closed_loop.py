@@ -88,3 +88,21 @@ def test_bad_duration_is_refused(model):
     with pytest.raises(ParameterError, match="duration = -1.0"):
         run(LoopSetup(plant=model, controller=MBC(model=model), trajectory=get_trajectory("fig4"),
                       duration=-1.0))
+
+
+def test_fig10_limit_cycle_and_the_bandwidth_scaling_remedy(model):
+    # fig10 (initial errors): with the paper's gains the saturated yaw loop oscillates
+    # (+/-16 deg in the first minute, growing to divergence later); scaling each axis'
+    # bandwidth to its actuator's authority makes it converge.
+    import dataclasses
+    from orchestrator.runner import inprocess_setup
+    from orchestrator.scenario import load_scenario
+    base = dataclasses.replace(inprocess_setup(load_scenario("fig10")), duration=60.0)
+    worst = {}
+    for scaling in (False, True):
+        setup = dataclasses.replace(base, controller=MBC(model=model, bandwidth_scaling=scaling))
+        s = run(setup).series
+        late = s["time"] >= 30.0
+        worst[scaling] = math.degrees(np.max(np.abs(tracking_errors(s)["psi"][late])))
+    assert worst[False] > 10.0   # measured 16 deg
+    assert worst[True] < 6.0     # measured 4.5 deg

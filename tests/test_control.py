@@ -221,3 +221,38 @@ def test_rows_form_keeps_the_coupling_with_the_measured_sway(model):
 def test_unknown_smc_form_is_refused(model):
     with pytest.raises(ParameterError, match="SMC form = 'full'"):
         SMC(model=model, form="full")
+
+
+def test_bandwidth_scaling_leaves_small_errors_alone(model):
+    eta, nu = np.zeros(6), np.array([1.5, 0, 0, 0, 0, 0])
+    ref = (np.array([0.001, 0.0001, 0.0001]), np.array([1.5, 0, 0]), np.zeros(3))
+    plain = MBC(model=model).command(eta, nu, *ref)
+    scaled = MBC(model=model, bandwidth_scaling=True).command(eta, nu, *ref)
+    assert not plain.saturated.any()
+    np.testing.assert_array_equal(plain.f, scaled.f)
+
+
+def test_bandwidth_scaling_keeps_a_large_error_within_the_actuator(model):
+    eta, nu = np.zeros(6), np.array([1.5, 0, 0, 0, 0, 0])
+    ref = (np.array([0.0, math.radians(10), math.radians(-15)]), np.array([1.5, 0, 0]), np.zeros(3))
+    plain = MBC(model=model).command(eta, nu, *ref)
+    scaled = MBC(model=model, bandwidth_scaling=True).command(eta, nu, *ref)
+    assert plain.saturated[1:].all()          # the paper's gains ask far beyond the surfaces
+    assert not scaled.saturated[1:].any()     # the scaled demand fits them
+    lim = model.params.actuators.surface_max
+    np.testing.assert_allclose(np.abs(scaled.f[1:]), lim, rtol=1e-6)  # ... at the edge
+    assert np.sign(scaled.f[1:]).tolist() == np.sign(plain.f[1:]).tolist()
+
+
+def test_bandwidth_scaling_keeps_the_damping_ratio(model):
+    from models.control import _bandwidth_scale
+    from models.dynamics import earth_frame_terms
+    eta, nu = np.zeros(6), np.array([1.5, 0, 0, 0, 0, 0])
+    t = earth_frame_terms(model, eta, nu)
+    P, G = t.J_inv.T[[0, 4, 5]], t.M_eta[np.ix_([0, 4, 5], [0, 4, 5])]
+    d, p = np.array([0.0, 0.02, 0.1]), np.array([0.0, 2.0, 3.0])
+    alpha = _bandwidth_scale(model, P, G, G @ (d + p), d, p, 1.5, CommandMapping())
+    assert alpha[0] == 1.0 and 0 < alpha[1] < 1 and 0 < alpha[2] < 1
+    # with K_P -> alpha^2 K_P and K_D -> alpha K_D, K_D / (2 sqrt(K_P)) is unchanged
+    for i in (1, 2):
+        assert (alpha[i] * d[i]) / (2 * math.sqrt(alpha[i] ** 2 * p[i])) == pytest.approx(d[i] / (2 * math.sqrt(p[i])))
