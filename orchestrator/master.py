@@ -42,6 +42,7 @@ from .timeseries import Signal, TimeSeries
 COUPLINGS = ("gauss-seidel", "jacobi")
 _STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 _EXTRACTED: dict[Path, Path] = {}
+_LOADED_LIBRARIES: dict[int, object] = {}  # FMU libraries stay loaded for the life of the process
 _TEMP_DIRS: list[tempfile.TemporaryDirectory] = []
 
 
@@ -167,11 +168,23 @@ class Instance:
         return ""
 
     def close(self) -> None:
-        for call in (self.slave.terminate, self.slave.freeInstance):
-            try:
-                call()
-            except Exception:  # noqa: BLE001 - best effort after a failure
-                pass
+        """Terminate and free the instance, but keep the FMU's library loaded.
+
+        fmpy's ``freeInstance`` also unloads the shared library; PythonFMU's library holds
+        process-wide state (its Python-interpreter guard) whose static destructors then run
+        and are set up again at the next load, and its logger keeps a pointer to our
+        callbacks. Keeping every loaded library for the life of the process avoids that
+        cycle (a heap corruption was seen once at exit after 27 long runs without it).
+        """
+        if self.slave.component is None:
+            return
+        try:
+            self.slave.terminate()
+        except Exception:  # noqa: BLE001 - best effort after a failure
+            pass
+        _LOADED_LIBRARIES.setdefault(self.slave.dll._handle, self.slave.dll)
+        self.slave.fmi2FreeInstance(self.slave.component)
+        self.slave.component = None
 
 
 @dataclass(frozen=True, eq=False)
