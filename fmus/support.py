@@ -73,8 +73,29 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
               "output": Fmi2Causality.output}
 
-#: Relative tolerance within which t + h is snapped to the step-index grid (-).
-GRID_TOLERANCE = 1e-9
+#: Relative tolerance within which t + h is snapped to the step-index grid (-). Hosts
+#: that accumulate time (Ecos: t += h) drift by about 3e-10 s over 20,000 steps.
+GRID_TOLERANCE = 1e-6
+#: Significant digits of a nominal communication step (-). libcosim passes the step as
+#: the difference of two double time points, off by about 2e-16 t (9e-15 s at t = 64 s).
+STEP_DIGITS = 9
+
+
+def nominal_step(current_time: float, step_size: float) -> tuple[float, float]:
+    """The step size and the end time of a step, on the grid the master intends.
+
+    Hosts compute time differently: fmpy masters pass t_n = n h; libcosim converts
+    integer nanoseconds to seconds and passes the step as the difference of two such
+    times (0.0099999999999909 at t = 64.01 s). The step is rounded to 9 significant
+    digits and the end time snapped to n h when it lies within 1e-6 h of that grid, so
+    that every host integrates with the same h and sees the same times.
+    """
+    h = float(f"{step_size:.{STEP_DIGITS}g}")
+    t_next = current_time + step_size
+    n = round(t_next / h)
+    if abs(n * h - t_next) <= GRID_TOLERANCE * h:
+        t_next = n * h
+    return h, t_next
 
 
 @dataclass(frozen=True)
@@ -287,11 +308,8 @@ class AuvSlave(Fmi2Slave):
             if problem:
                 self.fail(f"t = {current_time:.6g} s: {problem}")
                 return False
-            t_next = current_time + step_size
-            n = round(t_next / step_size)
-            if abs(n * step_size - t_next) <= GRID_TOLERANCE * step_size:
-                t_next = n * step_size  # on the fixed grid, time from the step index
-            outputs = self.step(t_next, step_size, inputs)
+            h, t_next = nominal_step(current_time, step_size)
+            outputs = self.step(t_next, h, inputs)
             if not np.all(np.isfinite(outputs)):
                 bad = int(np.flatnonzero(~np.isfinite(outputs))[0])
                 raise ValueError(f"output {self.OUTPUTS[bad].name} became {float(outputs[bad])!r}")
