@@ -20,6 +20,7 @@ from models.roll import PAPER_BUOYANCY_EXCESS_MASS, eigenvalue_locus, is_stable,
 
 from . import taguchi
 from .build import BuildError
+from .export import ExportError
 from .master import MasterError
 from .scenario import ScenarioError
 from .system import SystemError_
@@ -153,8 +154,48 @@ def _run_one(scenario, args, folder: Path) -> tuple[dict, object]:
     return summary, result
 
 
+def _run_ssp(args: argparse.Namespace) -> int:
+    import tempfile
+    from .export import read_ssp
+    from .master import run_system
+    from .runner import Progress
+    from .metrics import format_table
+    path = Path(args.scenario)
+    folder = Path(args.out) if args.out else Path("results") / path.stem
+    with tempfile.TemporaryDirectory(prefix="auv_ssp_") as tmp:
+        system, fmu_dir, stop = read_ssp(path, Path(tmp))
+        if args.controller:
+            raise CliError("--controller does not apply to an .ssp file: its components are fixed")
+        steps = round((stop if stop else 200.0) / system.step_size)
+        bar = Progress(path.stem, enabled=not args.quiet)
+        try:
+            result = run_system(system, fmu_dir, steps, coupling=args.coupling, record_every=args.decimate,
+                                progress=bar)
+        finally:
+            bar.close()
+    folder.mkdir(parents=True, exist_ok=True)
+    result.series.write_csv(folder / "results.csv")
+    result.series.write_units(folder / "units.json")
+    from .metrics import summarize
+    summary = {"ssp": str(path), "coupling": result.coupling, "steps": result.steps_done, "wall_s": result.wall_s,
+               "failure": None if result.failure is None else str(result.failure)}
+    if result.series.rows and "ref.x" in result.series.index:
+        summary.update(summarize(result.series))
+    (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    elif not args.quiet and "metrics" in summary:
+        print(format_table({path.stem: summary}))
+    if result.failure is not None:
+        print(f"auv-cosim: {path.name}: {result.failure} (results up to then in {folder})", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    return 0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
+    if str(args.scenario).endswith(".ssp"):
+        return _run_ssp(args)
     scenario = load_scenario(args.scenario)
     if args.controller:
         scenario = scenario.with_controller(args.controller)
@@ -187,6 +228,30 @@ def cmd_compare(args: argparse.Namespace) -> int:
     elif not args.quiet:
         print(text + f"\nresults in {folder}")
     return EXIT_RUN_FAILED if failed else 0
+
+
+# --------------------------------------------------------------------------- export
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .build import build_all
+    from .export import write_osp, write_ssp
+    from .scenario import load_scenario
+    scenario = load_scenario(args.scenario)
+    if args.controller:
+        scenario = scenario.with_controller(args.controller)
+    if not args.ssp and not args.osp:
+        raise CliError("give --ssp FILE.ssp and/or --osp DIR")
+    fmu_dir = Path(args.fmus)
+    build_all(fmu_dir)
+    system = scenario.system()
+    duration = scenario.steps() * system.step_size
+    if args.ssp:
+        if not args.ssp.endswith(".ssp"):
+            raise CliError(f"--ssp {args.ssp!r}: the file name must end in .ssp")
+        print(write_ssp(system, fmu_dir, Path(args.ssp), name=scenario.name, stop_time=duration))
+    if args.osp:
+        print(write_osp(system, fmu_dir, Path(args.osp)))
+    return 0
 
 
 # --------------------------------------------------------------------------- reproduce
@@ -233,11 +298,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("run", help="run one scenario through the FMU co-simulation")
-    p.add_argument("scenario", help="a shipped scenario name (fig4, fig10, ...) or a TOML file")
+    p.add_argument("scenario", help="a shipped scenario name (fig4, fig10, ...), a TOML file or an .ssp file")
     p.add_argument("--controller", choices=("mbc", "pid", "smc"), help="override the scenario's controller")
     p.add_argument("--out", help="output folder (default: results/<scenario>-<controller>)")
     run_options(p)
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("export", help="write the scenario's system as SSP 1.0 and/or OSP configuration")
+    p.add_argument("scenario", help="a shipped scenario name or a TOML file")
+    p.add_argument("--controller", choices=("mbc", "pid", "smc"), help="override the scenario's controller")
+    p.add_argument("--ssp", metavar="FILE.ssp", help="write an SSP archive (SystemStructure.ssd and the FMUs)")
+    p.add_argument("--osp", metavar="DIR", help="write OspSystemStructure.xml, the FMUs and their OSP model "
+                   "descriptions to DIR")
+    p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("compare", help="run several controllers on one scenario: one table, one figure")
     p.add_argument("scenario", help="a shipped scenario name or a TOML file")
@@ -284,7 +358,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError) as exc:
+    except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError,
+            ExportError) as exc:
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:

@@ -217,7 +217,7 @@ def _osp_groups(variables: dict[str, VariableInfo]) -> list[tuple[str, str, list
             groups.append((kind, name, names))
 
     for prefix, what in (("eta", "position"), ("eta_dot", "velocity_earth")):
-        add("Position" if what == "position" else "LinearVelocity", f"{prefix}_linear",
+        add("LinearDisplacement" if what == "position" else "LinearVelocity", f"{prefix}_linear",
             [f"{prefix}.{c}" for c in "xyz"])
         add("AngularDisplacement" if what == "position" else "AngularVelocity", f"{prefix}_angular",
             [f"{prefix}.{c}" for c in ("phi", "theta", "psi")])
@@ -226,7 +226,7 @@ def _osp_groups(variables: dict[str, VariableInfo]) -> list[tuple[str, str, list
     add("LinearVelocity", "current", ["current.u", "current.v", "current.w"])
     add("Force", "disturbance_force", ["disturbance.X", "disturbance.Y", "disturbance.Z"])
     add("Torque", "disturbance_torque", ["disturbance.K", "disturbance.M", "disturbance.N"])
-    add("Position", "path", ["path.x", "path.y", "path.z"])
+    add("LinearDisplacement", "path", ["path.x", "path.y", "path.z"])
     return groups
 
 
@@ -258,6 +258,7 @@ def write_osp(system: SystemDescription, fmu_dir: Path, folder: Path) -> Path:
     root = ET.Element("OspSystemStructure", {"xmlns": OSP_STRUCTURE, "version": "0.1"})
     ET.SubElement(root, "StartTime").text = "0.0"
     ET.SubElement(root, "BaseStepSize").text = repr(system.step_size)
+    ET.SubElement(root, "Algorithm").text = "fixedStep"
     sims = ET.SubElement(root, "Simulators")
     for comp in system.components:
         _, variables = models[comp.name]
