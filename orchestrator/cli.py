@@ -23,6 +23,8 @@ from .build import BuildError
 from .export import ExportError
 from .master import MasterError
 from .scenario import ScenarioError
+from .sweep import SweepError
+from .tune import TuneError
 from .system import SystemError_
 from .taguchi import TaguchiError
 
@@ -254,6 +256,85 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- tune, sweep
+
+def _workers(args: argparse.Namespace) -> dict:
+    return {"workers": args.workers, "scheduler": args.scheduler}
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from .scenario import load_scenario
+    from .sweep import print_progress
+    from .tune import PAPER_FACTORS, load_levels, tune, write_tune
+    scenario = load_scenario(args.scenario).with_controller(args.controller)
+    if args.levels:
+        factors = load_levels(Path(args.levels))
+    elif args.controller in PAPER_FACTORS:
+        factors = PAPER_FACTORS[args.controller]
+    else:
+        raise CliError(f"the paper gives no Taguchi levels for {args.controller}; pass --levels FILE")
+    progress = None if args.quiet else print_progress(f"tune {scenario.name} {args.controller}")
+    result = tune(scenario, factors, Path(args.fmus), progress=progress, **_workers(args))
+    folder = Path(args.out) if args.out else Path("results") / f"{scenario.name}-tune-{args.controller}"
+    write_tune(result, folder)
+    report = result.to_dict()
+    if args.json:
+        print(json.dumps(report, indent=1))
+    elif not args.quiet:
+        names = [f.name for f in result.factors]
+        print(f"{result.array}, response: total SAE (x + theta + psi)")
+        print("run " + " ".join(f"{n:>8s}" for n in names) + "        SAE   S/N dB")
+        for row in result.table():
+            print(f"{row['run']:3d} " + " ".join(f"{row[n]:8g}" for n in names)
+                  + f" {row['SAE']:10.1f} {row['SN_dB']:8.2f}" + ("  (failed)" if row["failure"] else ""))
+        print("best levels: " + ", ".join(f"{n} = {result.best_values[n]:g} (level {result.analysis.best_levels[n]})"
+                                          for n in names))
+        best = report["best_array_run"]
+        print(f"confirmation run: SAE {result.confirmation_sae:.1f}; additive prediction {result.predicted_sae:.1f}; "
+              f"best array run {best['run']}: SAE {best['sae']:.1f}")
+        if report["confirmation_worse_than_best_run"]:
+            print(f"the confirmation is worse than array run {best['run']} (interactions): its levels are "
+                  + ", ".join(f"{k} {v}" for k, v in best["levels"].items()))
+        print(f"results in {folder}")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    import csv
+    from .scenario import load_scenario
+    from .sweep import parse_vary, print_progress, run_batch, sweep_specs
+    base = load_scenario(args.scenario)
+    specs = sweep_specs(base, parse_vary(args.vary or []), args.seeds, Path(args.fmus))
+    progress = None if args.quiet else print_progress(f"sweep {base.name}")
+    outcomes = run_batch(specs, progress=progress, **_workers(args))
+    folder = Path(args.out) if args.out else Path("results") / f"{base.name}-sweep"
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for spec, o in zip(specs, outcomes):
+        s = o.summary or {}
+        cm = s.get("cruise_metrics", {})
+        rows.append({"run": spec.label, "total_sae": s.get("total_sae"), "within_limits": s.get("within_limits"),
+                     **{f"cruise_max_{d}": cm.get(d, {}).get("max_abs") for d in ("x", "y", "z", "phi", "theta", "psi")},
+                     "wall_s": o.wall_s, "error": o.error or ""})
+    with open(folder / "sweep.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (folder / "sweep.json").write_text(json.dumps({"scenario": base.name, "runs": rows}, indent=1) + "\n")
+    failed = [r for r in rows if r["error"]]
+    if args.json:
+        print(json.dumps({"scenario": base.name, "runs": rows}, indent=1))
+    elif not args.quiet:
+        for r in rows:
+            status = f"FAILED: {r['error']}" if r["error"] else (
+                f"total SAE {r['total_sae']:.1f}, within Table 2: {'yes' if r['within_limits'] else 'no'}")
+            print(f"{r['run']}: {status}")
+        print(f"results in {folder}")
+    for r in failed:
+        print(f"auv-cosim: sweep run {r['run']} failed: {r['error']}", file=sys.stderr)
+    return EXIT_RUN_FAILED if failed else 0
+
+
 # --------------------------------------------------------------------------- reproduce
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -270,6 +351,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} must be at least 1")
+    return value
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} must not be negative")
     return value
 
 
@@ -312,6 +403,33 @@ def build_parser() -> argparse.ArgumentParser:
                    "descriptions to DIR")
     p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed")
     p.set_defaults(func=cmd_export)
+
+    def batch_options(p: argparse.ArgumentParser) -> None:
+        group = p.add_mutually_exclusive_group()
+        group.add_argument("--workers", type=_nonnegative_int, default=2,
+                           help="worker processes of a local Dask cluster (0: serial, no Dask; default 2)")
+        group.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+        p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed")
+        p.add_argument("--out", help="output folder")
+        p.add_argument("--json", action="store_true", help="print the result as JSON")
+        p.add_argument("--quiet", action="store_true", help="no progress, no table")
+
+    p = sub.add_parser("tune", help="Taguchi robust tuning of a controller's gains by co-simulation")
+    p.add_argument("scenario", help="a shipped scenario name or a TOML file")
+    p.add_argument("--controller", required=True, choices=("mbc", "pid", "smc"))
+    p.add_argument("--levels", metavar="FILE", help="TOML with [[factor]] name, parameters, levels "
+                   "(default: the paper's, for mbc and pid)")
+    batch_options(p)
+    p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("sweep", help="Monte Carlo / parameter sweep of a scenario on Dask")
+    p.add_argument("scenario", help="a shipped scenario name or a TOML file")
+    p.add_argument("--vary", action="append", metavar="KEY=V1,V2,...",
+                   help="seed, controller, current.V_c|alpha_deg|beta_deg|force_amplitude|moment_amplitude, "
+                        "vehicle.<FMU parameter>, controller.<FMU parameter>; repeatable (full factorial)")
+    p.add_argument("--seeds", type=_positive_int, default=1, help="runs per combination with seeds s, s+1, ...")
+    batch_options(p)
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("compare", help="run several controllers on one scenario: one table, one figure")
     p.add_argument("scenario", help="a shipped scenario name or a TOML file")
@@ -359,7 +477,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError,
-            ExportError) as exc:
+            ExportError, SweepError, TuneError) as exc:
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:

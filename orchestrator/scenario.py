@@ -61,6 +61,28 @@ class Scenario:
     source: str = ""
     notes: str = ""
 
+    def __post_init__(self) -> None:
+        for name in ("current", "guidance", "vehicle_parameters"):
+            object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
+        object.__setattr__(self, "controller_parameters", MappingProxyType(
+            {k: MappingProxyType(dict(v)) for k, v in self.controller_parameters.items()}))
+
+    def __reduce__(self):  # read-only mappings do not pickle; send plain dicts (Dask workers)
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        for name in ("current", "guidance", "vehicle_parameters"):
+            fields[name] = dict(fields[name])
+        fields["controller_parameters"] = {k: dict(v) for k, v in fields["controller_parameters"].items()}
+        return (_rebuild_scenario, (fields,))
+
+    def with_parameters(self, controller_parameters: Mapping[str, Any] | None = None,
+                        vehicle_parameters: Mapping[str, Any] | None = None, **fields: Any) -> "Scenario":
+        """A copy with overrides added to the current controller's or the vehicle's parameters,
+        and other fields replaced (e.g. ``seed``, ``current``)."""
+        cp = {k: dict(v) for k, v in self.controller_parameters.items()}
+        cp.setdefault(self.controller, {}).update(controller_parameters or {})
+        vp = {**self.vehicle_parameters, **(vehicle_parameters or {})}
+        return dataclasses.replace(self, controller_parameters=cp, vehicle_parameters=vp, **fields)
+
     def with_controller(self, controller: str) -> "Scenario":
         """The same scenario with another controller (its overrides, if any, apply)."""
         check_controller(controller, f"controller {controller!r}")
@@ -90,6 +112,10 @@ class Scenario:
         from models.trajectory import get_trajectory
         duration = self.duration if self.duration is not None else get_trajectory(self.trajectory).speed.duration
         return round(duration / step_size)
+
+
+def _rebuild_scenario(fields: dict) -> "Scenario":
+    return Scenario(**fields)
 
 
 def check_controller(name: str, where: str) -> str:

@@ -27,6 +27,9 @@ class Component:
     def __post_init__(self) -> None:
         object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
 
+    def __reduce__(self):  # read-only mappings do not pickle; send a dict (Dask workers)
+        return (Component, (self.name, self.fmu, dict(self.parameters)))
+
 
 @dataclass(frozen=True)
 class Connection:

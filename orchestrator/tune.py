@@ -1,0 +1,213 @@
+"""Taguchi robust tuning of a controller by co-simulation (SPEC 8, paper Annexure A.2).
+
+The factors (gains) and their levels span an orthogonal array; every row is one run of
+the scenario through the FMUs (in parallel on Dask, :mod:`orchestrator.sweep`), the
+response is the paper's total SAE (x + theta + psi, m and rad, over all 0.01 s points),
+the analysis of means picks the best level per factor (smaller-is-better S/N), and a
+confirmation run at those levels is compared with Taguchi's additive prediction and with
+the best run of the array (the prediction ignores interactions).
+
+A run that fails before the end (a component refuses to go on, e.g. pitch beyond 89 deg)
+still needs a response: its SAE so far plus its last absolute errors held for the
+remaining points. The table of runs says which runs these were.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from . import taguchi
+from .scenario import Scenario, ScenarioError
+from .sweep import RunOutcome, RunSpec, run_batch
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+ACTUATED = ("x", "theta", "psi")
+
+
+class TuneError(ValueError):
+    """A tuning request is malformed (bad levels file, unknown controller)."""
+
+
+@dataclass(frozen=True)
+class Factor:
+    """One tuning factor: its name, the FMU parameters it sets, its levels."""
+
+    name: str
+    parameters: tuple[str, ...]
+    levels: tuple[float, ...]
+
+
+def _axes(prefix: str) -> tuple[str, ...]:
+    return tuple(f"{prefix}.{c}" for c in ACTUATED)
+
+
+#: The paper's factors and levels (Annexure A.2).
+PAPER_FACTORS: Mapping[str, tuple[Factor, ...]] = {
+    "mbc": (Factor("KPx", ("K_P.x",), (4.0, 8.0, 12.0, 16.0, 20.0)),
+            Factor("KPpitch", ("K_P.theta",), (4.0, 8.0, 12.0, 16.0, 20.0)),
+            Factor("KPyaw", ("K_P.psi",), (4.0, 8.0, 12.0, 16.0, 20.0)),
+            Factor("KDx", ("K_D.x",), (2.0, 4.0, 6.0, 8.0, 10.0)),
+            Factor("KDpitch", ("K_D.theta",), (2.0, 4.0, 6.0, 8.0, 10.0)),
+            Factor("KDyaw", ("K_D.psi",), (2.0, 4.0, 6.0, 8.0, 10.0))),
+    "pid": (Factor("kp", _axes("K_P"), (150.0, 200.0, 250.0)),
+            Factor("kd", _axes("K_D"), (250.0, 500.0, 750.0)),
+            Factor("ki", _axes("K_I"), (0.05, 0.1, 0.15))),
+}
+
+
+def load_levels(path: Path) -> tuple[Factor, ...]:
+    """Factors from a TOML file: ``[[factor]]`` tables with ``name``, ``parameters`` (FMU
+    parameter names) and ``levels`` (numbers, all factors the same count)."""
+    try:
+        doc = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise TuneError(f"levels file {str(path)!r} not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise TuneError(f"levels file {str(path)!r} is not valid TOML: {exc}") from None
+    items = doc.get("factor")
+    if not isinstance(items, list) or not items:
+        raise TuneError(f"{Path(path).name}: needs [[factor]] tables")
+    factors = []
+    for k, item in enumerate(items, 1):
+        where = f"{Path(path).name}: factor {k}"
+        if not isinstance(item, dict) or set(item) != {"name", "parameters", "levels"}:
+            raise TuneError(f"{where}: must have exactly name, parameters and levels")
+        params, levels = item["parameters"], item["levels"]
+        if not isinstance(item["name"], str) or not isinstance(params, list) or not all(
+                isinstance(p, str) for p in params) or not params:
+            raise TuneError(f"{where}: name must be a string and parameters a list of names")
+        if not isinstance(levels, list) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in levels):
+            raise TuneError(f"{where} ({item['name']}): levels must be a list of numbers")
+        factors.append(Factor(item["name"], tuple(params), tuple(float(v) for v in levels)))
+    if len({len(f.levels) for f in factors}) != 1:
+        raise TuneError(f"{Path(path).name}: every factor needs the same number of levels")
+    return tuple(factors)
+
+
+def choose_array(factors: Sequence[Factor]) -> str:
+    """The orthogonal array for these factors: L9 (3 levels, <= 4 factors) or L25 (5, <= 6)."""
+    levels, count = len(factors[0].levels), len(factors)
+    for name, (p, _) in taguchi.ARRAYS.items():
+        if p == levels and count <= p + 1:
+            return name
+    raise TuneError(f"no orthogonal array for {count} factors of {levels} levels (L9: 3 levels, up to 4 "
+                    "factors; L25: 5 levels, up to 6)")
+
+
+def response(outcome: RunOutcome, steps: int) -> float:
+    """Total SAE of a run; a run that stopped early gets its last errors held to the end."""
+    s = outcome.summary
+    if not s or "metrics" not in s:
+        return math.inf
+    value = float(s["total_sae"])
+    if outcome.error is not None:
+        remaining = steps + 1 - (s["steps"] + 1)
+        value += remaining * sum(abs(s["metrics"][d]["final"]) for d in ACTUATED)
+    return value
+
+
+@dataclass(frozen=True, eq=False)
+class TuneResult:
+    array: str
+    factors: tuple[Factor, ...]
+    design: np.ndarray
+    outcomes: tuple[RunOutcome, ...]
+    responses: tuple[float, ...]
+    analysis: taguchi.TaguchiAnalysis
+    best_values: Mapping[str, float]
+    predicted_sn: float
+    predicted_sae: float
+    confirmation: RunOutcome
+    confirmation_sae: float
+
+    @property
+    def best_run(self) -> int:
+        """Index of the array run with the smallest response."""
+        return int(np.argmin(self.responses))
+
+    def table(self) -> list[dict[str, Any]]:
+        rows = []
+        for k, (levels, outcome, value) in enumerate(zip(self.design, self.outcomes, self.responses)):
+            row: dict[str, Any] = {"run": k + 1}
+            for f, level in zip(self.factors, levels):
+                row[f"{f.name}_level"] = int(level)
+                row[f.name] = f.levels[int(level) - 1]
+            row["SAE"] = value
+            row["SN_dB"] = self.analysis.sn[k]
+            row["failure"] = outcome.error or ""
+            rows.append(row)
+        return rows
+
+    def to_dict(self) -> dict[str, Any]:
+        best = self.best_run
+        return {"array": self.array, "factors": [f.name for f in self.factors],
+                "runs": self.table(), "analysis": self.analysis.to_dict(),
+                "best_levels": dict(self.analysis.best_levels), "best_values": dict(self.best_values),
+                "predicted_sn_dB": self.predicted_sn, "predicted_sae": self.predicted_sae,
+                "confirmation_sae": self.confirmation_sae,
+                "confirmation_failure": self.confirmation.error,
+                "best_array_run": {"run": best + 1, "sae": self.responses[best],
+                                   "levels": {f.name: int(lv) for f, lv in zip(self.factors, self.design[best])}},
+                "confirmation_worse_than_best_run": self.confirmation_sae > self.responses[best]}
+
+
+def _with_levels(scenario: Scenario, factors: Sequence[Factor], levels: Sequence[int]) -> Scenario:
+    params = {p: f.levels[int(lv) - 1] for f, lv in zip(factors, levels) for p in f.parameters}
+    return scenario.with_parameters(controller_parameters=params)
+
+
+def tune(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path, *, workers: int = 2,
+         scheduler: str | None = None, progress: Callable[[int, int], None] | None = None) -> TuneResult:
+    """Run the orthogonal array of the factors, analyse it, and confirm the best levels."""
+    if not factors:
+        raise TuneError("no factors to tune")
+    array = choose_array(factors)
+    design = taguchi.design(array, len(factors))
+    specs = [RunSpec(f"run {k + 1}", _with_levels(scenario, factors, row), str(fmu_dir))
+             for k, row in enumerate(design)]
+    outcomes = run_batch(specs, workers=workers, scheduler=scheduler, progress=progress)
+    steps = scenario.steps()
+    responses = [response(o, steps) for o in outcomes]
+    finite = [r for r in responses if math.isfinite(r)]
+    if not finite:
+        raise TuneError("every run of the array failed: " + "; ".join(f"{o.label}: {o.error}" for o in outcomes))
+    stand_in = 10.0 * max(finite)  # a run with no result at all (an exception) counts as very bad
+    responses = [r if math.isfinite(r) else stand_in for r in responses]
+    analysis = taguchi.analyze(design, responses, goal="smaller", factor_names=[f.name for f in factors])
+    best_levels = [analysis.best_levels[f.name] for f in factors]
+    best_values = {f.name: f.levels[lv - 1] for f, lv in zip(factors, best_levels)}
+    predicted = taguchi.predicted_sn(analysis)
+    confirmation = run_batch([RunSpec("confirmation", _with_levels(scenario, factors, best_levels), str(fmu_dir))],
+                             workers=0)[0]
+    return TuneResult(array=array, factors=tuple(factors), design=design, outcomes=tuple(outcomes),
+                      responses=tuple(responses), analysis=analysis, best_values=best_values,
+                      predicted_sn=predicted, predicted_sae=taguchi.predicted_response_smaller(predicted),
+                      confirmation=confirmation, confirmation_sae=response(confirmation, steps))
+
+
+def write_tune(result: TuneResult, folder: Path) -> None:
+    """tune_runs.csv, tune.json and main_effects.png."""
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = result.table()
+    with open(folder / "tune_runs.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (folder / "tune.json").write_text(json.dumps(result.to_dict(), indent=1) + "\n")
+    taguchi.main_effects_plot(result.analysis, folder / "main_effects.png")
+
+
+__all__ = ["Factor", "PAPER_FACTORS", "TuneError", "TuneResult", "choose_array", "load_levels", "response",
+           "tune", "write_tune", "ScenarioError"]

@@ -1,0 +1,122 @@
+"""Taguchi tuning by co-simulation and sweeps on Dask (SPEC 8, 9)."""
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from orchestrator.scenario import load_scenario, parse_scenario
+from orchestrator.sweep import (RunOutcome, SweepError, parse_vary, run_batch, sweep_specs,
+                                vary_scenario)
+from orchestrator.tune import PAPER_FACTORS, Factor, TuneError, choose_array, load_levels, response, tune
+
+
+@pytest.fixture(scope="module")
+def short():
+    # the fig4 path over its first 25 s: the speed ramp and the start of the cruise
+    return parse_scenario({"scenario": {"name": "short", "trajectory": "fig4", "duration": 25.0,
+                                        "controller": "pid"}}, origin="short.toml")
+
+
+def test_paper_factors_pick_the_paper_arrays():
+    assert choose_array(PAPER_FACTORS["mbc"]) == "L25"
+    assert choose_array(PAPER_FACTORS["pid"]) == "L9"
+    with pytest.raises(TuneError, match="no orthogonal array"):
+        choose_array([Factor("a", ("K_P.x",), (1.0, 2.0))] * 2)
+
+
+def test_tuning_on_a_local_cluster_equals_the_serial_tuning(short, fmu_dir):
+    parallel = tune(short, PAPER_FACTORS["pid"], fmu_dir, workers=2)
+    serial = tune(short, PAPER_FACTORS["pid"], fmu_dir, workers=0)
+    assert parallel.table() == serial.table()
+    assert len(parallel.table()) == 9 and all(not row["failure"] for row in parallel.table())
+    assert parallel.analysis.best_levels == serial.analysis.best_levels
+    assert parallel.confirmation_sae == serial.confirmation_sae
+    report = parallel.to_dict()
+    best = report["best_array_run"]
+    assert best["sae"] == min(r["SAE"] for r in report["runs"])
+    assert math.isclose(report["predicted_sae"], 10 ** (-report["predicted_sn_dB"] / 20))
+
+
+def test_a_sweep_with_a_refused_parameter_keeps_the_other_runs(short, fmu_dir):
+    specs = sweep_specs(short, parse_vary(["vehicle.actuators.thrust_max=1000,-5,150"]), 1, fmu_dir)
+    outcomes = run_batch(specs, workers=2)
+    assert [o.label for o in outcomes] == [s.label for s in specs]
+    bad = outcomes[1]
+    assert not bad.ok and "actuators.thrust_max = -5.0" in bad.error
+    assert outcomes[0].ok and outcomes[2].ok
+    assert outcomes[0].summary["total_sae"] != outcomes[2].summary["total_sae"]
+
+
+def test_sweep_seeds_and_factorial(short, tmp_path):
+    base = short.with_parameters(current={"force_amplitude": 10.0})
+    specs = sweep_specs(base, parse_vary(["current.V_c=0.2,0.4", "controller=mbc,pid"]), 2, tmp_path)
+    assert len(specs) == 8
+    assert {s.scenario.seed for s in specs} == {0, 1}
+    assert specs[0].scenario.current["V_c"] == 0.2 and specs[0].scenario.controller == "mbc"
+
+
+@pytest.mark.parametrize("items, message", [
+    (["V_c"], "must be key=v1,v2"),
+    (["current.V_c="], "no values"),
+])
+def test_bad_vary_is_refused(items, message):
+    with pytest.raises(SweepError, match=message):
+        parse_vary(items)
+
+
+def test_unknown_vary_keys_are_refused(short):
+    with pytest.raises(SweepError, match="unknown current key"):
+        vary_scenario(short, "current.speed", 1.0)
+    with pytest.raises(SweepError, match="unknown section 'ocean'"):
+        vary_scenario(short, "ocean.V_c", 1.0)
+    with pytest.raises(SweepError, match="seed = -2"):
+        vary_scenario(short, "seed", -2)
+
+
+def test_a_failed_run_is_penalised_with_its_last_errors_held():
+    summary = {"steps": 100, "total_sae": 10.0,
+               "metrics": {"x": {"final": 0.5}, "theta": {"final": -0.1}, "psi": {"final": 0.2}}}
+    ok = RunOutcome("a", summary, None, 0.0)
+    failed = RunOutcome("b", summary, "vehicle failed", 0.0)
+    assert response(ok, 200) == 10.0
+    assert response(failed, 200) == pytest.approx(10.0 + 100 * 0.8)
+    assert response(RunOutcome("c", None, "boom", 0.0), 200) == math.inf
+
+
+def test_levels_file(tmp_path):
+    good = tmp_path / "levels.toml"
+    good.write_text('[[factor]]\nname = "kp"\nparameters = ["K_P.x"]\nlevels = [1, 2, 3]\n'
+                    '[[factor]]\nname = "kd"\nparameters = ["K_D.x"]\nlevels = [4, 5, 6]\n')
+    factors = load_levels(good)
+    assert [f.name for f in factors] == ["kp", "kd"] and factors[1].levels == (4.0, 5.0, 6.0)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[factor]]\nname = "kp"\nparameters = ["K_P.x"]\nlevels = [1, "x"]\n')
+    with pytest.raises(TuneError, match="kp.*levels must be a list of numbers"):
+        load_levels(bad)
+    with pytest.raises(TuneError, match="not found"):
+        load_levels(tmp_path / "none.toml")
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True)
+
+
+def test_tune_and_sweep_commands(tmp_path, fmu_dir):
+    scen = tmp_path / "short.toml"
+    scen.write_text('[scenario]\nname = "short"\nduration = 10.0\n')
+    proc = _cli("tune", str(scen), "--controller", "pid", "--workers", "0", "--fmus", str(fmu_dir),
+                "--out", str(tmp_path / "t"), "--json", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report["array"] == "L9" and len(report["runs"]) == 9 and set(report["best_levels"]) == {"kp", "kd", "ki"}
+    assert (tmp_path / "t" / "tune_runs.csv").is_file() and (tmp_path / "t" / "main_effects.png").is_file()
+    proc = _cli("sweep", str(scen), "--vary", "controller.K_P.x=0,16", "--workers", "0", "--fmus", str(fmu_dir),
+                "--out", str(tmp_path / "s"), "--quiet")
+    assert proc.returncode == 1
+    assert "K_P.x=0" in proc.stderr and "MBC K_P[x] = 0.0" in proc.stderr and "Traceback" not in proc.stderr
+    rows = json.loads((tmp_path / "s" / "sweep.json").read_text())["runs"]
+    assert rows[0]["error"] and not rows[1]["error"] and rows[1]["total_sae"] > 0
+    proc = _cli("tune", str(scen), "--controller", "smc", "--workers", "0", "--fmus", str(fmu_dir))
+    assert proc.returncode == 2 and "no Taguchi levels for smc" in proc.stderr
