@@ -34,8 +34,8 @@ def is_ideal(p: ActuatorParameters) -> np.ndarray:
                      p.surface_time_constant == 0.0])
 
 
-def actuator_rate(a: np.ndarray, c_sat: np.ndarray, p: ActuatorParameters) -> np.ndarray:
-    """a_dot for the state ``a`` and an already saturated command ``c_sat``.
+def actuator_rate(a, c_sat, p: ActuatorParameters) -> list[float]:
+    """a_dot for the state ``a`` and an already saturated command ``c_sat`` (sequences of 3).
 
     Ideal channels (time constant 0) have rate 0: their state is set, not integrated.
     """
@@ -46,4 +46,4 @@ def actuator_rate(a: np.ndarray, c_sat: np.ndarray, p: ActuatorParameters) -> np
         limit = p.surface_rate_max
         for i in (1, 2):
             rate[i] = min(max((c_sat[i] - a[i]) / p.surface_time_constant, -limit), limit)
-    return np.array(rate)
+    return rate

@@ -27,11 +27,12 @@ import numpy as np
 from .actuators import limits
 from .dynamics import VehicleModel, earth_frame_terms
 from .errors import ModelError, ParameterError
-from .kinematics import J_dot, J_inv, Rzyx, Tzyx, ssa
+from .kinematics import jacobians, ssa
 
 #: Indices of the actuated states x, theta, psi in eta (eq. 9).
 ACTUATED = (0, 4, 5)
 _A = np.array(ACTUATED)
+_IX = np.ix_(_A, _A)  # the actuated block of a 6x6 matrix
 
 
 def _gain_vector(name: str, values, *, positive: bool = True) -> np.ndarray:
@@ -121,41 +122,67 @@ def force_to_command(model: VehicleModel, P: np.ndarray, target: np.ndarray, u: 
     u_eff = effective_speed(u, mapping)
     q = u_eff * abs(u_eff)
     p0 = P[:, 0].tolist()
-    a = (q * (P @ model.C_lin)).tolist()
-    b = (q * (P @ model.C_odd)).tolist()
-    c = (q * (P @ model.C_even)).tolist()
-    t = [float(v) for v in target]
+    rows = (q * (P @ model.C_all)).tolist()  # [a_s, a_r, b_s, b_r, c_s, c_r] per row
+    a = [row[0:2] for row in rows]
+    b = [row[2:4] for row in rows]
+    c = [row[4:6] for row in rows]
+    t0, t1, t2 = (float(v) for v in target)
+    (p00, p10, p20) = p0
+    (a00, a01), (a10, a11), (a20, a21) = a
+    (b00, b01), (b10, b11), (b20, b21) = b
+    (c00, c01), (c10, c11), (c20, c21) = c
 
-    def residual(T: float, d0: float, d1: float) -> list[float]:
-        return [p0[i] * T + a[i][0] * d0 + b[i][0] * d0 * abs(d0) + c[i][0] * d0 * d0
-                + a[i][1] * d1 + b[i][1] * d1 * abs(d1) + c[i][1] * d1 * d1 - t[i] for i in range(3)]
+    def residual(T: float, d0: float, d1: float) -> tuple[float, float, float]:
+        q0, q1 = d0 * abs(d0), d1 * abs(d1)
+        s0, s1 = d0 * d0, d1 * d1
+        return (p00 * T + a00 * d0 + b00 * q0 + c00 * s0 + a01 * d1 + b01 * q1 + c01 * s1 - t0,
+                p10 * T + a10 * d0 + b10 * q0 + c10 * s0 + a11 * d1 + b11 * q1 + c11 * s1 - t1,
+                p20 * T + a20 * d0 + b20 * q0 + c20 * s0 + a21 * d1 + b21 * q1 + c21 * s1 - t2)
 
-    T = d0 = d1 = 0.0
+    def jacobian(d0: float, d1: float) -> list[list[float]]:
+        g0, g1 = 2.0 * abs(d0), 2.0 * abs(d1)
+        e0, e1 = 2.0 * d0, 2.0 * d1
+        return [[p00, a00 + b00 * g0 + c00 * e0, a01 + b01 * g1 + c01 * e1],
+                [p10, a10 + b10 * g0 + c10 * e0, a11 + b11 * g1 + c11 * e1],
+                [p20, a20 + b20 * g0 + c20 * e0, a21 + b21 * g1 + c21 * e1]]
+
+    # start from the linear solution, with each surface moved to where its own row's
+    # a d + b d|d| gives what the linear solution's a d gives (far fewer Newton steps
+    # when the demand is far beyond the limits)
+    start = _solve3(jacobian(0.0, 0.0), [t0, t1, t2])
+    if start is None:
+        raise ControlError(f"the actuated input matrix P B is singular at u = {u!r} m/s")
+    T, d0, d1 = start
+    guess = []
+    for col, d in ((0, d0), (1, d1)):
+        row = max(range(3), key=lambda i: abs(a[i][col]))
+        lin, quad = a[row][col], b[row][col]
+        if quad != 0.0 and lin * quad > 0.0:
+            demand = abs(lin * d)
+            d = math.copysign((-abs(lin) + math.sqrt(lin * lin + 4.0 * abs(quad) * demand)) / (2.0 * abs(quad)), d)
+        guess.append(d)
+    d0, d1 = guess
+    tol = mapping.tolerance
     for _ in range(mapping.max_iterations):
-        jac = [[p0[i], a[i][0] + 2.0 * (b[i][0] * abs(d0) + c[i][0] * d0),
-                a[i][1] + 2.0 * (b[i][1] * abs(d1) + c[i][1] * d1)] for i in range(3)]
-        step = _solve3(jac, residual(T, d0, d1))
+        step = _solve3(jacobian(d0, d1), list(residual(T, d0, d1)))
         if step is None:
             raise ControlError(f"the actuated input matrix P B is singular at u = {u!r} m/s")
         T, d0, d1 = T - step[0], d0 - step[1], d1 - step[2]
-        tol = mapping.tolerance
         if (abs(step[0]) <= tol * (1.0 + abs(T)) and abs(step[1]) <= tol * (1.0 + abs(d0))
                 and abs(step[2]) <= tol * (1.0 + abs(d1))):
             break
-    f = np.array([T, d0, d1])
-    if not np.all(np.isfinite(f)):
-        raise ControlError(f"the force-to-command mapping gave a non-finite command {f!r}")
-    lim = limits(model.params.actuators)
-    saturated = np.abs(f) > lim
-    f_sat = np.minimum(np.maximum(f, -lim), lim)
-    if mapping.recompute_thrust and saturated[1:].any() and p0[0] != 0.0:
+    if not (math.isfinite(T) and math.isfinite(d0) and math.isfinite(d1)):
+        raise ControlError(f"the force-to-command mapping gave a non-finite command {[T, d0, d1]!r}")
+    act = model.params.actuators
+    t_max, s_max = act.thrust_max, act.surface_max
+    sat = [abs(T) > t_max, abs(d0) > s_max, abs(d1) > s_max]
+    T_sat, s0, s1 = min(max(T, -t_max), t_max), min(max(d0, -s_max), s_max), min(max(d1, -s_max), s_max)
+    if mapping.recompute_thrust and (sat[1] or sat[2]) and p00 != 0.0:
         # the surge row again, with the surfaces at their limited angles
-        s0, s1 = float(f_sat[1]), float(f_sat[2])
-        surfaces = residual(0.0, s0, s1)[0]  # = surface terms - t_0
-        thrust = -surfaces / p0[0]
-        saturated[0] = abs(thrust) > lim[0]
-        f_sat[0] = min(max(thrust, -lim[0]), lim[0])
-    return f, f_sat, saturated
+        thrust = -residual(0.0, s0, s1)[0] / p00  # residual = surface terms - t_0
+        sat[0] = abs(thrust) > t_max
+        T_sat = min(max(thrust, -t_max), t_max)
+    return np.array([T, d0, d1]), np.array([T_sat, s0, s1]), np.array(sat)
 
 
 # --------------------------------------------------------------------------- controllers
@@ -204,10 +231,11 @@ class TrackingController(ABC):
         return state
 
     @abstractmethod
-    def law(self, eta: np.ndarray, nu: np.ndarray, eta_dot: np.ndarray, e: np.ndarray,
-            e_dot: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray, eta_d_ddot: np.ndarray,
-            state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return (P, target) of the condition P tau = target on the body force."""
+    def law(self, eta: np.ndarray, nu: np.ndarray, kin: tuple[np.ndarray, np.ndarray, np.ndarray],
+            eta_dot: np.ndarray, e: np.ndarray, e_dot: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
+            eta_d_ddot: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return (P, target) of the condition P tau = target on the body force;
+        ``kin`` = (J, J^-1, J_dot) at the measured state."""
 
     def command(self, eta: np.ndarray, nu: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
                 eta_d_ddot: np.ndarray, state: np.ndarray | None = None) -> ControlOutput:
@@ -215,11 +243,10 @@ class TrackingController(ABC):
         of the actuated states [x, theta, psi]."""
         eta = np.asarray(eta, dtype=float)
         nu = np.asarray(nu, dtype=float)
-        R = Rzyx(eta[3], eta[4], eta[5])
-        T = Tzyx(eta[3], eta[4])  # raises at theta = +/-90 deg
-        eta_dot = np.concatenate((R @ nu[:3], T @ nu[3:]))
+        kin = jacobians(eta, nu)  # raises at the Euler-angle limit
+        eta_dot = kin[0] @ nu
         e, e_dot = tracking_errors(eta, eta_dot, eta_d, eta_d_dot)
-        P, target = self.law(eta, nu, eta_dot, e, e_dot, np.asarray(eta_d, dtype=float),
+        P, target = self.law(eta, nu, kin, eta_dot, e, e_dot, np.asarray(eta_d, dtype=float),
                              np.asarray(eta_d_dot, dtype=float), np.asarray(eta_d_ddot, dtype=float),
                              self.initial_state() if state is None else state)
         f_raw, f, saturated = force_to_command(self.model, P, target, nu[0], self.mapping)
@@ -235,17 +262,16 @@ def _coupling(terms, form: str, vel_a: np.ndarray, eta_dot: np.ndarray) -> np.nd
     the yaw row with x_dot and with y_dot nearly cancel when the vehicle is turned; the
     block keeps one and drops the other.
     """
-    ix = np.ix_(_A, _A)
     if form == "paper":
-        return (terms.C_eta[ix] + terms.D_eta[ix]) @ vel_a
+        return (terms.C_eta[_IX] + terms.D_eta[_IX]) @ vel_a
     w = eta_dot.copy()
     w[_A] = vel_a
     return (terms.C_eta[_A] + terms.D_eta[_A]) @ w
 
 
-def _actuated_rows_JinvT(eta: np.ndarray) -> np.ndarray:
+def _actuated_rows_JinvT(J_inv: np.ndarray) -> np.ndarray:
     """S_a J^-T: the actuated rows of J^-T, so that B_eta^a f = S_a J^-T B f (eq. 7)."""
-    return J_inv(eta).T[_A]
+    return J_inv.T[_A]
 
 
 @dataclass(frozen=True)
@@ -308,22 +334,20 @@ class MBC(TrackingController):
             raise ParameterError(f"MBC damping_velocity = {self.damping_velocity!r}: "
                                  "must be 'measured' or 'desired'")
 
-    def law(self, eta, nu, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
+    def law(self, eta, nu, kin, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
         m = self.model
         d = np.asarray(self.gains.K_D) * e_dot  # the derivative and proportional feedback
         p = np.asarray(self.gains.K_P) * e
         if self.form == "full":
-            Jm = np.zeros((6, 6))
-            Jm[:3, :3] = Rzyx(eta[3], eta[4], eta[5])
-            Jm[3:, 3:] = Tzyx(eta[3], eta[4])
+            Jm, _, Jd = kin
             JMinv = Jm @ m.M_inv
             n = m.coriolis_matrix(nu) @ nu + m.damping_force(nu) + m.restoring_force(eta)
             P, G = JMinv[_A], np.eye(3)
-            base = eta_d_ddot - (J_dot(eta, nu) @ nu)[_A] + (JMinv @ n)[_A]
+            base = eta_d_ddot - (Jd @ nu)[_A] + (JMinv @ n)[_A]
         else:
-            terms = earth_frame_terms(m, eta, nu)
+            terms = earth_frame_terms(m, eta, nu, kin)
             vel = eta_dot[_A] if self.damping_velocity == "measured" else eta_d_dot
-            P, G = terms.J_inv.T[_A], terms.M_eta[np.ix_(_A, _A)]
+            P, G = terms.J_inv.T[_A], terms.M_eta[_IX]
             base = G @ eta_d_ddot + _coupling(terms, self.form, vel, eta_dot) + terms.g_eta[_A]
         if self.bandwidth_scaling:
             alpha = _bandwidth_scale(m, P, G, base + G @ (d + p), d, p, nu[0], self.mapping)
@@ -404,10 +428,10 @@ class PID(TrackingController):
     def advance(self, state: np.ndarray, output: ControlOutput, h: float) -> np.ndarray:
         return state + h * output.e
 
-    def law(self, eta, nu, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
+    def law(self, eta, nu, kin, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
         g = self.gains
         target = np.asarray(g.K_P) * e + np.asarray(g.K_D) * e_dot + np.asarray(g.K_I) * state
-        return _actuated_rows_JinvT(eta), target
+        return _actuated_rows_JinvT(kin[1]), target
 
 
 @dataclass(frozen=True)
@@ -449,13 +473,13 @@ class SMC(TrackingController):
         if self.form not in ("paper", "rows"):
             raise ParameterError(f"SMC form = {self.form!r}: must be 'paper' or 'rows'")
 
-    def law(self, eta, nu, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
+    def law(self, eta, nu, kin, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
         g = self.gains
         s = e_dot + g.lam * e
         r_dot = eta_d_dot + g.lam * e
         r_ddot = eta_d_ddot + g.lam * e_dot
-        terms = earth_frame_terms(self.model, eta, nu)
-        target = (terms.M_eta[np.ix_(_A, _A)] @ r_ddot + _coupling(terms, self.form, r_dot, eta_dot)
+        terms = earth_frame_terms(self.model, eta, nu, kin)
+        target = (terms.M_eta[_IX] @ r_ddot + _coupling(terms, self.form, r_dot, eta_dot)
                   + np.asarray(g.K_s) * s + np.asarray(g.K) * np.clip(s / g.phi, -1.0, 1.0))
         return terms.J_inv.T[_A], target
 

@@ -21,11 +21,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
 from .errors import ParameterError
-from .kinematics import J_dot, J_inv, Rzyx, Smtrx, Tzyx
+from .kinematics import Rzyx, Smtrx, jacobians
 from .parameters import VehicleParameters, parse_coefficient_name
 
 
@@ -71,6 +72,57 @@ def coriolis_force(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     return np.concatenate((cross(omega, p1), cross(v, p1) + cross(omega, p2)))
 
 
+def _flat(M: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in np.asarray(M).ravel())
+
+
+def _mv6(m: tuple[float, ...], x: Sequence[float]) -> list[float]:
+    """The 6x6 matrix m (row-major, flat) times x, in plain floats (unrolled: hot path)."""
+    x0, x1, x2, x3, x4, x5 = x
+    (a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5, c0, c1, c2, c3, c4, c5,
+     d0, d1, d2, d3, d4, d5, e0, e1, e2, e3, e4, e5, f0, f1, f2, f3, f4, f5) = m
+    return [a0 * x0 + a1 * x1 + a2 * x2 + a3 * x3 + a4 * x4 + a5 * x5,
+            b0 * x0 + b1 * x1 + b2 * x2 + b3 * x3 + b4 * x4 + b5 * x5,
+            c0 * x0 + c1 * x1 + c2 * x2 + c3 * x3 + c4 * x4 + c5 * x5,
+            d0 * x0 + d1 * x1 + d2 * x2 + d3 * x3 + d4 * x4 + d5 * x5,
+            e0 * x0 + e1 * x1 + e2 * x2 + e3 * x3 + e4 * x4 + e5 * x5,
+            f0 * x0 + f1 * x1 + f2 * x2 + f3 * x3 + f4 * x4 + f5 * x5]
+
+
+def _coriolis(m: tuple[float, ...], u: float, v: float, w: float, p: float, q: float, r: float) -> list[float]:
+    """C(nu) nu = [omega x p1, v x p1 + omega x p2] with p = M nu (Kirchhoff), in floats."""
+    P0, P1, P2, P3, P4, P5 = _mv6(m, (u, v, w, p, q, r))
+    return [q * P2 - r * P1, r * P0 - p * P2, p * P1 - q * P0,
+            v * P2 - w * P1 + q * P5 - r * P4, w * P0 - u * P2 + r * P3 - p * P5,
+            u * P1 - v * P0 + p * P4 - q * P3]
+
+
+@dataclass(frozen=True)
+class _Kernel:
+    """The model's matrices as plain-float tuples, for the plant's inner loop."""
+
+    M_inv: tuple[float, ...]
+    M_C: tuple[float, ...]
+    M_RB: tuple[float, ...]
+    M_A_C: tuple[float, ...]
+    M_A_lin: tuple[tuple[float, float, float], ...]   #: rows of M_A[:, :3]
+    linear: tuple[tuple[int, int, float], ...]        #: (i, j, D_L[i, j]) non-zero
+    quadratic: tuple[tuple[int, int, float], ...]     #: (i, j, D_Q[i, j]) non-zero
+    surfaces: tuple[tuple[int, float, float, float, float, float, float], ...]
+    #: per force row i with surface terms: (i, lin_s, lin_r, odd_s, odd_r, even_s, even_r)
+
+
+def _kernel(M_inv, M_C, M_RB, M_A_C, M_A, D_L, D_Q, C_lin, C_odd, C_even) -> _Kernel:
+    def nonzero(D):
+        return tuple((i, j, float(D[i, j])) for i in range(6) for j in range(6) if D[i, j] != 0.0)
+    surfaces = tuple((i, *(float(v) for v in (C_lin[i, 0], C_lin[i, 1], C_odd[i, 0], C_odd[i, 1],
+                                              C_even[i, 0], C_even[i, 1])))
+                     for i in range(6) if np.any(C_lin[i]) or np.any(C_odd[i]) or np.any(C_even[i]))
+    return _Kernel(M_inv=_flat(M_inv), M_C=_flat(M_C), M_RB=_flat(M_RB), M_A_C=_flat(M_A_C),
+                   M_A_lin=tuple(tuple(float(v) for v in M_A[i, :3]) for i in range(6)),
+                   linear=nonzero(D_L), quadratic=nonzero(D_Q), surfaces=surfaces)
+
+
 @dataclass(frozen=True, eq=False)
 class VehicleModel:
     """Matrices of the 6-DOF model built once from a :class:`VehicleParameters`.
@@ -90,6 +142,8 @@ class VehicleModel:
     C_lin: np.ndarray    #: 6x2 linear surface coefficients (per u|u|)
     C_odd: np.ndarray    #: 6x2 coefficients of delta|delta| (rows Y..N)
     C_even: np.ndarray   #: 6x2 coefficients of delta^2 (row X)
+    C_all: np.ndarray = None  #: [C_lin, C_odd, C_even] side by side (6x6), for the mapping
+    kernel: _Kernel = None  #: the same matrices as float tuples (built by from_parameters)
 
     @classmethod
     def from_parameters(cls, p: VehicleParameters) -> "VehicleModel":
@@ -136,11 +190,14 @@ class VehicleModel:
             i, s, quad = parse_coefficient_name("control", name)
             target = C_lin if not quad else (C_even if i == 0 else C_odd)
             target[i, s] += value
+        M_A_C = M_A if p.added_mass_coriolis else np.zeros((6, 6))
+        M_inv = np.linalg.inv(M)
         return cls(params=p, M_RB=_readonly(M_RB), M_A=_readonly(M_A), M=_readonly(M),
-                   M_inv=_readonly(np.linalg.inv(M)),
-                   M_A_C=_readonly(M_A if p.added_mass_coriolis else np.zeros((6, 6))),
-                   M_C=_readonly(M_RB + (M_A if p.added_mass_coriolis else 0.0)), D_L=_readonly(D_L), D_Q=_readonly(D_Q),
-                   C_lin=_readonly(C_lin), C_odd=_readonly(C_odd), C_even=_readonly(C_even))
+                   M_inv=_readonly(M_inv), M_A_C=_readonly(M_A_C), M_C=_readonly(M_RB + M_A_C),
+                   D_L=_readonly(D_L), D_Q=_readonly(D_Q),
+                   C_lin=_readonly(C_lin), C_odd=_readonly(C_odd), C_even=_readonly(C_even),
+                   C_all=_readonly(np.hstack((C_lin, C_odd, C_even))),
+                   kernel=_kernel(M_inv, M_RB + M_A_C, M_RB, M_A_C, M_A, D_L, D_Q, C_lin, C_odd, C_even))
 
     # ------------------------------------------------------------------ terms
     def damping_matrix(self, nu_r: np.ndarray) -> np.ndarray:
@@ -155,19 +212,19 @@ class VehicleModel:
 
     def restoring_force(self, eta: np.ndarray) -> np.ndarray:
         """g(eta): gravity and buoyancy in the body frame (Fossen eq. 4.6)."""
+        return np.array(self._restoring(math.cos(eta[3]), math.sin(eta[3]), math.cos(eta[4]), math.sin(eta[4])))
+
+    def _restoring(self, cphi: float, sphi: float, cth: float, sth: float) -> list[float]:
         p = self.params
         W, B = p.W, p.B
         xg, yg, zg = p.r_G
         xb, yb, zb = p.r_B
-        cphi, sphi = math.cos(eta[3]), math.sin(eta[3])
-        cth, sth = math.cos(eta[4]), math.sin(eta[4])
-        return np.array([
-            (W - B) * sth,
-            -(W - B) * cth * sphi,
-            -(W - B) * cth * cphi,
-            -(yg * W - yb * B) * cth * cphi + (zg * W - zb * B) * cth * sphi,
-            (zg * W - zb * B) * sth + (xg * W - xb * B) * cth * cphi,
-            -(xg * W - xb * B) * cth * sphi - (yg * W - yb * B) * sth])
+        return [(W - B) * sth,
+                -(W - B) * cth * sphi,
+                -(W - B) * cth * cphi,
+                -(yg * W - yb * B) * cth * cphi + (zg * W - zb * B) * cth * sphi,
+                (zg * W - zb * B) * sth + (xg * W - xb * B) * cth * cphi,
+                -(xg * W - xb * B) * cth * sphi - (yg * W - yb * B) * sth]
 
     def potential_energy(self, eta: np.ndarray) -> float:
         """Potential of gravity and buoyancy, V = -W z_CG + B z_CB in NED (J)."""
@@ -206,22 +263,55 @@ class VehicleModel:
         current velocity in the earth frame (constant over the step), or None; ``R`` is
         R(Theta) of eta if the caller has it already.
         """
-        if v_c_e is None:
-            nu_r = nu
-            rhs = tau - coriolis_force(self.M_C, nu)
-        else:
-            if R is None:
-                R = Rzyx(eta[3], eta[4], eta[5])
-            v_c_b = R.T @ v_c_e
-            nu_r = nu.copy()
-            nu_r[:3] -= v_c_b
-            nu_c_dot = np.zeros(6)
-            nu_c_dot[:3] = -cross(nu[3:], v_c_b)
-            rhs = (tau - coriolis_force(self.M_RB, nu) - coriolis_force(self.M_A_C, nu_r)
-                   + self.M_A @ nu_c_dot)
-        rhs -= self.damping_force(nu_r) + self.restoring_force(eta)
-        return self.M_inv @ rhs
+        if v_c_e is not None and R is None:
+            R = Rzyx(eta[3], eta[4], eta[5])
+        return np.array(self.acceleration_floats(
+            float(eta[3]), float(eta[4]), nu.tolist(), tau.tolist(),
+            None if v_c_e is None else v_c_e.tolist(), None if R is None else R.tolist()))
 
+    def acceleration_floats(self, phi: float, theta: float, nu: Sequence[float], tau: Sequence[float],
+                            v_c_e: Sequence[float] | None, R: Sequence[Sequence[float]] | None) -> list[float]:
+        """:meth:`acceleration` in plain floats (the plant's inner loop): the same equations,
+
+            M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta) + M_A nu_c_dot,
+
+        with C(nu) nu in Kirchhoff's form and D(nu_r) nu_r = -(U D_L nu_r + D_Q |nu_r| nu_r).
+        """
+        k = self.kernel
+        u, v, w, p, q, r = nu
+        if v_c_e is None:
+            ur, vr, wr = u, v, w
+            coriolis = _coriolis(k.M_C, u, v, w, p, q, r)
+            rhs = [tau[i] - coriolis[i] for i in range(6)]
+        else:
+            cx, cy, cz = v_c_e
+            bx = R[0][0] * cx + R[1][0] * cy + R[2][0] * cz  # v_c^b = R^T v_c^e
+            by = R[0][1] * cx + R[1][1] * cy + R[2][1] * cz
+            bz = R[0][2] * cx + R[1][2] * cy + R[2][2] * cz
+            ur, vr, wr = u - bx, v - by, w - bz
+            c_rb = _coriolis(k.M_RB, u, v, w, p, q, r)
+            c_a = _coriolis(k.M_A_C, ur, vr, wr, p, q, r)
+            nx, ny, nz = r * by - q * bz, p * bz - r * bx, q * bx - p * by  # nu_c_dot = -omega x v_c^b
+            rhs = [tau[i] - c_rb[i] - c_a[i] + k.M_A_lin[i][0] * nx + k.M_A_lin[i][1] * ny
+                   + k.M_A_lin[i][2] * nz for i in range(6)]
+        U = math.sqrt(ur * ur + vr * vr + wr * wr)
+        nr = (ur, vr, wr, p, q, r)
+        for i, j, c in k.linear:
+            rhs[i] += c * U * nr[j]
+        for i, j, c in k.quadratic:
+            rhs[i] += c * abs(nr[j]) * nr[j]
+        g = self._restoring(math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta))
+        return _mv6(k.M_inv, [rhs[i] - g[i] for i in range(6)])
+
+    def control_force_floats(self, u_r: float, thrust: float, d_s: float, d_r: float) -> list[float]:
+        """:meth:`control_force` in plain floats."""
+        qq = u_r * abs(u_r)
+        tau = [0.0] * 6
+        tau[0] = thrust
+        for i, ls, lr, os_, or_, es, er in self.kernel.surfaces:
+            tau[i] += qq * (ls * d_s + lr * d_r + os_ * d_s * abs(d_s) + or_ * d_r * abs(d_r)
+                            + es * d_s * d_s + er * d_r * d_r)
+        return tau
 
 @dataclass(frozen=True, eq=False)
 class EarthFrameTerms:
@@ -236,19 +326,20 @@ class EarthFrameTerms:
     eta_dot: np.ndarray  #: J nu
 
 
-def earth_frame_terms(model: VehicleModel, eta: np.ndarray, nu: np.ndarray) -> EarthFrameTerms:
-    """M_eta, C_eta, D_eta, g_eta of eq. 7 at the measured state (no current: nu_r = nu)."""
-    Jinv = J_inv(eta)  # raises at theta = +/-90 deg
-    Jm = np.zeros((6, 6))
-    Jm[:3, :3] = Rzyx(eta[3], eta[4], eta[5])
-    Jm[3:, 3:] = Tzyx(eta[3], eta[4])
+def earth_frame_terms(model: VehicleModel, eta: np.ndarray, nu: np.ndarray,
+                      kinematics: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> EarthFrameTerms:
+    """M_eta, C_eta, D_eta, g_eta of eq. 7 at the measured state (no current: nu_r = nu).
+
+    ``kinematics`` is (J, J^-1, J_dot) of this state if the caller has it already.
+    """
+    Jm, Jinv, Jd = jacobians(eta, nu) if kinematics is None else kinematics  # raises at the pitch limit
     JinvT = Jinv.T
     M_Jinv = model.M @ Jinv
     C = model.coriolis_matrix(nu)
     return EarthFrameTerms(
         J=Jm, J_inv=Jinv,
         M_eta=JinvT @ M_Jinv,
-        C_eta=JinvT @ (C - M_Jinv @ J_dot(eta, nu)) @ Jinv,
+        C_eta=JinvT @ (C - M_Jinv @ Jd) @ Jinv,
         D_eta=JinvT @ model.damping_matrix(nu) @ Jinv,
         g_eta=JinvT @ model.restoring_force(eta),
         eta_dot=Jm @ nu)

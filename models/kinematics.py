@@ -52,15 +52,18 @@ def check_pitch(theta: float) -> float:
     return c
 
 
+def rotation_rows(cphi: float, sphi: float, cth: float, sth: float, cpsi: float, spsi: float
+                  ) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """The nine entries of R(Theta), row by row, from the sines and cosines (Fossen eq. 2.18)."""
+    return (cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth,
+            spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi,
+            -sth, cth * sphi, cth * cphi)
+
+
 def Rzyx(phi: float, theta: float, psi: float) -> np.ndarray:
     """Rotation matrix R(Theta) from body to NED (Fossen eq. 2.18)."""
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cpsi, spsi = math.cos(psi), math.sin(psi)
-    return np.array([
-        [cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth],
-        [spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi],
-        [-sth, cth * sphi, cth * cphi]])
+    return np.array(rotation_rows(math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta),
+                                  math.cos(psi), math.sin(psi))).reshape(3, 3)
 
 
 def Tzyx(phi: float, theta: float) -> np.ndarray:
@@ -106,32 +109,39 @@ def J_inv(eta: np.ndarray) -> np.ndarray:
     return out
 
 
-def J_dot(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """Time derivative of J(eta) along the motion (needed by C_eta, paper eq. 7).
+def jacobians(eta: np.ndarray, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """J(eta), J(eta)^-1 and J_dot(eta, nu) together, from one evaluation of the trigonometry.
 
-    R_dot = R S(omega) (Fossen eq. 2.56) and T_dot = dT/dphi phi_dot + dT/dtheta theta_dot,
-    with [phi_dot, theta_dot, psi_dot] = T omega.
+    J_dot: R_dot = R S(omega) (Fossen eq. 2.56) and T_dot = dT/dphi phi_dot +
+    dT/dtheta theta_dot, with [phi_dot, theta_dot, psi_dot] = T omega.
     """
-    phi, theta = eta[3], eta[4]
-    cth = check_pitch(theta)
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    sth = math.sin(theta)
-    tth = sth / cth
-    omega = nu[3:]
-    R = Rzyx(phi, theta, eta[5])
-    T = Tzyx(phi, theta)
-    phi_dot, theta_dot, _ = T @ omega
-    dT_dphi = np.array([[0.0, cphi * tth, -sphi * tth],
-                        [0.0, -sphi, -cphi],
-                        [0.0, cphi / cth, -sphi / cth]])
-    sec2 = 1.0 / (cth * cth)
-    dT_dtheta = np.array([[0.0, sphi * sec2, cphi * sec2],
-                          [0.0, 0.0, 0.0],
-                          [0.0, sphi * sth * sec2, cphi * sth * sec2]])
-    out = np.zeros((6, 6))
-    out[:3, :3] = R @ Smtrx(omega)
-    out[3:, 3:] = dT_dphi * phi_dot + dT_dtheta * theta_dot
-    return out
+    phi, theta = float(eta[3]), float(eta[4])
+    cth = check_pitch(theta)  # raises at the Euler-angle limit
+    cphi, sphi, sth = math.cos(phi), math.sin(phi), math.sin(theta)
+    R = np.array(rotation_rows(cphi, sphi, cth, sth, math.cos(eta[5]), math.sin(eta[5]))).reshape(3, 3)
+    tth, sec = sth / cth, 1.0 / cth
+    T = np.array([[1.0, sphi * tth, cphi * tth], [0.0, cphi, -sphi], [0.0, sphi * sec, cphi * sec]])
+    p, q, r = float(nu[3]), float(nu[4]), float(nu[5])
+    phi_dot = p + (sphi * q + cphi * r) * tth
+    theta_dot = cphi * q - sphi * r
+    sec2 = sec * sec
+    T_dot = np.array([[0.0, cphi * tth * phi_dot + sphi * sec2 * theta_dot,
+                       -sphi * tth * phi_dot + cphi * sec2 * theta_dot],
+                      [0.0, -sphi * phi_dot, -cphi * phi_dot],
+                      [0.0, cphi * sec * phi_dot + sphi * sth * sec2 * theta_dot,
+                       -sphi * sec * phi_dot + cphi * sth * sec2 * theta_dot]])
+    Jm, Jinv, Jd = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros((6, 6))
+    Jm[:3, :3], Jm[3:, 3:] = R, T
+    Jinv[:3, :3] = R.T
+    Jinv[3:, 3:] = [[1.0, 0.0, -sth], [0.0, cphi, cth * sphi], [0.0, -sphi, cth * cphi]]
+    Jd[:3, :3] = R @ np.array([[0.0, -r, q], [r, 0.0, -p], [-q, p, 0.0]])
+    Jd[3:, 3:] = T_dot
+    return Jm, Jinv, Jd
+
+
+def J_dot(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """Time derivative of J(eta) along the motion (needed by C_eta, paper eq. 7)."""
+    return jacobians(eta, nu)[2]
 
 
 def eta_dot(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:

@@ -8,13 +8,15 @@ command, the earth-frame current and the disturbance force are held constant
 from __future__ import annotations
 
 
+import math
+
 import numpy as np
 
 from .actuators import actuator_rate, is_ideal, saturate
 from .dynamics import VehicleModel
 from .errors import NonFiniteError
 from .integrator import rk4_step
-from .kinematics import Rzyx, Tzyx
+from .kinematics import Rzyx, Tzyx, check_pitch, rotation_rows
 
 STATE_SIZE = 15
 ETA = slice(0, 6)
@@ -43,20 +45,31 @@ def check_finite(what: str, values: np.ndarray) -> None:
 
 def derivative(model: VehicleModel, x: np.ndarray, c_sat: np.ndarray,
                v_c_e: np.ndarray | None, tau_d: np.ndarray | None) -> np.ndarray:
-    """x_dot of the plant: eta_dot = J(eta) nu (eq. 3), nu_dot (eq. 1, 33), a_dot."""
-    eta, nu, a = x[ETA], x[NU], x[ACT]
-    R = Rzyx(eta[3], eta[4], eta[5])
-    T = Tzyx(eta[3], eta[4])  # raises at theta = +/-90 deg
-    u_r = nu[0] if v_c_e is None else nu[0] - R[:, 0] @ v_c_e
-    tau = model.control_force(u_r, a)
+    """x_dot of the plant: eta_dot = J(eta) nu (eq. 3), nu_dot (eq. 1, 33), a_dot.
+
+    Computed in plain floats (this is the innermost loop of every run).
+    """
+    _, _, _, phi, theta, psi, u, v, w, p, q, r, thrust, d_s, d_r = x.tolist()
+    cth = check_pitch(theta)  # raises at theta beyond the Euler-angle limit
+    cphi, sphi, sth = math.cos(phi), math.sin(phi), math.sin(theta)
+    R = rotation_rows(cphi, sphi, cth, sth, math.cos(psi), math.sin(psi))
+    current = None if v_c_e is None else v_c_e.tolist()
+    u_r = u if current is None else u - (R[0] * current[0] + R[3] * current[1] + R[6] * current[2])
+    tau = model.control_force_floats(u_r, thrust, d_s, d_r)
     if tau_d is not None:
-        tau = tau + tau_d
-    xd = np.empty(STATE_SIZE)
-    xd[0:3] = R @ nu[:3]
-    xd[3:6] = T @ nu[3:]
-    xd[NU] = model.acceleration(eta, nu, tau, v_c_e, R)
-    xd[ACT] = actuator_rate(a, c_sat, model.params.actuators)
-    return xd
+        tau = [a + b for a, b in zip(tau, tau_d.tolist())]
+    rows = None if current is None else (R[0:3], R[3:6], R[6:9])
+    nu_dot = model.acceleration_floats(phi, theta, (u, v, w, p, q, r), tau, current, rows)
+    a = actuator_rate((thrust, d_s, d_r), c_sat, model.params.actuators)
+    sq_cr = sphi * q + cphi * r
+    return np.array([
+        R[0] * u + R[1] * v + R[2] * w,
+        R[3] * u + R[4] * v + R[5] * w,
+        R[6] * u + R[7] * v + R[8] * w,
+        p + sq_cr * sth / cth,            # T(Theta) omega (Fossen eq. 2.29)
+        cphi * q - sphi * r,
+        sq_cr / cth,
+        *nu_dot, *a])
 
 
 def step(model: VehicleModel, x: np.ndarray, cmd: np.ndarray, h: float,

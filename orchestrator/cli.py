@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -488,5 +489,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def entry() -> None:
+    """The console script: run :func:`main`, then end the process at once.
+
+    PythonFMU's binaries can corrupt the heap while the process tears down after they were
+    used (upstream issue NTNU-IHB/PythonFMU#228: "free(): corrupted ... chunks" at exit,
+    seen here about once in 30 processes). Everything is written and flushed by then, so
+    the process ends with ``os._exit`` and skips that teardown; the extracted FMU folders
+    are removed first.
+    """
+    code = main()
+    from .master import cleanup_extracted
+    cleanup_extracted()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    entry()

@@ -76,6 +76,14 @@ def read_variables(fmu: Path, *, validate: bool = True) -> tuple[object, dict[st
     return md, variables
 
 
+def cleanup_extracted() -> None:
+    """Remove the folders the FMUs were extracted to (also done at interpreter exit)."""
+    for tmp in _TEMP_DIRS:
+        tmp.cleanup()
+    _TEMP_DIRS.clear()
+    _EXTRACTED.clear()
+
+
 def _extract(fmu: Path) -> Path:
     from fmpy import extract
     fmu = Path(fmu).resolve()

@@ -1,6 +1,26 @@
-"""Shared fixtures: the default vehicle and its model."""
+"""Shared fixtures: the default vehicle and its model, the built FMUs, fig4 runs."""
+import os
+import sys
+
 import numpy as np
 import pytest
+
+_EXIT_STATUS = {"code": 0}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS["code"] = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    """End the test process at once after the report (see orchestrator.cli.entry): the
+    PythonFMU binaries loaded by the tests can corrupt the heap in the process teardown
+    (upstream NTNU-IHB/PythonFMU#228), which would turn a passing run into exit code 134."""
+    from orchestrator.master import cleanup_extracted
+    cleanup_extracted()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(_EXIT_STATUS["code"])
 
 from models.dynamics import VehicleModel
 from models.parameters import load_vehicle
