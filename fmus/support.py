@@ -91,11 +91,13 @@ def nominal_step(current_time: float, step_size: float) -> tuple[float, float]:
     that every host integrates with the same h and sees the same times.
     """
     h = float(f"{step_size:.{STEP_DIGITS}g}")
-    t_next = current_time + step_size
-    n = round(t_next / h)
-    if abs(n * h - t_next) <= GRID_TOLERANCE * h:
-        t_next = n * h
-    return h, t_next
+    return h, snap_time(current_time + step_size, h)
+
+
+def snap_time(t: float, h: float) -> float:
+    """t, or n h if t lies within GRID_TOLERANCE h of the grid (see :func:`nominal_step`)."""
+    n = round(t / h)
+    return n * h if abs(n * h - t) <= GRID_TOLERANCE * h else t
 
 
 @dataclass(frozen=True)
@@ -177,6 +179,8 @@ class AuvSlave(Fmi2Slave):
         self._init_mode = False
         self._started = False
         self._failed: str | None = None
+        self._last_step, self._nominal = None, None
+        self._index: dict[tuple[int, ...], np.ndarray | slice] = {}
 
     # ------------------------------------------------------------------ declarations
     def _scalar(self, var: Var):
@@ -272,6 +276,8 @@ class AuvSlave(Fmi2Slave):
         self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
 
     def _check_inputs(self, inputs: np.ndarray) -> str | None:
+        if math.isfinite(float(inputs.sum())) if inputs.size else True:
+            return None  # the sum of finite numbers this size is finite: the cheap test first
         bad = np.flatnonzero(~np.isfinite(inputs))
         if bad.size:
             var = self.INPUTS[int(bad[0])]
@@ -308,9 +314,11 @@ class AuvSlave(Fmi2Slave):
             if problem:
                 self.fail(f"t = {current_time:.6g} s: {problem}")
                 return False
-            h, t_next = nominal_step(current_time, step_size)
+            if step_size != self._last_step:
+                self._last_step, self._nominal = step_size, nominal_step(0.0, step_size)[0]
+            h, t_next = self._nominal, snap_time(current_time + step_size, self._nominal)
             outputs = self.step(t_next, h, inputs)
-            if not np.all(np.isfinite(outputs)):
+            if not math.isfinite(float(outputs.sum())) and not np.all(np.isfinite(outputs)):
                 bad = int(np.flatnonzero(~np.isfinite(outputs))[0])
                 raise ValueError(f"output {self.OUTPUTS[bad].name} became {float(outputs[bad])!r}")
             self._real[self._out] = outputs
@@ -326,10 +334,21 @@ class AuvSlave(Fmi2Slave):
             except Exception as exc:  # noqa: BLE001
                 self.log(f"{self.instance_name}: initial outputs not available yet: {exc}",
                          Fmi2Status.warning)
-        return self._real[vrs].tolist()
+        return self._real[self._where(vrs)].tolist()
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        self._real[vrs] = values
+        self._real[self._where(vrs)] = values
+
+    def _where(self, vrs: list[int]) -> np.ndarray | slice:
+        """An index for a list of value references, cached (hosts ask for the same lists every
+        step); a contiguous run becomes a slice."""
+        key = tuple(vrs)
+        where = self._index.get(key)
+        if where is None:
+            contiguous = key and key == tuple(range(key[0], key[0] + len(key)))
+            where = slice(key[0], key[0] + len(key)) if contiguous else np.array(key, dtype=int)
+            self._index[key] = where
+        return where
 
     def _get_other(self, vrs: list[int], kind: type) -> list[Any]:
         return [kind(self._other[vr]) for vr in vrs]

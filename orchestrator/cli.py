@@ -336,6 +336,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_RUN_FAILED if failed else 0
 
 
+# --------------------------------------------------------------------------- bench
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import benchmark, format_report
+    say = (lambda text: None) if args.quiet or args.json else (lambda text: print(text, file=sys.stderr, flush=True))
+    result = benchmark(Path(args.fmus), repeat=args.repeat, sweep_seconds=args.sweep_seconds,
+                       long_run=not args.no_long_run, say=say)
+    print(json.dumps(result, indent=1) if args.json else format_report(result))
+    return 0
+
+
 # --------------------------------------------------------------------------- reproduce
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -431,6 +442,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=_positive_int, default=1, help="runs per combination with seeds s, s+1, ...")
     batch_options(p)
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("bench", help="measure the cost of a run, of a sweep and of each part (on demand)")
+    p.add_argument("--repeat", type=_positive_int, default=3, help="repetitions of each wall time (median)")
+    p.add_argument("--sweep-seconds", type=float, default=50.0, help="simulated length of each tuning-array run")
+    p.add_argument("--no-long-run", action="store_true", help="skip the 2-hour mission memory check")
+    p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("compare", help="run several controllers on one scenario: one table, one figure")
     p.add_argument("scenario", help="a shipped scenario name or a TOML file")

@@ -122,6 +122,12 @@ class Instance:
         self._out_vr = (ctypes.c_uint * len(self.outputs))(*[v.value_reference for v in self.outputs])
         self._out_val = (ctypes.c_double * len(self.outputs))()
         self.out_view = np.ctypeslib.as_array(self._out_val)
+        # the C functions themselves for the three calls of every step (fmpy's wrapper adds
+        # more than the call costs); their status is checked in _check
+        functions = self.slave._functions
+        self._c_set_real = functions["fmi2SetReal"]
+        self._c_get_real = functions["fmi2GetReal"]
+        self._c_do_step = functions["fmi2DoStep"]
         self.inputs_vr: ctypes.Array | None = None
         self._in_val: ctypes.Array | None = None
         self.in_view: np.ndarray | None = None
@@ -160,14 +166,25 @@ class Instance:
             except TypeError:
                 raise MasterError(f"{self.name}: parameter {name} = {value!r} is not a {var.type}") from None
 
+    @staticmethod
+    def _check(status: int, function: str) -> None:
+        if status > 1:  # worse than fmi2Warning
+            from fmpy.fmi1 import FMICallException
+            raise FMICallException(function=function, status=status)
+
     def set_inputs(self, values: np.ndarray) -> None:
         if self.in_view is not None and len(self.in_view):
             self.in_view[:] = values
-            self.slave.fmi2SetReal(self.slave.component, self.inputs_vr, len(self.in_view), self._in_val)
+            self._check(self._c_set_real(self.slave.component, self.inputs_vr, len(self.in_view), self._in_val),
+                        "fmi2SetReal")
 
     def get_outputs(self) -> np.ndarray:
-        self.slave.fmi2GetReal(self.slave.component, self._out_vr, len(self.outputs), self._out_val)
+        self._check(self._c_get_real(self.slave.component, self._out_vr, len(self.outputs), self._out_val),
+                    "fmi2GetReal")
         return self.out_view
+
+    def do_step(self, t: float, h: float) -> None:
+        self._check(self._c_do_step(self.slave.component, t, h, 1), "fmi2DoStep")
 
     def last_error(self) -> str:
         for status, text in reversed(self.messages):
@@ -293,7 +310,7 @@ class CoSimulation:
             for inst in self.instances:
                 self._current = inst
                 inst.set_inputs(self.Y[inst.gather])
-                inst.slave.fmi2DoStep(inst.slave.component, t, h, 1)
+                inst.do_step(t, h)
                 off = self.offsets[inst.name]
                 self.Y[off:off + len(inst.outputs)] = inst.get_outputs()
         else:
@@ -302,7 +319,7 @@ class CoSimulation:
                 inst.set_inputs(self.Y[inst.gather])
             for inst in self.instances:
                 self._current = inst
-                inst.slave.fmi2DoStep(inst.slave.component, t, h, 1)
+                inst.do_step(t, h)
             for inst in self.instances:
                 self._current = inst
                 off = self.offsets[inst.name]
