@@ -291,6 +291,10 @@ class AuvSlave(Fmi2Slave):
     def exit_initialization_mode(self) -> None:
         self._init_mode = False
         try:
+            for var in self.PARAMETERS:
+                value = self._real[self._by_name[var.name]] if var.type == "Real" else None
+                if value is not None and not math.isfinite(value):
+                    raise ValueError(f"parameter {var.name} = {float(value)!r}: must be finite")
             self.configure(self.parameters())
             inputs = self._real[self._in].copy()
             problem = self._check_inputs(inputs)

@@ -24,6 +24,7 @@ from .build import BuildError
 from .export import ExportError
 from .master import MasterError
 from .scenario import ScenarioError
+from .runner import OutputError
 from .sweep import SweepError
 from .tune import TuneError
 from .system import SystemError_
@@ -129,6 +130,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- run, compare
 
 EXIT_RUN_FAILED = 1
+EXIT_INTERRUPTED = 130
 
 
 def _controllers(text: str) -> list[str]:
@@ -143,7 +145,8 @@ def _controllers(text: str) -> list[str]:
 
 
 def _run_one(scenario, args, folder: Path) -> tuple[dict, object]:
-    from .runner import Progress, run_scenario, write_run
+    from .runner import Progress, check_output, run_scenario, write_run
+    check_output(folder, scenario, args.coupling, args.force)
     bar = Progress(f"{scenario.name} {scenario.controller}", enabled=not args.quiet)
     try:
         result = run_scenario(scenario, fmu_dir=Path(args.fmus), coupling=args.coupling,
@@ -211,7 +214,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         if "metrics" in summary:
             print(format_table({scenario.controller.upper(): summary}))
         print(f"results in {folder}")
-    return 0 if result.failure is None else EXIT_RUN_FAILED
+    return _exit_code(result)
+
+
+def _exit_code(result) -> int:
+    if result.failure is None:
+        return 0
+    return EXIT_INTERRUPTED if "interrupted by the user" in result.failure.message else EXIT_RUN_FAILED
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -219,18 +228,21 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
     base = load_scenario(args.scenario)
     folder = Path(args.out) if args.out else Path("results") / f"{base.name}-compare"
-    summaries, series, failed = {}, {}, False
+    summaries, series, failed, code = {}, {}, False, 0
     for name in _controllers(args.controllers):
         scenario = base.with_controller(name)
         summary, result = _run_one(scenario, args, folder / name)
         summaries[name], series[name] = summary, result.series
         failed |= result.failure is not None
+        code = max(code, _exit_code(result))
+        if code == EXIT_INTERRUPTED:
+            break
     text = write_comparison(folder, base, series, summaries)
     if args.json:
         print(json.dumps({"scenario": base.name, "runs": list(summaries.values())}, indent=1))
     elif not args.quiet:
         print(text + f"\nresults in {folder}")
-    return EXIT_RUN_FAILED if failed else 0
+    return code
 
 
 # --------------------------------------------------------------------------- export
@@ -393,6 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="record every K-th communication step (default: 1)")
         p.add_argument("--json", action="store_true", help="print the summary as JSON")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+        p.add_argument("--force", action="store_true", help="overwrite the results of another run in --out")
 
     p = sub.add_parser("reproduce", help="build the FMUs and run the paper's scenarios: results, tables, plots")
     p.add_argument("--out", default="results", help="output folder (default: results)")
@@ -498,7 +511,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError,
-            ExportError, SweepError, TuneError) as exc:
+            ExportError, SweepError, TuneError, OutputError) as exc:
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:

@@ -27,7 +27,9 @@ to then are kept.
 from __future__ import annotations
 
 import ctypes
+import signal
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -334,6 +336,25 @@ class CoSimulation:
         row = np.empty(len(self.signals))
         start = time.perf_counter()
         failure, done = None, 0
+        # Ctrl-C must not raise inside an FMU (it would be a Python exception in the middle of
+        # PythonFMU's C++ call, which crashes the process): note it and stop between steps
+        interrupted = []
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
+        try:
+            failure, done = self._run_steps(steps, h, record_every, series, row, progress, progress_every,
+                                            interrupted)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
+        wall = time.perf_counter() - start
+        return MasterResult(series=series, steps=steps, steps_done=done, wall_s=wall,
+                            coupling=self.coupling, failure=failure)
+
+    def _run_steps(self, steps, h, record_every, series, row, progress, progress_every, interrupted):
+        from fmpy.fmi1 import FMICallException
+        failure, done = None, 0
         try:
             failure = self.initialize()
         except FMICallException as exc:
@@ -347,6 +368,8 @@ class CoSimulation:
                     self._step(t, h)
                 except FMICallException as exc:
                     failure = self._failure_from(self._current, t, exc)
+                    if "KeyboardInterrupt" in failure.message:  # Ctrl-C arrived inside an FMU
+                        failure = Failure("master", t, "interrupted by the user (Ctrl-C)")
                     break
                 bad = np.flatnonzero(~np.isfinite(self.Y))
                 if bad.size:
@@ -361,9 +384,10 @@ class CoSimulation:
                     series.append(row)
                 if progress is not None and done % progress_every == 0:
                     progress(done, steps)
-        wall = time.perf_counter() - start
-        return MasterResult(series=series, steps=steps, steps_done=done, wall_s=wall,
-                            coupling=self.coupling, failure=failure)
+                if interrupted:
+                    failure = Failure("master", done * h, "interrupted by the user (Ctrl-C)")
+                    break
+        return failure, done
 
     def _failure_from(self, inst: Instance | None, t: float, exc: Exception) -> Failure:
         if inst is not None and inst.last_error():

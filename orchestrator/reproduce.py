@@ -25,10 +25,13 @@ from .scenario import ScenarioError, load_scenario
 #: The scenarios of the main job, in the paper's order.
 PAPER_SCENARIOS = ("fig4", "fig6", "fig8", "fig10", "fig10_scaled", "fig11", "fig13", "table2", "servo_rate")
 CONTROLLERS = ("mbc", "pid", "smc")
+#: Exit code after Ctrl-C (128 + SIGINT).
+INTERRUPTED = 130
 
 
 def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False) -> int:
-    """Run everything; returns 0, or 1 if a run failed (its results are still written)."""
+    """Run everything; returns 0, 1 if a run failed (its results are still written), or 130
+    if the user pressed Ctrl-C (the results so far are written)."""
     def say(text: str) -> None:
         if not quiet:
             print(text, file=sys.stderr, flush=True)
@@ -64,6 +67,10 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False) -> int:
             series[ctrl] = result.series
             failed |= result.failure is not None
             say(f"{name} {ctrl}: {result.wall_s:.1f} s" + (f" -- {result.failure}" if result.failure else ""))
+            if result.failure is not None and "interrupted by the user" in result.failure.message:
+                write_comparison(folder, base, series, summaries)
+                (out / "README.md").write_text("\n".join(report))
+                return INTERRUPTED
         text = write_comparison(folder, base, series, summaries)
         report.append(text.replace("# ", "## ", 1))
         if not quiet:

@@ -67,6 +67,31 @@ def run_scenario(scenario: Scenario, *, fmu_dir: Path = DEFAULT_OUT, coupling: s
                       record_every=record_every, progress=progress)
 
 
+class OutputError(ValueError):
+    """An output folder holds the results of another run."""
+
+
+def check_output(folder: Path, scenario: Scenario, coupling: str, force: bool) -> None:
+    """Refuse to write into a folder that holds the results of another run, unless ``force``.
+
+    "Another run" is a different scenario, controller or coupling, or results whose
+    summary is missing or unreadable; rerunning the same run replaces its own results.
+    """
+    if force or not folder.exists():
+        return
+    summary_file = folder / "summary.json"
+    if not (summary_file.exists() or (folder / "results.csv").exists()):
+        return
+    try:
+        old = json.loads(summary_file.read_text())
+        same = (old.get("scenario"), old.get("controller"), old.get("coupling")) == (
+            scenario.name, scenario.controller, coupling)
+    except (OSError, ValueError):
+        same = False
+    if not same:
+        raise OutputError(f"{folder} holds the results of another run; choose another --out or add --force")
+
+
 def write_run(folder: Path, scenario: Scenario, result: MasterResult, *, plots: bool = True) -> dict:
     """Write CSV, units, summary and plots of one run; returns the summary."""
     folder.mkdir(parents=True, exist_ok=True)

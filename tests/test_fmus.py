@@ -272,7 +272,7 @@ def test_state_restore_and_repeat_is_bit_identical(drive, fmu, params, inputs, s
 
 @pytest.mark.parametrize("fmu, params, message", [
     ("MBC", {"K_D.theta": 0.05}, "lambda_min(K_D) = 0.05 must exceed epsilon"),
-    ("MBC", {"K_P.x": float("nan")}, "MBC K_P[x] = nan"),
+    ("MBC", {"K_P.x": float("nan")}, "parameter K_P.x = nan: must be finite"),
     ("MBC", {"form": "exact"}, "MBC form = 'exact'"),
     ("Vehicle", {"actuators.thrust_max": -5.0}, "actuators.thrust_max = -5.0"),
     ("Vehicle", {"vehicle": "submarine"}, "unknown vehicle 'submarine'"),

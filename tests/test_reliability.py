@@ -1,0 +1,257 @@
+"""Bad input, faults and long runs (what users' own files and FMUs will do to the tool)."""
+import dataclasses
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from orchestrator.inprocess import run
+from orchestrator.master import CoSimulation, read_variables, run_system
+from orchestrator.runner import inprocess_setup
+from orchestrator.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario, scenario_names
+from orchestrator.system import Component
+
+SECTIONS = ["scenario", "initial", "current", "guidance", "vehicle_parameters", "controller_parameters", "junk"]
+KEYS = ["name", "duration", "controller", "trajectory", "seed", "vehicle", "x", "psi_deg", "V_c", "alpha_deg",
+        "enabled", "lookahead", "K_P.x", "mbc", "pid", "actuators.surface_max", "u", "junk"]
+VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-10**6, 10**6) | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=12),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.sampled_from(KEYS + ["value", "unit"]), inner,
+                                                                 max_size=3),
+    max_leaves=8)
+DOCS = st.dictionaries(st.sampled_from(SECTIONS), st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=5),
+                       max_size=5)
+
+
+def _clean(doc):
+    """TOML has no None: drop those, as a TOML file could not hold them."""
+    if isinstance(doc, dict):
+        return {k: _clean(v) for k, v in doc.items() if v is not None}
+    if isinstance(doc, list):
+        return [_clean(v) for v in doc if v is not None]
+    return doc
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(DOCS)
+def test_random_scenarios_are_valid_or_refused_with_one_clear_error(doc):
+    try:
+        scenario = parse_scenario(_clean(doc), origin="random.toml")
+    except ScenarioError as exc:
+        assert str(exc).startswith("random.toml: ")
+        assert "\n" not in str(exc)
+    else:
+        assert scenario.steps() > 0
+        scenario.system()  # a valid scenario also gives a system description
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from([n for n in scenario_names() if n != "fig13"]), st.data())
+def test_mutated_shipped_scenarios_are_valid_or_refused(name, data):
+    doc = tomllib.loads((SCENARIO_DIR / f"{name}.toml").read_text())
+    section = data.draw(st.sampled_from(sorted(doc)))
+    if doc[section]:
+        key = data.draw(st.sampled_from(sorted(doc[section])))
+        doc[section][key] = _clean(data.draw(VALUES))
+    try:
+        parse_scenario(doc, origin=f"{name}.toml")
+    except ScenarioError as exc:
+        assert str(exc).startswith(f"{name}.toml: ")
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.text(max_size=200))
+def test_random_text_files_are_refused_or_parsed(tmp_path_factory, text):
+    path = tmp_path_factory.mktemp("t") / "random.toml"
+    path.write_text(text)
+    try:
+        load_scenario(path)
+    except ScenarioError as exc:
+        assert "random.toml" in str(exc)
+
+
+# --------------------------------------------------------------------------- parameter fuzzing
+
+FUZZ_REAL = [float("nan"), float("inf"), -float("inf"), -1.0, 0.0, 1e300]
+
+
+def _init_and_step(fmu_dir, fmu, name, value):
+    from orchestrator.master import Instance
+    inst = Instance(Component("i", fmu, {name: value}), fmu_dir / f"{fmu}.fmu", True)
+    try:
+        s = inst.slave
+        s.setupExperiment(startTime=0.0)
+        inst.set_parameters()
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        try:
+            for n in range(3):
+                s.doStep(n * 0.01, 0.01)
+            stepped = True
+        except FMICallException as exc:
+            assert exc.status == 2, f"{fmu}.{name} = {value!r}: status {exc.status} (not discard)"
+            stepped = False
+        errors = [t for status, t in inst.messages if status in ("error", "fatal")]
+        return stepped, errors
+    finally:
+        inst.close()
+
+
+@pytest.mark.parametrize("fmu", ["Vehicle", "OceanCurrent", "Reference", "MBC", "PID", "SMC"])
+def test_every_real_parameter_fuzzed_gives_ok_or_an_error_status_with_a_message(fmu_dir, fmu):
+    _, variables = read_variables(fmu_dir / f"{fmu}.fmu")
+    refused = 0
+    for var in variables.values():
+        if var.causality != "parameter":
+            continue
+        values = {"Real": FUZZ_REAL, "Integer": [-1, 2**31 - 1], "String": ["", "no such thing"],
+                  "Boolean": [True, False]}[var.type]
+        for value in values:
+            stepped, errors = _init_and_step(fmu_dir, fmu, var.name, value)
+            if stepped:
+                assert not errors, f"{fmu}.{var.name} = {value!r} stepped but logged {errors}"
+            else:
+                refused += 1
+                assert errors, f"{fmu}.{var.name} = {value!r} refused without a message"
+            if isinstance(value, float) and not math.isfinite(value):
+                assert not stepped, f"{fmu}.{var.name} = {value!r} was accepted"
+                assert f"parameter {var.name} = {value!r}: must be finite" in errors[0], errors
+    assert refused > 0
+
+
+def test_the_master_names_fmu_and_variable_for_a_refused_parameter(fmu_dir):
+    system = load_scenario("fig4").system()
+    comps = tuple(Component(c.name, c.fmu, {**c.parameters, "nu0.q": float("nan")}) if c.name == "vehicle" else c
+                  for c in system.components)
+    result = run_system(dataclasses.replace(system, components=comps), fmu_dir, 10)
+    assert result.failure.component == "vehicle"
+    assert "nu0.q = nan: must be finite" in result.failure.message
+
+
+# --------------------------------------------------------------------------- faults mid-run
+
+class _Fault(CoSimulation):
+    """Makes the named instance's doStep return ``status`` at step ``at``."""
+
+    def __init__(self, *args, victim, at, status, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.victim, self.at, self.status = victim, at, status
+
+    def _step(self, t, h):
+        if round(t / h) == self.at:
+            inst = next(i for i in self.instances if i.name == self.victim)
+            inst.messages.append(("error", f"{inst.name}: injected fault"))
+            inst._check(self.status, "fmi2DoStep")
+        super()._step(t, h)
+
+
+@pytest.mark.parametrize("status, name", [(2, "discard"), (3, "error")])
+def test_an_fmu_returning_discard_or_error_mid_run_stops_it_with_its_name(fmu_dir, status, name):
+    with _Fault(load_scenario("fig4").system(), fmu_dir, victim="reference", at=123, status=status) as sim:
+        result = sim.run(500)
+    assert result.failure.component == "reference" and result.failure.time == pytest.approx(1.23)
+    assert "injected fault" in result.failure.message
+    assert result.series.rows == 124 and np.all(np.isfinite(result.series.data))
+
+
+# --------------------------------------------------------------------------- Dask worker death
+
+def test_a_worker_killed_mid_sweep_loses_no_run(short_spec_factory):
+    from distributed import Client, LocalCluster
+    from orchestrator.sweep import RETRIES, execute
+    specs = short_spec_factory(6)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=50) as cluster, Client(cluster) as client:
+        futures = client.map(execute, specs, pure=False, retries=RETRIES)
+        time.sleep(2.0)
+        pids = client.run(os.getpid)
+        os.kill(next(iter(pids.values())), signal.SIGKILL)  # one worker dies mid-sweep
+        outcomes = client.gather(futures)
+    assert [o.label for o in outcomes] == [s.label for s in specs]
+    assert all(o.ok for o in outcomes), [o.error for o in outcomes]
+    serial = [execute(s) for s in specs[:2]]
+    assert [o.summary["total_sae"] for o in outcomes[:2]] == [o.summary["total_sae"] for o in serial]
+
+
+@pytest.fixture
+def short_spec_factory(fmu_dir):
+    from orchestrator.sweep import RunSpec
+
+    def make(n):
+        base = parse_scenario({"scenario": {"name": "s", "duration": 60.0},
+                               "current": {"V_c": 0.3, "force_amplitude": 20.0}}, origin="s.toml")
+        return [RunSpec(f"seed {k}", dataclasses.replace(base, seed=k), str(fmu_dir)) for k in range(n)]
+    return make
+
+
+# --------------------------------------------------------------------------- determinism
+
+def _cli(*args, **kwargs):
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True,
+                          **kwargs)
+
+
+def test_two_runs_of_a_scenario_give_bit_identical_csv(fmu_dir, tmp_path):
+    scen = tmp_path / "noisy.toml"
+    scen.write_text('[scenario]\nname = "noisy"\nduration = 20.0\nseed = 5\n'
+                    '[current]\nV_c = 0.5\nbeta_deg = 40.0\nforce_amplitude = 50.0\nmoment_amplitude = 50.0\n'
+                    'sigma_V = 0.1\ntime_constant = 20.0\n')
+    for out in ("a", "b"):
+        assert _cli("run", str(scen), "--fmus", str(fmu_dir), "--out", str(tmp_path / out), "--quiet").returncode == 0
+    assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
+
+
+@pytest.mark.parametrize("name", [n for n in scenario_names() if n != "fig13"])
+def test_gauss_seidel_equals_in_process_on_every_shipped_scenario(fmu_dir, name):
+    scenario = dataclasses.replace(load_scenario(name), duration=40.0)
+    cosim = run_system(scenario.system(), fmu_dir, scenario.steps())
+    inproc = run(inprocess_setup(scenario))
+    assert cosim.series.rows == inproc.series.rows == 4001
+    worst = max(float(np.max(np.abs(inproc.series[n] - cosim.series[n]))) for n in inproc.series.names)
+    assert worst <= 1e-12
+
+
+# --------------------------------------------------------------------------- output safety
+
+def test_out_never_overwrites_another_runs_results_without_force(fmu_dir, tmp_path):
+    scen = tmp_path / "short.toml"
+    scen.write_text('[scenario]\nname = "short"\nduration = 5.0\n')
+    out = tmp_path / "out"
+    assert _cli("run", str(scen), "--fmus", str(fmu_dir), "--out", str(out), "--quiet").returncode == 0
+    before = (out / "results.csv").read_bytes()
+    other = _cli("run", str(scen), "--controller", "pid", "--fmus", str(fmu_dir), "--out", str(out), "--quiet")
+    assert other.returncode == 2 and "holds the results of another run" in other.stderr
+    assert (out / "results.csv").read_bytes() == before
+    again = _cli("run", str(scen), "--fmus", str(fmu_dir), "--out", str(out), "--quiet")  # the same run: rerun
+    assert again.returncode == 0
+    forced = _cli("run", str(scen), "--controller", "pid", "--fmus", str(fmu_dir), "--out", str(out), "--quiet",
+                  "--force")
+    assert forced.returncode == 0
+    assert json.loads((out / "summary.json").read_text())["controller"] == "pid"
+
+
+def test_ctrl_c_leaves_a_readable_partial_csv(fmu_dir, tmp_path):
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", "fig4", "--fmus", str(fmu_dir),
+                             "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    time.sleep(5.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted by the user" in err and "Traceback" not in err
+    import pandas as pd
+    frame = pd.read_csv(out / "results.csv")
+    assert 10 < len(frame) < 20001 and frame["time"].is_monotonic_increasing
+    assert json.loads((out / "summary.json").read_text())["failure"]["component"] == "master"
