@@ -113,15 +113,15 @@ def force_to_command(model: VehicleModel, P: np.ndarray, target: np.ndarray, u: 
     Returns (f, f_saturated, saturated): the exact solution, the command within the
     actuator limits, and per channel whether the limit was hit. ``tau(f)`` is the
     model's control force (:meth:`VehicleModel.control_force`) at the floored surge
-    speed (see :class:`CommandMapping`): thrust along body x plus, per surface,
+    speed (see :class:`CommandMapping`): thrust along ``model.thrust_axis`` plus, per surface,
     q (C_d delta + C_dd h(delta)) with q = u|u|. Projected through P, each row is
-    ``P_i0 T + sum_s (a_is delta_s + b_is delta_s|delta_s| + c_is delta_s^2)``; Newton's
+    ``(P thrust_axis)_i T + sum_s (a_is delta_s + b_is delta_s|delta_s| + c_is delta_s^2)``; Newton's
     method on these three equations converges in a few steps from zero. Raises
     :class:`ControlError` if the Jacobian ``P B`` is singular.
     """
     u_eff = effective_speed(u, mapping)
     q = u_eff * abs(u_eff)
-    p0 = P[:, 0].tolist()
+    p0 = (P @ model.thrust_axis).tolist()
     rows = (q * (P @ model.C_all)).tolist()  # [a_s, a_r, b_s, b_r, c_s, c_r] per row
     a = [row[0:2] for row in rows]
     b = [row[2:4] for row in rows]

@@ -8,12 +8,16 @@ Body frame, relative velocity ``nu_r = nu - nu_c`` with ``nu_c = [R^T v_c^e, 0]`
 ``nu_c_dot = [-omega x v_c^b, 0]``, so ``M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r
 - D(nu_r) nu_r - g(eta) + M_A nu_c_dot`` with ``M = M_RB + M_A`` (eq. 2).
 
-The damping ``D(nu_r) = -(U D_L + D_Q |nu_r|)`` holds the linear velocity derivatives
-multiplied by the speed ``U = |(u_r, v_r, w_r)|`` and the quadratic (``nu_j |nu_j|``)
-terms, as in the paper's eq. 2 and the prime system of its Table 3.
+The damping ``D(nu_r) = -(U D_L + D_Q |nu_r| + D_P(nu_r))`` holds the linear velocity
+derivatives multiplied by the speed ``U = |(u_r, v_r, w_r)|`` and the quadratic
+(``nu_j |nu_j|``) terms, as in the paper's eq. 2 and the prime system of its Table 3,
+and, for sets that have them, the product terms ``F_ab nu_a nu_b`` (``D_P[i, b]`` holds
+``F_ab nu_a``): Prestero's (2001) body lift ``Y_uv u v``, cross-flow and added-mass cross
+terms ``X_wq w q``, ``M_rp r p``.
 
 Control forces (the paper's ``tau = B f``, eq. 1) from ``f = [T, delta_s, delta_r]``:
-thrust along body x, and for each surface ``u_r |u_r| (C_d delta + C_dd h(delta))`` with
+thrust along ``thrust_axis = [1, 0, 0, l_K, 0, 0]`` (body x; ``l_K`` the propeller roll
+moment per unit thrust, 0 for the flat-fish vehicle), and for each surface ``u_r |u_r| (C_d delta + C_dd h(delta))`` with
 ``h(delta) = delta |delta|`` in Y, Z, K, M, N and ``h(delta) = delta^2`` in X (drag is even
 in the deflection). ``B`` is the Jacobian of this map; it grows with ``u_r |u_r|``.
 """
@@ -27,7 +31,7 @@ import numpy as np
 
 from .errors import ParameterError
 from .kinematics import Rzyx, Smtrx, jacobians
-from .parameters import VehicleParameters, parse_coefficient_name
+from .parameters import VehicleParameters, parse_coefficient_name, product_indices
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -108,11 +112,13 @@ class _Kernel:
     M_A_lin: tuple[tuple[float, float, float], ...]   #: rows of M_A[:, :3]
     linear: tuple[tuple[int, int, float], ...]        #: (i, j, D_L[i, j]) non-zero
     quadratic: tuple[tuple[int, int, float], ...]     #: (i, j, D_Q[i, j]) non-zero
+    products: tuple[tuple[int, int, int, float], ...]  #: (i, a, b, F_ab): F_ab nu_a nu_b
+    thrust_roll_arm: float                            #: l_K of thrust_axis
     surfaces: tuple[tuple[int, float, float, float, float, float, float], ...]
     #: per force row i with surface terms: (i, lin_s, lin_r, odd_s, odd_r, even_s, even_r)
 
 
-def _kernel(M_inv, M_C, M_RB, M_A_C, M_A, D_L, D_Q, C_lin, C_odd, C_even) -> _Kernel:
+def _kernel(M_inv, M_C, M_RB, M_A_C, M_A, D_L, D_Q, products, arm, C_lin, C_odd, C_even) -> _Kernel:
     def nonzero(D):
         return tuple((i, j, float(D[i, j])) for i in range(6) for j in range(6) if D[i, j] != 0.0)
     surfaces = tuple((i, *(float(v) for v in (C_lin[i, 0], C_lin[i, 1], C_odd[i, 0], C_odd[i, 1],
@@ -120,7 +126,8 @@ def _kernel(M_inv, M_C, M_RB, M_A_C, M_A, D_L, D_Q, C_lin, C_odd, C_even) -> _Ke
                      for i in range(6) if np.any(C_lin[i]) or np.any(C_odd[i]) or np.any(C_even[i]))
     return _Kernel(M_inv=_flat(M_inv), M_C=_flat(M_C), M_RB=_flat(M_RB), M_A_C=_flat(M_A_C),
                    M_A_lin=tuple(tuple(float(v) for v in M_A[i, :3]) for i in range(6)),
-                   linear=nonzero(D_L), quadratic=nonzero(D_Q), surfaces=surfaces)
+                   linear=nonzero(D_L), quadratic=nonzero(D_Q), products=products,
+                   thrust_roll_arm=float(arm), surfaces=surfaces)
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,6 +150,8 @@ class VehicleModel:
     C_odd: np.ndarray    #: 6x2 coefficients of delta|delta| (rows Y..N)
     C_even: np.ndarray   #: 6x2 coefficients of delta^2 (row X)
     C_all: np.ndarray = None  #: [C_lin, C_odd, C_even] side by side (6x6), for the mapping
+    thrust_axis: np.ndarray = None  #: tau per unit thrust, [1, 0, 0, l_K, 0, 0]
+    products: tuple[tuple[int, int, int, float], ...] = ()  #: (i, a, b, F_ab): F_ab nu_a nu_b
     kernel: _Kernel = None  #: the same matrices as float tuples (built by from_parameters)
 
     @classmethod
@@ -185,6 +194,10 @@ class VehicleModel:
         for name, value in p.quadratic.items():
             i, j, _ = parse_coefficient_name("quadratic", name)
             D_Q[i, j] += value
+        products = tuple((*product_indices(name), float(value)) for name, value in p.products.items()
+                         if value != 0.0)
+        thrust_axis = np.zeros(6)
+        thrust_axis[0], thrust_axis[3] = 1.0, p.thrust_roll_arm
         C_lin, C_odd, C_even = np.zeros((6, 2)), np.zeros((6, 2)), np.zeros((6, 2))
         for name, value in p.control.items():
             i, s, quad = parse_coefficient_name("control", name)
@@ -197,18 +210,29 @@ class VehicleModel:
                    D_L=_readonly(D_L), D_Q=_readonly(D_Q),
                    C_lin=_readonly(C_lin), C_odd=_readonly(C_odd), C_even=_readonly(C_even),
                    C_all=_readonly(np.hstack((C_lin, C_odd, C_even))),
-                   kernel=_kernel(M_inv, M_RB + M_A_C, M_RB, M_A_C, M_A, D_L, D_Q, C_lin, C_odd, C_even))
+                   thrust_axis=_readonly(thrust_axis), products=products,
+                   kernel=_kernel(M_inv, M_RB + M_A_C, M_RB, M_A_C, M_A, D_L, D_Q, products,
+                                  p.thrust_roll_arm, C_lin, C_odd, C_even))
 
     # ------------------------------------------------------------------ terms
     def damping_matrix(self, nu_r: np.ndarray) -> np.ndarray:
-        """D(nu_r) = -(U D_L + D_Q |nu_r|), U = |(u_r, v_r, w_r)| (paper eq. 2)."""
+        """D(nu_r) = -(U D_L + D_Q |nu_r| + D_P(nu_r)), U = |(u_r, v_r, w_r)| (paper eq. 2).
+
+        A product term F_ab nu_a nu_b enters as D[i, b] = -F_ab nu_a.
+        """
         U = math.sqrt(nu_r[0] ** 2 + nu_r[1] ** 2 + nu_r[2] ** 2)
-        return -(U * self.D_L + self.D_Q * np.abs(nu_r))
+        D = -(U * self.D_L + self.D_Q * np.abs(nu_r))
+        for i, a, b, c in self.products:
+            D[i, b] -= c * nu_r[a]
+        return D
 
     def damping_force(self, nu_r: np.ndarray) -> np.ndarray:
         """D(nu_r) nu_r, the damping force on the left-hand side of eq. 1."""
         U = math.sqrt(nu_r[0] ** 2 + nu_r[1] ** 2 + nu_r[2] ** 2)
-        return -(U * (self.D_L @ nu_r) + self.D_Q @ (np.abs(nu_r) * nu_r))
+        d = -(U * (self.D_L @ nu_r) + self.D_Q @ (np.abs(nu_r) * nu_r))
+        for i, a, b, c in self.products:
+            d[i] -= c * nu_r[a] * nu_r[b]
+        return d
 
     def restoring_force(self, eta: np.ndarray) -> np.ndarray:
         """g(eta): gravity and buoyancy in the body frame (Fossen eq. 4.6)."""
@@ -242,16 +266,15 @@ class VehicleModel:
         """tau from f = [T, delta_s, delta_r] at surge speed u_r (the paper's B f, eq. 1)."""
         q = u_r * abs(u_r)
         d = f[1:3]
-        tau = q * (self.C_lin @ d + self.C_odd @ (d * np.abs(d)) + self.C_even @ (d * d))
-        tau[0] += f[0]
-        return tau
+        return q * (self.C_lin @ d + self.C_odd @ (d * np.abs(d)) + self.C_even @ (d * d)) \
+            + f[0] * self.thrust_axis
 
     def control_jacobian(self, u_r: float, f: np.ndarray) -> np.ndarray:
         """B = d tau / d f (6x3) at surge speed u_r and command f."""
         q = u_r * abs(u_r)
         d = f[1:3]
         B = np.zeros((6, 3))
-        B[0, 0] = 1.0
+        B[:, 0] = self.thrust_axis
         B[:, 1:] = q * (self.C_lin + self.C_odd * (2.0 * np.abs(d)) + self.C_even * (2.0 * d))
         return B
 
@@ -275,7 +298,7 @@ class VehicleModel:
 
             M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta) + M_A nu_c_dot,
 
-        with C(nu) nu in Kirchhoff's form and D(nu_r) nu_r = -(U D_L nu_r + D_Q |nu_r| nu_r).
+        with C(nu) nu in Kirchhoff's form and D(nu_r) nu_r = -(U D_L nu_r + D_Q |nu_r| nu_r + sum F_ab nu_a nu_b).
         """
         k = self.kernel
         u, v, w, p, q, r = nu
@@ -300,6 +323,8 @@ class VehicleModel:
             rhs[i] += c * U * nr[j]
         for i, j, c in k.quadratic:
             rhs[i] += c * abs(nr[j]) * nr[j]
+        for i, a, b, c in k.products:
+            rhs[i] += c * nr[a] * nr[b]
         g = self._restoring(math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta))
         return _mv6(k.M_inv, [rhs[i] - g[i] for i in range(6)])
 
@@ -308,6 +333,7 @@ class VehicleModel:
         qq = u_r * abs(u_r)
         tau = [0.0] * 6
         tau[0] = thrust
+        tau[3] = self.kernel.thrust_roll_arm * thrust
         for i, ls, lr, os_, or_, es, er in self.kernel.surfaces:
             tau[i] += qq * (ls * d_s + lr * d_r + os_ * d_s * abs(d_s) + or_ * d_r * abs(d_r)
                             + es * d_s * d_s + er * d_r * d_r)

@@ -12,6 +12,8 @@ group                  k, and what the dimensional coefficient multiplies
 ``linear``             2 + [moment] + [angular]; U * nu_j, U = |(u_r, v_r, w_r)|
 ``quadratic``          2 + [moment] + 2 [angular]; nu_j |nu_j|
 ``control``            2 + [moment]; u_r |u_r| * delta  (or delta|delta|, delta^2)
+``products``           2 + [moment] + [angular a] + [angular b]; nu_a nu_b (``X_wq``,
+                       ``Y_uv``, ``M_rp``: cross-flow, body-lift and added-mass cross terms)
 =====================  ==========================================================
 
 [moment] is 1 for K, M, N and [angular] is 1 for p, q, r. So K_pdot = K'_pdot 1/2 rho L^5
@@ -51,7 +53,7 @@ _UNITS: dict[str, tuple[str, float]] = {
     "kg": ("kg", 1.0), "m": ("m", 1.0), "mm": ("m", 1e-3), "s": ("s", 1.0), "N": ("N", 1.0),
     "rad": ("rad", 1.0), "deg": ("rad", math.pi / 180.0),
     "rad/s": ("rad/s", 1.0), "deg/s": ("rad/s", math.pi / 180.0),
-    "kg.m2": ("kg.m2", 1.0), "kg/m3": ("kg/m3", 1.0), "m/s2": ("m/s2", 1.0), "-": ("-", 1.0),
+    "kg.m2": ("kg.m2", 1.0), "kg/m": ("kg/m", 1.0), "kg.m": ("kg.m", 1.0), "kg/m3": ("kg/m3", 1.0), "m/s2": ("m/s2", 1.0), "-": ("-", 1.0),
 }
 
 _HYDRO_PATTERNS = {
@@ -59,6 +61,7 @@ _HYDRO_PATTERNS = {
     "linear": re.compile(r"^([XYZKMN])_([uvwpqr])$"),
     "quadratic": re.compile(r"^([XYZKMN])_([uvwpqr])\|([uvwpqr])\|$"),
     "control": re.compile(r"^([XYZKMN])_(ds|dr)(ds|dr)?$"),
+    "products": re.compile(r"^([XYZKMN])_([uvwpqr])([uvwpqr])$"),
 }
 HYDRO_GROUPS = tuple(_HYDRO_PATTERNS)
 
@@ -79,7 +82,18 @@ def parse_coefficient_name(group: str, name: str) -> tuple[int, int, bool]:
         return force, SURFACE_NAMES.index(match.group(2)), match.group(3) is not None
     if group == "quadratic" and match.group(3) != match.group(2):
         raise ParameterError(f"hydrodynamics.quadratic: '{name}' must be of the form F_v|v|")
+    if group == "products":
+        return force, VELOCITY_NAMES.index(match.group(3)), False
     return force, VELOCITY_NAMES.index(match.group(2)), group == "quadratic"
+
+
+def product_indices(name: str) -> tuple[int, int, int]:
+    """(force, a, b) of a product coefficient ``F_ab``: the force term is F_ab nu_a nu_b."""
+    match = _HYDRO_PATTERNS["products"].match(name)
+    if match is None:
+        raise ParameterError(f"hydrodynamics.products: '{name}' is not a coefficient name of this group")
+    return (FORCE_NAMES.index(match.group(1)), VELOCITY_NAMES.index(match.group(2)),
+            VELOCITY_NAMES.index(match.group(3)))
 
 
 def prime_exponent(group: str, name: str) -> int:
@@ -93,7 +107,20 @@ def prime_exponent(group: str, name: str) -> int:
         return 2 + moment + angular
     if group == "quadratic":
         return 2 + moment + 2 * angular
+    if group == "products":
+        _, a, b = product_indices(name)
+        return 2 + moment + int(a >= 3) + int(b >= 3)
     return 2 + moment
+
+
+#: SI unit of a dimensional coefficient whose prime exponent is k: kg m^(k - 3).
+_DIMENSIONAL_UNITS = {2: "kg/m", 3: "kg", 4: "kg.m", 5: "kg.m2"}
+
+
+def dimensional_unit(group: str, name: str) -> str:
+    """The SI unit of a dimensional coefficient, kg m^(k - 3) with k its prime exponent
+    (angles in rad count as 1): ``X_u|u|`` kg/m, ``M_qdot`` kg.m2, ``Y_uv`` kg/m."""
+    return _DIMENSIONAL_UNITS[prime_exponent(group, name)]
 
 
 def _finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> None:
@@ -147,7 +174,10 @@ class VehicleParameters:
     linear: Mapping[str, float]
     quadratic: Mapping[str, float]
     control: Mapping[str, float]
+    products: Mapping[str, float] = field(default_factory=dict)
     actuators: ActuatorParameters = ActuatorParameters()
+    #: propeller roll moment per unit thrust (m): K = thrust_roll_arm * T
+    thrust_roll_arm: float = 0.0
     #: include C_A(nu_r) (Munk moments) in C(nu) (eq. 2). False models a set whose
     #: measured (PMM) derivatives already contain the ideal-fluid terms.
     added_mass_coriolis: bool = True
@@ -174,6 +204,7 @@ class VehicleParameters:
                 parse_coefficient_name(group, name)
                 _finite(f"hydrodynamics.{group}.{name}", value)
             object.__setattr__(self, group, MappingProxyType(dict(coeffs)))
+        _finite("propulsion.thrust_roll_arm", self.thrust_roll_arm)
         if not isinstance(self.added_mass_coriolis, bool):
             raise ParameterError(f"hydrodynamics.added_mass_coriolis = {self.added_mass_coriolis!r}: "
                                  "must be true or false")
@@ -197,7 +228,7 @@ class VehicleParameters:
                control: float = 1.0) -> "VehicleParameters":
         """A copy with the hydrodynamic coefficient groups multiplied by factors.
 
-        ``damping`` scales both the linear and the quadratic terms. Used for the
+        ``damping`` scales the linear, quadratic and product terms. Used for the
         model mismatch of the model-based controller (e.g. 1.2 for +20 %).
         """
         for label, factor in (("added_mass", added_mass), ("damping", damping),
@@ -208,6 +239,7 @@ class VehicleParameters:
         return self.replace(added_mass=scale(self.added_mass, added_mass),
                             linear=scale(self.linear, damping),
                             quadratic=scale(self.quadratic, damping),
+                            products=scale(self.products, damping),
                             control=scale(self.control, control))
 
 
@@ -296,7 +328,7 @@ def parse_vehicle(doc: Mapping[str, Any], origin: str = "<parameters>") -> Vehic
             except ParameterError as exc:
                 raise ParameterError(f"{origin}: {exc}") from None
             value, source = _entry(hydro, group, key, f"{origin}: hydrodynamics",
-                                   "-" if system == "prime" else None)
+                                   "-" if system == "prime" else dimensional_unit(group, key))
             if not isinstance(value, float):
                 raise ParameterError(f"{origin}: hydrodynamics.{group}.{key}: value must be a number")
             if system == "prime":
@@ -305,6 +337,10 @@ def parse_vehicle(doc: Mapping[str, Any], origin: str = "<parameters>") -> Vehic
             sources[f"hydrodynamics.{group}.{key}"] = source
         groups[group] = coeffs
 
+    propulsion = doc.get("propulsion", {})
+    if not isinstance(propulsion, Mapping) or set(propulsion) - {"thrust_roll_arm"}:
+        raise ParameterError(f"{origin}: [propulsion] may hold only thrust_roll_arm")
+    arm = read("propulsion", "thrust_roll_arm", "m") if "thrust_roll_arm" in propulsion else 0.0
     act_fields = {f.name for f in dataclasses.fields(ActuatorParameters)}
     act_units = {"thrust_max": "N", "thrust_time_constant": "s", "surface_max": "rad",
                  "surface_time_constant": "s", "surface_rate_max": "rad/s"}
@@ -318,7 +354,7 @@ def parse_vehicle(doc: Mapping[str, Any], origin: str = "<parameters>") -> Vehic
             name=name, rho=rho, g=g, m=m, L=L, r_G=r_G, r_B=r_B,
             I_g=((Ix, -Ixy, -Ixz), (-Ixy, Iy, -Iyz), (-Ixz, -Iyz, Iz)),
             B=(m + excess) * g, actuators=ActuatorParameters(**act),
-            added_mass_coriolis=hydro.get("added_mass_coriolis", True),
+            added_mass_coriolis=hydro.get("added_mass_coriolis", True), thrust_roll_arm=arm,
             sources=sources, **groups)
     except ParameterError as exc:
         raise ParameterError(f"{origin}: {exc}") from None

@@ -9,8 +9,11 @@ roll damping and ``K_pdot`` the roll added mass:
 
 With z_G = 0 the stiffness term is the paper's z_B B. With the paper's values
 (B = 14391.27 N, K_p = -2050.3 |U|, K_pdot = -645.85, I_x = 458.48) A is eq. 27:
-[[-1.8566 |U|, -0.1955], [1, 0]]. I_x is the inertia about the body origin (the CG lies
-on the x axis, so it equals the inertia about the CG).
+[[-1.8566 |U|, -0.1955], [1, 0]]. I_x is the inertia about the body origin: the inertia about the CG plus m (y_G^2 + z_G^2).
+
+A set without a linear roll damping K_p (REMUS 100: Prestero's roll damping is the
+quadratic K_p|p| p, whose slope at p = 0 is zero) has K_p(U) = 0 in the linearisation;
+its verdict is then at best "marginally stable" at every speed.
 """
 from __future__ import annotations
 
@@ -38,8 +41,7 @@ class RollEigenvalues:
 
 def roll_matrix(p: VehicleParameters, U: float) -> np.ndarray:
     """A(U) of eq. 26 for parameter set ``p`` at forward speed U (m/s)."""
-    if "K_p" not in p.linear:
-        raise ParameterError(f"{p.name}: roll damping hydrodynamics.linear.K_p is missing")
+    K_p = p.linear.get("K_p", 0.0)
     K_pdot = p.added_mass.get("K_pdot", 0.0)
     I_x = float(np.asarray(p.I_g)[0, 0]) + p.m * (p.r_G[1] ** 2 + p.r_G[2] ** 2)
     inertia = I_x - K_pdot
@@ -47,7 +49,7 @@ def roll_matrix(p: VehicleParameters, U: float) -> np.ndarray:
         raise ParameterError(f"{p.name}: I_x - K_pdot = {inertia!r} must be positive")
     stiffness = p.r_G[2] * p.W - p.r_B[2] * p.B
     # "+ 0.0" turns the -0.0 of K_p * 0 into 0.0
-    return np.array([[p.linear["K_p"] * abs(U) / inertia + 0.0, -stiffness / inertia],
+    return np.array([[K_p * abs(U) / inertia + 0.0, -stiffness / inertia],
                      [1.0, 0.0]])
 
 
@@ -78,3 +80,22 @@ def is_stable(locus: list[RollEigenvalues]) -> bool:
     The paper's verdict: asymptotically stable at every U > 0, marginally stable at U = 0.
     """
     return all(item.verdict != "unstable" for item in locus)
+
+
+#: Speeds of the roll analysis (m/s): the paper's Fig. 3 range in 0.1 m/s steps.
+ROLL_SPEEDS = np.round(np.linspace(0.0, 1.5, 16), 10)
+
+
+def roll_report(p: VehicleParameters, speeds: np.ndarray = ROLL_SPEEDS) -> tuple[dict, list[RollEigenvalues]]:
+    """A(U) at rest and at 1.5 m/s, the eigenvalue locus and the verdict, as plain data."""
+    locus = eigenvalue_locus(p, speeds)
+    return {
+        "vehicle": p.name,
+        "buoyancy_N": p.B,
+        "A_U0": roll_matrix(p, 0.0).tolist(),
+        "A_U1.5": roll_matrix(p, 1.5).tolist(),
+        "eigenvalues": [{"U": item.U, "values": [[v.real, v.imag] for v in item.values],
+                         "verdict": item.verdict} for item in locus],
+        "stable": is_stable(locus),
+    }, locus
+

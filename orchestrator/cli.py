@@ -13,11 +13,9 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
-
 from models.errors import ModelError
 from models.parameters import load_vehicle, vehicle_names
-from models.roll import PAPER_BUOYANCY_EXCESS_MASS, eigenvalue_locus, is_stable, roll_matrix
+from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
 from . import taguchi
 from .build import BuildError
@@ -31,7 +29,6 @@ from .system import SystemError_
 from .taguchi import TaguchiError
 
 #: Speeds of the roll analysis, the paper's Fig. 3 range (m/s).
-ROLL_SPEEDS = np.round(np.linspace(0.0, 1.5, 16), 10)
 EXIT_USAGE = 2
 
 
@@ -41,20 +38,11 @@ class CliError(ValueError):
 
 # --------------------------------------------------------------------------- roll
 
-def _roll_report(vehicle: str, paper_values: bool) -> dict:
+def _roll_report(vehicle: str, paper_values: bool) -> tuple[dict, list]:
     p = load_vehicle(vehicle)
     if paper_values:
         p = p.with_buoyancy_excess(PAPER_BUOYANCY_EXCESS_MASS)
-    locus = eigenvalue_locus(p, ROLL_SPEEDS)
-    return {
-        "vehicle": p.name,
-        "buoyancy_N": p.B,
-        "A_U0": roll_matrix(p, 0.0).tolist(),
-        "A_U1.5": roll_matrix(p, 1.5).tolist(),
-        "eigenvalues": [{"U": item.U, "values": [[v.real, v.imag] for v in item.values],
-                         "verdict": item.verdict} for item in locus],
-        "stable": is_stable(locus),
-    }, locus
+    return roll_report(p)
 
 
 def cmd_roll(args: argparse.Namespace) -> int:

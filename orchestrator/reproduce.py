@@ -12,10 +12,9 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 
 from models.parameters import load_vehicle
-from models.roll import PAPER_BUOYANCY_EXCESS_MASS, eigenvalue_locus, is_stable, roll_matrix
+from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
 from .build import build_all
 from .plots import plot_roll_locus
@@ -23,7 +22,7 @@ from .runner import Progress, run_scenario, write_comparison, write_run
 from .scenario import ScenarioError, load_scenario
 
 #: The scenarios of the main job, in the paper's order.
-PAPER_SCENARIOS = ("fig4", "fig6", "fig8", "fig10", "fig10_scaled", "fig11", "fig13", "table2", "servo_rate")
+PAPER_SCENARIOS = ("fig4", "fig6", "fig8", "fig10", "fig10_scaled", "fig11", "fig13_still", "fig13", "table2", "servo_rate")
 CONTROLLERS = ("mbc", "pid", "smc")
 #: Exit code after Ctrl-C (128 + SIGINT).
 INTERRUPTED = 130
@@ -38,15 +37,14 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False) -> int:
 
     out.mkdir(parents=True, exist_ok=True)
     build_all(fmu_dir, log=say)
-    params = load_vehicle("flatfish").with_buoyancy_excess(PAPER_BUOYANCY_EXCESS_MASS)
-    locus = eigenvalue_locus(params, np.linspace(0.0, 1.5, 16))
     (out / "roll").mkdir(exist_ok=True)
-    (out / "roll" / "roll.json").write_text(json.dumps({
-        "vehicle": params.name, "buoyancy_N": params.B, "A_U0": roll_matrix(params, 0.0).tolist(),
-        "A_U1.5": roll_matrix(params, 1.5).tolist(), "stable": is_stable(locus),
-        "eigenvalues": [{"U": i.U, "values": [[v.real, v.imag] for v in i.values], "verdict": i.verdict}
-                        for i in locus]}, indent=1) + "\n")
-    plot_roll_locus(locus, out / "roll" / "roll_locus.png", title="Roll zero dynamics (paper values, Fig. 3)")
+    for vehicle, stem, title in (("flatfish", "roll", "paper values, Fig. 3"), ("remus100", "remus100", "REMUS 100")):
+        params = load_vehicle(vehicle)
+        if vehicle == "flatfish":
+            params = params.with_buoyancy_excess(PAPER_BUOYANCY_EXCESS_MASS)
+        report, locus = roll_report(params)
+        (out / "roll" / f"{stem}.json").write_text(json.dumps(report, indent=1) + "\n")
+        plot_roll_locus(locus, out / "roll" / f"{stem}_locus.png", title=f"Roll zero dynamics ({title})")
 
     report, failed = ["# Results of `auv-cosim reproduce`\n"], False
     for name in PAPER_SCENARIOS:

@@ -19,8 +19,9 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 from models.control import CONTROLLERS
+from models.errors import ParameterError
 from models.parameters import DATA_DIR as VEHICLE_DIR
-from models.parameters import vehicle_names
+from models.parameters import ActuatorParameters, load_vehicle, vehicle_names
 from models.trajectory import TRAJECTORIES
 
 from .system import SystemDescription, standard_system
@@ -89,14 +90,21 @@ class Scenario:
         return dataclasses.replace(self, controller=controller)
 
     def system(self, step_size: float = 0.01) -> SystemDescription:
-        """The co-simulation system of this scenario."""
-        vehicle = {"vehicle": self.vehicle,
+        """The co-simulation system of this scenario.
+
+        The Vehicle and controller FMUs' actuator, buoyancy and C_A parameters start at the
+        flat-fish values; for another parameter set they are set to that set's values
+        (:func:`parameter_set_values`), and the scenario's overrides come on top.
+        """
+        plant_set, model_set = parameter_set_values(self.vehicle)
+        vehicle = {"vehicle": self.vehicle, **plant_set,
                    **{f"eta0.{c}": v for c, v in zip(("x", "y", "z", "phi", "theta", "psi"),
                                                      self.initial_pose())},
                    **{f"nu0.{c}": v for c, v in zip("uvwpqr", self.initial_velocity)},
                    **self.vehicle_parameters}
         reference = {"trajectory": self.trajectory, **{f"guidance.{k}": v for k, v in self.guidance.items()}}
-        controller = {"model.vehicle": self.vehicle, **self.controller_parameters.get(self.controller, {})}
+        controller = {"model.vehicle": self.vehicle, **model_set,
+                      **self.controller_parameters.get(self.controller, {})}
         return standard_system(self.controller, vehicle=vehicle, current={**self.current, "seed": self.seed},
                                reference=reference, controller_parameters=controller, step_size=step_size)
 
@@ -179,6 +187,24 @@ def _override(origin: str, section: str, key: str, value: Any) -> Any:
     return _number(origin, section, key, value)
 
 
+def parameter_set_values(vehicle: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """FMU parameters (Vehicle, controller) that carry the parameter set's own actuator
+    limits, buoyancy and C_A switch, where they differ from the FMUs' start values (the
+    flat-fish set's)."""
+    p = load_vehicle(vehicle)
+    default = ActuatorParameters()
+    plant = {f"actuators.{f.name}": getattr(p.actuators, f.name) for f in dataclasses.fields(ActuatorParameters)
+             if getattr(p.actuators, f.name) != getattr(default, f.name)}
+    model = {f"limits.{k}": getattr(p.actuators, k) for k in ("thrust_max", "surface_max")
+             if getattr(p.actuators, k) != getattr(default, k)}
+    excess = p.B / p.g - p.m
+    if abs(excess) > 1e-12 * p.m:
+        plant["buoyancy_excess_mass"] = model["model.buoyancy_excess_mass"] = excess
+    if not p.added_mass_coriolis:
+        plant["added_mass_coriolis"] = model["model.added_mass_coriolis"] = False
+    return plant, model
+
+
 _TOP = {"scenario", "initial", "current", "guidance", "vehicle_parameters", "controller_parameters"}
 _SCENARIO_KEYS = {"name", "description", "vehicle", "controller", "trajectory", "duration", "seed", "source",
                   "notes"}
@@ -200,8 +226,12 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
     name = _string(origin, "scenario", "name", s.get("name", Path(origin).stem))
     vehicle = _string(origin, "scenario", "vehicle", s.get("vehicle", "flatfish"))
     if vehicle not in vehicle_names() and not (vehicle.endswith(".toml") and Path(vehicle).is_file()):
-        raise ScenarioError(f"{origin}: scenario.vehicle = {vehicle!r}: this vehicle's parameter set is not "
-                            f"shipped yet (known: {', '.join(vehicle_names(VEHICLE_DIR))})")
+        raise ScenarioError(f"{origin}: scenario.vehicle = {vehicle!r}: unknown vehicle "
+                            f"(known: {', '.join(vehicle_names(VEHICLE_DIR))}, or a parameter file path)")
+    try:
+        load_vehicle(vehicle)
+    except ParameterError as exc:
+        raise ScenarioError(f"{origin}: scenario.vehicle = {vehicle!r}: {exc}") from None
     controller = check_controller(_string(origin, "scenario", "controller", s.get("controller", "mbc")),
                                   f"{origin}: scenario.controller = {s.get('controller')!r}")
     trajectory = _string(origin, "scenario", "trajectory", s.get("trajectory", "fig4"))

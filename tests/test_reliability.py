@@ -57,7 +57,7 @@ def test_random_scenarios_are_valid_or_refused_with_one_clear_error(doc):
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.sampled_from([n for n in scenario_names() if n != "fig13"]), st.data())
+@given(st.sampled_from(scenario_names()), st.data())
 def test_mutated_shipped_scenarios_are_valid_or_refused(name, data):
     doc = tomllib.loads((SCENARIO_DIR / f"{name}.toml").read_text())
     section = data.draw(st.sampled_from(sorted(doc)))
@@ -212,7 +212,7 @@ def test_two_runs_of_a_scenario_give_bit_identical_csv(fmu_dir, tmp_path):
     assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
 
 
-@pytest.mark.parametrize("name", [n for n in scenario_names() if n != "fig13"])
+@pytest.mark.parametrize("name", scenario_names())
 def test_gauss_seidel_equals_in_process_on_every_shipped_scenario(fmu_dir, name):
     scenario = dataclasses.replace(load_scenario(name), duration=40.0)
     cosim = run_system(scenario.system(), fmu_dir, scenario.steps())

@@ -31,9 +31,39 @@ def test_table2_current_is_one_knot_horizontal():
     assert current["V_c"] == pytest.approx(0.5144) and current["alpha"] == 0.0
 
 
-def test_fig13_says_clearly_that_its_vehicle_is_missing():
-    with pytest.raises(ScenarioError, match="remus100.*not shipped yet"):
-        load_scenario("fig13")
+def test_fig13_runs_remus100_with_its_own_actuators_buoyancy_and_model():
+    scenario = load_scenario("fig13")
+    system = scenario.system()
+    vehicle = system.component("vehicle").parameters
+    controller = system.component("controller").parameters
+    assert vehicle["vehicle"] == controller["model.vehicle"] == "remus100"
+    assert vehicle["actuators.surface_max"] == pytest.approx(math.radians(13.6))
+    assert controller["limits.surface_max"] == pytest.approx(math.radians(13.6))
+    assert vehicle["actuators.thrust_max"] == controller["limits.thrust_max"] == 10.0
+    assert vehicle["buoyancy_excess_mass"] == pytest.approx(306.0 / 9.81 - 30.51, abs=2e-3)
+    assert vehicle["added_mass_coriolis"] is False and controller["model.added_mass_coriolis"] is False
+    assert scenario.current["V_c"] == 0.8 and scenario.current["force_amplitude"] == 5.0
+
+
+def test_the_default_vehicle_adds_no_parameter_set_values():
+    vehicle = load_scenario("fig4").system().component("vehicle").parameters
+    assert not any(k.startswith("actuators.") or k in ("buoyancy_excess_mass", "added_mass_coriolis")
+                   for k in vehicle)
+
+
+def test_scenario_overrides_win_over_the_parameter_set_values(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('[scenario]\nname = "s"\nvehicle = "remus100"\n'
+                    '[vehicle_parameters]\nbuoyancy_excess_mass = 0.0\n"actuators.surface_max" = 0.2\n')
+    vehicle = load_scenario(path).system().component("vehicle").parameters
+    assert vehicle["buoyancy_excess_mass"] == 0.0 and vehicle["actuators.surface_max"] == 0.2
+
+
+def test_an_unknown_vehicle_is_refused_naming_the_known_ones(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('[scenario]\nname = "s"\nvehicle = "jubilee"\n')
+    with pytest.raises(ScenarioError, match="'jubilee'.*known: flatfish, remus100"):
+        load_scenario(path)
 
 
 def test_servo_rate_override_is_converted_from_degrees():
