@@ -3,12 +3,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmus.support import (CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, AuvSlave, Var, vector)
+from fmus.support import (CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS, AuvSlave, Var,
+                          unset_parameter_set_values, vector)
 from models import plant
 from models.dynamics import VehicleModel
 from models.parameters import ActuatorParameters, load_vehicle
 
-_ACT = ActuatorParameters()
+_START = SET_STARTS["plant"]
 
 
 class Vehicle(AuvSlave):
@@ -17,20 +18,22 @@ class Vehicle(AuvSlave):
     description = ("6-DOF AUV plant (Santhakumar & Asokan; Fossen 2011): RK4 at the communication "
                    "step, actuator lag, rate limit and saturation, ocean current through nu_r")
     PARAMETERS = (
-        Var("vehicle", "parameter", "parameter set: a name under models/data (flatfish) or a TOML path",
+        Var("vehicle", "parameter", "parameter set: a name under models/data (flatfish, remus100) or a "
+            "TOML path; the buoyancy, C_A and actuator parameters below start at the flatfish values",
             "flatfish", type="String"),
         Var("buoyancy_excess_mass", "parameter", "B = (m + this) g; 5 kg is the paper's B = 14391.27 N",
-            0.0, "kg"),
+            _START["buoyancy_excess_mass"], "kg"),
         Var("added_mass_coriolis", "parameter", "include C_A(nu_r) (Munk moments) in C(nu)",
-            True, type="Boolean"),
-        Var("actuators.thrust_max", "parameter", "thrust saturation", _ACT.thrust_max, "N"),
+            _START["added_mass_coriolis"], type="Boolean"),
+        Var("actuators.thrust_max", "parameter", "thrust saturation", _START["actuators.thrust_max"], "N"),
         Var("actuators.thrust_time_constant", "parameter", "thrust lag (0: ideal)",
-            _ACT.thrust_time_constant, "s"),
-        Var("actuators.surface_max", "parameter", "stern and rudder saturation", _ACT.surface_max, "rad"),
+            _START["actuators.thrust_time_constant"], "s"),
+        Var("actuators.surface_max", "parameter", "stern and rudder saturation",
+            _START["actuators.surface_max"], "rad"),
         Var("actuators.surface_time_constant", "parameter", "stern and rudder lag (0: ideal)",
-            _ACT.surface_time_constant, "s"),
+            _START["actuators.surface_time_constant"], "s"),
         Var("actuators.surface_rate_max", "parameter", "stern and rudder rate limit",
-            _ACT.surface_rate_max, "rad/s"),
+            _START["actuators.surface_rate_max"], "rad/s"),
     ) + vector("eta0", ETA, "parameter", ETA_UNITS, "initial earth-fixed position and attitude") \
       + vector("nu0", NU, "parameter", NU_UNITS, "initial body velocity")
     INPUTS = (
@@ -47,7 +50,10 @@ class Vehicle(AuvSlave):
     )
 
     def configure(self, p):
-        params = load_vehicle(p["vehicle"], self.data_dir).with_buoyancy_excess(float(p["buoyancy_excess_mass"]))
+        params = load_vehicle(p["vehicle"], self.data_dir)
+        for message in unset_parameter_set_values(params, "plant", p):
+            self.warn(message)
+        params = params.with_buoyancy_excess(float(p["buoyancy_excess_mass"]))
         actuators = ActuatorParameters(**{k: float(p[f"actuators.{k}"]) for k in (
             "thrust_max", "thrust_time_constant", "surface_max", "surface_time_constant",
             "surface_rate_max")})

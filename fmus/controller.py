@@ -9,28 +9,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, AuvSlave, Var,
-                          vector)
+from fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS, AuvSlave,
+                          Var, unset_parameter_set_values, vector)
 from models.control import CommandMapping
 from models.dynamics import VehicleModel
 from models.parameters import ActuatorParameters, load_vehicle
 
 _MAP = CommandMapping()
-_LIMITS = ActuatorParameters()
+_START = SET_STARTS["model"]
 
 COMMON_PARAMETERS = (
-    Var("model.vehicle", "parameter", "the controller's parameter set (name or TOML path)", "flatfish",
+    Var("model.vehicle", "parameter", "the controller's parameter set (name or TOML path); model.buoyancy_"
+        "excess_mass, model.added_mass_coriolis and limits.* start at the flatfish values", "flatfish",
         type="String"),
     Var("model.buoyancy_excess_mass", "parameter", "buoyancy of the controller's model: B = (m + this) g",
-        0.0, "kg"),
-    Var("model.added_mass_coriolis", "parameter", "the controller's model includes C_A(nu)", True,
-        type="Boolean"),
+        _START["model.buoyancy_excess_mass"], "kg"),
+    Var("model.added_mass_coriolis", "parameter", "the controller's model includes C_A(nu)",
+        _START["model.added_mass_coriolis"], type="Boolean"),
     Var("model.added_mass_scale", "parameter", "mismatch factor on the model's added mass", 1.0),
     Var("model.damping_scale", "parameter", "mismatch factor on the model's damping", 1.0),
     Var("model.control_scale", "parameter", "mismatch factor on the model's control-surface terms", 1.0),
-    Var("limits.thrust_max", "parameter", "command saturation of thrust", _LIMITS.thrust_max, "N"),
+    Var("limits.thrust_max", "parameter", "command saturation of thrust", _START["limits.thrust_max"], "N"),
     Var("limits.surface_max", "parameter", "command saturation of the surface angles",
-        _LIMITS.surface_max, "rad"),
+        _START["limits.surface_max"], "rad"),
     Var("mapping.speed_floor", "parameter", "surface effectiveness u|u| floored at this speed",
         _MAP.speed_floor, "m/s"),
     Var("mapping.recompute_thrust", "parameter", "re-solve thrust for the drag of saturated surfaces",
@@ -62,13 +63,16 @@ class ControllerSlave(AuvSlave):
         raise NotImplementedError
 
     def configure(self, p):
-        params = load_vehicle(p["model.vehicle"], self.data_dir).with_buoyancy_excess(float(p["model.buoyancy_excess_mass"]))
+        params = load_vehicle(p["model.vehicle"], self.data_dir)
+        for message in unset_parameter_set_values(params, "model", p):
+            self.warn(message)
+        params = params.with_buoyancy_excess(float(p["model.buoyancy_excess_mass"]))
         params = params.scaled(added_mass=float(p["model.added_mass_scale"]),
                                damping=float(p["model.damping_scale"]),
                                control=float(p["model.control_scale"]))
         params = params.replace(
             added_mass_coriolis=bool(p["model.added_mass_coriolis"]),
-            actuators=params.actuators.__class__(
+            actuators=ActuatorParameters(
                 thrust_max=float(p["limits.thrust_max"]), surface_max=float(p["limits.surface_max"]),
                 thrust_time_constant=params.actuators.thrust_time_constant,
                 surface_time_constant=params.actuators.surface_time_constant,

@@ -139,6 +139,58 @@ CMD_UNITS = ("N", "rad", "rad")
 ACTUATED = ("x", "theta", "psi")
 
 
+_ACTUATOR_FIELDS = ("thrust_max", "thrust_time_constant", "surface_max", "surface_time_constant",
+                    "surface_rate_max")
+
+
+def _set_getters(role: str) -> dict[str, Any]:
+    """FMU parameter -> the parameter-set value it stands for, in the Vehicle FMU ("plant")
+    and in the controller FMUs' model of the vehicle ("model")."""
+    if role == "plant":
+        return {"buoyancy_excess_mass": lambda p: p.B / p.g - p.m,
+                "added_mass_coriolis": lambda p: p.added_mass_coriolis,
+                **{f"actuators.{k}": (lambda k: lambda p: getattr(p.actuators, k))(k) for k in _ACTUATOR_FIELDS}}
+    return {"model.buoyancy_excess_mass": lambda p: p.B / p.g - p.m,
+            "model.added_mass_coriolis": lambda p: p.added_mass_coriolis,
+            "limits.thrust_max": lambda p: p.actuators.thrust_max,
+            "limits.surface_max": lambda p: p.actuators.surface_max}
+
+
+_DEFAULT_ACTUATORS = parameters.ActuatorParameters()
+#: Start values of those parameters in the FMUs: the flat-fish set's (neutral buoyancy, C_A
+#: on, the default actuators). The slaves declare them with these values.
+SET_STARTS: dict[str, dict[str, Any]] = {
+    "plant": {"buoyancy_excess_mass": 0.0, "added_mass_coriolis": True,
+              **{f"actuators.{k}": getattr(_DEFAULT_ACTUATORS, k) for k in _ACTUATOR_FIELDS}},
+    "model": {"model.buoyancy_excess_mass": 0.0, "model.added_mass_coriolis": True,
+              "limits.thrust_max": _DEFAULT_ACTUATORS.thrust_max,
+              "limits.surface_max": _DEFAULT_ACTUATORS.surface_max},
+}
+#: Relative difference below which a parameter equals the set's value.
+_SET_TOLERANCE = 1e-9
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool):
+        return bool(a) == bool(b)
+    return math.isclose(float(a), float(b), rel_tol=_SET_TOLERANCE, abs_tol=_SET_TOLERANCE)
+
+
+def parameter_set_values(params: Any, role: str) -> dict[str, Any]:
+    """The FMU parameters of ``role`` ("plant" or "model") that carry the parameter set's own
+    actuator limits, buoyancy and C_A switch, where they differ from the start values."""
+    start = SET_STARTS[role]
+    values = {name: get(params) for name, get in _set_getters(role).items()}
+    return {name: value for name, value in values.items() if not _same(value, start[name])}
+
+
+def unset_parameter_set_values(params: Any, role: str, given: dict[str, Any]) -> list[str]:
+    """Parameters left at their (flat-fish) start value where the set ``params`` differs."""
+    start = SET_STARTS[role]
+    return [f"{name} = {given[name]!r} is its start value, but parameter set '{params.name}' has {value!r}"
+            for name, value in parameter_set_values(params, role).items() if _same(given[name], start[name])]
+
+
 def source_hash(folder: Path) -> str:
     """SHA-256 over the .py and .toml files of a package folder (names and contents)."""
     digest = hashlib.sha256()
@@ -269,6 +321,10 @@ class AuvSlave(Fmi2Slave):
         for vr, var in enumerate(self.PARAMETERS):
             out[var.name] = self._real[vr] if var.type == "Real" else self._other[vr]
         return out
+
+    def warn(self, message: str) -> None:
+        """Log a warning (the run goes on)."""
+        self.log(f"{self.instance_name}: {message}", Fmi2Status.warning)
 
     def fail(self, message: str) -> None:
         """Log an error and refuse every later step."""

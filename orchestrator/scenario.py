@@ -18,10 +18,11 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
+from fmus.support import parameter_set_values as fmu_set_values
 from models.control import CONTROLLERS
 from models.errors import ParameterError
 from models.parameters import DATA_DIR as VEHICLE_DIR
-from models.parameters import ActuatorParameters, load_vehicle, vehicle_names
+from models.parameters import load_vehicle, vehicle_names
 from models.trajectory import TRAJECTORIES
 
 from .system import SystemDescription, standard_system
@@ -192,17 +193,7 @@ def parameter_set_values(vehicle: str) -> tuple[dict[str, Any], dict[str, Any]]:
     limits, buoyancy and C_A switch, where they differ from the FMUs' start values (the
     flat-fish set's)."""
     p = load_vehicle(vehicle)
-    default = ActuatorParameters()
-    plant = {f"actuators.{f.name}": getattr(p.actuators, f.name) for f in dataclasses.fields(ActuatorParameters)
-             if getattr(p.actuators, f.name) != getattr(default, f.name)}
-    model = {f"limits.{k}": getattr(p.actuators, k) for k in ("thrust_max", "surface_max")
-             if getattr(p.actuators, k) != getattr(default, k)}
-    excess = p.B / p.g - p.m
-    if abs(excess) > 1e-12 * p.m:
-        plant["buoyancy_excess_mass"] = model["model.buoyancy_excess_mass"] = excess
-    if not p.added_mass_coriolis:
-        plant["added_mass_coriolis"] = model["model.added_mass_coriolis"] = False
-    return plant, model
+    return fmu_set_values(p, "plant"), fmu_set_values(p, "model")
 
 
 _TOP = {"scenario", "initial", "current", "guidance", "vehicle_parameters", "controller_parameters"}

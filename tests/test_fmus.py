@@ -368,3 +368,36 @@ def test_extracted_fmu_contains_its_own_copy_of_models_under_the_build_name(fmu_
     assert slaves == [f"auv_mbc_{source_hash()[:10]}.py"]  # only its own slave
     code = (resources / names["fmus"] / "controller.py").read_text()
     assert "from models" not in code and f"from {names['models']}.control import" in code
+
+
+# --------------------------------------------------------------------------- a second vehicle
+
+@pytest.mark.parametrize("fmu, vehicle_parameter", [("Vehicle", "vehicle"), ("MBC", "model.vehicle")])
+def test_another_vehicle_with_flatfish_start_values_is_warned_about(drive, fmu, vehicle_parameter):
+    d = drive(fmu, parameters={vehicle_parameter: "remus100"})
+    d.init()
+    warnings = [text for status, text in d.inst.messages if status == "warning"]
+    limit = "actuators.surface_max" if fmu == "Vehicle" else "limits.surface_max"
+    assert any(limit in w and "parameter set 'remus100' has 0.237" in w for w in warnings), warnings
+    assert not d.errors()
+    d.step(0)  # a warning, not a refusal
+
+
+def test_the_parameter_set_values_leave_no_warning(drive):
+    from fmus.support import parameter_set_values
+    from models.parameters import load_vehicle
+    values = parameter_set_values(load_vehicle("remus100"), "plant")
+    d = drive("Vehicle", parameters={"vehicle": "remus100", **values})
+    d.init()
+    assert not [text for status, text in d.inst.messages if status == "warning"]
+
+
+def test_the_declared_start_values_are_the_shared_ones(fmu_dir):
+    from fmus.support import SET_STARTS
+    for fmu, role in (("Vehicle", "plant"), ("MBC", "model"), ("PID", "model"), ("SMC", "model")):
+        start = {v.name: v.start for v in read_model_description(str(fmu_dir / f"{fmu}.fmu")).modelVariables}
+        for name, value in SET_STARTS[role].items():
+            if isinstance(value, bool):
+                assert (start[name] in ("true", "1", True)) is value, (fmu, name)
+            else:
+                assert float(start[name]) == pytest.approx(value, rel=1e-9), (fmu, name)

@@ -243,7 +243,9 @@ def test_out_never_overwrites_another_runs_results_without_force(fmu_dir, tmp_pa
 
 def test_ctrl_c_leaves_a_readable_partial_csv(fmu_dir, tmp_path):
     out = tmp_path / "interrupted"
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", "fig4", "--fmus", str(fmu_dir),
+    scen = tmp_path / "long.toml"  # 1000 s of simulated time: far longer than the 5 s wait on any machine
+    scen.write_text('[scenario]\nname = "long"\nduration = 1000.0\n')
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scen), "--fmus", str(fmu_dir),
                              "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     time.sleep(5.0)
@@ -253,5 +255,5 @@ def test_ctrl_c_leaves_a_readable_partial_csv(fmu_dir, tmp_path):
     assert "interrupted by the user" in err and "Traceback" not in err
     import pandas as pd
     frame = pd.read_csv(out / "results.csv")
-    assert 10 < len(frame) < 20001 and frame["time"].is_monotonic_increasing
+    assert 10 < len(frame) < 100001 and frame["time"].is_monotonic_increasing
     assert json.loads((out / "summary.json").read_text())["failure"]["component"] == "master"
