@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmus.support import (CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS, AuvSlave, Var,
-                          unset_parameter_set_values, vector)
+from fmus.support import (ACTUATOR_FIELDS, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS,
+                          AuvSlave, Var, unset_parameter_set_values, vector)
 from models import plant
 from models.dynamics import VehicleModel
 from models.parameters import ActuatorParameters, load_vehicle
@@ -54,9 +54,7 @@ class Vehicle(AuvSlave):
         for message in unset_parameter_set_values(params, "plant", p):
             self.warn(message)
         params = params.with_buoyancy_excess(float(p["buoyancy_excess_mass"]))
-        actuators = ActuatorParameters(**{k: float(p[f"actuators.{k}"]) for k in (
-            "thrust_max", "thrust_time_constant", "surface_max", "surface_time_constant",
-            "surface_rate_max")})
+        actuators = ActuatorParameters(**{k: float(p[f"actuators.{k}"]) for k in ACTUATOR_FIELDS})
         params = params.replace(actuators=actuators, added_mass_coriolis=bool(p["added_mass_coriolis"]))
         self.model = VehicleModel.from_parameters(params)
         self.x0 = plant.initial_state(np.array([p[f"eta0.{c}"] for c in ETA]),

@@ -7,13 +7,15 @@ saturation limits.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS, AuvSlave,
                           Var, unset_parameter_set_values, vector)
 from models.control import CommandMapping
 from models.dynamics import VehicleModel
-from models.parameters import ActuatorParameters, load_vehicle
+from models.parameters import load_vehicle
 
 _MAP = CommandMapping()
 _START = SET_STARTS["model"]
@@ -72,11 +74,8 @@ class ControllerSlave(AuvSlave):
                                control=float(p["model.control_scale"]))
         params = params.replace(
             added_mass_coriolis=bool(p["model.added_mass_coriolis"]),
-            actuators=ActuatorParameters(
-                thrust_max=float(p["limits.thrust_max"]), surface_max=float(p["limits.surface_max"]),
-                thrust_time_constant=params.actuators.thrust_time_constant,
-                surface_time_constant=params.actuators.surface_time_constant,
-                surface_rate_max=params.actuators.surface_rate_max))
+            actuators=dataclasses.replace(params.actuators, thrust_max=float(p["limits.thrust_max"]),
+                                          surface_max=float(p["limits.surface_max"])))
         mapping = CommandMapping(speed_floor=float(p["mapping.speed_floor"]),
                                  recompute_thrust=bool(p["mapping.recompute_thrust"]))
         self.law = self.build_law(VehicleModel.from_parameters(params), mapping, p)

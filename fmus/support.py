@@ -29,10 +29,12 @@ discard. The message always names the variable and the value.
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
 from dataclasses import dataclass
+from operator import attrgetter
 from pathlib import Path
 from typing import Any, ClassVar, Sequence
 from xml.etree.ElementTree import Element, SubElement
@@ -139,33 +141,32 @@ CMD_UNITS = ("N", "rad", "rad")
 ACTUATED = ("x", "theta", "psi")
 
 
-_ACTUATOR_FIELDS = ("thrust_max", "thrust_time_constant", "surface_max", "surface_time_constant",
-                    "surface_rate_max")
-
-
-def _set_getters(role: str) -> dict[str, Any]:
-    """FMU parameter -> the parameter-set value it stands for, in the Vehicle FMU ("plant")
-    and in the controller FMUs' model of the vehicle ("model")."""
-    if role == "plant":
-        return {"buoyancy_excess_mass": lambda p: p.B / p.g - p.m,
-                "added_mass_coriolis": lambda p: p.added_mass_coriolis,
-                **{f"actuators.{k}": (lambda k: lambda p: getattr(p.actuators, k))(k) for k in _ACTUATOR_FIELDS}}
-    return {"model.buoyancy_excess_mass": lambda p: p.B / p.g - p.m,
-            "model.added_mass_coriolis": lambda p: p.added_mass_coriolis,
-            "limits.thrust_max": lambda p: p.actuators.thrust_max,
-            "limits.surface_max": lambda p: p.actuators.surface_max}
-
-
+#: The actuator fields, each an FMU parameter ``actuators.<field>`` of the Vehicle FMU.
+ACTUATOR_FIELDS = tuple(f.name for f in dataclasses.fields(parameters.ActuatorParameters))
 _DEFAULT_ACTUATORS = parameters.ActuatorParameters()
-#: Start values of those parameters in the FMUs: the flat-fish set's (neutral buoyancy, C_A
-#: on, the default actuators). The slaves declare them with these values.
-SET_STARTS: dict[str, dict[str, Any]] = {
-    "plant": {"buoyancy_excess_mass": 0.0, "added_mass_coriolis": True,
-              **{f"actuators.{k}": getattr(_DEFAULT_ACTUATORS, k) for k in _ACTUATOR_FIELDS}},
-    "model": {"model.buoyancy_excess_mass": 0.0, "model.added_mass_coriolis": True,
-              "limits.thrust_max": _DEFAULT_ACTUATORS.thrust_max,
-              "limits.surface_max": _DEFAULT_ACTUATORS.surface_max},
+
+
+def _buoyancy_excess(p: Any) -> float:
+    return p.B / p.g - p.m
+
+
+#: Per role, the Vehicle FMU ("plant") and the controller FMUs' model of the vehicle
+#: ("model"): FMU parameter -> (the parameter-set value it stands for, its start value).
+#: The start values are the flat-fish set's (neutral buoyancy, C_A on, the default
+#: actuators); the slaves declare the parameters with them.
+_SET_PARAMETERS: dict[str, dict[str, tuple[Any, Any]]] = {
+    "plant": {"buoyancy_excess_mass": (_buoyancy_excess, 0.0),
+              "added_mass_coriolis": (attrgetter("added_mass_coriolis"), True),
+              **{f"actuators.{k}": (attrgetter(f"actuators.{k}"), getattr(_DEFAULT_ACTUATORS, k))
+                 for k in ACTUATOR_FIELDS}},
+    "model": {"model.buoyancy_excess_mass": (_buoyancy_excess, 0.0),
+              "model.added_mass_coriolis": (attrgetter("added_mass_coriolis"), True),
+              **{f"limits.{k}": (attrgetter(f"actuators.{k}"), getattr(_DEFAULT_ACTUATORS, k))
+                 for k in ("thrust_max", "surface_max")}},
 }
+#: Start values of those parameters, per role.
+SET_STARTS: dict[str, dict[str, Any]] = {
+    role: {name: start for name, (_, start) in table.items()} for role, table in _SET_PARAMETERS.items()}
 #: Relative difference below which a parameter equals the set's value.
 _SET_TOLERANCE = 1e-9
 
@@ -179,9 +180,8 @@ def _same(a: Any, b: Any) -> bool:
 def parameter_set_values(params: Any, role: str) -> dict[str, Any]:
     """The FMU parameters of ``role`` ("plant" or "model") that carry the parameter set's own
     actuator limits, buoyancy and C_A switch, where they differ from the start values."""
-    start = SET_STARTS[role]
-    values = {name: get(params) for name, get in _set_getters(role).items()}
-    return {name: value for name, value in values.items() if not _same(value, start[name])}
+    values = {name: (get(params), start) for name, (get, start) in _SET_PARAMETERS[role].items()}
+    return {name: value for name, (value, start) in values.items() if not _same(value, start)}
 
 
 def unset_parameter_set_values(params: Any, role: str, given: dict[str, Any]) -> list[str]:

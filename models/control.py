@@ -113,10 +113,10 @@ def force_to_command(model: VehicleModel, P: np.ndarray, target: np.ndarray, u: 
     Returns (f, f_saturated, saturated): the exact solution, the command within the
     actuator limits, and per channel whether the limit was hit. ``tau(f)`` is the
     model's control force (:meth:`VehicleModel.control_force`) at the floored surge
-    speed (see :class:`CommandMapping`): thrust along ``model.thrust_axis`` plus, per surface,
-    q (C_d delta + C_dd h(delta)) with q = u|u|. Projected through P, each row is
-    ``(P thrust_axis)_i T + sum_s (a_is delta_s + b_is delta_s|delta_s| + c_is delta_s^2)``; Newton's
-    method on these three equations converges in a few steps from zero. Raises
+    speed (see :class:`CommandMapping`): thrust along ``model.thrust_axis`` plus, per
+    surface, q (C_d delta + C_dd h(delta)) with q = u|u|. Projected through P, each row is
+    ``(P thrust_axis)_i T + sum_s (a_is delta_s + b_is delta_s|delta_s| + c_is delta_s^2)``;
+    Newton's method on these three equations converges in a few steps from zero. Raises
     :class:`ControlError` if the Jacobian ``P B`` is singular.
     """
     u_eff = effective_speed(u, mapping)

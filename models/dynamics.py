@@ -17,8 +17,8 @@ terms ``X_wq w q``, ``M_rp r p``.
 
 Control forces (the paper's ``tau = B f``, eq. 1) from ``f = [T, delta_s, delta_r]``:
 thrust along ``thrust_axis = [1, 0, 0, l_K, 0, 0]`` (body x; ``l_K`` the propeller roll
-moment per unit thrust, 0 for the flat-fish vehicle), and for each surface ``u_r |u_r| (C_d delta + C_dd h(delta))`` with
-``h(delta) = delta |delta|`` in Y, Z, K, M, N and ``h(delta) = delta^2`` in X (drag is even
+moment per unit thrust, 0 for the flat-fish vehicle), and for each surface
+``u_r |u_r| (C_d delta + C_dd h(delta))`` with ``h(delta) = delta |delta|`` in Y, Z, K, M, N and ``h(delta) = delta^2`` in X (drag is even
 in the deflection). ``B`` is the Jacobian of this map; it grows with ``u_r |u_r|``.
 """
 from __future__ import annotations
@@ -151,7 +151,6 @@ class VehicleModel:
     C_even: np.ndarray   #: 6x2 coefficients of delta^2 (row X)
     C_all: np.ndarray = None  #: [C_lin, C_odd, C_even] side by side (6x6), for the mapping
     thrust_axis: np.ndarray = None  #: tau per unit thrust, [1, 0, 0, l_K, 0, 0]
-    products: tuple[tuple[int, int, int, float], ...] = ()  #: (i, a, b, F_ab): F_ab nu_a nu_b
     kernel: _Kernel = None  #: the same matrices as float tuples (built by from_parameters)
 
     @classmethod
@@ -210,7 +209,7 @@ class VehicleModel:
                    D_L=_readonly(D_L), D_Q=_readonly(D_Q),
                    C_lin=_readonly(C_lin), C_odd=_readonly(C_odd), C_even=_readonly(C_even),
                    C_all=_readonly(np.hstack((C_lin, C_odd, C_even))),
-                   thrust_axis=_readonly(thrust_axis), products=products,
+                   thrust_axis=_readonly(thrust_axis),
                    kernel=_kernel(M_inv, M_RB + M_A_C, M_RB, M_A_C, M_A, D_L, D_Q, products,
                                   p.thrust_roll_arm, C_lin, C_odd, C_even))
 
@@ -222,7 +221,7 @@ class VehicleModel:
         """
         U = math.sqrt(nu_r[0] ** 2 + nu_r[1] ** 2 + nu_r[2] ** 2)
         D = -(U * self.D_L + self.D_Q * np.abs(nu_r))
-        for i, a, b, c in self.products:
+        for i, a, b, c in self.kernel.products:  # (i, a, b, F_ab): F_ab nu_a nu_b
             D[i, b] -= c * nu_r[a]
         return D
 
@@ -230,7 +229,7 @@ class VehicleModel:
         """D(nu_r) nu_r, the damping force on the left-hand side of eq. 1."""
         U = math.sqrt(nu_r[0] ** 2 + nu_r[1] ** 2 + nu_r[2] ** 2)
         d = -(U * (self.D_L @ nu_r) + self.D_Q @ (np.abs(nu_r) * nu_r))
-        for i, a, b, c in self.products:
+        for i, a, b, c in self.kernel.products:
             d[i] -= c * nu_r[a] * nu_r[b]
         return d
 
@@ -298,7 +297,8 @@ class VehicleModel:
 
             M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta) + M_A nu_c_dot,
 
-        with C(nu) nu in Kirchhoff's form and D(nu_r) nu_r = -(U D_L nu_r + D_Q |nu_r| nu_r + sum F_ab nu_a nu_b).
+        with C(nu) nu in Kirchhoff's form and
+        D(nu_r) nu_r = -(U D_L nu_r + D_Q |nu_r| nu_r + sum F_ab nu_a nu_b).
         """
         k = self.kernel
         u, v, w, p, q, r = nu
@@ -338,6 +338,7 @@ class VehicleModel:
             tau[i] += qq * (ls * d_s + lr * d_r + os_ * d_s * abs(d_s) + or_ * d_r * abs(d_r)
                             + es * d_s * d_s + er * d_r * d_r)
         return tau
+
 
 @dataclass(frozen=True, eq=False)
 class EarthFrameTerms:

@@ -53,7 +53,8 @@ _UNITS: dict[str, tuple[str, float]] = {
     "kg": ("kg", 1.0), "m": ("m", 1.0), "mm": ("m", 1e-3), "s": ("s", 1.0), "N": ("N", 1.0),
     "rad": ("rad", 1.0), "deg": ("rad", math.pi / 180.0),
     "rad/s": ("rad/s", 1.0), "deg/s": ("rad/s", math.pi / 180.0),
-    "kg.m2": ("kg.m2", 1.0), "kg/m": ("kg/m", 1.0), "kg.m": ("kg.m", 1.0), "kg/m3": ("kg/m3", 1.0), "m/s2": ("m/s2", 1.0), "-": ("-", 1.0),
+    "kg.m2": ("kg.m2", 1.0), "kg/m": ("kg/m", 1.0), "kg.m": ("kg.m", 1.0), "kg/m3": ("kg/m3", 1.0),
+    "m/s2": ("m/s2", 1.0), "-": ("-", 1.0),
 }
 
 _HYDRO_PATTERNS = {

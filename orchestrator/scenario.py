@@ -21,8 +21,7 @@ from typing import Any, Mapping
 from fmus.support import parameter_set_values as fmu_set_values
 from models.control import CONTROLLERS
 from models.errors import ParameterError
-from models.parameters import DATA_DIR as VEHICLE_DIR
-from models.parameters import load_vehicle, vehicle_names
+from models.parameters import load_vehicle
 from models.trajectory import TRAJECTORIES
 
 from .system import SystemDescription, standard_system
@@ -216,11 +215,8 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
     s = _table(origin, doc, "scenario", _SCENARIO_KEYS)
     name = _string(origin, "scenario", "name", s.get("name", Path(origin).stem))
     vehicle = _string(origin, "scenario", "vehicle", s.get("vehicle", "flatfish"))
-    if vehicle not in vehicle_names() and not (vehicle.endswith(".toml") and Path(vehicle).is_file()):
-        raise ScenarioError(f"{origin}: scenario.vehicle = {vehicle!r}: unknown vehicle "
-                            f"(known: {', '.join(vehicle_names(VEHICLE_DIR))}, or a parameter file path)")
     try:
-        load_vehicle(vehicle)
+        load_vehicle(vehicle)  # a shipped name or a parameter file; refused naming the known names
     except ParameterError as exc:
         raise ScenarioError(f"{origin}: scenario.vehicle = {vehicle!r}: {exc}") from None
     controller = check_controller(_string(origin, "scenario", "controller", s.get("controller", "mbc")),
