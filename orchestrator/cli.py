@@ -17,16 +17,16 @@ from models.errors import ModelError
 from models.parameters import load_vehicle, vehicle_names
 from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
-from . import taguchi
-from .build import BuildError
-from .export import ExportError
-from .master import MasterError
-from .scenario import ScenarioError
-from .runner import OutputError
-from .sweep import SweepError
-from .tune import TuneError
-from .system import SystemError_
-from .taguchi import TaguchiError
+from .studies import taguchi
+from .engine.build import BuildError
+from .interop.export import ExportError
+from .engine.master import MasterError
+from .inputs.scenario import ScenarioError
+from .report.results import OutputError
+from .studies.sweep import SweepError
+from .studies.tune import TuneError
+from .engine.system import SystemError_
+from .studies.taguchi import TaguchiError
 
 #: Speeds of the roll analysis, the paper's Fig. 3 range (m/s).
 EXIT_USAGE = 2
@@ -48,7 +48,7 @@ def _roll_report(vehicle: str, paper_values: bool) -> tuple[dict, list]:
 def cmd_roll(args: argparse.Namespace) -> int:
     report, locus = _roll_report(args.vehicle, args.paper_values)
     if args.plot:
-        from .plots import plot_roll_locus
+        from .report.plots import plot_roll_locus
         plot_roll_locus(locus, Path(args.plot), title=f"Roll zero dynamics ({report['vehicle']})")
     if args.json:
         print(json.dumps(report, indent=1))
@@ -89,7 +89,7 @@ def cmd_taguchi_analyze(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- build, validate
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from .build import build_all
+    from .engine.build import build_all
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr))
     built = build_all(Path(args.out), force=args.force, log=log)
     for name, path in built.items():
@@ -98,7 +98,7 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from .build import FMUS, validate
+    from .engine.build import FMUS, validate
     folder = Path(args.dir)
     if not folder.is_dir():
         raise CliError(f"{str(folder)!r} is not a folder of FMUs (build them with: auv-cosim build)")
@@ -133,7 +133,8 @@ def _controllers(text: str) -> list[str]:
 
 
 def _run_one(scenario, args, folder: Path) -> tuple[dict, object]:
-    from .runner import Progress, check_output, run_scenario, write_run
+    from .engine.runner import run_scenario
+    from .report.results import Progress, check_output, write_run
     check_output(folder, scenario, args.coupling, args.force)
     bar = Progress(f"{scenario.name} {scenario.controller}", enabled=not args.quiet)
     try:
@@ -150,10 +151,10 @@ def _run_one(scenario, args, folder: Path) -> tuple[dict, object]:
 
 def _run_ssp(args: argparse.Namespace) -> int:
     import tempfile
-    from .export import read_ssp
-    from .master import run_system
-    from .runner import Progress
-    from .metrics import format_table
+    from .interop.export import read_ssp
+    from .engine.master import run_system
+    from .report.results import Progress
+    from .report.metrics import format_table
     path = Path(args.scenario)
     folder = Path(args.out) if args.out else Path("results") / path.stem
     with tempfile.TemporaryDirectory(prefix="auv_ssp_") as tmp:
@@ -170,7 +171,7 @@ def _run_ssp(args: argparse.Namespace) -> int:
     folder.mkdir(parents=True, exist_ok=True)
     result.series.write_csv(folder / "results.csv")
     result.series.write_units(folder / "units.json")
-    from .metrics import summarize
+    from .report.metrics import summarize
     summary = {"ssp": str(path), "coupling": result.coupling, "steps": result.steps_done, "wall_s": result.wall_s,
                "failure": None if result.failure is None else str(result.failure)}
     if result.series.rows and "ref.x" in result.series.index:
@@ -187,7 +188,7 @@ def _run_ssp(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .scenario import load_scenario
+    from .inputs.scenario import load_scenario
     if str(args.scenario).endswith(".ssp"):
         return _run_ssp(args)
     scenario = load_scenario(args.scenario)
@@ -198,7 +199,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=1))
     elif not args.quiet:
-        from .metrics import format_table
+        from .report.metrics import format_table
         if "metrics" in summary:
             print(format_table({scenario.controller.upper(): summary}))
         print(f"results in {folder}")
@@ -212,8 +213,8 @@ def _exit_code(result) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .runner import write_comparison
-    from .scenario import load_scenario
+    from .report.results import write_comparison
+    from .inputs.scenario import load_scenario
     base = load_scenario(args.scenario)
     folder = Path(args.out) if args.out else Path("results") / f"{base.name}-compare"
     summaries, series, failed, code = {}, {}, False, 0
@@ -236,9 +237,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- export
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from .build import build_all
-    from .export import write_osp, write_ssp
-    from .scenario import load_scenario
+    from .engine.build import build_all
+    from .interop.export import write_osp, write_ssp
+    from .inputs.scenario import load_scenario
     scenario = load_scenario(args.scenario)
     if args.controller:
         scenario = scenario.with_controller(args.controller)
@@ -264,9 +265,9 @@ def _workers(args: argparse.Namespace) -> dict:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from .scenario import load_scenario
-    from .sweep import print_progress
-    from .tune import PAPER_FACTORS, load_levels, tune, write_tune
+    from .inputs.scenario import load_scenario
+    from .studies.sweep import print_progress
+    from .studies.tune import PAPER_FACTORS, load_levels, tune, write_tune
     scenario = load_scenario(args.scenario).with_controller(args.controller)
     if args.levels:
         factors = load_levels(Path(args.levels))
@@ -302,8 +303,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     import csv
-    from .scenario import load_scenario
-    from .sweep import parse_vary, print_progress, run_batch, sweep_specs
+    from .inputs.scenario import load_scenario
+    from .studies.sweep import parse_vary, print_progress, run_batch, sweep_specs
     base = load_scenario(args.scenario)
     specs = sweep_specs(base, parse_vary(args.vary or []), args.seeds, Path(args.fmus))
     progress = None if args.quiet else print_progress(f"sweep {base.name}")
@@ -339,7 +340,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- bench
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import benchmark, format_report
+    from .studies.bench import benchmark, format_report
     say = (lambda text: None) if args.quiet or args.json else (lambda text: print(text, file=sys.stderr, flush=True))
     result = benchmark(Path(args.fmus), repeat=args.repeat, sweep_seconds=args.sweep_seconds,
                        long_run=not args.no_long_run, say=say)
@@ -350,7 +351,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- reproduce
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import reproduce
+    from .studies.reproduce import reproduce
     return reproduce(Path(args.out), fmu_dir=Path(args.fmus), quiet=args.quiet)
 
 
@@ -517,7 +518,7 @@ def entry() -> None:
     are removed first.
     """
     code = main()
-    from .master import cleanup_extracted
+    from .engine.master import cleanup_extracted
     cleanup_extracted()
     sys.stdout.flush()
     sys.stderr.flush()

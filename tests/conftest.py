@@ -16,7 +16,7 @@ def pytest_unconfigure(config):
     """End the test process at once after the report (see orchestrator.cli.entry): the
     PythonFMU binaries loaded by the tests can corrupt the heap in the process teardown
     (upstream NTNU-IHB/PythonFMU#228), which would turn a passing run into exit code 134."""
-    from orchestrator.master import cleanup_extracted
+    from orchestrator.engine.master import cleanup_extracted
     cleanup_extracted()
     sys.stdout.flush()
     sys.stderr.flush()
@@ -46,7 +46,7 @@ def fig4_runs(model):
     """In-process fig4 runs of the three controllers with the paper's gains (Gauss-Seidel timing)."""
     from models.control import MBC, PID, SMC
     from models.trajectory import get_trajectory
-    from orchestrator.inprocess import LoopSetup, run
+    from orchestrator.engine.inprocess import LoopSetup, run
     traj = get_trajectory("fig4")
     return {cls.name: run(LoopSetup(plant=model, controller=cls(model=model), trajectory=traj))
             for cls in (MBC, PID, SMC)}
@@ -55,7 +55,7 @@ def fig4_runs(model):
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     """The six FMUs built once per test session into a temp folder."""
-    from orchestrator.build import build_all
+    from orchestrator.engine.build import build_all
     out = tmp_path_factory.mktemp("fmus")
     build_all(out)
     return out

@@ -7,8 +7,8 @@ import pytest
 from models.control import MBC, PID, SMC
 from models.current import CurrentParameters
 from models.trajectory import get_trajectory
-from orchestrator.inprocess import STEP_SIZE, LoopSetup, run
-from orchestrator.metrics import ATTITUDE_LIMIT, POSITION_LIMIT, summarize, tracking_errors
+from orchestrator.engine.inprocess import STEP_SIZE, LoopSetup, run
+from orchestrator.report.metrics import ATTITUDE_LIMIT, POSITION_LIMIT, summarize, tracking_errors
 
 
 def test_time_grid_is_the_step_index_times_h(fig4_runs):
@@ -95,8 +95,8 @@ def test_fig10_limit_cycle_and_the_bandwidth_scaling_remedy(model):
     # (+/-16 deg in the first minute, growing to divergence later); scaling each axis'
     # bandwidth to its actuator's authority makes it converge.
     import dataclasses
-    from orchestrator.runner import inprocess_setup
-    from orchestrator.scenario import load_scenario
+    from orchestrator.engine.runner import inprocess_setup
+    from orchestrator.inputs.scenario import load_scenario
     base = dataclasses.replace(inprocess_setup(load_scenario("fig10")), duration=60.0)
     worst = {}
     for scaling in (False, True):

@@ -6,9 +6,9 @@ import pytest
 
 from models.control import MBC, PID
 from models.trajectory import get_trajectory
-from orchestrator.inprocess import LoopSetup, run
-from orchestrator.master import CoSimulation, MasterError, run_system
-from orchestrator.system import Component, SystemDescription, SystemError_, standard_system
+from orchestrator.engine.inprocess import LoopSetup, run
+from orchestrator.engine.master import CoSimulation, MasterError, run_system
+from orchestrator.engine.system import Component, SystemDescription, SystemError_, standard_system
 
 STEPS = 20000  # fig4: 200 s at 0.01 s
 
@@ -120,7 +120,7 @@ def test_unknown_parameter_and_missing_fmu_are_refused(fmu_dir, tmp_path):
 
 
 def test_a_connection_with_mismatched_units_is_refused(fmu_dir):
-    from orchestrator.system import Connection
+    from orchestrator.engine.system import Connection
     comps = standard_system("mbc").components
     bad = SystemDescription(comps, (Connection("vehicle", "eta.theta", "controller", "eta.x"),))
     with pytest.raises(SystemError_, match=r"\[rad\] -> controller.eta.x \[m\]: units differ"):

@@ -19,9 +19,9 @@ from models.control import MBC, PID, SMC, CommandMapping
 from models.current import CurrentParameters
 from models.dynamics import VehicleModel
 from models.trajectory import LOSGuidance, get_trajectory, guided_reference
-from orchestrator.build import FMUS, build_all, built_hash, bundle_names, source_hash, validate
-from orchestrator.master import Instance, _extract
-from orchestrator.system import Component
+from orchestrator.engine.build import FMUS, build_all, built_hash, bundle_names, source_hash, validate
+from orchestrator.engine.master import Instance, _extract
+from orchestrator.engine.system import Component
 
 H = 0.01
 

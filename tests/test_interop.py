@@ -13,9 +13,9 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from orchestrator.export import SSD, read_ssp, write_osp, write_ssp
-from orchestrator.master import read_variables, run_system
-from orchestrator.scenario import load_scenario
+from orchestrator.interop.export import SSD, read_ssp, write_osp, write_ssp
+from orchestrator.engine.master import read_variables, run_system
+from orchestrator.inputs.scenario import load_scenario
 
 STEPS = 20000  # fig4: 200 s
 TOLERANCE = 1e-9

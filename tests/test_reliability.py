@@ -15,11 +15,11 @@ from fmpy.fmi1 import FMICallException
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from orchestrator.inprocess import run
-from orchestrator.master import CoSimulation, read_variables, run_system
-from orchestrator.runner import inprocess_setup
-from orchestrator.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario, scenario_names
-from orchestrator.system import Component
+from orchestrator.engine.inprocess import run
+from orchestrator.engine.master import CoSimulation, read_variables, run_system
+from orchestrator.engine.runner import inprocess_setup
+from orchestrator.inputs.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario, scenario_names
+from orchestrator.engine.system import Component
 
 SECTIONS = ["scenario", "initial", "current", "guidance", "vehicle_parameters", "controller_parameters", "junk"]
 KEYS = ["name", "duration", "controller", "trajectory", "seed", "vehicle", "x", "psi_deg", "V_c", "alpha_deg",
@@ -87,7 +87,7 @@ FUZZ_REAL = [float("nan"), float("inf"), -float("inf"), -1.0, 0.0, 1e300]
 
 
 def _init_and_step(fmu_dir, fmu, name, value):
-    from orchestrator.master import Instance
+    from orchestrator.engine.master import Instance
     inst = Instance(Component("i", fmu, {name: value}), fmu_dir / f"{fmu}.fmu", True)
     try:
         s = inst.slave
@@ -169,7 +169,7 @@ def test_an_fmu_returning_discard_or_error_mid_run_stops_it_with_its_name(fmu_di
 
 def test_a_worker_killed_mid_sweep_loses_no_run(short_spec_factory):
     from distributed import Client, LocalCluster
-    from orchestrator.sweep import RETRIES, execute
+    from orchestrator.studies.sweep import RETRIES, execute
     specs = short_spec_factory(6)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=50) as cluster, Client(cluster) as client:
@@ -186,7 +186,7 @@ def test_a_worker_killed_mid_sweep_loses_no_run(short_spec_factory):
 
 @pytest.fixture
 def short_spec_factory(fmu_dir):
-    from orchestrator.sweep import RunSpec
+    from orchestrator.studies.sweep import RunSpec
 
     def make(n):
         base = parse_scenario({"scenario": {"name": "s", "duration": 60.0},

@@ -6,10 +6,10 @@ import sys
 
 import pytest
 
-from orchestrator.scenario import load_scenario, parse_scenario
-from orchestrator.sweep import (RunOutcome, SweepError, parse_vary, run_batch, sweep_specs,
+from orchestrator.inputs.scenario import load_scenario, parse_scenario
+from orchestrator.studies.sweep import (RunOutcome, SweepError, parse_vary, run_batch, sweep_specs,
                                 vary_scenario)
-from orchestrator.tune import PAPER_FACTORS, Factor, TuneError, choose_array, load_levels, response, tune
+from orchestrator.studies.tune import PAPER_FACTORS, Factor, TuneError, choose_array, load_levels, response, tune
 
 
 @pytest.fixture(scope="module")

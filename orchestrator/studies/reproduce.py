@@ -16,10 +16,11 @@ from pathlib import Path
 from models.parameters import load_vehicle
 from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
-from .build import build_all
-from .plots import plot_roll_locus
-from .runner import Progress, run_scenario, write_comparison, write_run
-from .scenario import ScenarioError, load_scenario
+from ..engine.build import build_all
+from ..report.plots import plot_roll_locus
+from ..engine.runner import run_scenario
+from ..report.results import Progress, write_comparison, write_run
+from ..inputs.scenario import ScenarioError, load_scenario
 
 #: The scenarios of the main job, in the paper's order.
 PAPER_SCENARIOS = ("fig4", "fig6", "fig8", "fig10", "fig10_scaled", "fig11", "fig13_still", "fig13", "table2", "servo_rate")

@@ -15,7 +15,7 @@ import numpy as np
 from models.roll import RollEigenvalues
 
 from .metrics import DOFS, limit_of, tracking_errors
-from .timeseries import TimeSeries
+from ..engine.timeseries import TimeSeries
 
 _UNIT = {"x": "m", "y": "m", "z": "m", "phi": "deg", "theta": "deg", "psi": "deg"}
 _LABEL = {"x": "surge x", "y": "sway y", "z": "heave z", "phi": "roll phi",

@@ -12,7 +12,7 @@ OceanCurrent, Reference, controller, each on the newest outputs of the others:
 
 So the command applied over [t_n, t_n+1] is computed from the measurement and the
 reference of t_n: no step of delay, exactly the in-process loop
-(:mod:`orchestrator.inprocess`). Initialization Mode computes c_0 from eta_0 the same
+(:mod:`orchestrator.engine.inprocess`). Initialization Mode computes c_0 from eta_0 the same
 way (outputs are calculated from the inputs there).
 
 Jacobi (what OSP libcosim does) steps every component on the outputs of t_n: the

@@ -1,4 +1,4 @@
-"""Run scenarios through the FMU co-simulation and write their results (SPEC 7, 11).
+"""The results of runs: summaries, progress, and the files a run writes (SPEC 7, 11).
 
 A run writes into its folder ``results.csv`` (every recorded signal at every step, or
 every k-th; SI units), ``units.json``, ``summary.json`` and the plots. The CSV is
@@ -10,16 +10,12 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Callable
 
-
-from .build import DEFAULT_OUT, build_all
-from .inprocess import LoopSetup
-from .master import MasterResult, run_system
+from ..engine.master import MasterResult
+from ..engine.timeseries import TimeSeries
+from ..inputs.scenario import Scenario
 from .metrics import format_table, summarize
 from .plots import plot_commands, plot_errors, plot_path_3d
-from .scenario import Scenario
-from .timeseries import TimeSeries
 
 
 def summary_of(scenario: Scenario, result: MasterResult) -> dict:
@@ -57,14 +53,6 @@ class Progress:
     def close(self) -> None:
         if self.shown:
             sys.stderr.write("\n")
-
-
-def run_scenario(scenario: Scenario, *, fmu_dir: Path = DEFAULT_OUT, coupling: str = "gauss-seidel",
-                 record_every: int = 1, progress: Callable[[int, int], None] | None = None) -> MasterResult:
-    """Build the FMUs if needed and run the scenario's system."""
-    build_all(fmu_dir)
-    return run_system(scenario.system(), fmu_dir, scenario.steps(), coupling=coupling,
-                      record_every=record_every, progress=progress)
 
 
 class OutputError(ValueError):
@@ -126,33 +114,4 @@ def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSerie
     return text
 
 
-def inprocess_setup(scenario: Scenario) -> LoopSetup:
-    """The in-process loop of a scenario, configured by the FMU slave classes themselves,
-    so that both paths map parameters to models objects with one piece of code."""
-    from fmus.auv_current import OceanCurrent
-    from fmus.auv_mbc import MBC
-    from fmus.auv_pid import PID
-    from fmus.auv_reference import Reference
-    from fmus.auv_smc import SMC
-    from fmus.auv_vehicle import Vehicle
-    classes = {"Vehicle": Vehicle, "OceanCurrent": OceanCurrent, "Reference": Reference,
-               "MBC": MBC, "PID": PID, "SMC": SMC}
-    slaves = {}
-    for comp in scenario.system().components:
-        slave = classes[comp.fmu](instance_name=comp.name)
-        for name, value in comp.parameters.items():
-            vr = slave._by_name[name]
-            if slave._decl[vr].type == "Real":
-                slave._real[vr] = float(value)
-            else:
-                slave._other[vr] = value
-        slave.configure(slave.parameters())
-        slaves[comp.name] = slave
-    v, c, r = slaves["vehicle"], slaves["current"], slaves["reference"]
-    return LoopSetup(plant=v.model, controller=slaves["controller"].law, trajectory=r.traj,
-                     guidance=r.guidance, current=c.params, eta0=tuple(v.x0[:6]), nu0=tuple(v.x0[6:12]),
-                     duration=scenario.steps() * 0.01)
-
-
-__all__ = ["summary_of", "run_scenario", "write_run", "write_comparison", "inprocess_setup", "Progress",
-           "format_table", "np"]
+__all__ = ["summary_of", "Progress", "OutputError", "check_output", "write_run", "write_comparison", "format_table"]

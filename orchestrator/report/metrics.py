@@ -20,7 +20,7 @@ import numpy as np
 
 from models.kinematics import ssa
 
-from .timeseries import TimeSeries
+from ..engine.timeseries import TimeSeries
 
 DOFS = ("x", "y", "z", "phi", "theta", "psi")
 #: The paper's Table 2: allowable position tracking error (m).

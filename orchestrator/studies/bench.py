@@ -53,8 +53,8 @@ def _child_peak_rss_mb(duration: float, record_every: int, fmu_dir: Path) -> flo
     """
     code = (
         "import dataclasses, resource\n"
-        "from orchestrator.scenario import load_scenario\n"
-        "from orchestrator.master import run_system\n"
+        "from orchestrator.inputs.scenario import load_scenario\n"
+        "from orchestrator.engine.master import run_system\n"
         f"s = dataclasses.replace(load_scenario('fig4'), duration={duration!r})\n"
         f"r = run_system(s.system(), {str(fmu_dir)!r}, s.steps(), record_every={record_every})\n"
         "assert r.failure is None, r.failure\n"
@@ -71,11 +71,11 @@ def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, lo
               say: Callable[[str], None] = lambda text: None) -> dict:
     """Measure everything listed in the module docstring; returns the JSON-ready figures."""
     import dataclasses
-    from .build import build_all
-    from .inprocess import run
-    from .master import run_system
-    from .runner import inprocess_setup
-    from .scenario import load_scenario
+    from ..engine.build import build_all
+    from ..engine.inprocess import run
+    from ..engine.master import run_system
+    from ..engine.runner import inprocess_setup
+    from ..inputs.scenario import load_scenario
     build_all(fmu_dir)
     scenario = load_scenario("fig4")
     system = scenario.system()
@@ -95,7 +95,7 @@ def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, lo
         say("(c) libcosimpy is not installed: skipped")
     else:
         say("(c) the same FMUs in libcosim ...")
-        from .export import write_ssp
+        from ..interop.export import write_ssp
         log_output_level(CosimLogLevel.ERROR)
         with tempfile.TemporaryDirectory(prefix="auv_bench_") as tmp:
             import zipfile

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import pythonfmu
 
-ROOT = Path(__file__).resolve().parent.parent
-FMU_SOURCES = Path(__file__).resolve().parent.parent / "fmus"
-MODELS = Path(__file__).resolve().parent.parent / "models"
+ROOT = Path(__file__).resolve().parents[2]
+FMU_SOURCES = ROOT / "fmus"
+MODELS = ROOT / "models"
 DEFAULT_OUT = Path("build") / "fmus"
 BUILD_INFO = "resources/build_info.json"
 

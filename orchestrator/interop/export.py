@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
-from .master import VariableInfo, read_variables, resolve_connections
-from .system import Component, Connection, SystemDescription, SystemError_
+from ..engine.master import VariableInfo, read_variables, resolve_connections
+from ..engine.system import Component, Connection, SystemDescription, SystemError_
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"

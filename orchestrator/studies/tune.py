@@ -1,7 +1,7 @@
 """Taguchi robust tuning of a controller by co-simulation (SPEC 8, paper Annexure A.2).
 
 The factors (gains) and their levels span an orthogonal array; every row is one run of
-the scenario through the FMUs (in parallel on Dask, :mod:`orchestrator.sweep`), the
+the scenario through the FMUs (in parallel on Dask, :mod:`orchestrator.studies.sweep`), the
 response is the paper's total SAE (x + theta + psi, m and rad, over all 0.01 s points),
 the analysis of means picks the best level per factor (smaller-is-better S/N), and a
 confirmation run at those levels is compared with Taguchi's additive prediction and with
@@ -24,7 +24,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from . import taguchi
-from .scenario import Scenario, ScenarioError
+from ..inputs.scenario import Scenario, ScenarioError
 from .sweep import RunOutcome, RunSpec, run_batch
 
 if sys.version_info >= (3, 11):

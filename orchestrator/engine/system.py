@@ -89,7 +89,7 @@ def connect_by_name(components: tuple[Component, ...],
     return tuple(connections)
 
 
-#: Component names of the standard system, in Gauss-Seidel order (see orchestrator.master).
+#: Component names of the standard system, in Gauss-Seidel order (see orchestrator.engine.master).
 VEHICLE, CURRENT, REFERENCE, CONTROLLER = "vehicle", "current", "reference", "controller"
 CONTROLLER_FMUS = {"mbc": "MBC", "pid": "PID", "smc": "SMC"}
 

@@ -24,14 +24,14 @@ from models.errors import ParameterError
 from models.parameters import load_vehicle
 from models.trajectory import TRAJECTORIES
 
-from .system import SystemDescription, standard_system
+from ..engine.system import SystemDescription, standard_system
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 _DEG = math.pi / 180.0
 _UNIT_FACTORS = {"deg": _DEG, "deg/s": _DEG, "deg/s2": _DEG, "rad": 1.0, "rad/s": 1.0, "rad/s2": 1.0,
                  "m": 1.0, "m/s": 1.0, "m/s2": 1.0, "N": 1.0, "N.m": 1.0, "s": 1.0, "kg": 1.0, "1/s": 1.0,

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from .scenario import Scenario
+from ..inputs.scenario import Scenario
 
 #: Task retries when a worker dies (SPEC 9).
 RETRIES = 2
@@ -57,8 +57,8 @@ def execute(spec: RunSpec) -> RunOutcome:
     """Run one spec (in a worker); never raises."""
     start = time.perf_counter()
     try:
-        from .master import run_system
-        from .runner import summary_of
+        from ..engine.master import run_system
+        from ..report.results import summary_of
         result = run_system(spec.scenario.system(), Path(spec.fmu_dir), spec.scenario.steps(),
                             coupling=spec.coupling, record_every=1)
         summary = summary_of(spec.scenario, result)
@@ -76,7 +76,7 @@ def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | No
     ``workers=0`` runs serially in this process (no Dask); otherwise a LocalCluster with
     ``workers`` worker processes is started, or the cluster at ``scheduler`` is used.
     """
-    from .build import build_all
+    from ..engine.build import build_all
     for fmu_dir in {s.fmu_dir for s in specs}:
         build_all(Path(fmu_dir))
     total = len(specs)

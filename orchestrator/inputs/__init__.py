@@ -1,0 +1,1 @@
+"""What users give: scenario files (TOML) and their validation."""

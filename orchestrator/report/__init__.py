@@ -1,0 +1,1 @@
+"""What a run gives back: metrics, figures and the result files."""
