@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -33,11 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .errors import ParameterError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from .files import InputFileError, read_toml_file
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
@@ -369,17 +365,12 @@ def load_vehicle(name_or_path: str | Path, data_dir: Path | None = None) -> Vehi
     """
     text = str(name_or_path)
     path = Path(text)
-    if not (text.endswith(".toml") or path.is_file()):
+    if not (text.endswith(".toml") or path.is_file() or (os.path.lexists(text) and not path.is_dir())):
         path = (data_dir or DATA_DIR) / f"{text}.toml"
         if not path.is_file():
             raise ParameterError(f"unknown vehicle {text!r} (known: {', '.join(vehicle_names(data_dir))})")
     try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError(f"parameter file {str(path)!r} not found") from None
-    except OSError as exc:
-        raise ParameterError(f"parameter file {str(path)!r} cannot be read: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"parameter file {str(path)!r} is not valid TOML: {exc}") from None
+        doc = read_toml_file(path, "parameter file")  # regular files only, bounded, UTF-8
+    except InputFileError as exc:
+        raise ParameterError(str(exc)) from None
     return parse_vehicle(doc, origin=path.name)

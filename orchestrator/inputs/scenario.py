@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -25,11 +25,8 @@ from models.parameters import load_vehicle
 from models.trajectory import TRAJECTORIES
 
 from ..engine.system import SystemDescription, standard_system
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from . import bounds
+from .files import InputFileError, read_toml_file
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 _DEG = math.pi / 180.0
@@ -141,7 +138,7 @@ def _where(origin: str, section: str, key: str) -> str:
 def _number(origin, section, key, value, *, minimum=None, positive=False, maximum=None) -> float:
     where = _where(origin, section, key)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where} = {value!r}: must be a number")
+        raise ScenarioError(f"{where} = {bounds.show(value)}: must be a number")
     value = float(value)
     if not math.isfinite(value):
         raise ScenarioError(f"{where} = {value!r}: must be finite")
@@ -156,7 +153,7 @@ def _number(origin, section, key, value, *, minimum=None, positive=False, maximu
 
 def _string(origin, section, key, value) -> str:
     if not isinstance(value, str):
-        raise ScenarioError(f"{_where(origin, section, key)} = {value!r}: must be a string")
+        raise ScenarioError(f"{_where(origin, section, key)} = {bounds.show(value)}: must be a string")
     return value
 
 
@@ -177,14 +174,20 @@ def _override(origin: str, section: str, key: str, value: Any) -> Any:
         if set(value) != {"value", "unit"}:
             raise ScenarioError(f"{where}: a table must be {{ value = ..., unit = ... }}")
         unit = value["unit"]
-        if unit not in _UNIT_FACTORS:
-            raise ScenarioError(f"{where}: unit {unit!r} not understood (known: {', '.join(_UNIT_FACTORS)})")
-        return _number(origin, section, key, value["value"]) * _UNIT_FACTORS[unit]
-    if isinstance(value, (bool, str)):
+        if not isinstance(unit, str) or unit not in _UNIT_FACTORS:
+            raise ScenarioError(f"{where}: unit {bounds.show(unit)} not understood (known: {', '.join(_UNIT_FACTORS)})")
+        return _number(origin, section, key, value["value"], **bounds.PARAMETER) * _UNIT_FACTORS[unit]
+    if isinstance(value, str):
+        if len(value) > bounds.MAX_STRING_PARAMETER_CHARS or "\0" in value:
+            raise ScenarioError(f"{where} = {bounds.show(value)}: must be at most "
+                                f"{bounds.MAX_STRING_PARAMETER_CHARS} characters, without NUL")
+        return value
+    if isinstance(value, bool):
         return value
     if isinstance(value, int):
+        _number(origin, section, key, value, **bounds.PARAMETER)
         return value
-    return _number(origin, section, key, value)
+    return _number(origin, section, key, value, **bounds.PARAMETER)
 
 
 def parameter_set_values(vehicle: str) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -213,7 +216,9 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
     if unknown:
         raise ScenarioError(f"{origin}: [{unknown[0]}]: unknown section (allowed: {', '.join(sorted(_TOP))})")
     s = _table(origin, doc, "scenario", _SCENARIO_KEYS)
-    name = _string(origin, "scenario", "name", s.get("name", Path(origin).stem))
+    name = _string(origin, "scenario", "name", s.get("name", bounds.safe_name(Path(origin).stem)))
+    if not bounds.is_safe_name(name):  # it names the results folder
+        raise ScenarioError(f"{origin}: scenario.name = {bounds.show(name)}: must be {bounds.NAME_RULE}")
     vehicle = _string(origin, "scenario", "vehicle", s.get("vehicle", "flatfish"))
     try:
         load_vehicle(vehicle)  # a shipped name or a parameter file; refused naming the known names
@@ -227,23 +232,26 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
                             f"(known: {', '.join(TRAJECTORIES)})")
     duration = None
     if "duration" in s:
-        duration = _number(origin, "scenario", "duration", s["duration"], positive=True)
-        if abs(round(duration / 0.01) * 0.01 - duration) > 1e-9:
-            raise ScenarioError(f"{origin}: scenario.duration = {duration!r}: must be a whole number of 0.01 s steps")
+        duration = _number(origin, "scenario", "duration", s["duration"], **bounds.DURATION)
+        problem = bounds.duration_problem(duration)
+        if problem:
+            raise ScenarioError(f"{origin}: scenario.duration = {duration!r}: {problem}")
     seed = s.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(f"{origin}: scenario.seed = {seed!r}: must be a non-negative integer")
+    problem = bounds.seed_problem(seed)
+    if problem:
+        raise ScenarioError(f"{origin}: scenario.seed = {bounds.show(seed)}: {problem}")
 
     # [initial]: the tracking errors at t = 0, desired minus actual, and the initial speed
     init = _table(origin, doc, "initial", set(_INITIAL) | set(_VELOCITY))
     offset = [0.0] * 6
     for key, i in _INITIAL.items():
         if key in init:
-            offset[i] = _number(origin, "initial", key, init[key]) * (_DEG if key.endswith("_deg") else 1.0)
+            offset[i] = _number(origin, "initial", key, init[key], **bounds.INITIAL[key]) * (
+                _DEG if key.endswith("_deg") else 1.0)
     velocity = [0.0] * 6
     for key, i in _VELOCITY.items():
         if key in init:
-            velocity[i] = _number(origin, "initial", key, init[key])
+            velocity[i] = _number(origin, "initial", key, init[key], **bounds.INITIAL[key])
     if abs(offset[4]) >= math.radians(89.0):
         raise ScenarioError(f"{origin}: initial.theta_deg = {math.degrees(offset[4])!r}: must stay below 89 deg")
 
@@ -251,10 +259,7 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
     current = {}
     for key, (target, factor) in _CURRENT.items():
         if key in cur:
-            nonneg = key in ("V_c", "sigma_V", "sigma_alpha_deg", "sigma_beta_deg", "force_amplitude",
-                             "moment_amplitude")
-            current[target] = _number(origin, "current", key, cur[key], minimum=0.0 if nonneg else None,
-                                      positive=key == "time_constant") * factor
+            current[target] = _number(origin, "current", key, cur[key], **bounds.CURRENT[key]) * factor
 
     gui = _table(origin, doc, "guidance", _GUIDANCE)
     guidance: dict[str, Any] = {}
@@ -263,7 +268,7 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
             raise ScenarioError(f"{origin}: guidance.enabled = {gui['enabled']!r}: must be true or false")
         guidance["enabled"] = gui["enabled"]
     if "lookahead" in gui:
-        guidance["lookahead"] = _number(origin, "guidance", "lookahead", gui["lookahead"], positive=True)
+        guidance["lookahead"] = _number(origin, "guidance", "lookahead", gui["lookahead"], **bounds.LOOKAHEAD)
     if "max_correction_deg" in gui:
         guidance["max_correction"] = _number(origin, "guidance", "max_correction_deg", gui["max_correction_deg"],
                                              positive=True, maximum=89.0) * _DEG
@@ -279,6 +284,10 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
             raise ScenarioError(f"{origin}: [controller_parameters.{ctrl}] must be a table")
         controller_parameters[ctrl] = MappingProxyType(
             {k: _override(origin, f"controller_parameters.{ctrl}", k, v) for k, v in table.items()})
+    for key in ("description", "source", "notes"):
+        problem = bounds.text_problem(_string(origin, "scenario", key, s.get(key, "")))
+        if problem:
+            raise ScenarioError(f"{origin}: scenario.{key}: {problem}")
     return Scenario(name=name, description=_string(origin, "scenario", "description", s.get("description", "")),
                     vehicle=vehicle, controller=controller, trajectory=trajectory, duration=duration, seed=seed,
                     initial_error=tuple(offset), initial_velocity=tuple(velocity),
@@ -298,16 +307,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a shipped scenario by name (``fig4``) or a scenario file by path."""
     text = str(name_or_path)
     path = Path(text)
-    if not (text.endswith(".toml") or path.is_file()):
+    if not (text.endswith(".toml") or path.is_file() or (os.path.lexists(text) and not path.is_dir())):
         path = SCENARIO_DIR / f"{text}.toml"
         if not path.is_file():
             raise ScenarioError(f"unknown scenario {text!r} (shipped: {', '.join(scenario_names())})")
     try:
-        doc = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"scenario file {str(path)!r} not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"scenario file {str(path)!r} cannot be read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+        doc = read_toml_file(path, "scenario file")  # regular files only, bounded, UTF-8
+    except InputFileError as exc:
+        raise ScenarioError(str(exc)) from None
     return parse_scenario(doc, origin=path.name)

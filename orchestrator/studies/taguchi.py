@@ -31,6 +31,7 @@ paper's Tables 5 and 7 by ``runs per level x 50 dB`` and the best levels are the
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -39,6 +40,8 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
+
+from ..inputs.files import InputFileError, read_text_file
 
 __all__ = [
     "ARRAYS",
@@ -438,13 +441,13 @@ def read_design_csv(path: str | Path, response: str | None = None
     """
     p = Path(path)
     try:
-        with p.open(newline="", encoding="utf-8") as fh:
-            rows = [(line_no, [cell.strip() for cell in cells])
-                    for line_no, cells in enumerate(csv.reader(fh), start=1)]
-    except FileNotFoundError:
-        raise TaguchiError(f"{p}: design CSV file not found") from None
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise TaguchiError(f"{p}: cannot read design CSV: {exc}") from exc
+        text = read_text_file(p, "design CSV file")  # regular files only, bounded, UTF-8
+        rows = [(line_no, [cell.strip() for cell in cells])
+                for line_no, cells in enumerate(csv.reader(io.StringIO(text, newline="")), start=1)]
+    except InputFileError as exc:
+        raise TaguchiError(str(exc)) from None
+    except csv.Error as exc:
+        raise TaguchiError(f"{p}: cannot read design CSV: {exc}") from None
     rows = [(n, cells) for n, cells in rows if any(cells)]
     if not rows:
         raise TaguchiError(f"{p}: design CSV is empty (no header row)")

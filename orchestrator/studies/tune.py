@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -24,13 +23,10 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from . import taguchi
+from ..inputs.files import InputFileError, read_toml_file
 from ..inputs.scenario import Scenario, ScenarioError
 from .sweep import RunOutcome, RunSpec, run_batch
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 ACTUATED = ("x", "theta", "psi")
 
@@ -70,11 +66,9 @@ def load_levels(path: Path) -> tuple[Factor, ...]:
     """Factors from a TOML file: ``[[factor]]`` tables with ``name``, ``parameters`` (FMU
     parameter names) and ``levels`` (numbers, all factors the same count)."""
     try:
-        doc = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise TuneError(f"levels file {str(path)!r} not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise TuneError(f"levels file {str(path)!r} is not valid TOML: {exc}") from None
+        doc = read_toml_file(path, "levels file")  # regular files only, bounded, UTF-8
+    except InputFileError as exc:
+        raise TuneError(str(exc)) from None
     items = doc.get("factor")
     if not isinstance(items, list) or not items:
         raise TuneError(f"{Path(path).name}: needs [[factor]] tables")
