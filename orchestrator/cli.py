@@ -5,6 +5,10 @@ exit code 2, never a traceback.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # started as a script: take the signals before the imports below
+    from orchestrator.engine import signals as _signals
+    _signals.install("startup")
+
 import argparse
 import json
 import math
@@ -26,6 +30,8 @@ from .report.results import OutputError
 from .studies.sweep import SweepError
 from .studies.tune import TuneError
 from .engine.system import SystemError_
+from .engine import signals
+from .report.output import WriteError
 from .studies.taguchi import TaguchiError
 
 #: Speeds of the roll analysis, the paper's Fig. 3 range (m/s).
@@ -132,10 +138,20 @@ def _controllers(text: str) -> list[str]:
     return names
 
 
+def _claim_run(scenario, args, folder: Path) -> None:
+    """Check the scenario's parameter values in-process and claim the run's folder, before
+    anything runs (bad input: exit 2, nothing created)."""
+    from .engine.preflight import check_system
+    from .report.output import claim
+    check_system(scenario.system())
+    claim(folder, record="summary.json", force=args.force,
+          identity={"scenario": scenario.name, "controller": scenario.controller, "coupling": args.coupling})
+
+
 def _run_one(scenario, args, folder: Path) -> tuple[dict, object]:
     from .engine.runner import run_scenario
-    from .report.results import Progress, check_output, write_run
-    check_output(folder, scenario, args.coupling, args.force)
+    from .report.results import Progress, write_run
+    _claim_run(scenario, args, folder)
     bar = Progress(f"{scenario.name} {scenario.controller}", enabled=not args.quiet)
     try:
         result = run_scenario(scenario, fmu_dir=Path(args.fmus), coupling=args.coupling,
@@ -207,24 +223,29 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _exit_code(result) -> int:
-    if result.failure is None:
-        return 0
-    return EXIT_INTERRUPTED if "interrupted by the user" in result.failure.message else EXIT_RUN_FAILED
+    if result.interrupted_by is not None:
+        return signals.exit_code(signals.number(result.interrupted_by))
+    return 0 if result.failure is None else EXIT_RUN_FAILED
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from .report.results import write_comparison
     from .inputs.scenario import load_scenario
     base = load_scenario(args.scenario)
+    from .report.output import claim
     folder = Path(args.out) if args.out else Path("results") / f"{base.name}-compare"
+    names = _controllers(args.controllers)
+    claim(folder)
+    for name in names:  # every run's parameters and folder before the first run
+        _claim_run(base.with_controller(name), args, folder / name)
     summaries, series, failed, code = {}, {}, False, 0
-    for name in _controllers(args.controllers):
+    for name in names:
         scenario = base.with_controller(name)
         summary, result = _run_one(scenario, args, folder / name)
         summaries[name], series[name] = summary, result.series
         failed |= result.failure is not None
         code = max(code, _exit_code(result))
-        if code == EXIT_INTERRUPTED:
+        if result.interrupted_by is not None:
             break
     text = write_comparison(folder, base, series, summaries)
     if args.json:
@@ -500,28 +521,41 @@ def main(argv: Sequence[str] | None = None) -> int:
             ExportError, SweepError, TuneError, OutputError) as exc:
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except WriteError as exc:
+        print(f"auv-cosim: error: {exc}", file=sys.stderr)
+        return EXIT_RUN_FAILED
     except OSError as exc:
-        print(f"auv-cosim: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"auv-cosim: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("auv-cosim: interrupted", file=sys.stderr)
-        return 130
 
 
 def entry() -> None:
     """The console script: run :func:`main`, then end the process at once.
 
-    PythonFMU's binaries can corrupt the heap while the process tears down after they were
-    used (upstream issue NTNU-IHB/PythonFMU#228: "free(): corrupted ... chunks" at exit,
-    seen here about once in 30 processes). Everything is written and flushed by then, so
-    the process ends with ``os._exit`` and skips that teardown; the extracted FMU folders
-    are removed first.
+    SIGINT, SIGTERM and SIGHUP stop a run between two steps and its partial results are
+    written (:mod:`orchestrator.engine.signals`); anywhere else they end the command with
+    one line; the exit code is then 128 + the signal number. PythonFMU's binaries can
+    corrupt the heap while the process tears down after they were used (upstream issue
+    NTNU-IHB/PythonFMU#228: "free(): corrupted ... chunks" at exit, seen here about once
+    in 30 processes). Everything is written and flushed by then, so the process ends with
+    ``os._exit`` and skips that teardown; the extracted FMU folders are removed first.
     """
-    code = main()
-    from .engine.master import cleanup_extracted
-    cleanup_extracted()
-    sys.stdout.flush()
-    sys.stderr.flush()
+    signals.install("running")
+    try:
+        code = main()
+    except signals.Interrupted as exc:
+        with signals.deferred():
+            print(f"auv-cosim: {exc}", file=sys.stderr)
+        code = signals.exit_code(exc.signum)
+    with signals.deferred():  # nothing interrupts the cleanup
+        if signals.interrupted() is not None:
+            code = signals.exit_code(signals.interrupted())
+        from .engine.master import cleanup_extracted
+        from .report.output import release_all
+        release_all()
+        cleanup_extracted()
+        signals.flush_streams()
     os._exit(code)
 
 

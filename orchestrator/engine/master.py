@@ -27,9 +27,8 @@ to then are kept.
 from __future__ import annotations
 
 import ctypes
-import signal
+import os
 import tempfile
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,13 +36,14 @@ from typing import Callable
 
 import numpy as np
 
+from . import signals
 from .inprocess import Failure
 from .system import Component, SystemDescription, SystemError_, connect_by_name
 from .timeseries import Signal, TimeSeries
 
 COUPLINGS = ("gauss-seidel", "jacobi")
 _STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
-_EXTRACTED: dict[Path, Path] = {}
+_EXTRACTED: dict[tuple[Path, int, int], Path] = {}  # (FMU file, mtime ns, size) -> extracted folder
 _LOADED_LIBRARIES: dict[int, object] = {}  # FMU libraries stay loaded for the life of the process
 _TEMP_DIRS: list[tempfile.TemporaryDirectory] = []
 
@@ -87,13 +87,22 @@ def cleanup_extracted() -> None:
 
 
 def _extract(fmu: Path) -> Path:
-    from fmpy import extract
+    """The folder an FMU is extracted to, extracted once per version of the file; a folder
+    that vanished since (a cleaner of the temporary folder) is extracted again."""
+    from ..inputs.files import ArchiveError, extract_archive
     fmu = Path(fmu).resolve()
-    if fmu not in _EXTRACTED:
+    info = os.stat(fmu)
+    key = (fmu, info.st_mtime_ns, info.st_size)
+    folder = _EXTRACTED.get(key)
+    if folder is None or not (folder / "modelDescription.xml").is_file():
         tmp = tempfile.TemporaryDirectory(prefix=f"auv_{fmu.stem}_")
         _TEMP_DIRS.append(tmp)
-        _EXTRACTED[fmu] = Path(extract(str(fmu), unzipdir=tmp.name))
-    return _EXTRACTED[fmu]
+        try:
+            extract_archive(fmu, Path(tmp.name), "FMU")
+        except ArchiveError as exc:
+            raise MasterError(str(exc)) from None
+        folder = _EXTRACTED[key] = Path(tmp.name)
+    return folder
 
 
 class Instance:
@@ -116,10 +125,22 @@ class Instance:
         self._callbacks.logger = fmi2CallbackLoggerTYPE(logger)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(_extract(fmu)),
-                               modelIdentifier=self.md.coSimulation.modelIdentifier,
-                               instanceName=component.name)
-        self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+        if self.md.coSimulation is None:
+            raise MasterError(f"{component.name}: {fmu.name} is not a co-simulation FMU")
+        try:
+            self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(_extract(fmu)),
+                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
+                                   instanceName=component.name)
+        except MasterError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions (a missing or bad binary)
+            raise MasterError(f"{component.name}: {fmu.name} cannot be loaded: {exc}") from None
+        try:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises a plain Exception when instantiate fails
+            logged = "; ".join(text for status, text in self.messages if status in ("error", "fatal"))
+            raise MasterError(f"{component.name}: {fmu.name} cannot be instantiated: {exc}"
+                              + (f" ({logged})" if logged else "")) from None
         self.outputs = [v for v in self.variables.values() if v.causality == "output" and v.type == "Real"]
         self._out_vr = (ctypes.c_uint * len(self.outputs))(*[v.value_reference for v in self.outputs])
         self._out_val = (ctypes.c_double * len(self.outputs))()
@@ -224,6 +245,12 @@ class MasterResult:
     wall_s: float
     coupling: str
     failure: Failure | None = None
+    #: The signal that stopped the run between two steps (``SIGINT`` ...), or None.
+    interrupted_by: str | None = None
+
+
+def _interrupted(received: list[int], t: float) -> Failure:
+    return Failure("master", t, f"interrupted by {signals.describe(received[0])}")
 
 
 def resolve_connections(system: SystemDescription, fmu_dir: Path, *, validate: bool = True
@@ -289,10 +316,10 @@ class CoSimulation:
                     return Failure(inst.name, t, text)
         return None
 
-    def initialize(self) -> Failure | None:
+    def initialize(self, start_time: float = 0.0) -> Failure | None:
         """Set parameters, propagate the initial values in order, leave Initialization Mode."""
         for inst in self.instances:
-            inst.slave.setupExperiment(startTime=0.0)
+            inst.slave.setupExperiment(startTime=start_time)
             inst.set_parameters()
         for inst in self.instances:
             inst.slave.enterInitializationMode()
@@ -328,64 +355,64 @@ class CoSimulation:
                 self.Y[off:off + len(inst.outputs)] = inst.get_outputs()
 
     def run(self, steps: int, *, record_every: int = 1,
-            progress: Callable[[int, int], None] | None = None, progress_every: int = 500) -> MasterResult:
-        """Initialise and run ``steps`` communication steps; never raises for FMU failures."""
-        from fmpy.fmi1 import FMICallException
+            progress: Callable[[int, int], None] | None = None, progress_every: int = 500,
+            start_time: float = 0.0) -> MasterResult:
+        """Initialise and run ``steps`` communication steps from ``start_time``; never raises
+        for FMU failures.
+
+        SIGINT, SIGTERM and SIGHUP must not raise inside an FMU (a Python exception in the
+        middle of PythonFMU's C++ call crashes the process): they are noted
+        (:func:`orchestrator.engine.signals.deferred`) and the run stops between two steps.
+        """
         h = self.system.step_size
         series = TimeSeries(self.signals, steps // record_every + 1)
         row = np.empty(len(self.signals))
         start = time.perf_counter()
-        failure, done = None, 0
-        # Ctrl-C must not raise inside an FMU (it would be a Python exception in the middle of
-        # PythonFMU's C++ call, which crashes the process): note it and stop between steps
-        interrupted = []
-        previous = None
-        if threading.current_thread() is threading.main_thread():
-            previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
-        try:
+        with signals.deferred() as received:
             failure, done = self._run_steps(steps, h, record_every, series, row, progress, progress_every,
-                                            interrupted)
-        finally:
-            if previous is not None:
-                signal.signal(signal.SIGINT, previous)
+                                            received, start_time)
+            stopped_by = received[0] if received else None
         wall = time.perf_counter() - start
         return MasterResult(series=series, steps=steps, steps_done=done, wall_s=wall,
-                            coupling=self.coupling, failure=failure)
+                            coupling=self.coupling, failure=failure,
+                            interrupted_by=None if stopped_by is None else signals.name(stopped_by))
 
-    def _run_steps(self, steps, h, record_every, series, row, progress, progress_every, interrupted):
+    def _run_steps(self, steps, h, record_every, series, row, progress, progress_every, received, t0):
         from fmpy.fmi1 import FMICallException
         failure, done = None, 0
         try:
-            failure = self.initialize()
+            failure = self.initialize(t0)
         except FMICallException as exc:
-            failure = self._failure_from(None, 0.0, exc)
+            failure = self._failure_from(None, t0, exc)
+        if failure is None and received:
+            return _interrupted(received, t0), 0
         if failure is None:
-            row[0], row[1:] = 0.0, self.Y
+            row[0], row[1:] = t0, self.Y
             series.append(row)
             for n in range(steps):
-                t = n * h
+                t = t0 + n * h
                 try:
                     self._step(t, h)
                 except FMICallException as exc:
                     failure = self._failure_from(self._current, t, exc)
-                    if "KeyboardInterrupt" in failure.message:  # Ctrl-C arrived inside an FMU
-                        failure = Failure("master", t, "interrupted by the user (Ctrl-C)")
+                    if "KeyboardInterrupt" in failure.message:  # a signal arrived inside an FMU
+                        failure = _interrupted(received or [signals.SIGNALS[0]], t)
                     break
                 bad = np.flatnonzero(~np.isfinite(self.Y))
                 if bad.size:
                     sig = self.signals[int(bad[0]) + 1]
                     owner = next(i.name for i in reversed(self.instances) if self.offsets[i.name] <= bad[0])
-                    failure = Failure(owner, (n + 1) * h, f"output {sig.name} = {self.Y[bad[0]]!r}")
+                    failure = Failure(owner, t0 + (n + 1) * h, f"output {sig.name} = {self.Y[bad[0]]!r}")
                     break
                 done = n + 1
                 if done % record_every == 0:
-                    row[0] = done * h
+                    row[0] = t0 + done * h
                     row[1:] = self.Y
                     series.append(row)
                 if progress is not None and done % progress_every == 0:
                     progress(done, steps)
-                if interrupted:
-                    failure = Failure("master", done * h, "interrupted by the user (Ctrl-C)")
+                if received:
+                    failure = _interrupted(received, t0 + done * h)
                     break
         return failure, done
 
@@ -411,7 +438,9 @@ class CoSimulation:
 
 def run_system(system: SystemDescription, fmu_dir: Path, steps: int, *, coupling: str = "gauss-seidel",
                record_every: int = 1, validate: bool = True,
-               progress: Callable[[int, int], None] | None = None) -> MasterResult:
-    """Load, run and close a system."""
-    with CoSimulation(system, fmu_dir, coupling=coupling, validate=validate) as sim:
-        return sim.run(steps, record_every=record_every, progress=progress)
+               progress: Callable[[int, int], None] | None = None, start_time: float = 0.0) -> MasterResult:
+    """Load, run and close a system (signals are held back from loading to closing: no
+    signal interrupts a call into an FMU)."""
+    with signals.deferred():
+        with CoSimulation(system, fmu_dir, coupling=coupling, validate=validate) as sim:
+            return sim.run(steps, record_every=record_every, progress=progress, start_time=start_time)

@@ -8,6 +8,7 @@ from ..inputs.scenario import Scenario
 from .build import DEFAULT_OUT, build_all
 from .inprocess import LoopSetup
 from .master import MasterResult, run_system
+from .preflight import configured_slaves
 
 
 def run_scenario(scenario: Scenario, *, fmu_dir: Path = DEFAULT_OUT, coupling: str = "gauss-seidel",
@@ -21,25 +22,7 @@ def run_scenario(scenario: Scenario, *, fmu_dir: Path = DEFAULT_OUT, coupling: s
 def inprocess_setup(scenario: Scenario) -> LoopSetup:
     """The in-process loop of a scenario, configured by the FMU slave classes themselves,
     so that both paths map parameters to models objects with one piece of code."""
-    from fmus.auv_current import OceanCurrent
-    from fmus.auv_mbc import MBC
-    from fmus.auv_pid import PID
-    from fmus.auv_reference import Reference
-    from fmus.auv_smc import SMC
-    from fmus.auv_vehicle import Vehicle
-    classes = {"Vehicle": Vehicle, "OceanCurrent": OceanCurrent, "Reference": Reference,
-               "MBC": MBC, "PID": PID, "SMC": SMC}
-    slaves = {}
-    for comp in scenario.system().components:
-        slave = classes[comp.fmu](instance_name=comp.name)
-        for name, value in comp.parameters.items():
-            vr = slave._by_name[name]
-            if slave._decl[vr].type == "Real":
-                slave._real[vr] = float(value)
-            else:
-                slave._other[vr] = value
-        slave.configure(slave.parameters())
-        slaves[comp.name] = slave
+    slaves = configured_slaves(scenario.system())
     v, c, r = slaves["vehicle"], slaves["current"], slaves["reference"]
     return LoopSetup(plant=v.model, controller=slaves["controller"].law, trajectory=r.traj,
                      guidance=r.guidance, current=c.params, eta0=tuple(v.x0[:6]), nu0=tuple(v.x0[6:12]),

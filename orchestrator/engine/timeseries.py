@@ -1,4 +1,4 @@
-"""A recorded run: named columns with units over a time grid, preallocated.
+"""A recorded run: named columns with units over a time grid, allocated as it fills.
 
 Rows are communication points t_n = n h (computed from the step index, never
 accumulated). The CSV has one header row of signal names (the first column is
@@ -13,6 +13,9 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+
+#: Rows allocated at first; the table doubles when full, up to its capacity.
+_FIRST_ROWS = 1 << 14
 
 
 @dataclass(frozen=True)
@@ -31,7 +34,8 @@ class TimeSeries:
         self.index = {s.name: i for i, s in enumerate(self.signals)}
         if len(self.index) != len(self.signals):
             raise ValueError("duplicate signal names")
-        self._data = np.full((capacity, len(self.signals)), np.nan)
+        self.capacity = int(capacity)
+        self._data = np.full((min(self.capacity, _FIRST_ROWS), len(self.signals)), np.nan)
         self.rows = 0
 
     @property
@@ -46,6 +50,11 @@ class TimeSeries:
         return view
 
     def append(self, row: np.ndarray) -> None:
+        if self.rows == len(self._data):  # grown by doubling up to the capacity: memory follows the run
+            more = np.full((min(len(self._data), self.capacity - self.rows), len(self.signals)), np.nan)
+            if not len(more):
+                raise IndexError(f"time series full ({self.capacity} rows)")
+            self._data = np.concatenate((self._data, more))
         self._data[self.rows] = row
         self.rows += 1
 

@@ -6,7 +6,6 @@ written also when a component fails: it holds the rows up to the failure.
 """
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -15,6 +14,7 @@ from ..engine.master import MasterResult
 from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario
 from .metrics import format_table, summarize
+from .output import OutputError, staged
 from .plots import plot_commands, plot_errors, plot_path_3d
 
 
@@ -27,7 +27,11 @@ def summary_of(scenario: Scenario, result: MasterResult) -> dict:
                "realtime_factor": duration / result.wall_s if result.wall_s > 0 else None,
                "failure": None if result.failure is None else {
                    "component": result.failure.component, "time_s": result.failure.time,
-                   "message": result.failure.message}}
+                   "message": result.failure.message},
+               "interrupted": result.interrupted_by is not None}
+    if result.interrupted_by is not None:  # a partial run: where it stopped, and why
+        summary.update(stopped_at_s=result.failure.time if result.failure else duration,
+                       signal=result.interrupted_by)
     if series.rows:
         summary.update(summarize(series))
     return summary
@@ -55,63 +59,39 @@ class Progress:
             sys.stderr.write("\n")
 
 
-class OutputError(ValueError):
-    """An output folder holds the results of another run."""
-
-
-def check_output(folder: Path, scenario: Scenario, coupling: str, force: bool) -> None:
-    """Refuse to write into a folder that holds the results of another run, unless ``force``.
-
-    "Another run" is a different scenario, controller or coupling, or results whose
-    summary is missing or unreadable; rerunning the same run replaces its own results.
-    """
-    if force or not folder.exists():
-        return
-    summary_file = folder / "summary.json"
-    if not (summary_file.exists() or (folder / "results.csv").exists()):
-        return
-    try:
-        old = json.loads(summary_file.read_text())
-        same = (old.get("scenario"), old.get("controller"), old.get("coupling")) == (
-            scenario.name, scenario.controller, coupling)
-    except (OSError, ValueError):
-        same = False
-    if not same:
-        raise OutputError(f"{folder} holds the results of another run; choose another --out or add --force")
-
-
 def write_run(folder: Path, scenario: Scenario, result: MasterResult, *, plots: bool = True) -> dict:
-    """Write CSV, units, summary and plots of one run; returns the summary."""
-    folder.mkdir(parents=True, exist_ok=True)
-    result.series.write_csv(folder / "results.csv")
-    result.series.write_units(folder / "units.json")
-    summary = summary_of(scenario, result)
-    (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    if plots and result.series.rows > 1:
-        runs = {scenario.controller.upper(): result.series}
-        plot_errors(runs, folder / "errors.png", title=f"{scenario.name} ({scenario.controller.upper()})")
-        plot_path_3d(runs, folder / "path3d.png", title=f"{scenario.name}: {scenario.description}")
-        plot_commands(runs, folder / "actuators.png", title=f"{scenario.name}: actuators")
+    """Write CSV, units, plots and summary of one run (committed at once, the summary last:
+    :func:`orchestrator.report.output.staged`); returns the summary."""
+    with staged(folder, record="summary.json") as stage:
+        result.series.write_csv(stage.path("results.csv"))
+        result.series.write_units(stage.path("units.json"))
+        summary = summary_of(scenario, result)
+        if plots and result.series.rows > 1:
+            runs = {scenario.controller.upper(): result.series}
+            plot_errors(runs, stage.path("errors.png"), title=f"{scenario.name} ({scenario.controller.upper()})")
+            plot_path_3d(runs, stage.path("path3d.png"), title=f"{scenario.name}: {scenario.description}")
+            plot_commands(runs, stage.path("actuators.png"), title=f"{scenario.name}: actuators")
+        stage.write_record(summary)
     return summary
 
 
 def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSeries],
                      summaries: dict[str, dict]) -> str:
     """The comparison table (comparison.md) and figures of several controllers on one scenario."""
-    folder.mkdir(parents=True, exist_ok=True)
     table = format_table({name.upper(): s for name, s in summaries.items() if "metrics" in s})
     failures = [f"- {name.upper()}: {s['failure']['component']} failed at t = {s['failure']['time_s']:.2f} s: "
                 f"{s['failure']['message']}" for name, s in summaries.items() if s["failure"]]
     text = (f"# {scenario.name}: {scenario.description}\n\nMaximum |error| over the cruise part (reference "
             f"speed >= 1 m/s); total SAE = SAE_x + SAE_theta + SAE_psi over the whole run (m, rad).\n\n"
             + table + "\n" + ("\n" + "\n".join(failures) + "\n" if failures else ""))
-    (folder / "comparison.md").write_text(text)
-    plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1}
-    if plotted:
-        plot_errors(plotted, folder / "errors.png", title=f"{scenario.name}: tracking errors")
-        plot_path_3d(plotted, folder / "path3d.png", title=f"{scenario.name}: {scenario.description}")
-        plot_commands(plotted, folder / "actuators.png", title=f"{scenario.name}: actuators")
+    with staged(folder) as stage:
+        stage.write_text("comparison.md", text)
+        plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1}
+        if plotted:
+            plot_errors(plotted, stage.path("errors.png"), title=f"{scenario.name}: tracking errors")
+            plot_path_3d(plotted, stage.path("path3d.png"), title=f"{scenario.name}: {scenario.description}")
+            plot_commands(plotted, stage.path("actuators.png"), title=f"{scenario.name}: actuators")
     return text
 
 
-__all__ = ["summary_of", "Progress", "OutputError", "check_output", "write_run", "write_comparison", "format_table"]
+__all__ = ["summary_of", "Progress", "OutputError", "write_run", "write_comparison", "format_table"]
