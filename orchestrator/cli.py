@@ -167,39 +167,47 @@ def _run_one(scenario, args, folder: Path) -> tuple[dict, object]:
 
 def _run_ssp(args: argparse.Namespace) -> int:
     import tempfile
-    from .interop.export import read_ssp
+    from .engine.build import built_hash, source_hash
     from .engine.master import run_system
+    from .engine.preflight import configured_slave
+    from .inputs.bounds import safe_name
+    from .interop.ssp_read import read_ssp_file
+    from .report.metrics import format_table, summarize
+    from .report.output import claim, staged
     from .report.results import Progress
-    from .report.metrics import format_table
+    if args.controller:
+        raise CliError("--controller does not apply to an .ssp file: its components are fixed")
     path = Path(args.scenario)
-    folder = Path(args.out) if args.out else Path("results") / path.stem
+    folder = Path(args.out) if args.out else Path("results") / safe_name(path.stem)
     with tempfile.TemporaryDirectory(prefix="auv_ssp_") as tmp:
-        system, fmu_dir, stop = read_ssp(path, Path(tmp))
-        if args.controller:
-            raise CliError("--controller does not apply to an .ssp file: its components are fixed")
-        steps = round((stop if stop else 200.0) / system.step_size)
+        ssp = read_ssp_file(path, Path(tmp))
+        ours = source_hash()
+        for comp in ssp.system.components:  # FMUs of this very build: their values checked in-process
+            if built_hash(ssp.fmu_dir / f"{comp.fmu}.fmu") == ours:
+                configured_slave(comp)
+        claim(folder, record="summary.json", force=args.force, identity={"ssp": str(path), "coupling": args.coupling})
         bar = Progress(path.stem, enabled=not args.quiet)
         try:
-            result = run_system(system, fmu_dir, steps, coupling=args.coupling, record_every=args.decimate,
-                                progress=bar)
+            result = run_system(ssp.system, ssp.fmu_dir, ssp.steps, coupling=args.coupling,
+                                record_every=args.decimate, progress=bar, start_time=ssp.start_time)
         finally:
             bar.close()
-    folder.mkdir(parents=True, exist_ok=True)
-    result.series.write_csv(folder / "results.csv")
-    result.series.write_units(folder / "units.json")
-    from .report.metrics import summarize
     summary = {"ssp": str(path), "coupling": result.coupling, "steps": result.steps_done, "wall_s": result.wall_s,
-               "failure": None if result.failure is None else str(result.failure)}
+               "start_time_s": ssp.start_time, "failure": None if result.failure is None else str(result.failure),
+               "interrupted": result.interrupted_by is not None}
     if result.series.rows and "ref.x" in result.series.index:
         summary.update(summarize(result.series))
-    (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    with staged(folder, record="summary.json") as stage:
+        result.series.write_csv(stage.path("results.csv"))
+        result.series.write_units(stage.path("units.json"))
+        stage.write_record(summary)
     if args.json:
         print(json.dumps(summary, indent=1))
     elif not args.quiet and "metrics" in summary:
         print(format_table({path.stem: summary}))
     if result.failure is not None:
         print(f"auv-cosim: {path.name}: {result.failure} (results up to then in {folder})", file=sys.stderr)
-        return EXIT_RUN_FAILED
+        return _exit_code(result)
     return 0
 
 

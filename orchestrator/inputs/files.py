@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import stat
+import struct
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
@@ -55,14 +56,34 @@ def check_archive_file(path: Path, what: str) -> None:
                            f"{MAX_ARCHIVE_BYTES} bytes")
 
 
+def _declared_entries(path: Path) -> int | None:
+    """The member count in the archive's end-of-directory record (None if unreadable; the
+    zipfile module then gives the error). Uses the zipfile module's own reader of it."""
+    try:
+        with open(path, "rb") as fh:
+            end = zipfile._EndRecData(fh)  # noqa: SLF001 - the record zipfile itself reads first
+        return None if end is None else int(end[zipfile._ECD_ENTRIES_TOTAL])  # noqa: SLF001
+    except (OSError, AttributeError, IndexError, ValueError, struct.error):
+        return None
+
+
 def extract_archive(path: Path, target: Path, what: str = "archive") -> list[str]:
     """Extract the zip file ``path`` into ``target`` within the limits above; returns the
     member names. Every problem is one :class:`ArchiveError` naming the file."""
     path, target = Path(path), Path(target)
     check_archive_file(path, what)
     where = f"{what} {path.name!r}"
+    entries = _declared_entries(path)
+    if entries is not None and entries > MAX_ARCHIVE_MEMBERS:  # before zipfile reads the whole directory
+        raise ArchiveError(f"{where} has {entries} members, more than the limit of {MAX_ARCHIVE_MEMBERS}")
     try:
-        with zipfile.ZipFile(path) as z:
+        archive = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, EOFError, ValueError, NotImplementedError) as exc:
+        raise ArchiveError(f"{where} is not a zip file ({exc})") from None
+    except OSError as exc:
+        raise ArchiveError(f"{where} cannot be read: {exc.strerror or exc}") from None
+    try:
+        with archive as z:
             infos = z.infolist()
             if len(infos) > MAX_ARCHIVE_MEMBERS:
                 raise ArchiveError(f"{where} has {len(infos)} members, more than the limit of {MAX_ARCHIVE_MEMBERS}")
@@ -83,7 +104,7 @@ def extract_archive(path: Path, target: Path, what: str = "archive") -> list[str
     except ArchiveError:
         raise
     except zipfile.BadZipFile as exc:
-        raise ArchiveError(f"{where} is not a usable zip file ({exc})") from None
+        raise ArchiveError(f"{where} is damaged: {exc}") from None
     except (zlib.error, EOFError, NotImplementedError, RuntimeError, ValueError) as exc:
         raise ArchiveError(f"{where} cannot be extracted: {type(exc).__name__}: {exc}") from None
     except OSError as exc:

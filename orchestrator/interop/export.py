@@ -20,7 +20,7 @@ from typing import Any
 from xml.etree import ElementTree as ET
 
 from ..engine.master import VariableInfo, read_variables, resolve_connections
-from ..engine.system import Component, Connection, SystemDescription, SystemError_
+from ..engine.system import SystemDescription
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -132,76 +132,12 @@ def write_ssp(system: SystemDescription, fmu_dir: Path, path: Path, *, name: str
     return path
 
 
-def read_ssp(path: Path, extract_to: Path) -> tuple[SystemDescription, Path, float | None]:
-    """Read an .ssp archive written by :func:`write_ssp` (or of the same subset of SSP 1.0):
-    returns the system description, the folder of its FMUs, and the stop time.
-
-    Every component must reference an FMU in the archive, every parameter must exist in
-    its FMU with the declared type, and every connection must join an output to an input
-    of the same unit; anything else is refused naming the element.
-    """
-    path = Path(path)
-    try:
-        with zipfile.ZipFile(path) as z:
-            z.extractall(extract_to)
-    except FileNotFoundError:
-        raise ExportError(f"SSP file {str(path)!r} not found") from None
-    except zipfile.BadZipFile:
-        raise ExportError(f"{path.name}: not an SSP archive (not a zip file)") from None
-    ssd = Path(extract_to) / "SystemStructure.ssd"
-    if not ssd.is_file():
-        raise ExportError(f"{path.name}: no SystemStructure.ssd in the archive")
-    try:
-        root = ET.parse(ssd).getroot()
-    except ET.ParseError as exc:
-        raise ExportError(f"{path.name}: SystemStructure.ssd is not valid XML: {exc}") from None
-    system_el = root.find(_q(SSD, "System"))
-    if system_el is None:
-        raise ExportError(f"{path.name}: <ssd:System> missing")
-    fmu_dir = Path(extract_to) / "resources"
-    components = []
-    for el in system_el.iterfind(f"{_q(SSD, 'Elements')}/{_q(SSD, 'Component')}"):
-        cname, source = el.get("name"), el.get("source", "")
-        if not source.startswith("resources/") or not source.endswith(".fmu"):
-            raise ExportError(f"{path.name}: component {cname!r}: source {source!r} is not resources/<name>.fmu")
-        fmu_file = Path(extract_to) / source
-        if not fmu_file.is_file():
-            raise ExportError(f"{path.name}: component {cname!r}: FMU {source!r} is missing from the archive")
-        _, variables = read_variables(fmu_file)
-        params: dict[str, Any] = {}
-        for p in el.iterfind(f".//{_q(SSV, 'Parameter')}"):
-            pname = p.get("name")
-            var = variables.get(pname)
-            if var is None or var.causality != "parameter":
-                raise ExportError(f"{path.name}: component {cname!r}: parameter {pname!r} is not a parameter "
-                                  f"of {fmu_file.name}")
-            typed = next(iter(p), None)
-            if typed is None or typed.tag != _q(SSV, var.type):
-                raise ExportError(f"{path.name}: component {cname!r}: parameter {pname!r} must be a {var.type}")
-            text = typed.get("value", "")
-            try:
-                params[pname] = (float(text) if var.type == "Real" else int(text) if var.type == "Integer"
-                                 else text == "true" if var.type == "Boolean" else text)
-            except ValueError:
-                raise ExportError(f"{path.name}: component {cname!r}: parameter {pname!r} = {text!r} "
-                                  f"is not a {var.type}") from None
-        components.append(Component(cname, fmu_file.stem, params))
-    connections = tuple(Connection(c.get("startElement"), c.get("startConnector"), c.get("endElement"),
-                                   c.get("endConnector"))
-                        for c in system_el.iterfind(f"{_q(SSD, 'Connections')}/{_q(SSD, 'Connection')}"))
-    step, stop = 0.01, None
-    de = root.find(_q(SSD, "DefaultExperiment"))
-    if de is not None:
-        stop = float(de.get("stopTime")) if de.get("stopTime") else None
-        fs = de.find(f".//{_q(OSP_ANNOTATION, 'FixedStepAlgorithm')}")
-        if fs is not None:
-            step = float(fs.get("baseStepSize"))
-    try:
-        system = SystemDescription(tuple(components), connections, step)
-        system = resolve_connections(system, fmu_dir)
-    except SystemError_ as exc:
-        raise ExportError(f"{path.name}: {exc}") from None
-    return system, fmu_dir, stop
+def __getattr__(name: str) -> Any:
+    """``read_ssp`` lives in :mod:`orchestrator.interop.ssp_read` (imported on first use)."""
+    if name in ("read_ssp", "read_ssp_file"):
+        from . import ssp_read
+        return getattr(ssp_read, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # --------------------------------------------------------------------------- OSP
