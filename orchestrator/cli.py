@@ -124,7 +124,6 @@ def cmd_validate(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- run, compare
 
 EXIT_RUN_FAILED = 1
-EXIT_INTERRUPTED = 130
 
 
 def _controllers(text: str) -> list[str]:
@@ -293,10 +292,30 @@ def _workers(args: argparse.Namespace) -> dict:
     return {"workers": args.workers, "scheduler": args.scheduler}
 
 
+def _check_batch(specs, folder: Path, record: str, identity: dict, force: bool) -> None:
+    """Every run's parameter values checked in-process and the output folder claimed, before
+    the first run (bad input: exit 2, nothing created)."""
+    from .engine.preflight import check_system
+    from .report.output import claim
+    for spec in specs:
+        try:
+            check_system(spec.scenario.system())
+        except MasterError as exc:
+            raise CliError(f"run {spec.label}: {exc}") from None
+    claim(folder, record=record, identity=identity, force=force)
+
+
+def _interrupted_batch(what: str, exc, folder: Path) -> int:
+    done = sum(o is not None for o in exc.outcomes)
+    print(f"auv-cosim: {what} interrupted by {signals.describe(exc.signum)} after {done} of {len(exc.outcomes)} "
+          f"runs; the finished runs are in {folder}", file=sys.stderr)
+    return signals.exit_code(exc.signum)
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     from .inputs.scenario import load_scenario
-    from .studies.sweep import print_progress
-    from .studies.tune import PAPER_FACTORS, load_levels, tune, write_tune
+    from .studies.sweep import BatchInterrupted, print_progress
+    from .studies.tune import PAPER_FACTORS, load_levels, tune, tune_specs, write_tune, write_tune_interrupted
     scenario = load_scenario(args.scenario).with_controller(args.controller)
     if args.levels:
         factors = load_levels(Path(args.levels))
@@ -304,10 +323,17 @@ def cmd_tune(args: argparse.Namespace) -> int:
         factors = PAPER_FACTORS[args.controller]
     else:
         raise CliError(f"the paper gives no Taguchi levels for {args.controller}; pass --levels FILE")
-    progress = None if args.quiet else print_progress(f"tune {scenario.name} {args.controller}")
-    result = tune(scenario, factors, Path(args.fmus), progress=progress, **_workers(args))
     folder = Path(args.out) if args.out else Path("results") / f"{scenario.name}-tune-{args.controller}"
-    write_tune(result, folder)
+    identity = {"scenario": scenario.name, "controller": args.controller}
+    _check_batch(tune_specs(scenario, factors, Path(args.fmus)), folder, "tune.json", identity, args.force)
+    progress = None if args.quiet else print_progress(f"tune {scenario.name} {args.controller}")
+    try:
+        result = tune(scenario, factors, Path(args.fmus), progress=progress, quiet=args.quiet, **_workers(args))
+    except BatchInterrupted as exc:
+        write_tune_interrupted(folder, factors, exc.outcomes, scenario.steps(), signals.name(exc.signum), identity)
+        print("auv-cosim: no Taguchi analysis: it needs every run of the array", file=sys.stderr)
+        return _interrupted_batch("tune", exc, folder)
+    write_tune(result, folder, identity)
     report = result.to_dict()
     if args.json:
         print(json.dumps(report, indent=1))
@@ -321,37 +347,57 @@ def cmd_tune(args: argparse.Namespace) -> int:
         print("best levels: " + ", ".join(f"{n} = {result.best_values[n]:g} (level {result.analysis.best_levels[n]})"
                                           for n in names))
         best = report["best_array_run"]
-        print(f"confirmation run: SAE {result.confirmation_sae:.1f}; additive prediction {result.predicted_sae:.1f}; "
+        confirmation = ("interrupted, no result" if result.confirmation_sae is None
+                        else f"SAE {result.confirmation_sae:.1f}")
+        print(f"confirmation run: {confirmation}; additive prediction {result.predicted_sae:.1f}; "
               f"best array run {best['run']}: SAE {best['sae']:.1f}")
         if report["confirmation_worse_than_best_run"]:
             print(f"the confirmation is worse than array run {best['run']} (interactions): its levels are "
                   + ", ".join(f"{k} {v}" for k, v in best["levels"].items()))
         print(f"results in {folder}")
+    if result.interrupted_by is not None:
+        print(f"auv-cosim: the confirmation run was interrupted by {signals.describe(result.interrupted_by)}; "
+              f"the array's runs and analysis are in {folder}", file=sys.stderr)
+        return signals.exit_code(result.interrupted_by)
     return 0
 
 
-def cmd_sweep(args: argparse.Namespace) -> int:
-    import csv
-    from .inputs.scenario import load_scenario
-    from .studies.sweep import parse_vary, print_progress, run_batch, sweep_specs
-    base = load_scenario(args.scenario)
-    specs = sweep_specs(base, parse_vary(args.vary or []), args.seeds, Path(args.fmus))
-    progress = None if args.quiet else print_progress(f"sweep {base.name}")
-    outcomes = run_batch(specs, progress=progress, **_workers(args))
-    folder = Path(args.out) if args.out else Path("results") / f"{base.name}-sweep"
-    folder.mkdir(parents=True, exist_ok=True)
+def _sweep_rows(specs, outcomes) -> list[dict]:
     rows = []
     for spec, o in zip(specs, outcomes):
+        if o is None:  # not run: the sweep was interrupted
+            continue
         s = o.summary or {}
         cm = s.get("cruise_metrics", {})
         rows.append({"run": spec.label, "total_sae": s.get("total_sae"), "within_limits": s.get("within_limits"),
                      **{f"cruise_max_{d}": cm.get(d, {}).get("max_abs") for d in ("x", "y", "z", "phi", "theta", "psi")},
                      "wall_s": o.wall_s, "error": o.error or ""})
-    with open(folder / "sweep.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    (folder / "sweep.json").write_text(json.dumps({"scenario": base.name, "runs": rows}, indent=1) + "\n")
+    return rows
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .inputs.scenario import load_scenario
+    from .report.output import staged, write_rows_csv
+    from .studies.sweep import BatchInterrupted, parse_vary, print_progress, run_batch, sweep_specs
+    base = load_scenario(args.scenario)
+    specs = sweep_specs(base, parse_vary(args.vary or []), args.seeds, Path(args.fmus))
+    folder = Path(args.out) if args.out else Path("results") / f"{base.name}-sweep"
+    _check_batch(specs, folder, "sweep.json", {"scenario": base.name}, args.force)
+    progress = None if args.quiet else print_progress(f"sweep {base.name}")
+    interrupted = None
+    try:
+        outcomes = run_batch(specs, progress=progress, quiet=args.quiet, **_workers(args))
+    except BatchInterrupted as exc:
+        outcomes, interrupted = exc.outcomes, exc
+    rows = _sweep_rows(specs, outcomes)
+    record = {"scenario": base.name, "interrupted": interrupted is not None, "runs_done": len(rows),
+              "runs_total": len(specs), "runs": rows}
+    with staged(folder, record="sweep.json") as stage:
+        if rows:
+            write_rows_csv(stage.path("sweep.csv"), rows)
+        stage.write_record(record)
+    if interrupted is not None:
+        return _interrupted_batch("sweep", interrupted, folder)
     failed = [r for r in rows if r["error"]]
     if args.json:
         print(json.dumps({"scenario": base.name, "runs": rows}, indent=1))
@@ -453,6 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", help="output folder")
         p.add_argument("--json", action="store_true", help="print the result as JSON")
         p.add_argument("--quiet", action="store_true", help="no progress, no table")
+        p.add_argument("--force", action="store_true", help="overwrite the results of another study in --out")
 
     p = sub.add_parser("tune", help="Taguchi robust tuning of a controller's gains by co-simulation")
     p.add_argument("scenario", help="a shipped scenario name or a TOML file")

@@ -114,9 +114,13 @@ def test_tune_and_sweep_commands(tmp_path, fmu_dir):
     assert (tmp_path / "t" / "tune_runs.csv").is_file() and (tmp_path / "t" / "main_effects.png").is_file()
     proc = _cli("sweep", str(scen), "--vary", "controller.K_P.x=0,16", "--workers", "0", "--fmus", str(fmu_dir),
                 "--out", str(tmp_path / "s"), "--quiet")
-    assert proc.returncode == 1
+    assert proc.returncode == 2  # a refused value is bad input: found before any run, nothing created
     assert "K_P.x=0" in proc.stderr and "MBC K_P[x] = 0.0" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "s").exists()
+    proc = _cli("sweep", str(scen), "--vary", "controller.K_P.x=8,16", "--workers", "0", "--fmus", str(fmu_dir),
+                "--out", str(tmp_path / "s"), "--quiet")
+    assert proc.returncode == 0, proc.stderr
     rows = json.loads((tmp_path / "s" / "sweep.json").read_text())["runs"]
-    assert rows[0]["error"] and not rows[1]["error"] and rows[1]["total_sae"] > 0
+    assert not rows[0]["error"] and not rows[1]["error"] and rows[0]["total_sae"] != rows[1]["total_sae"]
     proc = _cli("tune", str(scen), "--controller", "smc", "--workers", "0", "--fmus", str(fmu_dir))
     assert proc.returncode == 2 and "no Taguchi levels for smc" in proc.stderr

@@ -29,6 +29,7 @@ list of the files written into it (``.auv-cosim-files.json``) for the same clean
 """
 from __future__ import annotations
 
+import csv
 import ctypes
 import errno
 import hashlib
@@ -39,7 +40,7 @@ import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Iterator, Mapping, Sequence
 
 from models.files import InputFileError, read_text_file
 
@@ -352,6 +353,15 @@ def staged(folder: Path | str, *, record: str | None = None) -> Iterator[Stage]:
             c.release()
 
 
+def write_rows_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
+    """Rows of equal keys as CSV with a header row (the keys of the first row)."""
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return Path(path)
+
+
 def write_file(folder: Path | str, name: str, text: str) -> Path:
     """One text file written atomically (temporary name, then ``os.replace``)."""
     path = _key(folder)
@@ -370,4 +380,4 @@ def write_file(folder: Path | str, name: str, text: str) -> Path:
 
 
 __all__ = ["LOCK", "MANIFEST", "RECORDS", "OutputError", "WriteError", "Claim", "claim", "release_all", "Stage",
-           "staged", "write_file"]
+           "staged", "write_rows_csv", "write_file"]

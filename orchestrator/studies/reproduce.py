@@ -16,27 +16,27 @@ from pathlib import Path
 from models.parameters import load_vehicle
 from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
+from ..engine import signals
 from ..engine.build import build_all
 from ..report.plots import plot_roll_locus
 from ..engine.runner import run_scenario
+from ..report.output import claim, write_file
 from ..report.results import Progress, write_comparison, write_run
 from ..inputs.scenario import ScenarioError, load_scenario
 
 #: The scenarios of the main job, in the paper's order.
 PAPER_SCENARIOS = ("fig4", "fig6", "fig8", "fig10", "fig10_scaled", "fig11", "fig13_still", "fig13", "table2", "servo_rate")
 CONTROLLERS = ("mbc", "pid", "smc")
-#: Exit code after Ctrl-C (128 + SIGINT).
-INTERRUPTED = 130
 
 
 def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False) -> int:
-    """Run everything; returns 0, 1 if a run failed (its results are still written), or 130
-    if the user pressed Ctrl-C (the results so far are written)."""
+    """Run everything; returns 0, 1 if a run failed (its results are still written), or 128 +
+    the signal number after SIGINT, SIGTERM or SIGHUP (the results so far are written)."""
     def say(text: str) -> None:
         if not quiet:
             print(text, file=sys.stderr, flush=True)
 
-    out.mkdir(parents=True, exist_ok=True)
+    claim(out)  # created, writable and locked before anything runs
     build_all(fmu_dir, log=say)
     (out / "roll").mkdir(exist_ok=True)
     for vehicle, stem, title in (("flatfish", "roll", "paper values, Fig. 3"), ("remus100", "remus100", "REMUS 100")):
@@ -66,13 +66,13 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False) -> int:
             series[ctrl] = result.series
             failed |= result.failure is not None
             say(f"{name} {ctrl}: {result.wall_s:.1f} s" + (f" -- {result.failure}" if result.failure else ""))
-            if result.failure is not None and "interrupted by the user" in result.failure.message:
+            if result.interrupted_by is not None:
                 write_comparison(folder, base, series, summaries)
-                (out / "README.md").write_text("\n".join(report))
-                return INTERRUPTED
+                write_file(out, "README.md", "\n".join(report))
+                return signals.exit_code(signals.number(result.interrupted_by))
         text = write_comparison(folder, base, series, summaries)
         report.append(text.replace("# ", "## ", 1))
         if not quiet:
             print(text)
-    (out / "README.md").write_text("\n".join(report))
+    write_file(out, "README.md", "\n".join(report))
     return 1 if failed else 0

@@ -19,10 +19,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
+from ..inputs import bounds
 from ..inputs.scenario import Scenario
 
 #: Task retries when a worker dies (SPEC 9).
 RETRIES = 2
+#: Most runs of one sweep (-).
+MAX_RUNS = 10_000
+#: Interval at which a batch on Dask looks for finished runs and signals (s).
+_POLL_S = 0.1
 
 
 class SweepError(ValueError):
@@ -69,54 +74,69 @@ def execute(spec: RunSpec) -> RunOutcome:
         return RunOutcome(spec.label, None, detail, time.perf_counter() - start)
 
 
+class BatchInterrupted(Exception):
+    """A signal stopped the batch: the outcomes of the runs that finished (None for the
+    others, in the order of the specs); no interrupted run is among them."""
+
+    def __init__(self, outcomes: list[RunOutcome | None], signum: int) -> None:
+        super().__init__(f"batch interrupted after {sum(o is not None for o in outcomes)} of {len(outcomes)} runs")
+        self.outcomes, self.signum = outcomes, signum
+
+
 def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | None = None,
-              progress: Callable[[int, int], None] | None = None) -> list[RunOutcome]:
+              progress: Callable[[int, int], None] | None = None, quiet: bool = False) -> list[RunOutcome]:
     """Run the specs and return their outcomes in the order of ``specs``.
 
-    ``workers=0`` runs serially in this process (no Dask); otherwise a LocalCluster with
-    ``workers`` worker processes is started, or the cluster at ``scheduler`` is used.
+    ``workers=0`` runs serially in this process (no Dask); otherwise a local cluster with
+    ``workers`` worker processes is started (at most one per core), or the cluster at
+    ``scheduler`` is used (:mod:`orchestrator.studies.cluster`). SIGINT, SIGTERM or SIGHUP
+    stop the whole batch: :class:`BatchInterrupted` carries the finished runs.
     """
+    from ..engine import signals
     from ..engine.build import build_all
+    from .cluster import ClusterError, batch_client
     for fmu_dir in {s.fmu_dir for s in specs}:
         build_all(Path(fmu_dir))
     total = len(specs)
+    outcomes: list[RunOutcome | None] = [None] * total
     if scheduler is None and workers == 0:
-        outcomes = []
-        for k, spec in enumerate(specs):
-            outcomes.append(execute(spec))
-            if progress:
-                progress(k + 1, total)
+        with signals.deferred() as received:
+            for k, spec in enumerate(specs):
+                outcome = execute(spec)
+                if received:  # the run was cut short: not a result
+                    raise BatchInterrupted(outcomes, received[0])
+                outcomes[k] = outcome
+                if progress:
+                    progress(k + 1, total)
         return outcomes
-    from distributed import Client, LocalCluster, as_completed
-    cluster = None
     try:
-        if scheduler is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=40)
-            client = Client(cluster)
-        else:
-            client = Client(scheduler, timeout="10s")
-    except (OSError, TimeoutError) as exc:
-        raise SweepError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}") from None
-    try:
-        futures = client.map(execute, specs, pure=False, retries=RETRIES)
-        index = {f.key: k for k, f in enumerate(futures)}
-        outcomes: list[RunOutcome | None] = [None] * total
-        done = 0
-        for future in as_completed(futures):
-            k = index[future.key]
-            try:
-                outcomes[k] = future.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. the worker died more than RETRIES times
-                outcomes[k] = RunOutcome(specs[k].label, None, f"task failed: {type(exc).__name__}: {exc}", 0.0)
-            done += 1
-            if progress:
-                progress(done, total)
-        return [o for o in outcomes if o is not None]
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with signals.deferred() as received, batch_client(workers, scheduler, quiet=quiet) as client:
+            if received:  # while the cluster started
+                raise BatchInterrupted(outcomes, received[0])
+            futures = client.map(execute, specs, pure=False, retries=RETRIES)
+            index = {f.key: k for k, f in enumerate(futures)}
+            pending, done = set(futures), 0
+            while pending:
+                finished = {f for f in pending if f.done()}
+                pending -= finished
+                if not finished:
+                    time.sleep(_POLL_S)  # signals are looked at between two polls
+                for future in finished:
+                    k = index[future.key]
+                    try:
+                        outcomes[k] = future.result()
+                    except Exception as exc:  # noqa: BLE001 - e.g. the worker died more than RETRIES times
+                        outcomes[k] = RunOutcome(specs[k].label, None, f"task failed: {type(exc).__name__}: {exc}",
+                                                 0.0)
+                    done += 1
+                    if progress:
+                        progress(done, total)
+                if received:
+                    client.cancel(list(pending))
+                    raise BatchInterrupted(outcomes, received[0])
+    except ClusterError as exc:
+        raise SweepError(str(exc)) from None
+    return outcomes
 
 
 # --------------------------------------------------------------------------- sweeps
@@ -153,8 +173,9 @@ def vary_scenario(base: Scenario, key: str, value: Any) -> Scenario:
     """The scenario with one key set (see :func:`parse_vary`)."""
     import dataclasses
     if key == "seed":
-        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-            raise SweepError(f"seed = {value!r}: must be a non-negative integer")
+        problem = bounds.seed_problem(value)
+        if problem:
+            raise SweepError(f"seed = {value!r}: {problem}")
         return dataclasses.replace(base, seed=value)
     if key == "controller":
         return base.with_controller(str(value))
@@ -168,8 +189,13 @@ def vary_scenario(base: Scenario, key: str, value: Any) -> Scenario:
                          "moment_amplitude": ("moment_amplitude", 1.0)}.get(name, (None, None))
         if field is None:
             raise SweepError(f"--vary {key!r}: unknown current key")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise SweepError(f"--vary {key}={value!r}: must be a number")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise SweepError(f"--vary {key}={value!r}: must be a finite number")
+        limits = bounds.CURRENT[name]
+        if value < limits.get("minimum", -math.inf) or value > limits["maximum"] or (
+                limits.get("positive") and value <= 0):
+            raise SweepError(f"--vary {key}={value!r}: must be between {limits.get('minimum', 0.0):g} and "
+                             f"{limits['maximum']:g}")
         return dataclasses.replace(base, current={**base.current, field: float(value) * factor})
     if section == "vehicle":
         return base.with_parameters(vehicle_parameters={name: value})
@@ -184,6 +210,9 @@ def sweep_specs(base: Scenario, vary: list[tuple[str, list[Any]]], seeds: int, f
     scenario's seed)."""
     if seeds < 1:
         raise SweepError(f"--seeds {seeds}: must be at least 1")
+    count = math.prod(len(values) for _, values in vary) * seeds
+    if count > MAX_RUNS:
+        raise SweepError(f"the sweep would be {count} runs, more than the limit of {MAX_RUNS}")
     specs = []
     keys = [k for k, _ in vary]
     for combo in itertools.product(*[values for _, values in vary]) if vary else [()]:
@@ -193,6 +222,8 @@ def sweep_specs(base: Scenario, vary: list[tuple[str, list[Any]]], seeds: int, f
         for s in range(seeds):
             import dataclasses
             run = dataclasses.replace(scenario, seed=scenario.seed + s) if seeds > 1 else scenario
+            if run.seed > bounds.MAX_SEED:
+                raise SweepError(f"--seeds {seeds}: seed {run.seed} is beyond the largest seed, {bounds.MAX_SEED}")
             label = ",".join(f"{k}={v}" for k, v in zip(keys, combo)) or base.name
             if seeds > 1:
                 label += f",seed={run.seed}"

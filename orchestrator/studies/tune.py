@@ -13,8 +13,6 @@ remaining points. The table of runs says which runs these were.
 """
 from __future__ import annotations
 
-import csv
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +23,8 @@ import numpy as np
 from . import taguchi
 from ..inputs.files import InputFileError, read_toml_file
 from ..inputs.scenario import Scenario, ScenarioError
-from .sweep import RunOutcome, RunSpec, run_batch
+from ..report.output import staged, write_rows_csv
+from .sweep import BatchInterrupted, RunOutcome, RunSpec, run_batch
 
 
 ACTUATED = ("x", "theta", "psi")
@@ -123,8 +122,9 @@ class TuneResult:
     best_values: Mapping[str, float]
     predicted_sn: float
     predicted_sae: float
-    confirmation: RunOutcome
-    confirmation_sae: float
+    confirmation: RunOutcome | None     #: None: a signal stopped the confirmation run
+    confirmation_sae: float | None
+    interrupted_by: int | None = None   #: the signal that stopped the confirmation run
 
     @property
     def best_run(self) -> int:
@@ -132,17 +132,7 @@ class TuneResult:
         return int(np.argmin(self.responses))
 
     def table(self) -> list[dict[str, Any]]:
-        rows = []
-        for k, (levels, outcome, value) in enumerate(zip(self.design, self.outcomes, self.responses)):
-            row: dict[str, Any] = {"run": k + 1}
-            for f, level in zip(self.factors, levels):
-                row[f"{f.name}_level"] = int(level)
-                row[f.name] = f.levels[int(level) - 1]
-            row["SAE"] = value
-            row["SN_dB"] = self.analysis.sn[k]
-            row["failure"] = outcome.error or ""
-            rows.append(row)
-        return rows
+        return run_table(self.factors, self.design, self.outcomes, self.responses, self.analysis.sn)
 
     def to_dict(self) -> dict[str, Any]:
         best = self.best_run
@@ -151,10 +141,30 @@ class TuneResult:
                 "best_levels": dict(self.analysis.best_levels), "best_values": dict(self.best_values),
                 "predicted_sn_dB": self.predicted_sn, "predicted_sae": self.predicted_sae,
                 "confirmation_sae": self.confirmation_sae,
-                "confirmation_failure": self.confirmation.error,
+                "confirmation_failure": None if self.confirmation is None else self.confirmation.error,
+                "interrupted": self.confirmation is None,
                 "best_array_run": {"run": best + 1, "sae": self.responses[best],
                                    "levels": {f.name: int(lv) for f, lv in zip(self.factors, self.design[best])}},
-                "confirmation_worse_than_best_run": self.confirmation_sae > self.responses[best]}
+                "confirmation_worse_than_best_run": None if self.confirmation_sae is None
+                else self.confirmation_sae > self.responses[best]}
+
+
+def run_table(factors: Sequence[Factor], design: np.ndarray, outcomes: Sequence[RunOutcome | None],
+              responses: Sequence[float | None], sn: Sequence[float] | None = None) -> list[dict[str, Any]]:
+    """One row per array run that has an outcome: levels, gain values, SAE, S/N, failure."""
+    rows = []
+    for k, (levels, outcome, value) in enumerate(zip(design, outcomes, responses)):
+        if outcome is None:
+            continue
+        row: dict[str, Any] = {"run": k + 1}
+        for f, level in zip(factors, levels):
+            row[f"{f.name}_level"] = int(level)
+            row[f.name] = f.levels[int(level) - 1]
+        row["SAE"] = value
+        row["SN_dB"] = None if sn is None else sn[k]
+        row["failure"] = outcome.error or ""
+        rows.append(row)
+    return rows
 
 
 def _with_levels(scenario: Scenario, factors: Sequence[Factor], levels: Sequence[int]) -> Scenario:
@@ -162,16 +172,26 @@ def _with_levels(scenario: Scenario, factors: Sequence[Factor], levels: Sequence
     return scenario.with_parameters(controller_parameters=params)
 
 
-def tune(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path, *, workers: int = 2,
-         scheduler: str | None = None, progress: Callable[[int, int], None] | None = None) -> TuneResult:
-    """Run the orthogonal array of the factors, analyse it, and confirm the best levels."""
+def tune_specs(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path) -> list[RunSpec]:
+    """The runs of the orthogonal array of the factors."""
     if not factors:
         raise TuneError("no factors to tune")
+    design = taguchi.design(choose_array(factors), len(factors))
+    return [RunSpec(f"run {k + 1}", _with_levels(scenario, factors, row), str(fmu_dir))
+            for k, row in enumerate(design)]
+
+
+def tune(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path, *, workers: int = 2,
+         scheduler: str | None = None, progress: Callable[[int, int], None] | None = None,
+         quiet: bool = False) -> TuneResult:
+    """Run the orthogonal array of the factors, analyse it, and confirm the best levels.
+
+    A signal during the array raises :class:`BatchInterrupted` (with the finished runs); a
+    signal during the confirmation leaves ``confirmation`` None."""
+    specs = tune_specs(scenario, factors, fmu_dir)
     array = choose_array(factors)
     design = taguchi.design(array, len(factors))
-    specs = [RunSpec(f"run {k + 1}", _with_levels(scenario, factors, row), str(fmu_dir))
-             for k, row in enumerate(design)]
-    outcomes = run_batch(specs, workers=workers, scheduler=scheduler, progress=progress)
+    outcomes = run_batch(specs, workers=workers, scheduler=scheduler, progress=progress, quiet=quiet)
     steps = scenario.steps()
     responses = [response(o, steps) for o in outcomes]
     finite = [r for r in responses if math.isfinite(r)]
@@ -183,25 +203,44 @@ def tune(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path, *, worker
     best_levels = [analysis.best_levels[f.name] for f in factors]
     best_values = {f.name: f.levels[lv - 1] for f, lv in zip(factors, best_levels)}
     predicted = taguchi.predicted_sn(analysis)
-    confirmation = run_batch([RunSpec("confirmation", _with_levels(scenario, factors, best_levels), str(fmu_dir))],
-                             workers=0)[0]
+    try:
+        confirmation = run_batch([RunSpec("confirmation", _with_levels(scenario, factors, best_levels),
+                                          str(fmu_dir))], workers=0)[0]
+    except BatchInterrupted as exc:  # the array's analysis stands; no confirmation is reported
+        confirmation, stopped_by = None, exc.signum
+    else:
+        stopped_by = None
     return TuneResult(array=array, factors=tuple(factors), design=design, outcomes=tuple(outcomes),
                       responses=tuple(responses), analysis=analysis, best_values=best_values,
                       predicted_sn=predicted, predicted_sae=taguchi.predicted_response_smaller(predicted),
-                      confirmation=confirmation, confirmation_sae=response(confirmation, steps))
+                      confirmation=confirmation,
+                      confirmation_sae=None if confirmation is None else response(confirmation, steps),
+                      interrupted_by=stopped_by)
 
 
-def write_tune(result: TuneResult, folder: Path) -> None:
-    """tune_runs.csv, tune.json and main_effects.png."""
-    folder.mkdir(parents=True, exist_ok=True)
-    rows = result.table()
-    with open(folder / "tune_runs.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    (folder / "tune.json").write_text(json.dumps(result.to_dict(), indent=1) + "\n")
-    taguchi.main_effects_plot(result.analysis, folder / "main_effects.png")
+def write_tune(result: TuneResult, folder: Path, identity: Mapping[str, Any] | None = None) -> None:
+    """tune_runs.csv, main_effects.png and tune.json (the record, last; ``identity`` goes into
+    it), committed at once (:func:`orchestrator.report.output.staged`)."""
+    with staged(folder, record="tune.json") as stage:
+        write_rows_csv(stage.path("tune_runs.csv"), result.table())
+        taguchi.main_effects_plot(result.analysis, stage.path("main_effects.png"))
+        stage.write_record({**(identity or {}), **result.to_dict()})
+
+
+def write_tune_interrupted(folder: Path, factors: Sequence[Factor], outcomes: Sequence[RunOutcome | None],
+                           steps: int, signal_name: str, identity: Mapping[str, Any] | None = None) -> None:
+    """The array runs that finished before a signal stopped the array: no analysis (it needs
+    every run), tune.json marked ``"interrupted": true``."""
+    design = taguchi.design(choose_array(factors), len(factors))
+    responses = [None if o is None else response(o, steps) for o in outcomes]
+    rows = run_table(factors, design, outcomes, responses)
+    with staged(folder, record="tune.json") as stage:
+        if rows:
+            write_rows_csv(stage.path("tune_runs.csv"), rows)
+        stage.write_record({**(identity or {}), "array": choose_array(factors), "factors": [f.name for f in factors],
+                            "interrupted": True, "signal": signal_name, "runs_done": len(rows),
+                            "runs_total": len(outcomes), "runs": rows})
 
 
 __all__ = ["Factor", "PAPER_FACTORS", "TuneError", "TuneResult", "choose_array", "load_levels", "response",
-           "tune", "write_tune", "ScenarioError"]
+           "run_table", "tune_specs", "tune", "write_tune", "write_tune_interrupted", "ScenarioError"]

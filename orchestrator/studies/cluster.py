@@ -1,0 +1,184 @@
+"""The Dask cluster of a batch: a local cluster of worker processes, or an existing
+scheduler by address, set up so that nothing about it ends in a traceback or a hang.
+
+* A scheduler address is checked before anything connects: ``tcp://host:port`` (or
+  ``host:port``), port 1 to 65535; ``tls://`` (needs certificates this command does not
+  configure), ``inproc://`` (only reachable inside the process that made it), other
+  schemes and malformed addresses are refused in one line.
+* Connecting is bounded by :data:`CONNECT_TIMEOUT_S`, also against a listener that
+  accepts the connection and never answers (Dask's own connect would wait for its
+  handshake for ever): the handshake is tried first under a hard timeout.
+* A local cluster gets at most one worker per core this process may use (each run holds
+  a core; more workers only add processes and memory); a larger ``--workers`` is capped
+  with a warning. Its scratch folder, which is also the workers' temporary folder (the
+  FMUs they extract), is removed afterwards, also when workers were killed.
+* With ``quiet``, the cluster's and the workers' log output (connection errors while
+  workers shut down) is kept off the terminal.
+* The workers ignore SIGINT and SIGHUP: a Ctrl-C in the terminal reaches the whole
+  process group, and the front end, not each worker, decides what stops (the workers are
+  closed with the cluster).
+"""
+from __future__ import annotations
+
+import asyncio
+import logging
+import os
+import re
+import signal
+import sys
+import tempfile
+from contextlib import contextmanager
+from typing import Callable, Iterator
+
+#: Longest wait for a scheduler to answer (s).
+CONNECT_TIMEOUT_S = 10.0
+_ADDRESS = re.compile(r"(?:(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)"
+                      r":(?P<port>[0-9]{1,5})")
+_SCHEMES = {"tls": "needs TLS certificates, which this command does not configure; use tcp://host:port",
+            "inproc": "is only reachable inside the process that created it; use tcp://host:port"}
+#: Loggers of the cluster that print while workers come and go.
+_NOISY = ("distributed", "tornado", "asyncio", "bokeh")
+
+
+class ClusterError(ValueError):
+    """A scheduler address is malformed or the scheduler cannot be reached."""
+
+
+def check_address(text: str) -> str:
+    """The address in the form Dask takes (``tcp://host:port``), or :class:`ClusterError`."""
+    shown = repr(text[:100])
+    if not text.strip():
+        raise ClusterError("--scheduler '': give an address such as tcp://host:8786")
+    match = _ADDRESS.fullmatch(text.strip())
+    scheme = (text.split("://", 1)[0].lower() if "://" in text else "tcp")
+    if scheme in _SCHEMES:
+        raise ClusterError(f"--scheduler {shown}: {scheme}:// {_SCHEMES[scheme]}")
+    if scheme != "tcp":
+        raise ClusterError(f"--scheduler {shown}: unknown scheme {scheme!r} (use tcp://host:port)")
+    if match is None:
+        raise ClusterError(f"--scheduler {shown}: not an address of the form tcp://host:port")
+    port = int(match["port"])
+    if not 1 <= port <= 65535:
+        raise ClusterError(f"--scheduler {shown}: port {port} is not between 1 and 65535")
+    return f"tcp://{match['host']}:{port}"
+
+
+def probe(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Connect to the scheduler and complete Dask's handshake within ``timeout`` seconds."""
+    from distributed.comm import connect
+
+    async def handshake() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        await comm.close()
+
+    try:
+        asyncio.run(handshake())
+    except (asyncio.TimeoutError, TimeoutError):
+        raise ClusterError(f"the Dask scheduler {address} did not answer within {timeout:g} s") from None
+    except (OSError, ValueError, TypeError) as exc:
+        raise ClusterError(f"cannot reach the Dask scheduler {address}: {exc}") from None
+
+
+def usable_cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def cap_workers(workers: int, warn: Callable[[str], None] | None = None) -> int:
+    """``workers``, at most :func:`usable_cores` (with a warning when capped)."""
+    cores = usable_cores()
+    if workers > cores:
+        if warn is not None:
+            warn(f"--workers {workers} is more than the {cores} cores of this machine: using {cores} workers")
+        return cores
+    return workers
+
+
+def _warn(text: str) -> None:
+    print(f"auv-cosim: warning: {text}", file=sys.stderr)
+
+
+@contextmanager
+def _quiet_logs(quiet: bool) -> Iterator[None]:
+    """The cluster's loggers at CRITICAL (quiet) or ERROR, restored afterwards."""
+    level = logging.CRITICAL if quiet else logging.ERROR
+    loggers = [logging.getLogger(n) for n in _NOISY]
+    before = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(max(level, lg.level))
+    try:
+        yield
+    finally:
+        for lg, old in zip(loggers, before):
+            lg.setLevel(old)
+
+
+@contextmanager
+def _workers_ignore_terminal_signals() -> Iterator[None]:
+    """SIGINT and SIGHUP ignored while the worker processes start (they inherit it)."""
+    if sys.platform == "win32":  # pragma: no cover
+        yield
+        return
+    taken = (signal.SIGINT, signal.SIGHUP)
+    try:
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in taken}
+    except ValueError:  # not the main thread: nothing to change
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+@contextmanager
+def batch_client(workers: int, scheduler: str | None, *, quiet: bool = False,
+                 warn: Callable[[str], None] | None = _warn) -> Iterator[object]:
+    """A Dask client on a local cluster of ``workers`` processes, or on ``scheduler``."""
+    import dask
+    from distributed import Client, LocalCluster
+    with _quiet_logs(quiet), tempfile.TemporaryDirectory(prefix="auv_dask_") as scratch, \
+            dask.config.set({"temporary-directory": scratch}):
+        cluster = None
+        if scheduler is not None:
+            address = check_address(scheduler)
+            probe(address)
+            try:
+                client = Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
+            except (OSError, TimeoutError) as exc:
+                raise ClusterError(f"cannot reach the Dask scheduler {address}: {exc}") from None
+            if warn is not None and not client.scheduler_info().get("workers"):
+                warn(f"the Dask scheduler {address} has no workers yet: the runs wait for workers to join")
+        else:
+            n = cap_workers(workers, warn)
+            env = {"DASK_LOGGING__DISTRIBUTED": "critical" if quiet else "error",
+                   "DASK_LOGGING__TORNADO": "critical", "DASK_LOGGING__ASYNCIO": "critical",
+                   "TMPDIR": scratch}  # what the workers extract goes with the scratch folder
+            saved = {k: os.environ.get(k) for k in env}
+            os.environ.update(env)  # read by the worker processes when they start
+            try:
+                with _workers_ignore_terminal_signals():
+                    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=":0", silence_logs=logging.CRITICAL if quiet else
+                                           logging.ERROR)
+                    client = Client(cluster)
+            finally:
+                for k, v in saved.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
+        try:
+            yield client
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+__all__ = ["CONNECT_TIMEOUT_S", "ClusterError", "check_address", "probe", "usable_cores", "cap_workers",
+           "batch_client"]
