@@ -261,7 +261,7 @@ def _entry(doc: Mapping[str, Any], section: str, key: str, origin: str,
     if unknown:
         raise ParameterError(f"{where}: unknown field(s) {sorted(unknown)}")
     unit = item["unit"]
-    if unit not in _UNITS:
+    if not isinstance(unit, str) or unit not in _UNITS:
         raise ParameterError(f"{where}: unit {unit!r} not understood (known: {sorted(_UNITS)})")
     si_unit, factor = _UNITS[unit]
     if expected_unit is not None and si_unit != expected_unit:
@@ -318,6 +318,8 @@ def parse_vehicle(doc: Mapping[str, Any], origin: str = "<parameters>") -> Vehic
     groups: dict[str, dict[str, float]] = {}
     for group in HYDRO_GROUPS:
         table = hydro.get(group, {})
+        if not isinstance(table, Mapping):
+            raise ParameterError(f"{origin}: hydrodynamics.{group} must be a table")
         coeffs: dict[str, float] = {}
         for key in table:
             try:
@@ -342,6 +344,8 @@ def parse_vehicle(doc: Mapping[str, Any], origin: str = "<parameters>") -> Vehic
     act_units = {"thrust_max": "N", "thrust_time_constant": "s", "surface_max": "rad",
                  "surface_time_constant": "s", "surface_rate_max": "rad/s"}
     act_table = doc.get("actuators", {})
+    if not isinstance(act_table, Mapping):
+        raise ParameterError(f"{origin}: [actuators] must be a table")
     unknown = set(act_table) - act_fields
     if unknown:
         raise ParameterError(f"{origin}: actuators: unknown key(s) {sorted(unknown)}")

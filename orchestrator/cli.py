@@ -167,7 +167,7 @@ def _run_one(scenario, args, folder: Path) -> tuple[dict, object]:
 def _run_ssp(args: argparse.Namespace) -> int:
     import tempfile
     from .engine.build import built_hash, source_hash
-    from .engine.master import run_system
+    from .engine.master import CoSimulation
     from .engine.preflight import configured_slave
     from .inputs.bounds import safe_name
     from .interop.ssp_read import read_ssp_file
@@ -184,13 +184,15 @@ def _run_ssp(args: argparse.Namespace) -> int:
         for comp in ssp.system.components:  # FMUs of this very build: their values checked in-process
             if built_hash(ssp.fmu_dir / f"{comp.fmu}.fmu") == ours:
                 configured_slave(comp)
-        claim(folder, record="summary.json", force=args.force, identity={"ssp": str(path), "coupling": args.coupling})
-        bar = Progress(path.stem, enabled=not args.quiet)
-        try:
-            result = run_system(ssp.system, ssp.fmu_dir, ssp.steps, coupling=args.coupling,
-                                record_every=args.decimate, progress=bar, start_time=ssp.start_time)
-        finally:
-            bar.close()
+        with signals.deferred(), CoSimulation(ssp.system, ssp.fmu_dir, coupling=args.coupling) as sim:
+            # the FMUs load (a broken one is refused) before the folder is claimed
+            claim(folder, record="summary.json", force=args.force,
+                  identity={"ssp": str(path), "coupling": args.coupling})
+            bar = Progress(path.stem, enabled=not args.quiet)
+            try:
+                result = sim.run(ssp.steps, record_every=args.decimate, progress=bar, start_time=ssp.start_time)
+            finally:
+                bar.close()
     summary = {"ssp": str(path), "coupling": result.coupling, "steps": result.steps_done, "wall_s": result.wall_s,
                "start_time_s": ssp.start_time, "failure": None if result.failure is None else str(result.failure),
                "interrupted": result.interrupted_by is not None}

@@ -1,11 +1,32 @@
-"""Shared fixtures: the default vehicle and its model, the built FMUs, fig4 runs."""
+"""Shared fixtures: the default vehicle and its model, the built FMUs, fig4 runs.
+
+The session works in a temporary folder of its own (``auv-cosim-tests-*`` in the
+caller's temporary folder), which becomes the temporary folder of the session and of
+every process it starts (TMPDIR): pytest's ``tmp_path`` folders, extracted FMUs, Dask's
+scratch space and the other tools' files all go there, and the folder is removed at the
+end, so that a session leaves nothing behind and a cleaner of a shared /tmp cannot
+remove files under a running session.
+"""
 import os
+import shutil
 import sys
+import tempfile
 
 import numpy as np
 import pytest
 
 _EXIT_STATUS = {"code": 0}
+_SESSION = {"tmp": None}
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_configure(config):
+    base = tempfile.mkdtemp(prefix="auv-cosim-tests-")
+    _SESSION["tmp"] = base
+    os.environ["TMPDIR"] = base
+    tempfile.tempdir = base
+    if not config.option.basetemp:
+        config.option.basetemp = os.path.join(base, "pytest")
 
 
 def pytest_sessionfinish(session, exitstatus):
@@ -15,9 +36,12 @@ def pytest_sessionfinish(session, exitstatus):
 def pytest_unconfigure(config):
     """End the test process at once after the report (see orchestrator.cli.entry): the
     PythonFMU binaries loaded by the tests can corrupt the heap in the process teardown
-    (upstream NTNU-IHB/PythonFMU#228), which would turn a passing run into exit code 134."""
+    (upstream NTNU-IHB/PythonFMU#228), which would turn a passing run into exit code 134.
+    The session's temporary folder is removed first."""
     from orchestrator.engine.master import cleanup_extracted
     cleanup_extracted()
+    if _SESSION["tmp"]:
+        shutil.rmtree(_SESSION["tmp"], ignore_errors=True)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(_EXIT_STATUS["code"])

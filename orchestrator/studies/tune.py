@@ -21,6 +21,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from . import taguchi
+from ..inputs.bounds import MAX_PARAMETER_MAGNITUDE
 from ..inputs.files import InputFileError, read_toml_file
 from ..inputs.scenario import Scenario, ScenarioError
 from ..report.output import staged, write_rows_csv
@@ -81,8 +82,10 @@ def load_levels(path: Path) -> tuple[Factor, ...]:
                 isinstance(p, str) for p in params) or not params:
             raise TuneError(f"{where}: name must be a string and parameters a list of names")
         if not isinstance(levels, list) or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in levels):
-            raise TuneError(f"{where} ({item['name']}): levels must be a list of numbers")
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                and abs(v) <= MAX_PARAMETER_MAGNITUDE for v in levels):
+            raise TuneError(f"{where} ({item['name']}): levels must be a list of numbers of magnitude at most "
+                            f"{MAX_PARAMETER_MAGNITUDE:g}")
         factors.append(Factor(item["name"], tuple(params), tuple(float(v) for v in levels)))
     if len({len(f.levels) for f in factors}) != 1:
         raise TuneError(f"{Path(path).name}: every factor needs the same number of levels")
