@@ -8,11 +8,12 @@ import subprocess
 import sys
 import time
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from orchestrator.engine.inprocess import run
@@ -257,3 +258,125 @@ def test_ctrl_c_leaves_a_readable_partial_csv(fmu_dir, tmp_path):
     frame = pd.read_csv(out / "results.csv")
     assert 10 < len(frame) < 100001 and frame["time"].is_monotonic_increasing
     assert json.loads((out / "summary.json").read_text())["failure"]["component"] == "master"
+
+
+# --------------------------------------------------------------------------- parameter-set documents
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["flatfish", "remus100"]), st.data())
+def test_mutated_parameter_sets_are_valid_or_refused_with_one_clear_error(name, data):
+    from models.errors import ParameterError
+    from models.parameters import DATA_DIR, parse_vehicle
+    doc = tomllib.loads((DATA_DIR / f"{name}.toml").read_text())
+
+    def paths(table, prefix=()):
+        for key, value in table.items():
+            yield prefix + (key,)
+            if isinstance(value, dict):
+                yield from paths(value, prefix + (key,))
+
+    path = data.draw(st.sampled_from(sorted(paths(doc))))
+    node = doc
+    for key in path[:-1]:
+        node = node[key]
+    value = data.draw(st.none() | VALUES)
+    if value is None:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = _clean(value)
+    try:
+        parse_vehicle(doc, origin=f"{name}.toml")
+    except ParameterError as exc:
+        assert str(exc).startswith(f"{name}.toml: ") and "\n" not in str(exc)
+
+
+# --------------------------------------------------------------------------- SSP documents
+
+@pytest.fixture(scope="module")
+def ssp_parts(fmu_dir, tmp_path_factory):
+    """The SSD and FMUs of an exported short scenario with every parameter type."""
+    import zipfile
+    from orchestrator.interop.export import write_ssp
+    scenario = parse_scenario({"scenario": {"name": "short", "duration": 2.0}, "guidance": {"enabled": True},
+                               "current": {"V_c": 0.2}}, origin="short.toml")
+    path = write_ssp(scenario.system(), fmu_dir, tmp_path_factory.mktemp("ssp") / "short.ssp", stop_time=2.0)
+    with zipfile.ZipFile(path) as z:
+        return z.read("SystemStructure.ssd").decode(), {n: z.read(n) for n in z.namelist() if n.endswith(".fmu")}
+
+
+SSD_VALUES = (st.sampled_from(["", " ", "0", "1", "-1", "true", "false", "NaN", "INF", "-INF", "1e308", "1e-300",
+                               "0.01", "2.0", "abc", "resources/MBC.fmu", "resources/../x.fmu", "/etc/passwd",
+                               "eta.x", "vehicle", "controller", "m/s", "rad", "99999999999", "1_0", "0x10"])
+              | st.text(max_size=10))
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_mutated_ssp_documents_are_read_or_refused_with_one_clear_error(ssp_parts, tmp_path, data):
+    """An attribute set to a random value, an element removed or doubled: the archive is
+    read (and then every value is of its type and the experiment is sound) or refused with
+    one ExportError line naming the file; never another exception."""
+    import copy
+    import tempfile
+    import zipfile
+    from xml.etree import ElementTree as ET
+    from orchestrator.interop.export import ExportError
+    from orchestrator.interop.ssp_read import MAX_STEPS, read_ssp_file
+    text, fmus = ssp_parts
+    root = ET.fromstring(text)
+    elements = list(root.iter())
+    for _ in range(data.draw(st.integers(1, 3))):
+        el = data.draw(st.sampled_from(elements))
+        action = data.draw(st.sampled_from(["attribute", "remove", "double"]))
+        parent = next((p for p in elements if el in list(p)), None)
+        if action == "attribute" or parent is None:
+            attr = data.draw(st.sampled_from(sorted(el.attrib) or ["name"]))
+            el.set(attr, data.draw(SSD_VALUES))
+        elif action == "remove":
+            parent.remove(el)
+        else:
+            parent.append(copy.deepcopy(el))
+    with tempfile.TemporaryDirectory(dir=tmp_path) as work:
+        archive = Path(work) / "fuzz.ssp"
+        with zipfile.ZipFile(archive, "w") as z:
+            z.writestr("SystemStructure.ssd", ET.tostring(root))
+            for name, blob in fmus.items():
+                z.writestr(name, blob)
+        try:
+            read = read_ssp_file(archive, Path(work) / "x")
+        except ExportError as exc:
+            event("refused")
+            assert str(exc).startswith("fuzz.ssp: ") and "\n" not in str(exc), str(exc)
+        else:
+            event("read")
+            assert 1 <= read.steps <= MAX_STEPS and read.stop_time > read.start_time >= 0.0
+            targets = [(c.target, c.target_variable) for c in read.system.connections]
+            assert len(targets) == len(set(targets))
+            for comp in read.system.components:
+                for value in comp.parameters.values():
+                    assert isinstance(value, (bool, int, float, str))
+                    assert not isinstance(value, float) or math.isfinite(value)
+
+
+# --------------------------------------------------------------------------- the extraction cache
+
+def test_a_vanished_extraction_folder_is_extracted_again(fmu_dir, tmp_path):
+    """What a cleaner of a shared /tmp does under a running session: the FMUs' extracted
+    folders disappear; the next run extracts them again and runs."""
+    import shutil
+    from orchestrator.engine import master
+    scenario = dataclasses.replace(load_scenario("fig4"), duration=0.5)
+    assert run_system(scenario.system(), fmu_dir, scenario.steps()).failure is None
+    folders = set(master._EXTRACTED.values())
+    assert folders
+    for folder in folders:
+        shutil.rmtree(folder)
+    result = run_system(scenario.system(), fmu_dir, scenario.steps())
+    assert result.failure is None and result.steps_done == 50
+    assert all((f / "modelDescription.xml").is_file() for f in master._EXTRACTED.values() if f not in folders)
+    copy = tmp_path / "Vehicle.fmu"  # a rebuilt FMU at the same path (another mtime): extracted anew
+    shutil.copy2(fmu_dir / "Vehicle.fmu", copy)
+    first = master._extract(copy)
+    os.utime(copy, ns=(1, 1))
+    assert master._extract(copy) != first
