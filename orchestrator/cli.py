@@ -275,9 +275,11 @@ def cmd_export(args: argparse.Namespace) -> int:
         scenario = scenario.with_controller(args.controller)
     if not args.ssp and not args.osp:
         raise CliError("give --ssp FILE.ssp and/or --osp DIR")
+    from .engine.preflight import check_system
+    system = scenario.system()
+    check_system(system)  # an SSP file with a value its FMU refuses is not written
     fmu_dir = Path(args.fmus)
     build_all(fmu_dir)
-    system = scenario.system()
     duration = scenario.steps() * system.step_size
     if args.ssp:
         if not args.ssp.endswith(".ssp"):
