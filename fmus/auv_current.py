@@ -14,7 +14,8 @@ _FIELDS = (("V_c", "mean current speed", "m/s"), ("alpha", "angle of attack of t
            ("sigma_beta", "stationary std of the beta deviation", "rad"),
            ("time_constant", "Gauss-Markov time constant", "s"),
            ("force_amplitude", "bound of each white disturbance force (uniform)", "N"),
-           ("moment_amplitude", "bound of each white disturbance moment (uniform)", "N.m"))
+           ("moment_amplitude", "bound of each white disturbance moment (uniform)", "N.m"),
+           ("ramp_time", "the current speed ramps in over this time (raised cosine; 0: at once)", "s"))
 _DEFAULT = CurrentParameters()
 
 
@@ -39,26 +40,31 @@ class OceanCurrent(AuvSlave):
         self.params = CurrentParameters(**{name: float(p[name]) for name, _, _ in _FIELDS},
                                         seed=int(p["seed"]))
 
-    def _outputs(self):
-        env = current.environment(self.params, self.deviation, self.draws)
+    _start_time = 0.0  #: s, set by setupExperiment
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._start_time = float(start_time)
+
+    def _outputs(self, t):
+        env = current.environment(self.params, self.deviation, self.draws, t)
         return np.concatenate((env.v_c_e, env.tau_d))
 
     def initial_outputs(self, inputs):
         self.configure(self.parameters())
         draws = current.draw(current.make_generator(self.params))
-        env = current.environment(self.params, current.initial_deviation(), draws)
+        env = current.environment(self.params, current.initial_deviation(), draws, self._start_time)
         return np.concatenate((env.v_c_e, env.tau_d))
 
     def start(self, inputs):
         self.rng = current.make_generator(self.params)
         self.deviation = current.initial_deviation()
         self.draws = current.draw(self.rng)
-        return self._outputs()
+        return self._outputs(self._start_time)
 
     def step(self, t_next, h, inputs):
         self.deviation = current.advance(self.params, self.deviation, self.draws, h)
         self.draws = current.draw(self.rng)
-        return self._outputs()
+        return self._outputs(t_next)
 
     def get_state(self):
         return {"rng": self.rng.bit_generator.state, "deviation": self.deviation.tolist(),

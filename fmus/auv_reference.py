@@ -1,58 +1,42 @@
-"""Reference FMU: trajectory and optional LOS guidance (models.trajectory, SPEC 5)."""
+"""Reference FMU: the trajectory as a function of time (models.trajectory)."""
 from __future__ import annotations
 
 import numpy as np
 
-from fmus.support import ACTUATED, ETA, ETA_UNITS, AuvSlave, Var, vector
-from models.trajectory import LOSGuidance, get_trajectory, guided_reference
-
-_LOS = LOSGuidance()
-
+from fmus.support import AuvSlave, Var, actuated_reference, vector
+from models.trajectory import TRAJECTORIES, get_trajectory, reference
 
 class Reference(AuvSlave):
-    """Desired path point and the reference of the actuated states x, theta, psi with
-    their first and second time derivatives; the output after doStep(t, h) is the
-    reference at t + h (with guidance, from the eta input)."""
+    """Desired path point and the path's own reference of the actuated states (x_d and the
+    path-tangent angles theta_p = atan(-z_d'), psi_p = atan(y_d')) with their analytic time
+    derivatives; it depends on time only. The output after doStep(t, h) is the value at t + h."""
 
-    description = "Reference trajectory of the actuated states (x, theta, psi) and the desired 3-D path"
-    INITIAL_DEPENDS_ON_INPUTS = True
+    description = "Reference trajectory: the desired 3-D path point and the path-tangent reference of x, theta, psi"
     PARAMETERS = (
-        Var("trajectory", "parameter", "shipped trajectory: fig4, complex or depth", "fig4", type="String"),
-        Var("guidance.enabled", "parameter", "add line-of-sight cross-track corrections", False,
-            type="Boolean"),
-        Var("guidance.lookahead", "parameter", "LOS look-ahead distance", _LOS.lookahead, "m"),
-        Var("guidance.max_correction", "parameter", "limit of each LOS angle correction",
-            _LOS.max_correction, "rad"),
+        Var("trajectory", "parameter", f"shipped trajectory: {', '.join(TRAJECTORIES)}", "fig4", type="String"),
     )
-    INPUTS = vector("eta", ETA, "input", ETA_UNITS, "measured earth-fixed position and attitude (for guidance)")
-    OUTPUTS = (
-        vector("ref", ACTUATED, "output", ("m", "rad", "rad"), "reference of the actuated states")
-        + vector("ref_dot", ACTUATED, "output", ("m/s", "rad/s", "rad/s"), "first time derivative")
-        + vector("ref_ddot", ACTUATED, "output", ("m/s2", "rad/s2", "rad/s2"), "second time derivative")
-        + vector("path", ("x", "y", "z"), "output", "m", "desired 3-D path point")
-    )
+    INPUTS = ()
+    OUTPUTS = (actuated_reference("path_ref", "output", "the path's reference of the actuated states")
+               + vector("path", ("x", "y", "z"), "output", "m", "desired 3-D path point"))
 
     def configure(self, p):
         self.traj = get_trajectory(p["trajectory"])
-        self.guidance = LOSGuidance(enabled=bool(p["guidance.enabled"]),
-                                    lookahead=float(p["guidance.lookahead"]),
-                                    max_correction=float(p["guidance.max_correction"]))
 
     _start_time = 0.0  #: s, set by setupExperiment
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._start_time = float(start_time)
 
-    def _outputs(self, t, eta):
-        r = guided_reference(self.traj, t, eta, self.guidance)
+    def _outputs(self, t):
+        r = reference(self.traj, t)
         return np.concatenate((r.eta_d, r.eta_d_dot, r.eta_d_ddot, r.path))
 
     def initial_outputs(self, inputs):
         self.configure(self.parameters())
-        return self._outputs(self._start_time, inputs)
+        return self._outputs(self._start_time)
 
     def start(self, inputs):
-        return self._outputs(self._start_time, inputs)
+        return self._outputs(self._start_time)
 
     def step(self, t_next, h, inputs):
-        return self._outputs(t_next, inputs)
+        return self._outputs(t_next)

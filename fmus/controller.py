@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 
 from fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS, AuvSlave,
-                          Var, unset_parameter_set_values, vector)
+                          Var, actuated_reference, unset_parameter_set_values, vector)
 from models.control import CommandMapping
 from models.dynamics import VehicleModel
 from models.parameters import load_vehicle
@@ -38,14 +38,17 @@ COMMON_PARAMETERS = (
         _MAP.speed_floor, "m/s"),
     Var("mapping.recompute_thrust", "parameter", "re-solve thrust for the drag of saturated surfaces",
         _MAP.recompute_thrust, type="Boolean"),
+    Var("current_aware", "parameter", "use the current input: model terms at the water-relative velocity and "
+        "fin effectiveness from the water-relative surge speed (off: the paper's controller)", False,
+        type="Boolean"),
 )
 
 INPUTS = (
     vector("eta", ETA, "input", ETA_UNITS, "measured earth-fixed position and attitude")
     + vector("nu", NU, "input", NU_UNITS, "measured body velocity")
-    + vector("ref", ACTUATED, "input", ("m", "rad", "rad"), "reference of the actuated states")
-    + vector("ref_dot", ACTUATED, "input", ("m/s", "rad/s", "rad/s"), "first time derivative of ref")
-    + vector("ref_ddot", ACTUATED, "input", ("m/s2", "rad/s2", "rad/s2"), "second time derivative of ref")
+    + actuated_reference("ref", "input", "reference of the actuated states")
+    + vector("current", ("u", "v", "w"), "input", "m/s", "measured ocean current velocity, earth frame "
+             "(used only with current_aware)")
 )
 
 OUTPUTS = (
@@ -79,9 +82,11 @@ class ControllerSlave(AuvSlave):
         mapping = CommandMapping(speed_floor=float(p["mapping.speed_floor"]),
                                  recompute_thrust=bool(p["mapping.recompute_thrust"]))
         self.law = self.build_law(VehicleModel.from_parameters(params), mapping, p)
+        self.current_aware = bool(p["current_aware"])
 
     def _evaluate(self, inputs, state):
-        out = self.law.command(inputs[0:6], inputs[6:12], inputs[12:15], inputs[15:18], inputs[18:21], state)
+        v_c = inputs[21:24] if self.current_aware else None
+        out = self.law.command(inputs[0:6], inputs[6:12], inputs[12:15], inputs[15:18], inputs[18:21], state, v_c)
         return out, np.concatenate((out.f, out.saturated.astype(float)))
 
     def initial_outputs(self, inputs):

@@ -46,8 +46,8 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 
 # Load every module of the physics package now: FMUs of one build share this copy, and
 # the folder it came from (the first FMU's extracted resources) may be removed later.
-from models import (actuators, control, current, dynamics, errors, integrator,  # noqa: F401
-                    kinematics, parameters, plant, roll, trajectory)
+from models import (actuators, control, current, dynamics, errors, guidance,  # noqa: F401
+                    integrator, kinematics, parameters, plant, roll, trajectory)
 
 #: Unit definitions: name -> (SI base-unit exponents, display unit, factor to display).
 UNITS: dict[str, tuple[dict[str, int], str | None, float]] = {
@@ -63,6 +63,7 @@ UNITS: dict[str, tuple[dict[str, int], str | None, float]] = {
     "kg": ({"kg": 1}, None, 1.0),
     "1/s": ({"s": -1}, None, 1.0),
     "1/s2": ({"s": -2}, None, 1.0),
+    "rad/(m.s)": ({"rad": 1, "m": -1, "s": -1}, None, 1.0),
     "N.s/m": ({"kg": 1, "s": -1}, None, 1.0),
     "N/m": ({"kg": 1, "s": -2}, None, 1.0),
     "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, None, 1.0),
@@ -139,6 +140,16 @@ NU_UNITS = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
 CMD = ("thrust", "stern", "rudder")
 CMD_UNITS = ("N", "rad", "rad")
 ACTUATED = ("x", "theta", "psi")
+
+#: Units of the actuated reference and its derivatives.
+ACTUATED_UNITS = (("m", "rad", "rad"), ("m/s", "rad/s", "rad/s"), ("m/s2", "rad/s2", "rad/s2"))
+
+
+def actuated_reference(prefix: str, causality: str, what: str) -> tuple[Var, ...]:
+    """``prefix.x/theta/psi`` with ``prefix_dot.*`` and ``prefix_ddot.*`` (m, rad and derivatives)."""
+    return (vector(prefix, ACTUATED, causality, ACTUATED_UNITS[0], what)
+            + vector(f"{prefix}_dot", ACTUATED, causality, ACTUATED_UNITS[1], f"first time derivative of {what}")
+            + vector(f"{prefix}_ddot", ACTUATED, causality, ACTUATED_UNITS[2], f"second time derivative of {what}"))
 
 
 #: The actuator fields, each an FMU parameter ``actuators.<field>`` of the Vehicle FMU.

@@ -25,7 +25,7 @@ from typing import ClassVar
 import numpy as np
 
 from .actuators import limits
-from .dynamics import VehicleModel, earth_frame_terms
+from .dynamics import VehicleModel, earth_frame_terms, m2c
 from .errors import ModelError, ParameterError
 from .kinematics import jacobians, ssa
 
@@ -86,8 +86,18 @@ class CommandMapping:
             raise ParameterError(f"mapping.max_iterations = {self.max_iterations!r}: must be a positive integer")
 
 
-def effective_speed(u: float, mapping: CommandMapping) -> float:
-    """Surge speed at which the inverse evaluates the surfaces: sqrt(max(u|u|, floor^2))."""
+def effective_speed(u: float, mapping: CommandMapping, *, signed: bool = False) -> float:
+    """Surge speed at which the inverse evaluates the surfaces.
+
+    Unsigned (the ground speed, direction of the flow unknown): sqrt(max(u|u|, floor^2)),
+    never below the floor, so the fins are always taken as acting forward and a wrong sign
+    of u can never reverse the commanded polarity. Signed (the water-relative speed u_r,
+    known from a current measurement): the magnitude floored, the sign of u_r kept, so
+    that the polarity of the fins is right at any u_r (reversed when the water flows past
+    them from behind).
+    """
+    if signed:
+        return math.copysign(math.sqrt(max(u * u, mapping.speed_floor ** 2)), u)
     return math.sqrt(max(u * abs(u), mapping.speed_floor ** 2))
 
 
@@ -107,19 +117,21 @@ def _solve3(A: list[list[float]], b: list[float]) -> list[float] | None:
 
 
 def force_to_command(model: VehicleModel, P: np.ndarray, target: np.ndarray, u: float,
-                     mapping: CommandMapping) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     mapping: CommandMapping, *, relative: bool = False
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Solve ``P tau(f) = target`` for f = [T, delta_s, delta_r].
 
     Returns (f, f_saturated, saturated): the exact solution, the command within the
     actuator limits, and per channel whether the limit was hit. ``tau(f)`` is the
     model's control force (:meth:`VehicleModel.control_force`) at the floored surge
-    speed (see :class:`CommandMapping`): thrust along ``model.thrust_axis`` plus, per
+    speed (see :class:`CommandMapping` and :func:`effective_speed`; ``relative``: u is the
+    water-relative u_r and its sign is kept): thrust along ``model.thrust_axis`` plus, per
     surface, q (C_d delta + C_dd h(delta)) with q = u|u|. Projected through P, each row is
     ``(P thrust_axis)_i T + sum_s (a_is delta_s + b_is delta_s|delta_s| + c_is delta_s^2)``;
     Newton's method on these three equations converges in a few steps from zero. Raises
     :class:`ControlError` if the Jacobian ``P B`` is singular.
     """
-    u_eff = effective_speed(u, mapping)
+    u_eff = effective_speed(u, mapping, signed=relative)
     q = u_eff * abs(u_eff)
     p0 = (P @ model.thrust_axis).tolist()
     rows = (q * (P @ model.C_all)).tolist()  # [a_s, a_r, b_s, b_r, c_s, c_r] per row
@@ -208,6 +220,50 @@ def tracking_errors(eta: np.ndarray, eta_dot: np.ndarray, eta_d: np.ndarray,
 
 
 @dataclass(frozen=True, eq=False)
+class Measurement:
+    """What a control law sees at one instant: the measured state, its kinematics and,
+    when the controller measures the current, the water-relative velocities.
+
+    Without a current measurement ``v_c`` is None and ``nu_r``, ``v_r`` are the ground
+    velocities ``nu`` and ``eta_dot``.
+    """
+
+    eta: np.ndarray       #: [x, y, z, phi, theta, psi] (m, rad)
+    nu: np.ndarray        #: [u, v, w, p, q, r] (m/s, rad/s)
+    kin: tuple[np.ndarray, np.ndarray, np.ndarray]  #: (J, J^-1, J_dot) at (eta, nu)
+    eta_dot: np.ndarray   #: J nu (m/s, rad/s)
+    v_c: np.ndarray | None = None  #: earth-frame current (m/s), None when not measured
+    nu_r: np.ndarray | None = None  #: nu - [R^T v_c, 0]
+    v_r: np.ndarray | None = None   #: J nu_r = eta_dot - [v_c, 0]
+
+    @classmethod
+    def of(cls, eta: np.ndarray, nu: np.ndarray, v_c: np.ndarray | None = None) -> "Measurement":
+        """The measurement of (eta, nu), with the earth-frame current v_c if it is known."""
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        kin = jacobians(eta, nu)  # raises at the Euler-angle limit
+        eta_dot = kin[0] @ nu
+        if v_c is None:
+            return cls(eta=eta, nu=nu, kin=kin, eta_dot=eta_dot, nu_r=nu, v_r=eta_dot)
+        v_c = np.asarray(v_c, dtype=float)
+        nu_r = nu.copy()
+        nu_r[:3] -= kin[1][:3, :3] @ v_c  # R^T v_c: the current in the body frame
+        v_r = eta_dot.copy()
+        v_r[:3] -= v_c
+        return cls(eta=eta, nu=nu, kin=kin, eta_dot=eta_dot, v_c=v_c, nu_r=nu_r, v_r=v_r)
+
+    @property
+    def surge_speed(self) -> float:
+        """The surge speed the surfaces act with as far as the controller knows: u_r with a
+        current measurement, else the ground speed u."""
+        return float(self.nu_r[0])
+
+    def actuated_current(self) -> np.ndarray:
+        """The current's part of the actuated earth-frame velocity [x_dot, theta_dot, psi_dot]."""
+        return np.zeros(3) if self.v_c is None else np.array([self.v_c[0], 0.0, 0.0])
+
+
+@dataclass(frozen=True, eq=False)
 class TrackingController(ABC):
     """Interface of the three control laws.
 
@@ -216,6 +272,10 @@ class TrackingController(ABC):
     mapping and the actuator limits. Controller state (the PID integral) is passed in
     and returned, never kept: ``command`` evaluates the law at one instant and
     ``advance`` integrates the state over one step with the error of that instant.
+
+    With a current measurement (``v_c`` given to :meth:`command`), the model terms use
+    the water-relative velocity nu_r (eq. 32-33) and the force-to-command mapping the
+    water-relative surge speed u_r, with its sign (see :func:`effective_speed`).
     """
 
     model: VehicleModel
@@ -231,42 +291,64 @@ class TrackingController(ABC):
         return state
 
     @abstractmethod
-    def law(self, eta: np.ndarray, nu: np.ndarray, kin: tuple[np.ndarray, np.ndarray, np.ndarray],
-            eta_dot: np.ndarray, e: np.ndarray, e_dot: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
+    def law(self, m: Measurement, e: np.ndarray, e_dot: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
             eta_d_ddot: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return (P, target) of the condition P tau = target on the body force;
-        ``kin`` = (J, J^-1, J_dot) at the measured state."""
+        """Return (P, target) of the condition P tau = target on the body force."""
 
     def command(self, eta: np.ndarray, nu: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
-                eta_d_ddot: np.ndarray, state: np.ndarray | None = None) -> ControlOutput:
+                eta_d_ddot: np.ndarray, state: np.ndarray | None = None,
+                v_c: np.ndarray | None = None) -> ControlOutput:
         """Evaluate the law at measured (eta, nu) and reference (eta_d, eta_d_dot, eta_d_ddot)
-        of the actuated states [x, theta, psi]."""
-        eta = np.asarray(eta, dtype=float)
-        nu = np.asarray(nu, dtype=float)
-        kin = jacobians(eta, nu)  # raises at the Euler-angle limit
-        eta_dot = kin[0] @ nu
-        e, e_dot = tracking_errors(eta, eta_dot, eta_d, eta_d_dot)
-        P, target = self.law(eta, nu, kin, eta_dot, e, e_dot, np.asarray(eta_d, dtype=float),
+        of the actuated states [x, theta, psi]; ``v_c`` is the measured earth-frame current
+        (None: the controller does not know it, the paper's case)."""
+        m = Measurement.of(eta, nu, v_c)
+        e, e_dot = tracking_errors(m.eta, m.eta_dot, eta_d, eta_d_dot)
+        P, target = self.law(m, e, e_dot, np.asarray(eta_d, dtype=float),
                              np.asarray(eta_d_dot, dtype=float), np.asarray(eta_d_ddot, dtype=float),
                              self.initial_state() if state is None else state)
-        f_raw, f, saturated = force_to_command(self.model, P, target, nu[0], self.mapping)
+        f_raw, f, saturated = force_to_command(self.model, P, target, m.surge_speed, self.mapping,
+                                               relative=m.v_c is not None)
         return ControlOutput(f=f, f_raw=f_raw, saturated=saturated, target=target, e=e, e_dot=e_dot)
 
 
-def _coupling(terms, form: str, vel_a: np.ndarray, eta_dot: np.ndarray) -> np.ndarray:
+def _coupling(terms, form: str, vel_a: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     """The (C_eta + D_eta) term of the actuated rows, multiplying the velocity vel_a.
 
     ``"paper"``: the actuated block only (eq. 11), (C + D)^a vel_a. ``"rows"``: the full
     actuated rows times the velocity whose actuated part is vel_a and whose non-actuated
-    part (y_dot, z_dot, phi_dot) is the measured one. In the earth frame the coupling of
-    the yaw row with x_dot and with y_dot nearly cancel when the vehicle is turned; the
-    block keeps one and drops the other.
+    part (y_dot, z_dot, phi_dot) is that of the measured ``velocity``. In the earth frame
+    the coupling of the yaw row with x_dot and with y_dot nearly cancel when the vehicle
+    is turned; the block keeps one and drops the other.
     """
     if form == "paper":
         return (terms.C_eta[_IX] + terms.D_eta[_IX]) @ vel_a
-    w = eta_dot.copy()
+    w = velocity.copy()
     w[_A] = vel_a
     return (terms.C_eta[_A] + terms.D_eta[_A]) @ w
+
+
+def _model_terms(model: VehicleModel, m: Measurement):
+    """The earth-frame terms of eq. 7 at the measured state: at nu without a current
+    measurement, at the water-relative nu_r with one (eq. 33: C_eta and D_eta act on the
+    relative velocity v_r = eta_dot - v_c; J_dot depends on the angular rates only)."""
+    return earth_frame_terms(model, m.eta, m.nu_r, m.kin)
+
+
+def _full_inverse_terms(model: VehicleModel, m: Measurement) -> np.ndarray:
+    """n(eta, nu) with M nu_dot = tau - n: the plant's own equation of motion (eq. 1, 32-33).
+
+    Without a current measurement C(nu) nu + D(nu) nu + g(eta); with one
+    C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta) - M_A nu_c_dot, with
+    nu_c_dot = [-omega x nu_c, 0] for a current constant in the earth frame.
+    """
+    nu = m.nu
+    if m.v_c is None:
+        return model.coriolis_matrix(nu) @ nu + model.damping_force(nu) + model.restoring_force(m.eta)
+    nu_r = m.nu_r
+    nu_c = nu[:3] - nu_r[:3]
+    nu_c_dot = np.concatenate((-np.cross(nu[3:], nu_c), np.zeros(3)))
+    return (m2c(model.M_RB, nu) @ nu + m2c(model.M_A_C, nu_r) @ nu_r + model.damping_force(nu_r)
+            + model.restoring_force(m.eta) - model.M_A @ nu_c_dot)
 
 
 def _actuated_rows_JinvT(J_inv: np.ndarray) -> np.ndarray:
@@ -334,23 +416,26 @@ class MBC(TrackingController):
             raise ParameterError(f"MBC damping_velocity = {self.damping_velocity!r}: "
                                  "must be 'measured' or 'desired'")
 
-    def law(self, eta, nu, kin, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
-        m = self.model
+    def law(self, m, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
+        model = self.model
         d = np.asarray(self.gains.K_D) * e_dot  # the derivative and proportional feedback
         p = np.asarray(self.gains.K_P) * e
         if self.form == "full":
-            Jm, _, Jd = kin
-            JMinv = Jm @ m.M_inv
-            n = m.coriolis_matrix(nu) @ nu + m.damping_force(nu) + m.restoring_force(eta)
+            Jm, _, Jd = m.kin
+            JMinv = Jm @ model.M_inv
             P, G = JMinv[_A], np.eye(3)
-            base = eta_d_ddot - (Jd @ nu)[_A] + (JMinv @ n)[_A]
+            base = eta_d_ddot - (Jd @ m.nu)[_A] + (JMinv @ _full_inverse_terms(model, m))[_A]
         else:
-            terms = earth_frame_terms(m, eta, nu, kin)
-            vel = eta_dot[_A] if self.damping_velocity == "measured" else eta_d_dot
+            terms = _model_terms(model, m)
+            if self.damping_velocity == "measured":
+                vel = m.v_r[_A]
+            else:
+                vel = eta_d_dot if m.v_c is None else eta_d_dot - m.actuated_current()
             P, G = terms.J_inv.T[_A], terms.M_eta[_IX]
-            base = G @ eta_d_ddot + _coupling(terms, self.form, vel, eta_dot) + terms.g_eta[_A]
+            base = G @ eta_d_ddot + _coupling(terms, self.form, vel, m.v_r) + terms.g_eta[_A]
         if self.bandwidth_scaling:
-            alpha = _bandwidth_scale(m, P, G, base + G @ (d + p), d, p, nu[0], self.mapping)
+            alpha = _bandwidth_scale(model, P, G, base + G @ (d + p), d, p, m.surge_speed, self.mapping,
+                                     relative=m.v_c is not None)
             d, p = alpha * d, alpha * alpha * p
         return P, base + G @ (d + p)
 
@@ -360,7 +445,8 @@ _AUTHORITY_MARGIN = 1e-9
 
 
 def _bandwidth_scale(model: VehicleModel, P: np.ndarray, G: np.ndarray, target: np.ndarray,
-                     d: np.ndarray, p: np.ndarray, u: float, mapping: CommandMapping) -> np.ndarray:
+                     d: np.ndarray, p: np.ndarray, u: float, mapping: CommandMapping, *,
+                     relative: bool = False) -> np.ndarray:
     """Per axis, the largest alpha in [0, 1] that keeps the demand within the authority of
     the axis' own actuator (see :class:`MBC`, ``bandwidth_scaling``).
 
@@ -369,7 +455,7 @@ def _bandwidth_scale(model: VehicleModel, P: np.ndarray, G: np.ndarray, target: 
     actuator i either way, at the mapping's floored speed. Where the rest of the demand
     alone is beyond the authority, scaling cannot help and alpha_i stays 1.
     """
-    u_eff = effective_speed(u, mapping)
+    u_eff = effective_speed(u, mapping, signed=relative)
     lim = limits(model.params.actuators)
     alpha = np.ones(3)
     for i in range(3):
@@ -428,10 +514,10 @@ class PID(TrackingController):
     def advance(self, state: np.ndarray, output: ControlOutput, h: float) -> np.ndarray:
         return state + h * output.e
 
-    def law(self, eta, nu, kin, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
+    def law(self, m, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
         g = self.gains
         target = np.asarray(g.K_P) * e + np.asarray(g.K_D) * e_dot + np.asarray(g.K_I) * state
-        return _actuated_rows_JinvT(kin[1]), target
+        return _actuated_rows_JinvT(m.kin[1]), target
 
 
 @dataclass(frozen=True)
@@ -473,13 +559,15 @@ class SMC(TrackingController):
         if self.form not in ("paper", "rows"):
             raise ParameterError(f"SMC form = {self.form!r}: must be 'paper' or 'rows'")
 
-    def law(self, eta, nu, kin, eta_dot, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
+    def law(self, m, e, e_dot, eta_d, eta_d_dot, eta_d_ddot, state):
         g = self.gains
         s = e_dot + g.lam * e
         r_dot = eta_d_dot + g.lam * e
         r_ddot = eta_d_ddot + g.lam * e_dot
-        terms = earth_frame_terms(self.model, eta, nu, kin)
-        target = (terms.M_eta[_IX] @ r_ddot + _coupling(terms, self.form, r_dot, eta_dot)
+        terms = _model_terms(self.model, m)
+        if m.v_c is not None:
+            r_dot = r_dot - m.actuated_current()  # the reference velocity relative to the water
+        target = (terms.M_eta[_IX] @ r_ddot + _coupling(terms, self.form, r_dot, m.v_r)
                   + np.asarray(g.K_s) * s + np.asarray(g.K) * np.clip(s / g.phi, -1.0, 1.0))
         return terms.J_inv.T[_A], target
 

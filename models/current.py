@@ -12,8 +12,10 @@ communication step h:
     x[n+1] = phi x[n] + sigma sqrt(1 - phi^2) xi[n],  phi = exp(-h / T),  xi ~ N(0, 1),
 
 so that ``sigma`` is the stationary standard deviation. The speed V_c + dV is clipped
-at 0. The time derivative of the current is neglected in the plant (the paper does
-the same, eq. 33).
+at 0. Optionally the speed ramps in from 0 over ``ramp_time`` (raised cosine). The
+time derivative of the current in the earth frame is neglected in the plant (the paper
+does the same, eq. 33); keep the ramp slow (tens of seconds) so that the neglected
+force M_A dv_c/dt stays small.
 
 Disturbances: white forces and moments in the body frame, drawn once per communication
 step, each component independently uniform on [-A_F, A_F] (forces, N) or [-A_M, A_M]
@@ -60,15 +62,16 @@ class CurrentParameters:
     force_amplitude: float = 0.0   #: bound of each white disturbance force (N)
     moment_amplitude: float = 0.0  #: bound of each white disturbance moment (N m)
     seed: int = 0                #: seed of the random generator (-)
+    ramp_time: float = 0.0       #: the current speed ramps in over this time, raised cosine (s); 0: at once
 
     def __post_init__(self) -> None:
         for name in ("V_c", "alpha", "beta", "sigma_V", "sigma_alpha", "sigma_beta",
-                     "time_constant", "force_amplitude", "moment_amplitude"):
+                     "time_constant", "force_amplitude", "moment_amplitude", "ramp_time"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ParameterError(f"current.{name} = {value!r}: must be a finite number")
         for name in ("V_c", "sigma_V", "sigma_alpha", "sigma_beta", "force_amplitude",
-                     "moment_amplitude"):
+                     "moment_amplitude", "ramp_time"):
             if getattr(self, name) < 0:
                 raise ParameterError(f"current.{name} = {getattr(self, name)!r}: must not be negative")
         if not self.time_constant > 0:
@@ -106,9 +109,21 @@ def draw(rng: np.random.Generator) -> np.ndarray:
                            rng.standard_normal(N_GAUSS_MARKOV)))
 
 
-def environment(p: CurrentParameters, deviation: np.ndarray, draws: np.ndarray) -> EnvironmentSample:
-    """Current (with its Gauss-Markov deviations) and disturbance of one step."""
+def ramp_factor(t: float, ramp_time: float) -> float:
+    """The share of the current speed present at time t: 0.5 (1 - cos(pi t / T)) during
+    the ramp-in time T, 1 after it (and always 1 when T = 0) (-)."""
+    if t >= ramp_time:
+        return 1.0
+    return 0.5 * (1.0 - math.cos(math.pi * max(t, 0.0) / ramp_time))
+
+
+def environment(p: CurrentParameters, deviation: np.ndarray, draws: np.ndarray,
+                t: float | None = None) -> EnvironmentSample:
+    """Current (with its Gauss-Markov deviations) and disturbance of one step starting at
+    time t (the ramp-in of the speed applies when t is given)."""
     V = max(p.V_c + deviation[0], 0.0)
+    if t is not None and t < p.ramp_time:
+        V *= ramp_factor(t, p.ramp_time)
     v_c_e = current_velocity(V, p.alpha + deviation[1], p.beta + deviation[2])
     tau_d = np.concatenate((p.force_amplitude * draws[:3], p.moment_amplitude * draws[3:6]))
     return EnvironmentSample(v_c_e=v_c_e, tau_d=tau_d)

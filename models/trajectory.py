@@ -1,4 +1,4 @@
-"""Reference trajectories of the actuated states and line-of-sight guidance (SPEC §5).
+"""Reference trajectories of the actuated states (SPEC §5).
 
 The paper (Santhakumar & Asokan, §4 and Fig. 4, 6, 8) controls only the actuated
 earth-frame states x, theta and psi. A trajectory here is therefore
@@ -17,8 +17,7 @@ Everything is closed-form: no numerical integration, no finite differences. At t
 ends of a bump or step the second x-derivative of the path jumps (so theta_ddot and
 psi_ddot jump); that is the trajectory as specified, it is not smoothed.
 
-Optional line-of-sight guidance (:class:`LOSGuidance`, off by default) adds
-quasi-static cross-track corrections to theta_d and psi_d (:func:`guided_reference`).
+Line-of-sight guidance on the cross-track errors is in :mod:`models.guidance`.
 
 The formulas and the parameter values of the shipped trajectories (``fig4``,
 ``complex``, ``depth``) are documented in ``docs/trajectories.md``.
@@ -36,7 +35,6 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from .errors import ParameterError
-from .kinematics import ssa
 
 __all__ = [
     "SHAPE_KINDS",
@@ -44,12 +42,10 @@ __all__ = [
     "Shape",
     "Trajectory",
     "ActuatedReference",
-    "LOSGuidance",
     "path_axis",
     "path_axis_array",
     "reference",
     "reference_arrays",
-    "guided_reference",
     "fig4_trajectory",
     "complex_trajectory",
     "depth_trajectory",
@@ -61,12 +57,6 @@ __all__ = [
 SHAPE_KINDS = ("bump", "step")
 
 _TWO_PI = 2.0 * math.pi
-#: Number of components of the 6-DOF pose eta = [x, y, z, phi, theta, psi].
-_ETA_SIZE = 6
-#: Default limit of a line-of-sight correction angle (rad): pi/12 rad = 15 deg.
-LOS_MAX_CORRECTION_DEFAULT = math.pi / 12.0
-#: Default look-ahead distance of the line-of-sight guidance (m).
-LOS_LOOKAHEAD_DEFAULT = 10.0
 
 
 def _finite(owner: str, name: str, value: object) -> float:
@@ -452,79 +442,6 @@ def reference_arrays(traj: Trajectory, t: np.ndarray) -> dict[str, np.ndarray]:
     out["eta_d_ddot"] = np.column_stack((out["x_ddot"], out["theta_ddot"], out["psi_ddot"]))
     out["path"] = np.column_stack((out["x"], out["y"], out["z"]))
     return out
-
-
-# --------------------------------------------------------------------------- guidance
-
-
-@dataclass(frozen=True)
-class LOSGuidance:
-    """Optional line-of-sight cross-track correction of theta_d and psi_d (SPEC §5).
-
-    Off by default: the paper feeds back no y or z error at all.
-    """
-
-    enabled: bool = False
-    lookahead: float = LOS_LOOKAHEAD_DEFAULT            #: look-ahead distance Delta (m), > 0
-    max_correction: float = LOS_MAX_CORRECTION_DEFAULT  #: limit of each correction (rad), in (0, pi/2)
-
-    def __post_init__(self) -> None:
-        owner = "LOSGuidance"
-        if not isinstance(self.enabled, (bool, np.bool_)):
-            raise ParameterError(f"{owner}.enabled must be a bool, got {self.enabled!r}")
-        lookahead = _finite(owner, "lookahead", self.lookahead)
-        max_correction = _finite(owner, "max_correction", self.max_correction)
-        if lookahead <= 0.0:
-            raise ParameterError(f"{owner}.lookahead must be > 0 m, got {self.lookahead!r}")
-        if not 0.0 < max_correction < 0.5 * math.pi:
-            raise ParameterError(
-                f"{owner}.max_correction must be in (0, pi/2) rad, got {self.max_correction!r}")
-        object.__setattr__(self, "enabled", bool(self.enabled))
-        object.__setattr__(self, "lookahead", lookahead)
-        object.__setattr__(self, "max_correction", max_correction)
-
-    def corrections(self, traj: Trajectory, eta: Sequence[float]) -> tuple[float, float]:
-        """(theta correction, psi correction) in rad for the vehicle pose eta.
-
-        Errors at the vehicle's own x = eta[0]: e_y = y - y_d(x), e_z = z - z_d(x);
-        with the path angles there (theta_p = atan(-z_d'), psi_p = atan(y_d')):
-        d_psi = -atan(e_y cos(psi_p)/Delta), d_theta = +atan(e_z cos(theta_p)/Delta),
-        each clipped to +/- max_correction. Vehicle to starboard -> turn to port;
-        vehicle below the path (z larger) -> nose up.
-        """
-        if len(eta) != _ETA_SIZE:
-            raise ParameterError(f"guided_reference: eta must have {_ETA_SIZE} components, "
-                                 f"got {len(eta)}")
-        xv, yv, zv = float(eta[0]), float(eta[1]), float(eta[2])
-        if not (math.isfinite(xv) and math.isfinite(yv) and math.isfinite(zv)):
-            raise ParameterError(f"guided_reference: eta[0:3] must be finite, got {(xv, yv, zv)!r}")
-        y, y1, _, _ = path_axis(traj.lateral, xv)
-        z, z1, _, _ = path_axis(traj.vertical, xv)
-        e_y = yv - y
-        e_z = zv - z
-        # cos(atan(g)) = 1/sqrt(1 + g^2)
-        d_psi = -math.atan(e_y / math.sqrt(1.0 + y1 * y1) / self.lookahead)
-        d_theta = math.atan(e_z / math.sqrt(1.0 + z1 * z1) / self.lookahead)
-        lim = self.max_correction
-        return min(max(d_theta, -lim), lim), min(max(d_psi, -lim), lim)
-
-
-def guided_reference(traj: Trajectory, t: float, eta: Sequence[float],
-                     guidance: LOSGuidance) -> ActuatedReference:
-    """The reference of :func:`reference`, with LOS corrections if enabled (SPEC §5).
-
-    Disabled: returns ``reference(traj, t)`` unchanged. Enabled: theta_d and psi_d get
-    the corrections of :meth:`LOSGuidance.corrections` (wrapped with ``ssa``). The
-    corrections are quasi-static: eta_d_dot, eta_d_ddot and path stay those of the path.
-    """
-    ref = reference(traj, t)
-    if not guidance.enabled:
-        return ref
-    d_theta, d_psi = guidance.corrections(traj, eta)
-    x_d, theta_d, psi_d = ref.eta_d
-    return ActuatedReference(
-        eta_d=(x_d, ssa(theta_d + d_theta), ssa(psi_d + d_psi)),
-        eta_d_dot=ref.eta_d_dot, eta_d_ddot=ref.eta_d_ddot, path=ref.path)
 
 
 # --------------------------------------------------------------------------- the paper's paths

@@ -54,7 +54,7 @@ def fig4_runs(model):
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
-    """The six FMUs built once per test session into a temp folder."""
+    """The FMUs built once per test session into a temp folder."""
     from orchestrator.engine.build import build_all
     out = tmp_path_factory.mktemp("fmus")
     build_all(out)

@@ -15,7 +15,7 @@ STEPS = 20000  # fig4: 200 s at 0.01 s
 
 def _max_difference(a, b):
     names = [n for n in a.names if n in b.index]
-    assert len(names) == len(a.names) == 49
+    assert len(names) == len(a.names) == len(b.names)
     return max(float(np.max(np.abs(a[n] - b[n]))) for n in names)
 
 
@@ -70,11 +70,14 @@ def test_connections_follow_the_naming_rule(fmu_dir):
     with CoSimulation(standard_system("mbc"), fmu_dir) as sim:
         cons = {(c.source, c.source_variable, c.target) for c in sim.system.connections}
     assert ("vehicle", "eta.theta", "controller") in cons
-    assert ("vehicle", "eta.y", "reference") in cons
+    assert ("vehicle", "eta.y", "guidance") in cons
     assert ("controller", "cmd.rudder", "vehicle") in cons
     assert ("current", "disturbance.N", "vehicle") in cons
-    assert ("reference", "ref_ddot.psi", "controller") in cons
-    assert len(cons) == 12 + 6 + 21  # every input of vehicle, reference and controller is fed
+    assert ("current", "current.v", "controller") in cons
+    assert ("reference", "path_ref_ddot.psi", "guidance") in cons
+    assert ("guidance", "ref_ddot.psi", "controller") in cons
+    # every input is fed: vehicle 12, guidance 6 + 9 + 3, controller 6 + 6 + 9 + 3
+    assert len(cons) == 12 + 18 + 24
 
 
 def test_a_bad_parameter_stops_the_run_at_initialisation_naming_the_fmu(fmu_dir):

@@ -1,4 +1,4 @@
-"""The six FMUs, built with PythonFMU into a temp folder and driven through fmpy (SPEC 2).
+"""The FMUs, built with PythonFMU into a temp folder and driven through fmpy (SPEC 2).
 
 Integration tier: real FMUs, fmpy's FMU2Slave, model-description validation on.
 Each FMU is compared with the same ``models`` calls made in-process.
@@ -18,7 +18,7 @@ from models import current, plant
 from models.control import MBC, PID, SMC, CommandMapping
 from models.current import CurrentParameters
 from models.dynamics import VehicleModel
-from models.trajectory import LOSGuidance, get_trajectory, guided_reference
+from models.trajectory import get_trajectory, reference
 from orchestrator.engine.build import FMUS, build_all, built_hash, bundle_names, source_hash, validate
 from orchestrator.engine.master import Instance, _extract
 from orchestrator.engine.system import Component
@@ -78,11 +78,12 @@ CMD = ["cmd.thrust", "cmd.stern", "cmd.rudder"]
 ENV = [f"current.{c}" for c in "uvw"] + [f"disturbance.{c}" for c in "XYZKMN"]
 REF = ([f"ref.{c}" for c in ("x", "theta", "psi")] + [f"ref_dot.{c}" for c in ("x", "theta", "psi")]
        + [f"ref_ddot.{c}" for c in ("x", "theta", "psi")])
+PATH_REF = ["path_" + name for name in REF]
 
 
 # --------------------------------------------------------------------------- build and describe
 
-def test_all_six_build_and_validate_without_problems(fmu_dir):
+def test_all_fmus_build_and_validate_without_problems(fmu_dir):
     for spec in FMUS:
         fmu = fmu_dir / f"{spec.name}.fmu"
         assert validate(fmu) == [], spec.name
@@ -100,7 +101,7 @@ def test_build_is_cached_by_source_hash(fmu_dir):
 
 
 def test_every_variable_has_a_description_and_every_physical_real_a_unit(fmu_dir):
-    dimensionless = {"model.added_mass_scale", "model.damping_scale", "model.control_scale", "phi",
+    dimensionless = {"model.added_mass_scale", "model.damping_scale", "model.control_scale", "phi", "filter.zeta",
                      "saturation.thrust", "saturation.stern", "saturation.rudder"}
     for spec in FMUS:
         md = read_model_description(str(fmu_dir / f"{spec.name}.fmu"))
@@ -174,20 +175,68 @@ def test_current_equals_the_current_model_and_is_seeded(drive):
     assert differs
 
 
-def test_reference_equals_the_trajectory_model_with_guidance(drive, rng):
-    d = drive("Reference", parameters={"guidance.enabled": True, "guidance.lookahead": 8.0})
-    traj, guidance = get_trajectory("fig4"), LOSGuidance(enabled=True, lookahead=8.0)
-    eta = np.array([0.0, 0.4, -0.2, 0, 0, 0])
-    d.init(dict(zip(ETA, eta)))
-    r = guided_reference(traj, 0.0, eta, guidance)
-    np.testing.assert_allclose(d.get(REF), np.concatenate((r.eta_d, r.eta_d_dot, r.eta_d_ddot)), atol=1e-12)
+def test_reference_equals_the_trajectory_model(drive):
+    d = drive("Reference")
+    traj = get_trajectory("fig4")
+    d.init()
+    r = reference(traj, 0.0)
+    np.testing.assert_array_equal(d.get(PATH_REF), np.concatenate((r.eta_d, r.eta_d_dot, r.eta_d_ddot)))
     for n in range(0, 12000, 37):
-        eta = np.array([1.5 * n * H, *rng.normal(size=2), 0, 0, 0])
-        d.set(dict(zip(ETA, eta)))
         d.s.doStep(n * H, H)
-        r = guided_reference(traj, (n + 1) * H, eta, guidance)
+        r = reference(traj, (n + 1) * H)
         expected = np.concatenate((r.eta_d, r.eta_d_dot, r.eta_d_ddot, r.path))
-        np.testing.assert_allclose(d.get(REF + ["path.x", "path.y", "path.z"]), expected, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(d.get(PATH_REF + ["path.x", "path.y", "path.z"]), expected)
+
+
+@pytest.mark.parametrize("params", [
+    {},
+    {"lateral.law": "los", "vertical.law": "los", "lateral.lookahead": 8.0},
+    {"lateral.law": "ilos", "vertical.law": "ilos", "lateral.sigma": 0.9},
+    {"lateral.law": "alos", "vertical.law": "alos", "vertical.gamma": 0.002},
+])
+def test_guidance_equals_the_guidance_law_bit_for_bit(drive, rng, params):
+    from fmus.auv_guidance import Guidance as GuidanceSlave
+    from models.guidance import PathReference
+    d = drive("Guidance", parameters=params)
+    slave = GuidanceSlave(instance_name="g")
+    for name, value in params.items():
+        vr = slave._by_name[name]
+        if slave._decl[vr].type == "Real":
+            slave._real[vr] = value
+        else:
+            slave._other[vr] = value
+    slave.configure(slave.parameters())
+    law, traj = slave.law, get_trajectory("fig4")
+
+    def inputs(t, eta):
+        r = reference(traj, t)
+        values = {**dict(zip(ETA, eta)), **dict(zip(PATH_REF, np.concatenate((r.eta_d, r.eta_d_dot, r.eta_d_ddot)))),
+                  "path.x": r.path[0], "path.y": r.path[1], "path.z": r.path[2]}
+        return values, PathReference(point=r.path, eta_d=r.eta_d, eta_d_dot=r.eta_d_dot, eta_d_ddot=r.eta_d_ddot)
+
+    eta = np.array([0.0, 0.8, -0.5, 0.0, 0.05, -0.1])
+    values, path = inputs(0.0, eta)
+    d.init(values)
+    state = law.initial_state(path, eta)
+    out = law.evaluate(state, path, eta)
+    outputs = [f"{p}.{c}" for p in ("ref", "ref_dot", "ref_ddot") for c in ("x", "theta", "psi")]
+    outputs += ["track.along", "track.cross", "track.vertical", "los.theta", "los.psi"]
+
+    def expected(o):
+        return np.concatenate((o.eta_d, o.eta_d_dot, o.eta_d_ddot, o.errors, o.corrections))
+
+    np.testing.assert_array_equal(d.get(outputs), expected(out))
+    for n in range(3000):
+        eta = np.array([1.5 * (n + 1) * H, 0.8 + 0.3 * math.sin(0.01 * n), -0.5 + 0.1 * rng.normal(), 0.0,
+                        0.05, -0.1])
+        values, path = inputs((n + 1) * H, eta)
+        d.set(values)
+        d.s.doStep(n * H, H)
+        state = law.advance(state, out, H)
+        out = law.evaluate(state, path, eta)
+        if n % 97 == 0:
+            np.testing.assert_array_equal(d.get(outputs), expected(out))
+    np.testing.assert_array_equal(d.get(outputs), expected(out))
 
 
 @pytest.mark.parametrize("law, fmu, params", [
@@ -280,6 +329,9 @@ def test_state_restore_and_repeat_is_bit_identical(drive, fmu, params, inputs, s
     ("OceanCurrent", {"V_c": -1.0}, "current.V_c = -1.0"),
     ("OceanCurrent", {"seed": -4}, "current.seed = -4"),
     ("Reference", {"trajectory": "circle"}, "unknown trajectory 'circle'"),
+    ("Guidance", {"lateral.law": "pure"}, "guidance.lateral.law = 'pure'"),
+    ("Guidance", {"vertical.lookahead": -2.0}, "guidance.vertical.lookahead = -2.0"),
+    ("Guidance", {"filter.rate_max": 0.0}, "guidance.filter.rate_max = 0.0"),
     ("PID", {"K_P.psi": 0.0}, "PID K_P[psi] = 0.0"),
     ("SMC", {"phi": 0.0}, "SMC phi = 0.0"),
     ("SMC", {"mapping.speed_floor": -1.0}, "mapping.speed_floor = -1.0"),
@@ -341,7 +393,7 @@ def test_fmus_run_in_a_fresh_process_from_their_bundled_models(fmu_dir, tmp_path
             pass
         from fmpy import simulate_fmu
         results = {{}}
-        for name in ("Vehicle", "OceanCurrent", "Reference", "MBC", "PID", "SMC"):
+        for name in {[spec.name for spec in FMUS]!r}:
             res = simulate_fmu(r"{fmu_dir}/" + name + ".fmu", stop_time=0.5, step_size=0.01,
                                validate=True)
             results[name] = float(res[res.dtype.names[1]][-1])

@@ -43,7 +43,8 @@ def jacobi_fig4(fmu_dir):
 
 
 def _outputs(folder: Path) -> dict[str, list]:
-    fmus = {"vehicle": "Vehicle", "current": "OceanCurrent", "reference": "Reference", "controller": "MBC"}
+    fmus = {"vehicle": "Vehicle", "current": "OceanCurrent", "reference": "Reference", "guidance": "Guidance",
+            "controller": "MBC"}
     out = {}
     for name, fmu in fmus.items():
         _, variables = read_variables(folder / f"{fmu}.fmu")
@@ -52,7 +53,7 @@ def _outputs(folder: Path) -> dict[str, list]:
 
 
 def _assert_equal_to_ours(recorded: dict[str, np.ndarray], ours, first_row: int) -> None:
-    assert len(recorded) == 48  # every output of the four components
+    assert len(recorded) == len(ours.names) - 1  # every output of every component (all but time)
     worst = max(float(np.max(np.abs(values - ours[name][first_row:first_row + len(values)])))
                 for name, values in recorded.items())
     assert worst <= TOLERANCE
@@ -100,11 +101,11 @@ def test_libcosim_opens_the_osp_configuration(fmu_dir, tmp_path, jacobi_fig4):
     from libcosimpy.CosimObserver import CosimObserver
     log_output_level(CosimLogLevel.ERROR)
     write_osp(load_scenario("fig4").system(), fmu_dir, tmp_path)
-    for fmu in ("Vehicle", "OceanCurrent", "Reference", "MBC"):
+    for fmu in ("Vehicle", "OceanCurrent", "Reference", "Guidance", "MBC"):
         groups = ET.parse(tmp_path / f"{fmu}_OspModelDescription.xml").getroot()
         assert groups.find("{https://open-simulation-platform.com/OspModelDescription/1.0.0}UnitDefinitions") is not None
     execution = CosimExecution.from_osp_config_file(str(tmp_path))
-    assert execution.num_slaves() == 4
+    assert execution.num_slaves() == 5
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     index = {s.name.decode(): s.index for s in execution.slave_infos()}
@@ -143,7 +144,7 @@ def test_swapping_the_controller_is_one_components_source(fmu_dir, tmp_path):
     (mbc, mroot), (smc, sroot) = ssd("mbc"), ssd("smc")
     assert mbc["controller"].get("source") == "resources/MBC.fmu"
     assert smc["controller"].get("source") == "resources/SMC.fmu"
-    for name in ("vehicle", "current", "reference"):
+    for name in ("vehicle", "current", "reference", "guidance"):
         assert ET.tostring(mbc[name]) == ET.tostring(smc[name])
     connections = [ET.tostring(e) for e in mroot.iter(f"{{{SSD}}}Connection")]
     assert connections == [ET.tostring(e) for e in sroot.iter(f"{{{SSD}}}Connection")]
@@ -151,8 +152,9 @@ def test_swapping_the_controller_is_one_components_source(fmu_dir, tmp_path):
 
 def test_our_master_runs_an_ssp_file(fig4_ssp, tmp_path):
     system, fmu_dir, stop = read_ssp(fig4_ssp, tmp_path)
-    assert stop == 200.0 and [c.fmu for c in system.components] == ["Vehicle", "OceanCurrent", "Reference", "MBC"]
-    assert len(system.connections) == 39
+    assert stop == 200.0 and [c.fmu for c in system.components] == ["Vehicle", "OceanCurrent", "Reference",
+                                                                     "Guidance", "MBC"]
+    assert len(system.connections) == 54
 
 
 def _rewrite(ssp: Path, target: Path, edit) -> Path:
@@ -170,7 +172,7 @@ def _rewrite(ssp: Path, target: Path, edit) -> Path:
      "component 'controller': FMU 'resources/MBC.fmu' is missing from the archive"),
     (lambda name, data: data.replace(b'endConnector="eta.theta"', b'endConnector="eta.tilt"', 1)
      if name.endswith(".ssd") else data,
-     "reference.eta.tilt is not an input"),
+     "guidance.eta.tilt is not an input"),
     (lambda name, data: data.replace(b'startConnector="eta.theta" endElement="controller" endConnector="eta.theta"',
                                      b'startConnector="eta.theta" endElement="controller" endConnector="eta.x"', 1)
      if name.endswith(".ssd") else data,

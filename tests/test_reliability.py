@@ -21,7 +21,8 @@ from orchestrator.engine.runner import inprocess_setup
 from orchestrator.inputs.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario, scenario_names
 from orchestrator.engine.system import Component
 
-SECTIONS = ["scenario", "initial", "current", "guidance", "vehicle_parameters", "controller_parameters", "junk"]
+SECTIONS = ["scenario", "initial", "current", "guidance", "evaluation", "vehicle_parameters",
+            "controller_parameters", "junk"]
 KEYS = ["name", "duration", "controller", "trajectory", "seed", "vehicle", "x", "psi_deg", "V_c", "alpha_deg",
         "enabled", "lookahead", "K_P.x", "mbc", "pid", "actuators.surface_max", "u", "junk"]
 VALUES = st.recursive(

@@ -1,4 +1,4 @@
-"""Tests of models.trajectory (SPEC §5): speed profile, path shapes, references, LOS guidance."""
+"""Tests of models.trajectory (SPEC §5): speed profile, path shapes, references."""
 from __future__ import annotations
 
 import math
@@ -10,12 +10,10 @@ from models.errors import ParameterError
 from models.trajectory import (
     TRAJECTORIES,
     ActuatedReference,
-    LOSGuidance,
     Shape,
     SpeedProfile,
     Trajectory,
     get_trajectory,
-    guided_reference,
     path_axis,
     reference,
     reference_arrays,
@@ -284,78 +282,6 @@ def test_reference_arrays_rejects_bad_time():
         reference_arrays(tr, np.zeros((2, 2)))
 
 
-# --------------------------------------------------------------------------- guidance
-
-
-def _pose(x, y, z, theta=0.0, psi=0.0):
-    return np.array([x, y, z, 0.0, theta, psi])
-
-
-def test_guidance_disabled_is_identity():
-    tr = get_trajectory("fig4")
-    g = LOSGuidance()
-    assert g.enabled is False
-    for t in (0.0, 50.0, 75.0, 140.0, 199.0):
-        r = reference(tr, t)
-        gr = guided_reference(tr, t, _pose(r.path[0] + 1.0, 7.0, -3.0), g)
-        for a, b in ((r.eta_d, gr.eta_d), (r.eta_d_dot, gr.eta_d_dot),
-                     (r.eta_d_ddot, gr.eta_d_ddot), (r.path, gr.path)):
-            np.testing.assert_array_equal(a, b)
-
-
-def test_guidance_to_starboard_turns_to_port():
-    tr = get_trajectory("fig4")
-    g = LOSGuidance(enabled=True)
-    t = 30.0  # x_d = 30 m, straight part of the path
-    r = reference(tr, t)
-    gr = guided_reference(tr, t, _pose(30.0, 2.0, 0.0), g)
-    d_psi = gr.eta_d[2] - r.eta_d[2]
-    assert d_psi < 0.0
-    assert d_psi == pytest.approx(-math.atan(2.0 / 10.0), rel=1e-12)
-    assert gr.eta_d[1] == r.eta_d[1]  # no vertical error -> no pitch correction
-    assert gr.eta_d[0] == r.eta_d[0]
-    # quasi-static: derivatives and path are the path's
-    np.testing.assert_array_equal(gr.eta_d_dot, r.eta_d_dot)
-    np.testing.assert_array_equal(gr.eta_d_ddot, r.eta_d_ddot)
-    np.testing.assert_array_equal(gr.path, r.path)
-    # on a sloped part of the path the error is projected: e_y cos(psi_path) at the vehicle's x
-    x_v = 80.0
-    slope = path_axis(tr.lateral, x_v)[1]
-    gr2 = guided_reference(tr, t, _pose(x_v, tr.y_d(x_v) + 2.0, 0.0), g)
-    expect = -math.atan(2.0 * math.cos(math.atan(slope)) / 10.0)
-    assert gr2.eta_d[2] - r.eta_d[2] == pytest.approx(expect, rel=1e-12)
-    # to port -> turn to starboard
-    assert guided_reference(tr, t, _pose(30.0, -2.0, 0.0), g).eta_d[2] > r.eta_d[2]
-
-
-def test_guidance_clip_and_below_path_noses_up():
-    tr = get_trajectory("fig4")
-    g = LOSGuidance(enabled=True, lookahead=5.0)
-    t = 30.0
-    r = reference(tr, t)
-    far = guided_reference(tr, t, _pose(30.0, 1000.0, -1000.0), g)
-    assert far.eta_d[2] - r.eta_d[2] == pytest.approx(-g.max_correction, abs=1e-15)
-    assert far.eta_d[1] - r.eta_d[1] == pytest.approx(-g.max_correction, abs=1e-15)
-    assert g.max_correction == pytest.approx(math.radians(15.0))
-    below = guided_reference(tr, t, _pose(30.0, 0.0, 1.0), g)  # z larger: below the path
-    assert below.eta_d[1] - r.eta_d[1] == pytest.approx(math.atan(1.0 / 5.0), rel=1e-12)
-    assert below.eta_d[1] > r.eta_d[1]
-    assert below.eta_d[2] == r.eta_d[2]
-    # on the heave bump the vertical error is projected with cos(theta_path) at the vehicle's x
-    x_v = 180.0
-    slope = path_axis(tr.vertical, x_v)[1]
-    assert abs(slope) > 0.05
-    sloped = guided_reference(tr, t, _pose(x_v, 0.0, tr.z_d(x_v) + 1.0), g)
-    expect = math.atan(1.0 * math.cos(math.atan(-slope)) / 5.0)
-    assert sloped.eta_d[1] - r.eta_d[1] == pytest.approx(expect, rel=1e-12)
-    deep = guided_reference(tr, t, _pose(30.0, 0.0, 500.0), g)
-    assert deep.eta_d[1] - r.eta_d[1] == pytest.approx(g.max_correction, abs=1e-15)
-    with pytest.raises(ParameterError, match="eta"):
-        guided_reference(tr, t, np.zeros(3), g)
-    with pytest.raises(ParameterError, match="eta"):
-        guided_reference(tr, t, _pose(np.nan, 0.0, 0.0), g)
-
-
 # --------------------------------------------------------------------------- bad parameters
 
 
@@ -370,9 +296,6 @@ def test_guidance_clip_and_below_path_noses_up():
     (lambda: SpeedProfile(U_max=float("nan")), "U_max"),
     (lambda: SpeedProfile(T_ramp=-1.0), "T_ramp"),
     (lambda: SpeedProfile(duration=float("inf")), "duration"),
-    (lambda: LOSGuidance(lookahead=0.0), "lookahead"),
-    (lambda: LOSGuidance(max_correction=math.pi / 2.0), "max_correction"),
-    (lambda: LOSGuidance(max_correction=-0.1), "max_correction"),
     (lambda: Trajectory(SpeedProfile(), ("bump",), (), "x"), "lateral"),
     (lambda: Trajectory(SpeedProfile(), (), (), ""), "name"),
 ])

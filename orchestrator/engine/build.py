@@ -1,4 +1,4 @@
-"""Build the six FMUs with PythonFMU, cached by source hash, and validate them with fmpy.
+"""Build the FMUs with PythonFMU, cached by source hash, and validate them with fmpy.
 
 Each FMU bundles its slave module, the ``fmus`` support package and the ``models``
 package in its resources, under names unique to the build (see :func:`bundle_names`),
@@ -40,6 +40,7 @@ FMUS: tuple[FmuSpec, ...] = (
     FmuSpec("Vehicle", "auv_vehicle"),
     FmuSpec("OceanCurrent", "auv_current"),
     FmuSpec("Reference", "auv_reference"),
+    FmuSpec("Guidance", "auv_guidance"),
     FmuSpec("MBC", "auv_mbc"),
     FmuSpec("PID", "auv_pid"),
     FmuSpec("SMC", "auv_smc"),

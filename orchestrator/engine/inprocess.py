@@ -4,20 +4,26 @@ Timing (the sampled-data loop that the Gauss-Seidel co-simulation reproduces exa
 at every communication point t_n = n h, with the plant state x_n,
 
 1. the environment gives the current and disturbance held over [t_n, t_n+1];
-2. the reference is evaluated at t_n (LOS guidance, if on, from the measured eta_n);
-3. the controller computes the command c_n from the measurement (eta_n, nu_n), the
-   reference at t_n and its state z_n;
-4. the plant integrates [t_n, t_n+1] with c_n held (RK4), and the controller state
-   advances with the error of t_n.
+2. the path reference is evaluated at t_n (time only);
+3. the guidance corrects it from the measured eta_n and its state g_n;
+4. the controller computes the command c_n from the measurement (eta_n, nu_n), the
+   guided reference of t_n, its state z_n and (if it measures the current) the current
+   of step 1;
+5. the plant integrates [t_n, t_n+1] with c_n held (RK4); the guidance and controller
+   states advance with the errors of t_n.
 
 So each command is computed from the measurement and the reference of the same
 instant, and acts at once: no step of delay between measurement and actuation.
-Row n of the record holds x_n, the reference, the command and the environment of t_n;
-the last row (t_N) holds the command the controller would apply next.
+Row n of the record holds x_n, the references, the command and the environment of
+t_n; the last row (t_N) holds the command the controller would apply next.
 
 The loop is written in the order of the FMU calls (values of t_0 first, as in
-Initialization Mode; then per step Vehicle, OceanCurrent, Reference, controller), so that
-the co-simulation reproduces it to the last bit, in either coupling scheme.
+Initialization Mode; then per step Vehicle, OceanCurrent, Reference, Guidance,
+controller), so that the co-simulation reproduces it to the last bit, in either
+coupling scheme. In Jacobi every component steps on the values of t_n, so each
+component on a path adds one step of delay: the command acts one step after its
+measurement, and the guided reference reaches the controller two steps after the path
+reference it corrects.
 """
 from __future__ import annotations
 
@@ -34,7 +40,8 @@ from models.current import (CurrentParameters, advance, draw, environment, initi
                             make_generator)
 from models.dynamics import VehicleModel
 from models.errors import ModelError, ParameterError
-from models.trajectory import LOSGuidance, Trajectory, guided_reference
+from models.guidance import Guidance, PathReference
+from models.trajectory import Trajectory, reference
 
 from .timeseries import Signal, TimeSeries
 
@@ -46,21 +53,31 @@ _VEL = ("u", "v", "w", "p", "q", "r")
 _CMD = ("thrust", "stern", "rudder")
 _ACT_UNITS = ("N", "rad", "rad")
 _LIN_ANG = ("m", "m", "m", "rad", "rad", "rad")
+_ACTUATED = ("x", "theta", "psi")
+_REF_UNITS = (("m", "rad", "rad"), ("m/s", "rad/s", "rad/s"), ("m/s2", "rad/s2", "rad/s2"))
 
-#: Recorded signals, named as the FMU variables that carry them (SPEC 2).
+
+def _actuated(prefix: str) -> tuple[Signal, ...]:
+    return tuple(Signal(f"{prefix}{suffix}.{d}", u) for suffix, units in zip(("", "_dot", "_ddot"), _REF_UNITS)
+                 for d, u in zip(_ACTUATED, units))
+
+
+#: Recorded signals, named as the FMU variables that carry them, in the order of the
+#: co-simulation's record (Vehicle, OceanCurrent, Reference, Guidance, controller).
 SIGNALS: tuple[Signal, ...] = (
     (Signal("time", "s"),)
     + tuple(Signal(f"eta.{d}", u) for d, u in zip(_DOF, _LIN_ANG))
     + tuple(Signal(f"nu.{v}", u + "/s") for v, u in zip(_VEL, _LIN_ANG))
     + tuple(Signal(f"eta_dot.{d}", u + "/s") for d, u in zip(_DOF, _LIN_ANG))
     + tuple(Signal(f"act.{c}", u) for c, u in zip(_CMD, _ACT_UNITS))
-    + tuple(Signal(f"cmd.{c}", u) for c, u in zip(_CMD, _ACT_UNITS))
-    + tuple(Signal(f"ref.{d}", u) for d, u in zip(("x", "theta", "psi"), ("m", "rad", "rad")))
-    + tuple(Signal(f"ref_dot.{d}", u) for d, u in zip(("x", "theta", "psi"), ("m/s", "rad/s", "rad/s")))
-    + tuple(Signal(f"ref_ddot.{d}", u) for d, u in zip(("x", "theta", "psi"), ("m/s2", "rad/s2", "rad/s2")))
-    + tuple(Signal(f"path.{d}", "m") for d in ("x", "y", "z"))
     + tuple(Signal(f"current.{d}", "m/s") for d in ("u", "v", "w"))
     + tuple(Signal(f"disturbance.{d}", u) for d, u in zip("XYZKMN", ("N",) * 3 + ("N.m",) * 3))
+    + _actuated("path_ref")
+    + tuple(Signal(f"path.{d}", "m") for d in ("x", "y", "z"))
+    + _actuated("ref")
+    + tuple(Signal(f"track.{d}", "m") for d in ("along", "cross", "vertical"))
+    + tuple(Signal(f"los.{d}", "rad") for d in ("theta", "psi"))
+    + tuple(Signal(f"cmd.{c}", u) for c, u in zip(_CMD, _ACT_UNITS))
     + tuple(Signal(f"saturation.{c}", "") for c in _CMD)
 )
 
@@ -84,8 +101,9 @@ class LoopSetup:
     plant: VehicleModel
     controller: TrackingController
     trajectory: Trajectory
-    guidance: LOSGuidance = field(default_factory=LOSGuidance)
+    guidance: Guidance = field(default_factory=Guidance)
     current: CurrentParameters = field(default_factory=CurrentParameters)
+    current_aware: bool = False            #: the controller measures the current
     eta0: tuple[float, ...] = (0.0,) * 6   #: initial eta (m, rad)
     nu0: tuple[float, ...] = (0.0,) * 6    #: initial nu (m/s, rad/s)
     duration: float | None = None          #: s; default: the trajectory's duration
@@ -119,13 +137,17 @@ class LoopResult:
 COUPLINGS = ("gauss-seidel", "jacobi")
 
 
+def _path(traj: Trajectory, t: float) -> PathReference:
+    r = reference(traj, t)
+    return PathReference(point=r.path, eta_d=r.eta_d, eta_d_dot=r.eta_d_dot, eta_d_ddot=r.eta_d_ddot)
+
+
 def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int = 1,
         progress: Callable[[int, int], None] | None = None, progress_every: int = 500) -> LoopResult:
     """Run the closed loop; a failing component ends the run and is reported, not raised.
 
-    ``coupling="jacobi"`` reproduces the Jacobi co-simulation exactly: the controller and
-    the reference see the measurement of t_n while the vehicle steps with the command
-    they output at t_n, so each command acts one step after its measurement.
+    ``coupling="jacobi"`` reproduces the Jacobi co-simulation exactly: every component
+    steps on the values of t_n (see the module docstring).
     """
     if coupling not in COUPLINGS:
         raise ParameterError(f"coupling = {coupling!r}: must be one of {', '.join(COUPLINGS)}")
@@ -134,7 +156,7 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
     N = setup.steps()
     h = setup.step_size
     gauss_seidel = coupling == "gauss-seidel"
-    model, ctrl, traj = setup.plant, setup.controller, setup.trajectory
+    model, ctrl, traj, guid = setup.plant, setup.controller, setup.trajectory, setup.guidance
     x = plant.initial_state(np.asarray(setup.eta0, dtype=float), np.asarray(setup.nu0, dtype=float))
     p_env = setup.current
     rng = make_generator(p_env)
@@ -148,27 +170,39 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
         row[1:13] = x[:12]
         row[13:19] = plant.outputs_eta_dot(x)
         row[19:22] = x[plant.ACT]
-        row[22:25] = out.f
-        row[25:28] = ref.eta_d
-        row[28:31] = ref.eta_d_dot
-        row[31:34] = ref.eta_d_ddot
-        row[34:37] = ref.path
-        row[37:40] = env.v_c_e
-        row[40:46] = env.tau_d
-        row[46:49] = out.saturated
+        row[22:25] = env.v_c_e
+        row[25:31] = env.tau_d
+        row[31:34] = path.eta_d
+        row[34:37] = path.eta_d_dot
+        row[37:40] = path.eta_d_ddot
+        row[40:43] = path.point
+        row[43:46] = ref.eta_d
+        row[46:49] = ref.eta_d_dot
+        row[49:52] = ref.eta_d_ddot
+        row[52:55] = ref.errors
+        row[55:57] = ref.corrections
+        row[57:60] = out.f
+        row[60:63] = out.saturated
         series.append(row)
+
+    def command(xm, r, e, z):
+        return ctrl.command(xm[plant.ETA], xm[plant.NU], r.eta_d, r.eta_d_dot, r.eta_d_ddot, z,
+                            e.v_c_e if setup.current_aware else None)
 
     start = time.perf_counter()
     stage = "OceanCurrent"
     try:  # the values of t_0, as the FMUs calculate them in Initialization Mode
         deviation = initial_deviation()
         draws = draw(rng)
-        env = environment(p_env, deviation, draws)
+        env = environment(p_env, deviation, draws, 0.0)
         stage = "Reference"
-        ref = guided_reference(traj, 0.0, x[plant.ETA], setup.guidance)
+        path = _path(traj, 0.0)
+        stage = "Guidance"
+        g = guid.initial_state(path, x[plant.ETA])
+        ref = guid.evaluate(g, path, x[plant.ETA])
         stage = ctrl.name.upper()
         z = ctrl.initial_state()
-        out = ctrl.command(x[plant.ETA], x[plant.NU], ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot, z)
+        out = command(x, ref, env, z)
     except ModelError as exc:
         failure = Failure(stage, 0.0, str(exc))
     if failure is None:
@@ -181,19 +215,20 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
                 stage = "OceanCurrent"
                 deviation = advance(p_env, deviation, draws, h)
                 draws = draw(rng)
-                env_next = environment(p_env, deviation, draws)
-                measured = x_next if gauss_seidel else x
+                env_next = environment(p_env, deviation, draws, t_next)
                 stage = "Reference"
-                ref_next = guided_reference(traj, t_next, measured[plant.ETA], setup.guidance)
+                path_next = _path(traj, t_next)
+                measured, path_seen = (x_next, path_next) if gauss_seidel else (x, path)
+                stage = "Guidance"
+                g = guid.advance(g, ref, h)
+                ref_next = guid.evaluate(g, path_seen, measured[plant.ETA])
                 stage = ctrl.name.upper()
-                seen = ref_next if gauss_seidel else ref
                 z = ctrl.advance(z, out, h)
-                out = ctrl.command(measured[plant.ETA], measured[plant.NU], seen.eta_d, seen.eta_d_dot,
-                                   seen.eta_d_ddot, z)
+                out = command(measured, ref_next if gauss_seidel else ref, env_next if gauss_seidel else env, z)
             except ModelError as exc:
                 failure = Failure(stage, n * h, str(exc))
                 break
-            x, env, ref = x_next, env_next, ref_next
+            x, env, path, ref = x_next, env_next, path_next, ref_next
             done = n + 1
             if done % record_every == 0:
                 record(t_next)

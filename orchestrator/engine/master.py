@@ -3,12 +3,14 @@ and steps them at a fixed communication step.
 
 Timing. t_n = n h from the step index. After ``doStep(t_n, h)`` an output is the value
 at t_n+1. Gauss-Seidel (default) steps the components in the system's order, Vehicle,
-OceanCurrent, Reference, controller, each on the newest outputs of the others:
+OceanCurrent, Reference, Guidance, controller, each on the newest outputs of the others:
 
 * the Vehicle integrates [t_n, t_n+1] with the command c_n and the environment w_n
   that the controller and the current output at t_n;
-* the Reference then gets eta_n+1 and outputs the reference of t_n+1;
-* the controller gets eta_n+1, nu_n+1 and that reference and outputs c_n+1.
+* the Reference outputs the path reference of t_n+1 (time only), the Guidance corrects
+  it from eta_n+1;
+* the controller gets eta_n+1, nu_n+1, that reference and the current of the next step,
+  and outputs c_n+1.
 
 So the command applied over [t_n, t_n+1] is computed from the measurement and the
 reference of t_n: no step of delay, exactly the in-process loop
@@ -18,7 +20,7 @@ way (outputs are calculated from the inputs there).
 Jacobi (what OSP libcosim does) steps every component on the outputs of t_n: the
 controller's output after the step, c_n+1, is computed from eta_n, and the Vehicle
 applies it over [t_n+1, t_n+2]: one step of delay between measurement and actuation
-(with guidance on, the Reference adds a second one to the guidance path).
+(and the Guidance adds one more to the reference path).
 
 A component that fails (an error or discard status, a non-finite output, an error in
 its log) stops the run with its name, the time and its message; the rows recorded up

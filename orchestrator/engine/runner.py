@@ -22,12 +22,13 @@ def inprocess_setup(scenario: Scenario) -> LoopSetup:
     """The in-process loop of a scenario, configured by the FMU slave classes themselves,
     so that both paths map parameters to models objects with one piece of code."""
     from fmus.auv_current import OceanCurrent
+    from fmus.auv_guidance import Guidance
     from fmus.auv_mbc import MBC
     from fmus.auv_pid import PID
     from fmus.auv_reference import Reference
     from fmus.auv_smc import SMC
     from fmus.auv_vehicle import Vehicle
-    classes = {"Vehicle": Vehicle, "OceanCurrent": OceanCurrent, "Reference": Reference,
+    classes = {"Vehicle": Vehicle, "OceanCurrent": OceanCurrent, "Reference": Reference, "Guidance": Guidance,
                "MBC": MBC, "PID": PID, "SMC": SMC}
     slaves = {}
     for comp in scenario.system().components:
@@ -40,9 +41,9 @@ def inprocess_setup(scenario: Scenario) -> LoopSetup:
                 slave._other[vr] = value
         slave.configure(slave.parameters())
         slaves[comp.name] = slave
-    v, c, r = slaves["vehicle"], slaves["current"], slaves["reference"]
-    return LoopSetup(plant=v.model, controller=slaves["controller"].law, trajectory=r.traj,
-                     guidance=r.guidance, current=c.params, eta0=tuple(v.x0[:6]), nu0=tuple(v.x0[6:12]),
+    v, c, r, g, k = (slaves[name] for name in ("vehicle", "current", "reference", "guidance", "controller"))
+    return LoopSetup(plant=v.model, controller=k.law, trajectory=r.traj, guidance=g.law, current=c.params,
+                     current_aware=k.current_aware, eta0=tuple(v.x0[:6]), nu0=tuple(v.x0[6:12]),
                      duration=scenario.steps() * 0.01)
 
 

@@ -90,21 +90,24 @@ def connect_by_name(components: tuple[Component, ...],
 
 
 #: Component names of the standard system, in Gauss-Seidel order (see orchestrator.engine.master).
-VEHICLE, CURRENT, REFERENCE, CONTROLLER = "vehicle", "current", "reference", "controller"
+VEHICLE, CURRENT, REFERENCE, GUIDANCE, CONTROLLER = "vehicle", "current", "reference", "guidance", "controller"
 CONTROLLER_FMUS = {"mbc": "MBC", "pid": "PID", "smc": "SMC"}
 
 
 def standard_system(controller: str = "mbc", *, vehicle: Mapping[str, Any] | None = None,
                     current: Mapping[str, Any] | None = None, reference: Mapping[str, Any] | None = None,
+                    guidance: Mapping[str, Any] | None = None,
                     controller_parameters: Mapping[str, Any] | None = None,
                     step_size: float = 0.01) -> SystemDescription:
-    """The paper's system: Vehicle, OceanCurrent, Reference and one controller FMU,
-    connected by name. Swapping the controller changes only the controller's FMU."""
+    """The paper's system: Vehicle, OceanCurrent, Reference, Guidance and one controller
+    FMU, connected by name. Swapping the controller (or the guidance law) changes only
+    that component."""
     if controller not in CONTROLLER_FMUS:
         raise SystemError_(f"unknown controller {controller!r} (known: {', '.join(CONTROLLER_FMUS)})")
     return SystemDescription(
         components=(Component(VEHICLE, "Vehicle", vehicle or {}),
                     Component(CURRENT, "OceanCurrent", current or {}),
                     Component(REFERENCE, "Reference", reference or {}),
+                    Component(GUIDANCE, "Guidance", guidance or {}),
                     Component(CONTROLLER, CONTROLLER_FMUS[controller], controller_parameters or {})),
         connections=(), step_size=step_size)

@@ -56,11 +56,14 @@ class Scenario:
     initial_error: tuple[float, ...]       #: tracking error at t = 0, desired minus actual (eta tilde)
     initial_velocity: tuple[float, ...]    #: nu0 [u v w p q r]
     current: Mapping[str, float]           #: OceanCurrent parameters
-    guidance: Mapping[str, Any]            #: Reference guidance parameters
+    guidance: Mapping[str, Any]            #: Guidance FMU parameters
     vehicle_parameters: Mapping[str, Any]
     controller_parameters: Mapping[str, Mapping[str, Any]]
     source: str = ""
     notes: str = ""
+    current_aware: bool = False            #: the controller measures the current (ideal sensor)
+    drift: bool = False                    #: start moving with the water: nu0 relative to the current
+    evaluate_from: float | None = None     #: s; start of the evaluation window (None: the cruise part)
 
     def __post_init__(self) -> None:
         for name in ("current", "guidance", "vehicle_parameters"):
@@ -100,13 +103,28 @@ class Scenario:
         vehicle = {"vehicle": self.vehicle, **plant_set,
                    **{f"eta0.{c}": v for c, v in zip(("x", "y", "z", "phi", "theta", "psi"),
                                                      self.initial_pose())},
-                   **{f"nu0.{c}": v for c, v in zip("uvwpqr", self.initial_velocity)},
+                   **{f"nu0.{c}": v for c, v in zip("uvwpqr", self.initial_nu())},
                    **self.vehicle_parameters}
-        reference = {"trajectory": self.trajectory, **{f"guidance.{k}": v for k, v in self.guidance.items()}}
         controller = {"model.vehicle": self.vehicle, **model_set,
+                      **({"current_aware": True} if self.current_aware else {}),
                       **self.controller_parameters.get(self.controller, {})}
         return standard_system(self.controller, vehicle=vehicle, current={**self.current, "seed": self.seed},
-                               reference=reference, controller_parameters=controller, step_size=step_size)
+                               reference={"trajectory": self.trajectory}, guidance=dict(self.guidance),
+                               controller_parameters=controller, step_size=step_size)
+
+    def initial_nu(self) -> tuple[float, ...]:
+        """nu0: the initial velocity; with ``drift`` the given linear velocity is relative to
+        the water and the current at t = 0 is added (rotated into the body frame), so that a
+        vehicle given no velocity starts drifting with the water."""
+        if not self.drift:
+            return tuple(self.initial_velocity)
+        from models.current import CurrentParameters
+        from models.kinematics import Rzyx
+        p = CurrentParameters(**self.current)
+        v_c = p.mean_velocity * (0.0 if p.ramp_time > 0.0 else 1.0)
+        eta0 = self.initial_pose()
+        nu_c = Rzyx(eta0[3], eta0[4], eta0[5]).T @ v_c
+        return tuple(float(a + b) for a, b in zip(self.initial_velocity, (*nu_c, 0.0, 0.0, 0.0)))
 
     def initial_pose(self) -> tuple[float, ...]:
         """eta0: the desired pose at t = 0 (path point, level, path tangent) minus the
@@ -195,16 +213,24 @@ def parameter_set_values(vehicle: str) -> tuple[dict[str, Any], dict[str, Any]]:
     return fmu_set_values(p, "plant"), fmu_set_values(p, "model")
 
 
-_TOP = {"scenario", "initial", "current", "guidance", "vehicle_parameters", "controller_parameters"}
+_TOP = {"scenario", "initial", "current", "guidance", "evaluation", "vehicle_parameters",
+        "controller_parameters"}
 _SCENARIO_KEYS = {"name", "description", "vehicle", "controller", "trajectory", "duration", "seed", "source",
-                  "notes"}
+                  "notes", "current_aware"}
 _INITIAL = {"x": 0, "y": 1, "z": 2, "phi_deg": 3, "theta_deg": 4, "psi_deg": 5}
 _VELOCITY = {"u": 0, "v": 1, "w": 2}
 _CURRENT = {"V_c": ("V_c", 1.0), "alpha_deg": ("alpha", _DEG), "beta_deg": ("beta", _DEG),
             "sigma_V": ("sigma_V", 1.0), "sigma_alpha_deg": ("sigma_alpha", _DEG),
             "sigma_beta_deg": ("sigma_beta", _DEG), "time_constant": ("time_constant", 1.0),
-            "force_amplitude": ("force_amplitude", 1.0), "moment_amplitude": ("moment_amplitude", 1.0)}
-_GUIDANCE = {"enabled", "lookahead", "max_correction_deg"}
+            "force_amplitude": ("force_amplitude", 1.0), "moment_amplitude": ("moment_amplitude", 1.0),
+            "ramp_time": ("ramp_time", 1.0)}
+#: [guidance] keys of each plane (also in [guidance.lateral] / [guidance.vertical]): FMU name, factor.
+_GUIDANCE_PLANE = {"lookahead": ("lookahead", 1.0), "sigma": ("sigma", 1.0), "gamma": ("gamma", 1.0),
+                   "max_estimate_deg": ("max_estimate", _DEG), "max_correction_deg": ("max_correction", _DEG)}
+_GUIDANCE_FILTER = {"filter_omega": ("filter.omega", 1.0), "filter_zeta": ("filter.zeta", 1.0),
+                    "rate_max_deg": ("filter.rate_max", _DEG), "accel_max_deg": ("filter.accel_max", _DEG)}
+_PLANES = ("lateral", "vertical")
+_EVALUATION = {"from_s"}
 
 
 def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenario:
@@ -235,7 +261,10 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
         raise ScenarioError(f"{origin}: scenario.seed = {seed!r}: must be a non-negative integer")
 
     # [initial]: the tracking errors at t = 0, desired minus actual, and the initial speed
-    init = _table(origin, doc, "initial", set(_INITIAL) | set(_VELOCITY))
+    init = _table(origin, doc, "initial", set(_INITIAL) | set(_VELOCITY) | {"drift"})
+    init_drift = init.get("drift", False)
+    if not isinstance(init_drift, bool):
+        raise ScenarioError(f"{origin}: initial.drift = {init_drift!r}: must be true or false")
     offset = [0.0] * 6
     for key, i in _INITIAL.items():
         if key in init:
@@ -252,21 +281,19 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
     for key, (target, factor) in _CURRENT.items():
         if key in cur:
             nonneg = key in ("V_c", "sigma_V", "sigma_alpha_deg", "sigma_beta_deg", "force_amplitude",
-                             "moment_amplitude")
+                             "moment_amplitude", "ramp_time")
             current[target] = _number(origin, "current", key, cur[key], minimum=0.0 if nonneg else None,
                                       positive=key == "time_constant") * factor
 
-    gui = _table(origin, doc, "guidance", _GUIDANCE)
-    guidance: dict[str, Any] = {}
-    if "enabled" in gui:
-        if not isinstance(gui["enabled"], bool):
-            raise ScenarioError(f"{origin}: guidance.enabled = {gui['enabled']!r}: must be true or false")
-        guidance["enabled"] = gui["enabled"]
-    if "lookahead" in gui:
-        guidance["lookahead"] = _number(origin, "guidance", "lookahead", gui["lookahead"], positive=True)
-    if "max_correction_deg" in gui:
-        guidance["max_correction"] = _number(origin, "guidance", "max_correction_deg", gui["max_correction_deg"],
-                                             positive=True, maximum=89.0) * _DEG
+    guidance = _guidance(origin, doc)
+    ev = _table(origin, doc, "evaluation", _EVALUATION)
+    evaluate_from = None
+    if "from_s" in ev:
+        evaluate_from = _number(origin, "evaluation", "from_s", ev["from_s"], minimum=0.0)
+    current_aware = s.get("current_aware", False)
+    if not isinstance(current_aware, bool):
+        raise ScenarioError(f"{origin}: scenario.current_aware = {current_aware!r}: must be true or false")
+    drift = init_drift
 
     vp = doc.get("vehicle_parameters", {})
     if not isinstance(vp, dict):
@@ -286,7 +313,42 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
                     vehicle_parameters=MappingProxyType(vehicle_parameters),
                     controller_parameters=MappingProxyType(controller_parameters),
                     source=_string(origin, "scenario", "source", s.get("source", "")),
-                    notes=_string(origin, "scenario", "notes", s.get("notes", "")))
+                    notes=_string(origin, "scenario", "notes", s.get("notes", "")),
+                    current_aware=current_aware, drift=drift, evaluate_from=evaluate_from)
+
+
+def _guidance(origin: str, doc: Mapping[str, Any]) -> dict[str, Any]:
+    """The Guidance FMU parameters of the [guidance] table: ``law`` and the plane keys apply
+    to both planes, [guidance.lateral] and [guidance.vertical] override them per plane."""
+    from models.guidance import GUIDANCE_LAWS
+    gui = _table(origin, doc, "guidance", {"law"} | set(_GUIDANCE_PLANE) | set(_GUIDANCE_FILTER) | set(_PLANES))
+
+    def plane_keys(table: Mapping[str, Any], section: str) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if "law" in table:
+            law = _string(origin, section, "law", table["law"])
+            if law not in GUIDANCE_LAWS:
+                raise ScenarioError(f"{_where(origin, section, 'law')} = {law!r}: unknown "
+                                    f"(known: {', '.join(GUIDANCE_LAWS)})")
+            out["law"] = law
+        for key, (name, factor) in _GUIDANCE_PLANE.items():
+            if key in table:
+                out[name] = _number(origin, section, key, table[key], positive=key != "sigma" and key != "gamma",
+                                    minimum=0.0) * factor
+        return out
+
+    common = plane_keys(gui, "guidance")
+    params: dict[str, Any] = {}
+    for plane in _PLANES:
+        section = f"guidance.{plane}"
+        own = _table(origin, {section: gui[plane]}, section, {"law"} | set(_GUIDANCE_PLANE)) if plane in gui else {}
+        section_keys = plane_keys(own, section)
+        for name, value in {**common, **section_keys}.items():
+            params[f"{plane}.{name}"] = value
+    for key, (name, factor) in _GUIDANCE_FILTER.items():
+        if key in gui:
+            params[name] = _number(origin, "guidance", key, gui[key], positive=True) * factor
+    return params
 
 
 def scenario_names() -> list[str]:

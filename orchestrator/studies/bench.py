@@ -130,11 +130,16 @@ def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, lo
     say("(e) cost per step of each part ...")
     from models import current, plant
     from models.control import MBC, PID, SMC
-    from models.trajectory import guided_reference
+    from models.guidance import Guidance, PathReference, PlaneGuidance
+    from models.trajectory import reference
     model, traj = setup.plant, setup.trajectory
     x = plant.initial_state(np.array([30.0, 0.5, 0.2, 0.01, 0.05, 0.1]),
                             np.array([1.5, 0.02, 0.01, 0.005, 0.01, 0.01]), np.array([120.0, 0.1, -0.1]))
-    ref = guided_reference(traj, 50.0, x[:6], setup.guidance)
+    ref = reference(traj, 50.0)
+    path = PathReference(point=ref.path, eta_d=ref.eta_d, eta_d_dot=ref.eta_d_dot, eta_d_ddot=ref.eta_d_ddot)
+    alos = Guidance(lateral=PlaneGuidance(law="alos"), vertical=PlaneGuidance(law="alos", plane="vertical"))
+    g_state = alos.initial_state(path, x[:6])
+    g_out = alos.evaluate(g_state, path, x[:6])
     cmd = np.array([120.0, 0.1, -0.1])
     per_step = {"plant": _per_call_us(lambda: plant.step(model, x, cmd, H, np.array([0.3, 0.2, 0.1]), np.ones(6)))}
     for cls in (MBC, PID, SMC):
@@ -142,7 +147,9 @@ def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, lo
         state = law.initial_state()
         per_step[cls.name] = _per_call_us(lambda: law.command(x[:6], x[6:12], ref.eta_d, ref.eta_d_dot,
                                                              ref.eta_d_ddot, state))
-    per_step["reference"] = _per_call_us(lambda: guided_reference(traj, 50.0, x[:6], setup.guidance))
+    per_step["reference"] = _per_call_us(lambda: reference(traj, 50.0))
+    per_step["guidance (ALOS)"] = _per_call_us(lambda: (alos.evaluate(g_state, path, x[:6]),
+                                                        alos.advance(g_state, g_out, H)))
     rng = current.make_generator(setup.current)
     dev = current.initial_deviation()
     per_step["current"] = _per_call_us(lambda: current.sample(setup.current, dev, rng, H))

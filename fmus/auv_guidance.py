@@ -1,0 +1,99 @@
+"""Guidance FMU: line-of-sight path following and its reference filter (models.guidance)."""
+from __future__ import annotations
+
+import numpy as np
+
+from fmus.support import ETA, ETA_UNITS, AuvSlave, Var, actuated_reference, vector
+from models.guidance import GUIDANCE_LAWS, Guidance as GuidanceLaw, PathReference, PlaneGuidance, ReferenceFilter
+
+_PLANE = PlaneGuidance()
+_FILTER = ReferenceFilter()
+
+
+def _plane_parameters(plane: str, angle: str) -> tuple[Var, ...]:
+    return (
+        Var(f"{plane}.law", "parameter", f"guidance law of the {plane} plane ({angle}): "
+            + ", ".join(GUIDANCE_LAWS), "none", type="String"),
+        Var(f"{plane}.lookahead", "parameter", "look-ahead distance Delta", _PLANE.lookahead, "m"),
+        Var(f"{plane}.sigma", "parameter", "ILOS integral gain sigma", _PLANE.sigma, "m/s"),
+        Var(f"{plane}.gamma", "parameter", "ALOS adaptation gain gamma", _PLANE.gamma, "rad/(m.s)"),
+        Var(f"{plane}.max_estimate", "parameter", "ALOS bound of the crab-angle estimate", _PLANE.max_estimate,
+            "rad"),
+        Var(f"{plane}.max_correction", "parameter", "bound of the LOS correction of the path angle",
+            _PLANE.max_correction, "rad"),
+    )
+
+
+class Guidance(AuvSlave):
+    """Corrects the path's pitch and yaw references by line-of-sight guidance on the cross- and
+    vertical-track errors (none, proportional, integral or adaptive LOS); the corrections pass
+    a third-order filter with rate and acceleration limits whose states are the derivatives.
+    The output after doStep(t, h) is the reference of t + h from the inputs of t + h; the
+    integral, adaptive and filter states are part of the FMU state."""
+
+    description = ("Line-of-sight guidance (LOS, ILOS, ALOS) of pitch and yaw from the cross- and "
+                   "vertical-track errors, with a rate- and acceleration-limited reference filter")
+    INITIAL_DEPENDS_ON_INPUTS = True
+    PARAMETERS = (_plane_parameters("lateral", "yaw psi") + _plane_parameters("vertical", "pitch theta") + (
+        Var("filter.omega", "parameter", "natural frequency of the correction filter", _FILTER.omega, "rad/s"),
+        Var("filter.zeta", "parameter", "relative damping of the correction filter", _FILTER.zeta),
+        Var("filter.rate_max", "parameter", "rate limit of the filtered correction", _FILTER.rate_max, "rad/s"),
+        Var("filter.accel_max", "parameter", "acceleration limit of the filtered correction", _FILTER.accel_max,
+            "rad/s2"),
+    ))
+    INPUTS = (vector("eta", ETA, "input", ETA_UNITS, "measured earth-fixed position and attitude")
+              + actuated_reference("path_ref", "input", "the path's reference of the actuated states")
+              + vector("path", ("x", "y", "z"), "input", "m", "desired 3-D path point"))
+    OUTPUTS = (actuated_reference("ref", "output", "reference of the actuated states")
+               + vector("track", ("along", "cross", "vertical"), "output", "m",
+                        "track errors in the path's tangent frame")
+               + vector("los", ("theta", "psi"), "output", "rad", "LOS correction before the filter"))
+
+    def configure(self, p):
+        planes = {plane: PlaneGuidance(law=p[f"{plane}.law"], lookahead=float(p[f"{plane}.lookahead"]),
+                                       sigma=float(p[f"{plane}.sigma"]), gamma=float(p[f"{plane}.gamma"]),
+                                       max_estimate=float(p[f"{plane}.max_estimate"]),
+                                       max_correction=float(p[f"{plane}.max_correction"]), plane=plane)
+                  for plane in ("lateral", "vertical")}
+        self.law = GuidanceLaw(lateral=planes["lateral"], vertical=planes["vertical"],
+                               filter=ReferenceFilter(omega=float(p["filter.omega"]), zeta=float(p["filter.zeta"]),
+                                                      rate_max=float(p["filter.rate_max"]),
+                                                      accel_max=float(p["filter.accel_max"])))
+
+    @staticmethod
+    def _split(inputs):
+        path = PathReference(point=inputs[15:18], eta_d=inputs[6:9], eta_d_dot=inputs[9:12],
+                             eta_d_ddot=inputs[12:15])
+        return inputs[0:6], path
+
+    def _evaluate(self, state, eta, path):
+        out = self.law.evaluate(state, path, eta)
+        return out, np.concatenate((out.eta_d, out.eta_d_dot, out.eta_d_ddot, out.errors, out.corrections))
+
+    def initial_outputs(self, inputs):
+        self.configure(self.parameters())
+        eta, path = self._split(inputs)
+        return self._evaluate(self.law.initial_state(path, eta), eta, path)[1]
+
+    def start(self, inputs):
+        eta, path = self._split(inputs)
+        self.state = self.law.initial_state(path, eta)
+        self.out, y = self._evaluate(self.state, eta, path)
+        return y
+
+    def step(self, t_next, h, inputs):
+        self.state = self.law.advance(self.state, self.out, h)
+        eta, path = self._split(inputs)
+        self.out, y = self._evaluate(self.state, eta, path)
+        return y
+
+    def get_state(self):
+        o = self.out
+        return {"state": self.state.tolist(), "errors": list(o.errors), "corrections": list(o.corrections)}
+
+    def set_state(self, state):
+        from models.guidance import GuidanceOutput
+        self.state = np.array(state["state"], dtype=float)
+        zeros = np.zeros(3)
+        self.out = GuidanceOutput(eta_d=zeros, eta_d_dot=zeros, eta_d_ddot=zeros,
+                                  errors=tuple(state["errors"]), corrections=tuple(state["corrections"]))
