@@ -314,9 +314,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     rows = []
     for spec, o in zip(specs, outcomes):
         s = o.summary or {}
-        cm = s.get("cruise_metrics", {})
+        cm = s.get("window_metrics") or {}
         rows.append({"run": spec.label, "total_sae": s.get("total_sae"), "within_limits": s.get("within_limits"),
-                     **{f"cruise_max_{d}": cm.get(d, {}).get("max_abs") for d in ("x", "y", "z", "phi", "theta", "psi")},
+                     **{f"window_max_{d}": (cm.get(d) or {}).get("max_abs") for d in ("x", "y", "z", "phi", "theta", "psi")},
                      "wall_s": o.wall_s, "error": o.error or ""})
     with open(folder / "sweep.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))

@@ -30,7 +30,7 @@ def test_mbc_stays_within_the_table2_limits_at_cruise(fig4_runs):
     summary = summarize(series)
     assert summary["within_limits"] is True
     # surge is tracked far inside the limit (measured 0.02 m)
-    assert summary["cruise_metrics"]["x"]["max_abs"] < 0.1
+    assert summary["window_metrics"]["x"]["max_abs"] < 0.1
 
 
 def test_paper_pid_and_smc_gains_are_run_and_reported(fig4_runs):
@@ -42,7 +42,7 @@ def test_paper_pid_and_smc_gains_are_run_and_reported(fig4_runs):
     for name in ("pid", "smc"):
         assert fig4_runs[name].failure is None
         assert summaries[name]["within_limits"] is False
-        assert summaries[name]["cruise_metrics"]["psi"]["max_abs"] > math.radians(90)
+        assert summaries[name]["window_metrics"]["psi"]["max_abs"] > math.radians(90)
     assert summaries["mbc"]["total_sae"] < min(summaries["pid"]["total_sae"], summaries["smc"]["total_sae"])
 
 

@@ -25,8 +25,8 @@ def test_run_writes_csv_units_summary_and_plots(fmu_dir, short_scenario, tmp_pat
     assert main(["run", str(short_scenario), "--fmus", str(fmu_dir), "--out", str(out), "--json", "--quiet"]) == 0
     summary = json.loads(capsys.readouterr().out)
     for key in ("scenario", "controller", "coupling", "duration_s", "steps", "wall_s", "realtime_factor",
-                "metrics", "cruise_metrics", "within_limits", "saturation_percent", "total_sae",
-                "settling_time_s", "cruise_oscillation"):
+                "metrics", "window_metrics", "within_limits", "saturation_percent", "total_sae",
+                "settling_time_s", "window_oscillation", "window", "diverged", "units"):
         assert key in summary, key
     assert summary["steps"] == 3000 and summary["duration_s"] == pytest.approx(30.0)
     assert set(summary["metrics"]) == {"x", "y", "z", "phi", "theta", "psi"}

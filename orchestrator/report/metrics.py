@@ -3,13 +3,19 @@
 Errors per DOF at every communication point, SI units (m, rad):
 ``x, y, z``: path point minus position (the paper's surge, sway, heave errors);
 ``phi``: 0 minus roll (roll is not actuated; its reference is level);
-``theta, psi``: reference minus attitude, wrapped to (-pi, pi].
+``theta, psi``: reference minus attitude, wrapped to (-pi, pi] (the reference the
+controller is given: the path's, or the guided one).
 
 Metrics per DOF: SAE (the paper's figure of merit: sum of |error| over all recorded
 communication points t_0 ... t_N), RMS, max |error|, final error; the same over the
-cruise part (reference speed at least 1 m/s); whether the errors stay within the
-paper's Table 2 limits (+/-2 m, +/-5 deg) over the cruise part; percent of the steps
-with a saturated command.
+evaluation window, by default the cruise part (reference speed at least 1 m/s), from
+a later time where the scenario says so (runs that start with errors or in a current
+are judged after their transient); whether the errors stay within the paper's Table 2
+limits (+/-2 m, +/-5 deg) over the window, in x, y, z, theta and psi (roll is not
+actuated and is reported on its own); whether the run diverged (an angle error beyond
+90 deg or a position error beyond 50 m at any time); the settling time per DOF (null
+when the error never stays inside its band up to the end of the window); percent of
+the steps with a saturated command.
 """
 from __future__ import annotations
 
@@ -23,6 +29,8 @@ from models.kinematics import ssa
 from ..engine.timeseries import TimeSeries
 
 DOFS = ("x", "y", "z", "phi", "theta", "psi")
+#: The DOFs that ``within_limits`` judges: the controlled ones and the path's (not the roll).
+JUDGED_DOFS = ("x", "y", "z", "theta", "psi")
 #: The paper's Table 2: allowable position tracking error (m).
 POSITION_LIMIT = 2.0
 #: The paper's Table 2: allowable attitude tracking error (rad).
@@ -31,6 +39,13 @@ ATTITUDE_LIMIT = math.radians(5.0)
 CRUISE_SPEED = 1.0
 #: Degrees of freedom of the paper's tuning response, SAE_x + SAE_theta + SAE_psi.
 ACTUATED_DOFS = ("x", "theta", "psi")
+#: A run has diverged once an angle error exceeds this (rad) ...
+DIVERGED_ANGLE = math.radians(90.0)
+#: ... or a position error exceeds this (m).
+DIVERGED_POSITION = 50.0
+#: Units of the summary's values.
+SUMMARY_UNITS = {"position": "m", "angle": "rad", "time": "s", "sae": "m or rad (sum over 0.01 s points)",
+                 "saturation": "percent of steps"}
 
 
 def tracking_errors(series: TimeSeries) -> dict[str, np.ndarray]:
@@ -60,7 +75,10 @@ def dof_metrics(e: np.ndarray) -> dict[str, float]:
 
 
 def settling_time(t: np.ndarray, e: np.ndarray, limit: float) -> float | None:
-    """Time after which |e| stays within ``limit`` to the end (None if it never does)."""
+    """Time after which |e| stays within ``limit`` to the end of the given samples (None
+    if it is outside at the last sample, or there are none)."""
+    if t.size == 0:
+        return None
     outside = np.flatnonzero(np.abs(e) > limit)
     if outside.size == 0:
         return float(t[0])
@@ -72,51 +90,89 @@ def oscillation(t: np.ndarray, e: np.ndarray) -> dict[str, float | None]:
     """Residual oscillation of an error signal: half its peak-to-peak about the mean,
     and the period from the mean spacing of its mean crossings (None if under two cycles)."""
     if e.size < 3:
-        return {"amplitude": 0.0, "period_s": None}
+        return {"amplitude": None if e.size == 0 else 0.0, "period_s": None}
     d = e - e.mean()
     crossings = np.flatnonzero(np.signbit(d[1:]) != np.signbit(d[:-1]))
     period = float(2.0 * np.mean(np.diff(t[crossings]))) if crossings.size >= 4 else None
     return {"amplitude": float(0.5 * (d.max() - d.min())), "period_s": period}
 
 
-def summarize(series: TimeSeries) -> dict[str, object]:
-    """The metrics part of a run summary (JSON-ready, SI units)."""
+def evaluation_window(series: TimeSeries, from_s: float | None = None) -> np.ndarray:
+    """The rows of the evaluation window: the cruise part (reference speed >= 1 m/s),
+    from ``from_s`` on if given."""
+    window = series["ref_dot.x"] >= CRUISE_SPEED
+    if from_s is not None:
+        window &= series["time"] >= from_s
+    return window
+
+
+def window_bounds(series: TimeSeries, from_s: float | None = None) -> tuple[float, float] | None:
+    """(start, end) of the evaluation window in seconds, None when it is empty."""
+    window = evaluation_window(series, from_s)
+    if not window.any():
+        return None
+    t = series["time"][window]
+    return float(t[0]), float(t[-1])
+
+
+def diverged(errors: Mapping[str, np.ndarray]) -> bool:
+    """True if an angle error ever exceeds 90 deg or a position error 50 m."""
+    for d, e in errors.items():
+        bound = DIVERGED_POSITION if d in ("x", "y", "z") else DIVERGED_ANGLE
+        if e.size and float(np.max(np.abs(e))) > bound:
+            return True
+    return False
+
+
+def summarize(series: TimeSeries, from_s: float | None = None) -> dict[str, object]:
+    """The metrics part of a run summary (JSON-ready, SI units; see the module docstring)."""
     errors = tracking_errors(series)
     t = series["time"]
-    cruise = series["ref_dot.x"] >= CRUISE_SPEED
+    window = evaluation_window(series, from_s)
+    has_window = bool(window.any())
     metrics = {d: dof_metrics(errors[d]) for d in DOFS}
-    cruise_metrics = {d: dof_metrics(errors[d][cruise]) for d in DOFS}
-    within = {d: bool(cruise.any() and cruise_metrics[d]["max_abs"] <= limit_of(d)) for d in DOFS}
-    settling = {d: settling_time(t, errors[d], limit_of(d)) for d in DOFS}
-    # residual oscillation over the cruise part after the error has settled within the limits
+    window_metrics = {d: dof_metrics(errors[d][window]) if has_window else None for d in DOFS}
+    within = {d: bool(has_window and window_metrics[d]["max_abs"] <= limit_of(d)) for d in DOFS}
+    end = int(np.flatnonzero(window)[-1]) + 1 if has_window else 0
+    settling = {d: settling_time(t[:end], errors[d][:end], limit_of(d)) for d in DOFS}
+    # residual oscillation over the window after the error has settled within the limits
     residual = {}
     for d in DOFS:
-        after = cruise & (t >= (settling[d] if settling[d] is not None else np.inf))
-        residual[d] = oscillation(t[after], errors[d][after])
+        after = window & (t >= (settling[d] if settling[d] is not None else np.inf))
+        residual[d] = oscillation(t[after], errors[d][after]) if after.any() else None
     applied = slice(0, max(series.rows - 1, 0))  # the last row's command is not applied
-    saturation = {c: float(100.0 * np.mean(series[f"saturation.{c}"][applied])) if series.rows > 1 else 0.0
+    saturation = {c: float(100.0 * np.mean(series[f"saturation.{c}"][applied])) if series.rows > 1 else None
                   for c in ("thrust", "stern", "rudder")}
+    bounds = window_bounds(series, from_s)
     return {
+        "units": SUMMARY_UNITS,
+        "window": None if bounds is None else {"from_s": bounds[0], "to_s": bounds[1],
+                                               "rule": "cruise part (reference speed >= 1 m/s)"
+                                               + ("" if from_s is None else f", from t = {from_s:g} s")},
         "metrics": metrics,
-        "cruise_metrics": cruise_metrics,
+        "window_metrics": window_metrics,
         "total_sae": float(sum(metrics[d]["sae"] for d in ACTUATED_DOFS)),
-        "within_limits": all(within.values()),
+        "within_limits": bool(has_window and all(within[d] for d in JUDGED_DOFS)),
         "within_limits_per_dof": within,
+        "diverged": diverged(errors),
         "settling_time_s": settling,
-        "cruise_oscillation": residual,
+        "window_oscillation": residual,
         "saturation_percent": saturation,
     }
 
 
 def format_table(summaries: Mapping[str, Mapping[str, object]]) -> str:
-    """A Markdown table of cruise max |error| and total SAE per run (deg for angles)."""
+    """A Markdown table of the window's max |error| and total SAE per run (deg for angles)."""
     head = ("| run | max abs x (m) | y (m) | z (m) | phi (deg) | theta (deg) | psi (deg) "
             "| total SAE | within Table 2 |")
     lines = [head, "|" + "---|" * 9]
     for name, s in summaries.items():
-        cm = s["cruise_metrics"]
-        cells = [f"{cm[d]['max_abs']:.3f}" for d in ("x", "y", "z")]
-        cells += [f"{math.degrees(cm[d]['max_abs']):.2f}" for d in ("phi", "theta", "psi")]
-        lines.append(f"| {name} | " + " | ".join(cells)
-                     + f" | {s['total_sae']:.1f} | {'yes' if s['within_limits'] else 'no'} |")
+        wm = s["window_metrics"]
+        if wm["x"] is None:
+            cells = ["-"] * 6
+        else:
+            cells = [f"{wm[d]['max_abs']:.3f}" for d in ("x", "y", "z")]
+            cells += [f"{math.degrees(wm[d]['max_abs']):.2f}" for d in ("phi", "theta", "psi")]
+        verdict = "yes" if s["within_limits"] else ("no (diverged)" if s.get("diverged") else "no")
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {s['total_sae']:.1f} | {verdict} |")
     return "\n".join(lines)

@@ -29,7 +29,7 @@ def summary_of(scenario: Scenario, result: MasterResult) -> dict:
                    "component": result.failure.component, "time_s": result.failure.time,
                    "message": result.failure.message}}
     if series.rows:
-        summary.update(summarize(series))
+        summary.update(summarize(series, scenario.evaluate_from))
     return summary
 
 
@@ -102,8 +102,11 @@ def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSerie
     table = format_table({name.upper(): s for name, s in summaries.items() if "metrics" in s})
     failures = [f"- {name.upper()}: {s['failure']['component']} failed at t = {s['failure']['time_s']:.2f} s: "
                 f"{s['failure']['message']}" for name, s in summaries.items() if s["failure"]]
-    text = (f"# {scenario.name}: {scenario.description}\n\nMaximum |error| over the cruise part (reference "
-            f"speed >= 1 m/s); total SAE = SAE_x + SAE_theta + SAE_psi over the whole run (m, rad).\n\n"
+    window = "the cruise part (reference speed >= 1 m/s)" + (
+        "" if scenario.evaluate_from is None else f" from t = {scenario.evaluate_from:g} s")
+    text = (f"# {scenario.name}: {scenario.description}\n\nMaximum |error| over {window}; within Table 2: "
+            f"x, y, z within 2 m and theta, psi within 5 deg there (roll is not actuated); total SAE = "
+            f"SAE_x + SAE_theta + SAE_psi over the whole run (m, rad).\n\n"
             + table + "\n" + ("\n" + "\n".join(failures) + "\n" if failures else ""))
     (folder / "comparison.md").write_text(text)
     plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1}

@@ -1,0 +1,83 @@
+"""Metrics of a run: evaluation window, Table 2 verdict, divergence, settling (orchestrator.report.metrics)."""
+import math
+
+import numpy as np
+import pytest
+
+from orchestrator.engine.inprocess import SIGNALS
+from orchestrator.engine.timeseries import TimeSeries
+from orchestrator.report.metrics import (DIVERGED_ANGLE, DIVERGED_POSITION, evaluation_window, summarize,
+                                         window_bounds)
+
+H = 0.01
+
+
+def _series(n=20001, speed=None, **errors):
+    """A record on the fig4 time grid whose tracking errors are the given arrays (m, rad)."""
+    t = np.arange(n) * H
+    s = TimeSeries(SIGNALS, n)
+    index = {sig.name: i for i, sig in enumerate(SIGNALS)}
+    rows = np.zeros((n, len(SIGNALS)))
+    rows[:, index["time"]] = t
+    rows[:, index["ref_dot.x"]] = np.where((t > 20.0) & (t < 180.0), 1.5, 0.5) if speed is None else speed
+    for dof, column in (("x", "eta.x"), ("y", "eta.y"), ("z", "eta.z")):
+        rows[:, index[column]] = -errors.get(dof, np.zeros(n))  # error = path - eta, path 0
+    rows[:, index["eta.phi"]] = -errors.get("phi", np.zeros(n))
+    rows[:, index["eta.theta"]] = -errors.get("theta", np.zeros(n))
+    rows[:, index["eta.psi"]] = -errors.get("psi", np.zeros(n))
+    for row in rows:
+        s.append(row)
+    return s, t
+
+
+def test_the_window_is_the_cruise_part_or_starts_later():
+    s, t = _series()
+    assert window_bounds(s) == pytest.approx((20.01, 179.99))
+    assert window_bounds(s, 60.0) == pytest.approx((60.0, 179.99))
+    assert evaluation_window(s, 60.0).sum() == 12000
+    assert window_bounds(s, 190.0) is None
+
+
+def test_an_error_before_the_window_does_not_count_but_one_inside_does():
+    n = 20001
+    t = np.arange(n) * H
+    y = np.where(t < 50.0, 3.0, 0.5)  # 3 m off until t = 50 s, then 0.5 m
+    s, _ = _series(y=y)
+    assert summarize(s)["within_limits"] is False            # the cruise part starts at 20 s
+    judged = summarize(s, 60.0)
+    assert judged["within_limits"] is True
+    assert judged["window_metrics"]["y"]["max_abs"] == pytest.approx(0.5)
+    assert judged["settling_time_s"]["y"] == pytest.approx(50.0)
+    assert judged["window"]["from_s"] == pytest.approx(60.0)
+
+
+def test_roll_is_reported_but_not_judged():
+    s, _ = _series(phi=np.full(20001, math.radians(8.0)))
+    summary = summarize(s)
+    assert summary["within_limits"] is True
+    assert summary["within_limits_per_dof"]["phi"] is False
+
+
+def test_never_settled_is_null_and_divergence_is_flagged():
+    n = 20001
+    t = np.arange(n) * H
+    psi = np.where(t > 100.0, DIVERGED_ANGLE + 0.1, 0.0)
+    s, _ = _series(psi=psi)
+    summary = summarize(s)
+    assert summary["diverged"] is True
+    assert summary["settling_time_s"]["psi"] is None
+    assert summary["within_limits"] is False
+    calm, _ = _series(x=np.full(n, DIVERGED_POSITION - 1.0))
+    assert summarize(calm)["diverged"] is False
+    wild, _ = _series(x=np.full(n, DIVERGED_POSITION + 1.0))
+    assert summarize(wild)["diverged"] is True
+
+
+def test_no_window_gives_nulls_not_zeros():
+    s, _ = _series(speed=np.full(20001, 0.5))
+    summary = summarize(s)
+    assert summary["window"] is None
+    assert all(v is None for v in summary["window_metrics"].values())
+    assert summary["within_limits"] is False
+    assert all(v is None for v in summary["settling_time_s"].values())
+    assert summary["units"]["angle"] == "rad"
