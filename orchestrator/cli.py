@@ -372,9 +372,9 @@ def _sweep_rows(specs, outcomes) -> list[dict]:
         if o is None:  # not run: the sweep was interrupted
             continue
         s = o.summary or {}
-        cm = s.get("cruise_metrics", {})
+        cm = s.get("window_metrics") or {}
         rows.append({"run": spec.label, "total_sae": s.get("total_sae"), "within_limits": s.get("within_limits"),
-                     **{f"cruise_max_{d}": cm.get(d, {}).get("max_abs") for d in ("x", "y", "z", "phi", "theta", "psi")},
+                     **{f"window_max_{d}": (cm.get(d) or {}).get("max_abs") for d in ("x", "y", "z", "phi", "theta", "psi")},
                      "wall_s": o.wall_s, "error": o.error or ""})
     return rows
 

@@ -235,8 +235,8 @@ def test_design_csv_file(kind, tmp_path):
 
 @pytest.fixture(scope="module")
 def base_ssp(fmu_dir, tmp_path_factory):
-    """A short exported scenario with a Boolean parameter (guidance on) and a current."""
-    scenario = parse_scenario({"scenario": {"name": "short", "duration": 2.0}, "guidance": {"enabled": True},
+    """A short exported scenario with a Boolean parameter (MBC bandwidth scaling on) and a current."""
+    scenario = parse_scenario({"scenario": {"name": "short", "duration": 2.0}, "controller_parameters": {"mbc": {"bandwidth_scaling": True}},
                                "current": {"V_c": 0.2}}, origin="short.toml")
     path = tmp_path_factory.mktemp("ssp") / "short.ssp"
     return write_ssp(scenario.system(), fmu_dir, path, name="short", stop_time=2.0)
@@ -423,7 +423,7 @@ def test_ssp_values_read_per_the_schema(base_ssp, tmp_path):
         _replace('startTime="0.0"', 'startTime="1.0"')(_replace('stopTime="2.0"', 'stopTime="3.0"')(t))))
     from orchestrator.interop.ssp_read import read_ssp_file
     read = read_ssp_file(ssp, tmp_path / "x")
-    assert read.system.component("reference").parameters["guidance.enabled"] is True
+    assert read.system.component("controller").parameters["bandwidth_scaling"] is True
     assert (read.start_time, read.stop_time, read.steps) == (1.0, 3.0, 200)
     proc = _cli("run", ssp, "--out", tmp_path / "out", "--quiet")
     _clean(proc)

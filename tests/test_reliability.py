@@ -22,7 +22,8 @@ from orchestrator.engine.runner import inprocess_setup
 from orchestrator.inputs.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario, scenario_names
 from orchestrator.engine.system import Component
 
-SECTIONS = ["scenario", "initial", "current", "guidance", "vehicle_parameters", "controller_parameters", "junk"]
+SECTIONS = ["scenario", "initial", "current", "guidance", "evaluation", "vehicle_parameters",
+            "controller_parameters", "junk"]
 KEYS = ["name", "duration", "controller", "trajectory", "seed", "vehicle", "x", "psi_deg", "V_c", "alpha_deg",
         "enabled", "lookahead", "K_P.x", "mbc", "pid", "actuators.surface_max", "u", "junk"]
 VALUES = st.recursive(
@@ -297,7 +298,7 @@ def ssp_parts(fmu_dir, tmp_path_factory):
     """The SSD and FMUs of an exported short scenario with every parameter type."""
     import zipfile
     from orchestrator.interop.export import write_ssp
-    scenario = parse_scenario({"scenario": {"name": "short", "duration": 2.0}, "guidance": {"enabled": True},
+    scenario = parse_scenario({"scenario": {"name": "short", "duration": 2.0}, "controller_parameters": {"mbc": {"bandwidth_scaling": True}},
                                "current": {"V_c": 0.2}}, origin="short.toml")
     path = write_ssp(scenario.system(), fmu_dir, tmp_path_factory.mktemp("ssp") / "short.ssp", stop_time=2.0)
     with zipfile.ZipFile(path) as z:

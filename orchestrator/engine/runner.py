@@ -23,9 +23,9 @@ def inprocess_setup(scenario: Scenario) -> LoopSetup:
     """The in-process loop of a scenario, configured by the FMU slave classes themselves,
     so that both paths map parameters to models objects with one piece of code."""
     slaves = configured_slaves(scenario.system())
-    v, c, r = slaves["vehicle"], slaves["current"], slaves["reference"]
-    return LoopSetup(plant=v.model, controller=slaves["controller"].law, trajectory=r.traj,
-                     guidance=r.guidance, current=c.params, eta0=tuple(v.x0[:6]), nu0=tuple(v.x0[6:12]),
+    v, c, r, g, k = (slaves[name] for name in ("vehicle", "current", "reference", "guidance", "controller"))
+    return LoopSetup(plant=v.model, controller=k.law, trajectory=r.traj, guidance=g.law, current=c.params,
+                     current_aware=k.current_aware, eta0=tuple(v.x0[:6]), nu0=tuple(v.x0[6:12]),
                      duration=scenario.steps() * 0.01)
 
 

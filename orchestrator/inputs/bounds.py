@@ -48,9 +48,14 @@ CURRENT = {"V_c": {"minimum": 0.0, "maximum": 10.0}, "alpha_deg": _range(360.0),
            "sigma_V": {"minimum": 0.0, "maximum": 10.0}, "sigma_alpha_deg": {"minimum": 0.0, "maximum": 180.0},
            "sigma_beta_deg": {"minimum": 0.0, "maximum": 180.0},
            "time_constant": {"positive": True, "maximum": 1e6},
-           "force_amplitude": {"minimum": 0.0, "maximum": 1e5}, "moment_amplitude": {"minimum": 0.0, "maximum": 1e5}}
-#: [guidance]: look-ahead distance (m).
-LOOKAHEAD = {"positive": True, "maximum": 1e4}
+           "force_amplitude": {"minimum": 0.0, "maximum": 1e5}, "moment_amplitude": {"minimum": 0.0, "maximum": 1e5},
+           "ramp_time": {"minimum": 0.0, "maximum": MAX_DURATION_S}}
+#: [guidance] upper limits: look-ahead (m), ILOS gain (m/s), ALOS gain (rad/(m s)), bounds of
+#: the estimate and the correction (deg), the filter's frequency (rad/s), damping (-), rate
+#: (deg/s) and acceleration (deg/s2) limits.
+GUIDANCE_MAX = {"lookahead": 1e4, "sigma": 1e3, "gamma": 1e3, "max_estimate_deg": 180.0,
+                "max_correction_deg": 89.0, "filter_omega": 1e3, "filter_zeta": 1e2, "rate_max_deg": 1e5,
+                "accel_max_deg": 1e6}
 #: A numeric FMU parameter override.
 PARAMETER = _range(MAX_PARAMETER_MAGNITUDE)
 #: scenario.duration (s).
@@ -106,5 +111,5 @@ def duration_problem(duration: float) -> str | None:
 
 
 __all__ = ["STEP_S", "MAX_DURATION_S", "MAX_SEED", "MAX_TEXT_CHARS", "MAX_STRING_PARAMETER_CHARS",
-           "MAX_PARAMETER_MAGNITUDE", "NAME_RULE", "INITIAL", "CURRENT", "LOOKAHEAD", "PARAMETER", "DURATION",
+           "MAX_PARAMETER_MAGNITUDE", "NAME_RULE", "INITIAL", "CURRENT", "GUIDANCE_MAX", "PARAMETER", "DURATION",
            "show", "is_safe_name", "safe_name", "text_problem", "seed_problem", "duration_problem"]
