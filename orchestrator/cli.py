@@ -284,7 +284,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.ssp:
         if not args.ssp.endswith(".ssp"):
             raise CliError(f"--ssp {args.ssp!r}: the file name must end in .ssp")
-        print(write_ssp(system, fmu_dir, Path(args.ssp), name=scenario.name, stop_time=duration))
+        from .report.output import replaced
+        with replaced(Path(args.ssp)) as tmp:  # never a cut archive under the final name
+            write_ssp(system, fmu_dir, tmp, name=scenario.name, stop_time=duration)
+        print(args.ssp)
     if args.osp:
         print(write_osp(system, fmu_dir, Path(args.osp)))
     return 0

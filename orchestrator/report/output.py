@@ -362,22 +362,42 @@ def write_rows_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
     return Path(path)
 
 
-def write_file(folder: Path | str, name: str, text: str) -> Path:
-    """One text file written atomically (temporary name, then ``os.replace``)."""
-    path = _key(folder)
-    path.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=path)
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextmanager
+def replaced(path: Path | str) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write; moved to ``path`` with ``os.replace`` when the
+    block ends without an error, removed otherwise (signals held back meanwhile)."""
+    target = _key(path)
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path / name)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
+        os.fchmod(fd, 0o666 & ~_umask())  # the mode an ordinary new file gets
+        os.close(fd)
     except OSError as exc:
-        raise WriteError(f"cannot write {path / name}: {exc.strerror or exc}") from None
+        raise WriteError(f"cannot write {target}: {exc.strerror or exc}") from None
+    try:
+        with signals.deferred():
+            try:
+                yield Path(tmp)
+                os.replace(tmp, target)
+            except OSError as exc:
+                raise WriteError(f"cannot write {target}: {exc.strerror or exc}") from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-    return path / name
+
+
+def write_file(folder: Path | str, name: str, text: str) -> Path:
+    """One text file written atomically (temporary name, then ``os.replace``)."""
+    with replaced(_key(folder) / name) as tmp:
+        tmp.write_text(text)
+    return _key(folder) / name
 
 
 __all__ = ["LOCK", "MANIFEST", "RECORDS", "OutputError", "WriteError", "Claim", "claim", "release_all", "Stage",
-           "staged", "write_rows_csv", "write_file"]
+           "staged", "write_rows_csv", "replaced", "write_file"]
