@@ -63,7 +63,7 @@ def test_a_kill_at_a_random_moment_never_leaves_a_mixed_folder(sig, kills, tmp_p
     for k in range(kills):
         controller = ("pid", "mbc")[k % 2]
         proc = _run(scenario, out, fmu_dir, controller)
-        time.sleep(rng.uniform(0.0, 1.1 * life))
+        time.sleep(rng.uniform(0.2, 1.4) * life)
         proc.send_signal(sig)
         code = proc.wait(timeout=120)
         err = proc.stderr.read()

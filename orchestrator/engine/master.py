@@ -386,11 +386,11 @@ class CoSimulation:
             failure = self.initialize(t0)
         except FMICallException as exc:
             failure = self._failure_from(None, t0, exc)
-        if failure is None and received:
-            return _interrupted(received, t0), 0
         if failure is None:
             row[0], row[1:] = t0, self.Y
             series.append(row)
+            if received:  # a signal while the FMUs were loaded or initialised
+                return _interrupted(received, t0), 0
             for n in range(steps):
                 t = t0 + n * h
                 try:
