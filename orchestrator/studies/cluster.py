@@ -16,7 +16,8 @@ scheduler by address, set up so that nothing about it ends in a traceback or a h
   workers shut down) is kept off the terminal.
 * The workers ignore SIGINT and SIGHUP: a Ctrl-C in the terminal reaches the whole
   process group, and the front end, not each worker, decides what stops (the workers are
-  closed with the cluster).
+  closed with the cluster). They inherit this from the front end, which ignores the two
+  signals itself while the worker processes start (a few seconds); SIGTERM is not touched.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ import re
 import signal
 import sys
 import tempfile
-from contextlib import contextmanager
+from contextlib import ExitStack, closing, contextmanager
 from typing import Callable, Iterator
 
 #: Longest wait for a scheduler to answer (s).
@@ -140,44 +141,50 @@ def batch_client(workers: int, scheduler: str | None, *, quiet: bool = False,
                  warn: Callable[[str], None] | None = _warn) -> Iterator[object]:
     """A Dask client on a local cluster of ``workers`` processes, or on ``scheduler``."""
     import dask
-    from distributed import Client, LocalCluster
     with _quiet_logs(quiet), tempfile.TemporaryDirectory(prefix="auv_dask_") as scratch, \
-            dask.config.set({"temporary-directory": scratch}):
-        cluster = None
+            dask.config.set({"temporary-directory": scratch}), ExitStack() as stack:
         if scheduler is not None:
-            address = check_address(scheduler)
-            probe(address)
-            try:
-                client = Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
-            except (OSError, TimeoutError) as exc:
-                raise ClusterError(f"cannot reach the Dask scheduler {address}: {exc}") from None
-            if warn is not None and not client.scheduler_info().get("workers"):
-                warn(f"the Dask scheduler {address} has no workers yet: the runs wait for workers to join")
+            client = stack.enter_context(_remote_client(scheduler, warn))
         else:
-            n = cap_workers(workers, warn)
-            env = {"DASK_LOGGING__DISTRIBUTED": "critical" if quiet else "error",
-                   "DASK_LOGGING__TORNADO": "critical", "DASK_LOGGING__ASYNCIO": "critical",
-                   "TMPDIR": scratch}  # what the workers extract goes with the scratch folder
-            saved = {k: os.environ.get(k) for k in env}
-            os.environ.update(env)  # read by the worker processes when they start
-            try:
-                with _workers_ignore_terminal_signals():
-                    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=":0", silence_logs=logging.CRITICAL if quiet else
-                                           logging.ERROR)
-                    client = Client(cluster)
-            finally:
-                for k, v in saved.items():
-                    if v is None:
-                        os.environ.pop(k, None)
-                    else:
-                        os.environ[k] = v
-        try:
-            yield client
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            client = stack.enter_context(_local_client(cap_workers(workers, warn), scratch, quiet))
+        yield client
+
+
+@contextmanager
+def _remote_client(scheduler: str, warn: Callable[[str], None] | None) -> Iterator[object]:
+    from distributed import Client
+    address = check_address(scheduler)
+    probe(address)
+    try:
+        client = Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
+    except (OSError, TimeoutError) as exc:
+        raise ClusterError(f"cannot reach the Dask scheduler {address}: {exc}") from None
+    with closing(client):
+        if warn is not None and not client.scheduler_info().get("workers"):
+            warn(f"the Dask scheduler {address} has no workers yet: the runs wait for workers to join")
+        yield client
+
+
+@contextmanager
+def _local_client(n: int, scratch: str, quiet: bool) -> Iterator[object]:
+    from distributed import Client, LocalCluster
+    env = {"DASK_LOGGING__DISTRIBUTED": "critical" if quiet else "error",
+           "DASK_LOGGING__TORNADO": "critical", "DASK_LOGGING__ASYNCIO": "critical",
+           "TMPDIR": scratch}  # what the workers extract goes with the scratch folder
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)  # read by the worker processes when they start
+    try:
+        with _workers_ignore_terminal_signals():  # only while the worker processes start
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                   silence_logs=logging.CRITICAL if quiet else logging.ERROR)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    with closing(cluster), closing(Client(cluster)) as client:
+        yield client
 
 
 __all__ = ["CONNECT_TIMEOUT_S", "ClusterError", "check_address", "probe", "usable_cores", "cap_workers",
