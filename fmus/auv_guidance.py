@@ -8,6 +8,7 @@ from models.guidance import GUIDANCE_LAWS, Guidance as GuidanceLaw, PathReferenc
 
 _PLANE = PlaneGuidance()
 _FILTER = ReferenceFilter()
+_LAW = GuidanceLaw()
 
 
 def _plane_parameters(plane: str, angle: str) -> tuple[Var, ...]:
@@ -40,10 +41,16 @@ class Guidance(AuvSlave):
         Var("filter.rate_max", "parameter", "rate limit of the filtered correction", _FILTER.rate_max, "rad/s"),
         Var("filter.accel_max", "parameter", "acceleration limit of the filtered correction", _FILTER.accel_max,
             "rad/s2"),
+        Var("current_feedforward", "parameter", "feed the crab angles forward from the current input (an ideal "
+            "current measurement)", False, type="Boolean"),
+        Var("feedforward_min_speed", "parameter", "smallest along-path speed through the water the feedforward "
+            "assumes", _LAW.feedforward_min_speed, "m/s"),
     ))
     INPUTS = (vector("eta", ETA, "input", ETA_UNITS, "measured earth-fixed position and attitude")
               + actuated_reference("path_ref", "input", "the path's reference of the actuated states")
-              + vector("path", ("x", "y", "z"), "input", "m", "desired 3-D path point"))
+              + vector("path", ("x", "y", "z"), "input", "m", "desired 3-D path point")
+              + vector("current", ("u", "v", "w"), "input", "m/s", "measured ocean current velocity, earth frame "
+                       "(used only with current_feedforward)"))
     OUTPUTS = (actuated_reference("ref", "output", "reference of the actuated states")
                + vector("track", ("along", "cross", "vertical"), "output", "m",
                         "track errors in the path's tangent frame")
@@ -58,33 +65,34 @@ class Guidance(AuvSlave):
         self.law = GuidanceLaw(lateral=planes["lateral"], vertical=planes["vertical"],
                                filter=ReferenceFilter(omega=float(p["filter.omega"]), zeta=float(p["filter.zeta"]),
                                                       rate_max=float(p["filter.rate_max"]),
-                                                      accel_max=float(p["filter.accel_max"])))
+                                                      accel_max=float(p["filter.accel_max"])),
+                               current_feedforward=bool(p["current_feedforward"]),
+                               feedforward_min_speed=float(p["feedforward_min_speed"]))
 
     @staticmethod
     def _split(inputs):
         path = PathReference(point=inputs[15:18], eta_d=inputs[6:9], eta_d_dot=inputs[9:12],
                              eta_d_ddot=inputs[12:15])
-        return inputs[0:6], path
+        return inputs[0:6], path, inputs[18:21]
 
-    def _evaluate(self, state, eta, path):
-        out = self.law.evaluate(state, path, eta)
+    def _evaluate(self, state, eta, path, v_c):
+        out = self.law.evaluate(state, path, eta, v_c)
         return out, np.concatenate((out.eta_d, out.eta_d_dot, out.eta_d_ddot, out.errors, out.corrections))
 
     def initial_outputs(self, inputs):
         self.configure(self.parameters())
-        eta, path = self._split(inputs)
-        return self._evaluate(self.law.initial_state(path, eta), eta, path)[1]
+        eta, path, v_c = self._split(inputs)
+        return self._evaluate(self.law.initial_state(path, eta, v_c), eta, path, v_c)[1]
 
     def start(self, inputs):
-        eta, path = self._split(inputs)
-        self.state = self.law.initial_state(path, eta)
-        self.out, y = self._evaluate(self.state, eta, path)
+        eta, path, v_c = self._split(inputs)
+        self.state = self.law.initial_state(path, eta, v_c)
+        self.out, y = self._evaluate(self.state, eta, path, v_c)
         return y
 
     def step(self, t_next, h, inputs):
         self.state = self.law.advance(self.state, self.out, h)
-        eta, path = self._split(inputs)
-        self.out, y = self._evaluate(self.state, eta, path)
+        self.out, y = self._evaluate(self.state, *self._split(inputs))
         return y
 
     def get_state(self):

@@ -1,12 +1,15 @@
 """SMC FMU: the paper's sliding-mode controller (eq. 29)."""
 from __future__ import annotations
 
+import dataclasses
+
 from fmus.controller import COMMON_PARAMETERS, ControllerSlave, gain_vector
 from fmus.support import ACTUATED, Var, vector
 from models.control import SMC as SMCLaw
 from models.control import SMCGains
 
 _G = SMCGains()
+_FORM = next(f.default for f in dataclasses.fields(SMCLaw) if f.name == "form")
 
 
 class SMC(ControllerSlave):
@@ -18,8 +21,8 @@ class SMC(ControllerSlave):
                   + (Var("lambda", "parameter", "bandwidth of the sliding surface s = e_dot + lambda e",
                          _G.lam, "1/s"),
                      Var("phi", "parameter", "boundary layer thickness of sat(s/phi)", _G.phi),
-                     Var("form", "parameter", "paper (eq. 11 block) or rows (full actuated rows)", "paper",
-                         type="String"))
+                     Var("form", "parameter", "rows (full actuated rows, the default) or paper (the eq. 11 "
+                         "block literally)", _FORM, type="String"))
                   + vector("K_s", ACTUATED, "parameter", ("N.s/m", "N.m.s/rad", "N.m.s/rad"), "sliding gain",
                            _G.K_s)
                   + vector("K", ACTUATED, "parameter", ("N", "N.m", "N.m"), "saturation gain", _G.K))

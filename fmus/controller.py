@@ -34,6 +34,8 @@ COMMON_PARAMETERS = (
     Var("limits.thrust_max", "parameter", "command saturation of thrust", _START["limits.thrust_max"], "N"),
     Var("limits.surface_max", "parameter", "command saturation of the surface angles",
         _START["limits.surface_max"], "rad"),
+    Var("limits.surface_rate_max", "parameter", "the controller's model of the surfaces' rate limit (used by "
+        "the MBC's bandwidth scaling)", _START["limits.surface_rate_max"], "rad/s"),
     Var("mapping.speed_floor", "parameter", "surface effectiveness u|u| floored at this speed",
         _MAP.speed_floor, "m/s"),
     Var("mapping.recompute_thrust", "parameter", "re-solve thrust for the drag of saturated surfaces",
@@ -78,7 +80,8 @@ class ControllerSlave(AuvSlave):
         params = params.replace(
             added_mass_coriolis=bool(p["model.added_mass_coriolis"]),
             actuators=dataclasses.replace(params.actuators, thrust_max=float(p["limits.thrust_max"]),
-                                          surface_max=float(p["limits.surface_max"])))
+                                          surface_max=float(p["limits.surface_max"]),
+                                          surface_rate_max=float(p["limits.surface_rate_max"])))
         mapping = CommandMapping(speed_floor=float(p["mapping.speed_floor"]),
                                  recompute_thrust=bool(p["mapping.recompute_thrust"]))
         self.law = self.build_law(VehicleModel.from_parameters(params), mapping, p)

@@ -173,7 +173,7 @@ _SET_PARAMETERS: dict[str, dict[str, tuple[Any, Any]]] = {
     "model": {"model.buoyancy_excess_mass": (_buoyancy_excess, 0.0),
               "model.added_mass_coriolis": (attrgetter("added_mass_coriolis"), True),
               **{f"limits.{k}": (attrgetter(f"actuators.{k}"), getattr(_DEFAULT_ACTUATORS, k))
-                 for k in ("thrust_max", "surface_max")}},
+                 for k in ("thrust_max", "surface_max", "surface_rate_max")}},
 }
 #: Start values of those parameters, per role.
 SET_STARTS: dict[str, dict[str, Any]] = {

@@ -400,7 +400,13 @@ class MBC(TrackingController):
     see the paper's gains; large ones a bandwidth the actuator can follow, and the linear
     switching line e_dot = -(K_P/K_D) e of the saturated law becomes the parabola
     e_dot = -sign(e) sqrt(2 a |e|) / (2 zeta) (a: the axis' acceleration authority,
-    zeta: the damping ratio), the shape of the time-optimal switching curve.
+    zeta: the damping ratio), the shape of the time-optimal switching curve. For the
+    surface axes (pitch, yaw) alpha_i also respects the surfaces' rate limit: the share rho
+    of full deflection that the feedback asks for swings at the scaled natural frequency
+    alpha_i sqrt(K_P,i), which the surfaces can follow only if
+    alpha_i sqrt(K_P,i) rho delta_max <= rate_max (for a full swing of a 25 deg/s servo
+    with 25 deg travel: 1 rad/s). The rate limit is the controller model's
+    (``limits.surface_rate_max`` of the controller FMUs).
     """
 
     gains: MBCGains = field(default_factory=MBCGains)
@@ -435,9 +441,16 @@ class MBC(TrackingController):
             base = G @ eta_d_ddot + _coupling(terms, self.form, vel, m.v_r) + terms.g_eta[_A]
         if self.bandwidth_scaling:
             alpha = _bandwidth_scale(model, P, G, base + G @ (d + p), d, p, m.surge_speed, self.mapping,
-                                     relative=m.v_c is not None)
+                                     relative=m.v_c is not None, omega_n=np.sqrt(np.asarray(self.gains.K_P)))
             d, p = alpha * d, alpha * alpha * p
         return P, base + G @ (d + p)
+
+
+def surface_frequency_limit(model: VehicleModel) -> float:
+    """rate_max / delta_max: the highest frequency of a full-deflection swing the surfaces
+    can follow (rad/s; 4 rad/s for 100 deg/s over 25 deg)."""
+    act = model.params.actuators
+    return act.surface_rate_max / act.surface_max
 
 
 #: Relative margin inside the actuator authority that the bandwidth scaling aims at (-).
@@ -446,7 +459,7 @@ _AUTHORITY_MARGIN = 1e-9
 
 def _bandwidth_scale(model: VehicleModel, P: np.ndarray, G: np.ndarray, target: np.ndarray,
                      d: np.ndarray, p: np.ndarray, u: float, mapping: CommandMapping, *,
-                     relative: bool = False) -> np.ndarray:
+                     relative: bool = False, omega_n: np.ndarray | None = None) -> np.ndarray:
     """Per axis, the largest alpha in [0, 1] that keeps the demand within the authority of
     the axis' own actuator (see :class:`MBC`, ``bandwidth_scaling``).
 
@@ -454,6 +467,13 @@ def _bandwidth_scale(model: VehicleModel, P: np.ndarray, G: np.ndarray, target: 
     y(alpha) = alpha d_i + alpha^2 p_i; its authority is P_i tau at full deflection of
     actuator i either way, at the mapping's floored speed. Where the rest of the demand
     alone is beyond the authority, scaling cannot help and alpha_i stays 1.
+
+    With ``omega_n`` (the axes' natural frequencies sqrt(K_P), rad/s) the surface axes are
+    also kept within the surfaces' rate limit: the feedback's share rho of the full
+    deflection (|G_ii y_i(alpha)| over half the authority range, at most 1) swings at
+    alpha omega_n, which needs alpha omega_n rho delta_max <= rate_max; alpha is lowered
+    to rate_max / (delta_max omega_n rho(alpha)), which meets the condition because rho
+    falls with alpha. Small errors (small rho) keep their bandwidth.
     """
     u_eff = effective_speed(u, mapping, signed=relative)
     lim = limits(model.params.actuators)
@@ -480,6 +500,12 @@ def _bandwidth_scale(model: VehicleModel, P: np.ndarray, G: np.ndarray, target: 
                     roots.append(bound / d[i])
             inside = [r for r in roots if 0.0 < r <= 1.0]
             alpha[i] = min(inside) if inside else 0.0
+        if omega_n is not None and i > 0 and alpha[i] > 0.0:
+            a = alpha[i]
+            rho = min(1.0, abs(g * (a * d[i] + a * a * p[i])) / (0.5 * (ends[1] - ends[0])))
+            w_max = surface_frequency_limit(model)
+            if a * omega_n[i] * rho > w_max:
+                alpha[i] = w_max / (omega_n[i] * rho)
     return alpha
 
 
@@ -547,12 +573,16 @@ class SMC(TrackingController):
     Lambda = M eta_r_ddot - C eta_r_dot - D eta_r_dot, has signs that no single error
     convention makes consistent; this is the standard form with the paper's terms (no
     restoring term, as in the paper's Lambda). M^a, C^a, D^a as in the MBC's paper form,
-    evaluated at the measured velocity. ``form`` as for the MBC: ``"paper"`` (the actuated
-    block) or ``"rows"`` (full actuated rows of C and D, see :func:`_coupling`).
+    evaluated at the measured velocity. ``form`` as for the MBC: ``"rows"`` (the default: the
+    full actuated rows of C and D, see :func:`_coupling`) or ``"paper"`` (the actuated 3x3
+    block of eq. 11 literally). The block keeps the earth-frame coupling of the yaw row
+    with x_dot and drops the nearly cancelling one with y_dot: about 3,100 N m/rad of
+    positive feedback when the vehicle is turned 11 deg, against a yaw stiffness of about
+    570 N m/rad with the paper's gains, and the vehicle turns round on the Fig. 4 path.
     """
 
     gains: SMCGains = field(default_factory=SMCGains)
-    form: str = "paper"
+    form: str = "rows"
     name: ClassVar[str] = "smc"
 
     def __post_init__(self) -> None:

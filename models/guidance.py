@@ -25,6 +25,13 @@ closes those loops through the pitch and yaw references:
 
   and the same with z_e and the signs of the vertical plane (nose up when below the
   path);
+* optionally, with a measured current (an ideal current sensor, as the controllers may
+  have), a feedforward of the crab angles: the direction in which the vehicle must move
+  through the water so that its ground velocity follows the path. In the path frame the
+  current is (c_a, c_x, c_v) (along, across, vertical) and the path speed U_p; with
+  U_a = max(U_p - c_a, U_min), the yaw offset is ``atan2(-c_x, U_a)`` and the pitch
+  offset ``atan2(c_v, sqrt(U_a^2 + c_x^2))``; the LOS terms and the ALOS/ILOS states
+  then only correct what the feedforward misses;
 * the correction, bounded by ``max_correction``, passes a third-order reference
   filter with rate and acceleration limits (:class:`ReferenceFilter`; Fossen 2021,
   sec. 12.1): ``x''' = w^3 (r - x) - (2 zeta + 1) w^2 x' - (2 zeta + 1) w x''``. The
@@ -69,6 +76,9 @@ FILTER_OMEGA_DEFAULT = 0.5
 FILTER_ZETA_DEFAULT = 1.0
 FILTER_RATE_DEFAULT = math.radians(3.0)
 FILTER_ACCEL_DEFAULT = math.radians(1.0)
+
+#: Default smallest along-path speed through the water of the crab feedforward (m/s).
+FEEDFORWARD_MIN_SPEED_DEFAULT = 0.5
 
 #: Layout of the guidance state vector.
 STATE_SIZE = 8
@@ -120,10 +130,10 @@ class PlaneGuidance:
         set_(self, "max_correction", _real(owner, "max_correction", self.max_correction, positive=True,
                                            below=0.5 * math.pi))
 
-    def correction(self, e: float, integral: float) -> float:
-        """The correction angle for the plane's track error e before the plane's sign is
-        applied (rad): ``atan(e / Delta)`` for los, plus the estimate for alos,
-        ``atan((e + sigma y_int) / Delta)`` for ilos, 0 for none; bounded by max_correction."""
+    def correction(self, e: float, integral: float, sign: float, offset: float = 0.0) -> float:
+        """The correction angle of the plane (rad): ``sign`` times ``atan(e / Delta)`` for
+        los, plus the estimate for alos, ``atan((e + sigma y_int) / Delta)`` for ilos, 0 for
+        none; plus the feedforward ``offset``; bounded by max_correction."""
         if self.law == "none":
             return 0.0
         if self.law == "ilos":
@@ -132,6 +142,7 @@ class PlaneGuidance:
             c = math.atan(e / self.lookahead)
             if self.law == "alos":
                 c += integral
+        c = sign * c + offset
         return min(max(c, -self.max_correction), self.max_correction)
 
     def integral_rate(self, e: float, integral: float) -> float:
@@ -216,23 +227,44 @@ class Guidance:
     lateral: PlaneGuidance = field(default_factory=lambda: PlaneGuidance(plane="lateral"))
     vertical: PlaneGuidance = field(default_factory=lambda: PlaneGuidance(plane="vertical"))
     filter: ReferenceFilter = field(default_factory=ReferenceFilter)
+    current_feedforward: bool = False          #: feed the crab angles forward from a measured current
+    feedforward_min_speed: float = FEEDFORWARD_MIN_SPEED_DEFAULT  #: U_min of the feedforward (m/s)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.current_feedforward, (bool, np.bool_)):
+            raise ParameterError(f"guidance.current_feedforward = {self.current_feedforward!r}: must be a bool")
+        object.__setattr__(self, "current_feedforward", bool(self.current_feedforward))
+        object.__setattr__(self, "feedforward_min_speed",
+                           _real("guidance", "feedforward_min_speed", self.feedforward_min_speed, positive=True))
 
     @property
     def active(self) -> bool:
         """False when both planes use ``none`` (the reference is the path's own)."""
         return self.lateral.law != "none" or self.vertical.law != "none"
 
-    def _raw(self, state: np.ndarray, errors: tuple[float, float, float]) -> tuple[float, float]:
+    def crab_feedforward(self, path: PathReference, v_c: np.ndarray | None) -> tuple[float, float]:
+        """(pitch, yaw) offsets from the path angles that point the vehicle into the flow
+        it must make through the water (rad; zeros without a feedforward or a current)."""
+        if not self.current_feedforward or v_c is None:
+            return 0.0, 0.0
+        theta_p, psi_p = float(path.eta_d[1]), float(path.eta_d[2])
+        c_a, c_x, c_v = track_errors(v_c, np.zeros(3), theta_p, psi_p)  # the current in the path frame
+        u_p = float(path.eta_d_dot[0]) * math.sqrt(1.0 + math.tan(psi_p) ** 2 + math.tan(theta_p) ** 2)
+        u_a = max(u_p - c_a, self.feedforward_min_speed)
+        return math.atan2(c_v, math.hypot(u_a, c_x)), math.atan2(-c_x, u_a)
+
+    def _raw(self, state: np.ndarray, errors: tuple[float, float, float],
+             feedforward: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float]:
         _, y_e, z_e = errors
         # lateral: to starboard (y_e > 0) -> turn to port; vertical: below (z_e > 0) -> nose up
-        return (self.vertical.correction(z_e, float(state[_INT_V])),
-                -self.lateral.correction(y_e, float(state[_INT_H])))
+        return (self.vertical.correction(z_e, float(state[_INT_V]), 1.0, feedforward[0]),
+                self.lateral.correction(y_e, float(state[_INT_H]), -1.0, feedforward[1]))
 
-    def initial_state(self, path: PathReference, eta: np.ndarray) -> np.ndarray:
+    def initial_state(self, path: PathReference, eta: np.ndarray, v_c: np.ndarray | None = None) -> np.ndarray:
         """The state at t = 0: integrals and estimates zero, each filter at rest at the
         raw correction of the initial pose (so the first reference is the LOS command)."""
         state = np.zeros(STATE_SIZE)
-        c_theta, c_psi = self._raw(state, self.errors(path, eta))
+        c_theta, c_psi = self._raw(state, self.errors(path, eta), self.crab_feedforward(path, v_c))
         state[_FILTER_V], state[_FILTER_H] = c_theta, c_psi
         return state
 
@@ -241,10 +273,12 @@ class Guidance:
         """Track errors of the pose eta from the path point, in the path's tangent frame."""
         return track_errors(eta[0:3], path.point, float(path.eta_d[1]), float(path.eta_d[2]))
 
-    def evaluate(self, state: np.ndarray, path: PathReference, eta: np.ndarray) -> GuidanceOutput:
-        """The reference of the actuated states from the path, the measured pose and the state."""
+    def evaluate(self, state: np.ndarray, path: PathReference, eta: np.ndarray,
+                 v_c: np.ndarray | None = None) -> GuidanceOutput:
+        """The reference of the actuated states from the path, the measured pose, the state
+        and (used only with ``current_feedforward``) the measured earth-frame current."""
         errors = self.errors(path, eta)
-        raw = self._raw(state, errors)
+        raw = self._raw(state, errors, self.crab_feedforward(path, v_c))
         eta_d, eta_d_dot, eta_d_ddot = path.eta_d, path.eta_d_dot, path.eta_d_ddot
         if self.active:
             eta_d, eta_d_dot, eta_d_ddot = eta_d.copy(), eta_d_dot.copy(), eta_d_ddot.copy()

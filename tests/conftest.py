@@ -43,13 +43,16 @@ def rng():
 
 @pytest.fixture(scope="session")
 def fig4_runs(model):
-    """In-process fig4 runs of the three controllers with the paper's gains (Gauss-Seidel timing)."""
+    """In-process fig4 runs of the three controllers with the paper's gains (Gauss-Seidel timing),
+    the SMC in its default form (the full actuated rows) and, as ``smc_paper``, in the paper's
+    literal eq. 11 block."""
     from models.control import MBC, PID, SMC
     from models.trajectory import get_trajectory
     from orchestrator.engine.inprocess import LoopSetup, run
     traj = get_trajectory("fig4")
-    return {cls.name: run(LoopSetup(plant=model, controller=cls(model=model), trajectory=traj))
-            for cls in (MBC, PID, SMC)}
+    laws = {"mbc": MBC(model=model), "pid": PID(model=model), "smc": SMC(model=model),
+            "smc_paper": SMC(model=model, form="paper")}
+    return {name: run(LoopSetup(plant=model, controller=law, trajectory=traj)) for name, law in laws.items()}
 
 
 @pytest.fixture(scope="session")

@@ -34,16 +34,19 @@ def test_mbc_stays_within_the_table2_limits_at_cruise(fig4_runs):
 
 
 def test_paper_pid_and_smc_gains_are_run_and_reported(fig4_runs):
-    # Measured: with the paper's gains both leave the Table 2 limits on fig4 in the 6-DOF
-    # plant: the yaw loop (stiffness ~250-570 N m/rad against a directionally unstable
-    # sway-yaw mode, eigenvalue +0.055 1/s at 1.5 m/s) oscillates with growing amplitude and
-    # the vehicle turns round. Nothing is retuned; the README reports these numbers.
+    # Measured: with the paper's gains the PID and the SMC in the paper's literal block form
+    # leave the Table 2 limits on fig4 in the 6-DOF plant: the yaw loop (stiffness ~250-570
+    # N m/rad against a directionally unstable sway-yaw mode, eigenvalue +0.055 1/s at
+    # 1.5 m/s, and for the block SMC ~3,100 N m/rad of positive feedback) oscillates with
+    # growing amplitude and the vehicle turns round. The SMC with the full actuated rows (the
+    # default form) keeps the same gains within the limits. Nothing is retuned here.
     summaries = {name: summarize(r.series) for name, r in fig4_runs.items()}
-    for name in ("pid", "smc"):
+    for name in ("pid", "smc_paper"):
         assert fig4_runs[name].failure is None
-        assert summaries[name]["within_limits"] is False
+        assert summaries[name]["within_limits"] is False and summaries[name]["diverged"] is True
         assert summaries[name]["window_metrics"]["psi"]["max_abs"] > math.radians(90)
-    assert summaries["mbc"]["total_sae"] < min(summaries["pid"]["total_sae"], summaries["smc"]["total_sae"])
+    assert summaries["smc"]["within_limits"] is True and summaries["smc"]["diverged"] is False
+    assert summaries["mbc"]["total_sae"] < min(summaries[n]["total_sae"] for n in ("pid", "smc", "smc_paper"))
 
 
 def test_recorded_commands_stay_within_the_actuator_limits(fig4_runs, model):

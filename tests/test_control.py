@@ -256,3 +256,87 @@ def test_bandwidth_scaling_keeps_the_damping_ratio(model):
     # with K_P -> alpha^2 K_P and K_D -> alpha K_D, K_D / (2 sqrt(K_P)) is unchanged
     for i in (1, 2):
         assert (alpha[i] * d[i]) / (2 * math.sqrt(alpha[i] ** 2 * p[i])) == pytest.approx(d[i] / (2 * math.sqrt(p[i])))
+
+
+# --------------------------------------------------------------------------- with a current measurement
+
+def _current(rng):
+    return rng.normal(size=3) * [0.5, 0.4, 0.2]
+
+
+def test_full_mbc_with_the_current_is_an_exact_inverse_of_the_plant_in_that_current(ideal_model, rng):
+    from models.kinematics import Rzyx
+    ctrl = MBC(model=ideal_model, form="full")
+    K_P, K_D = np.array(ctrl.gains.K_P), np.array(ctrl.gains.K_D)
+    checked = 0
+    while checked < 20:
+        eta, nu = _state(rng)
+        v_c = _current(rng)
+        u_r = nu[0] - (Rzyx(*eta[3:]).T @ v_c)[0]
+        if u_r < 2.0 * ctrl.mapping.speed_floor:
+            continue  # below the mapping's speed floor the inverse is not exact (by design)
+        checked += 1
+        eta_d, eta_d_dot, eta_d_ddot = _reference(rng)
+        out = ctrl.command(eta, nu, eta_d, eta_d_dot, eta_d_ddot, v_c=v_c)
+        tau = ideal_model.control_force(u_r, out.f)
+        eta_ddot = J(eta) @ ideal_model.acceleration(eta, nu, tau, v_c) + J_dot(eta, nu) @ nu
+        np.testing.assert_allclose(eta_ddot[[0, 4, 5]], eta_d_ddot + K_D * out.e_dot + K_P * out.e,
+                                   rtol=1e-9, atol=1e-9)
+        # without the measurement the same law does not invert the plant in a current
+        blind = ctrl.command(eta, nu, eta_d, eta_d_dot, eta_d_ddot)
+        assert not np.allclose(blind.f, out.f, rtol=1e-6)
+
+
+@pytest.mark.parametrize("law", [MBC, SMC, PID])
+def test_a_zero_current_measurement_changes_nothing_but_rounding(model, rng, law):
+    ctrl = law(model=model)
+    for _ in range(10):
+        eta, nu = _state(rng)
+        ref = _reference(rng)
+        a = ctrl.command(eta, nu, *ref)
+        b = ctrl.command(eta, nu, *ref, v_c=np.zeros(3))
+        np.testing.assert_allclose(b.f_raw, a.f_raw, rtol=1e-9, atol=1e-9)
+
+
+def test_fins_reverse_when_the_water_comes_from_behind(model):
+    # the same demand from a vehicle slower than a following current (u_r < 0): with the
+    # current measured, the surfaces are commanded the other way; without it they never are
+    ctrl = PID(model=model)
+    eta, nu = np.zeros(6), np.array([0.4, 0, 0, 0, 0, 0])
+    ref = (np.zeros(3), np.zeros(3), np.zeros(3))
+    eta_d = np.array([0.0, math.radians(2.0), math.radians(-3.0)])
+    ahead = ctrl.command(eta, nu, eta_d, *ref[1:], v_c=np.zeros(3))
+    behind = ctrl.command(eta, nu, eta_d, *ref[1:], v_c=np.array([1.2, 0.0, 0.0]))  # u_r = -0.8 m/s
+    blind = ctrl.command(eta, nu, eta_d, *ref[1:])
+    assert np.all(np.sign(behind.f_raw[1:]) == -np.sign(ahead.f_raw[1:]))
+    assert np.all(np.sign(blind.f_raw[1:]) == np.sign(ahead.f_raw[1:]))
+    # and the ground speed's sign never reverses them without the measurement
+    backwards = ctrl.command(eta, -nu, eta_d, *ref[1:])
+    assert np.all(np.sign(backwards.f_raw[1:]) == np.sign(ahead.f_raw[1:]))
+
+
+def test_bandwidth_scaling_follows_the_servo_rate_for_large_errors_only(flatfish):
+    import dataclasses
+    from models.control import surface_frequency_limit
+    slow = VehicleModel.from_parameters(flatfish.replace(actuators=dataclasses.replace(
+        flatfish.actuators, surface_rate_max=math.radians(25.0))))
+    fast = VehicleModel.from_parameters(flatfish)
+    assert surface_frequency_limit(fast) == pytest.approx(4.0)  # 100 deg/s over 25 deg
+    assert surface_frequency_limit(slow) == pytest.approx(1.0)
+    eta, nu = np.zeros(6), np.array([1.5, 0, 0, 0, 0, 0])
+    small = (np.array([0.0, 1e-4, 1e-4]), np.array([1.5, 0, 0]), np.zeros(3))
+    middle = (np.array([0.0, math.radians(0.5), math.radians(-0.5)]), np.array([1.5, 0, 0]), np.zeros(3))
+    large = (np.array([0.0, math.radians(3.0), math.radians(-4.0)]), np.array([1.5, 0, 0]), np.zeros(3))
+    # small errors: the paper's gains, on either servo
+    for model in (fast, slow):
+        np.testing.assert_array_equal(MBC(model=model).command(eta, nu, *small).f,
+                                      MBC(model=model, bandwidth_scaling=True).command(eta, nu, *small).f)
+    # a half-degree error: the angle limit alone leaves a bandwidth near the paper's, which
+    # the slow servo cannot follow at full swing, so its law asks less deflection
+    on_fast = MBC(model=fast, bandwidth_scaling=True).command(eta, nu, *middle)
+    on_slow = MBC(model=slow, bandwidth_scaling=True).command(eta, nu, *middle)
+    assert np.all(np.abs(on_slow.f[1:]) < 0.8 * np.abs(on_fast.f[1:]))
+    assert np.all(np.sign(on_slow.f[1:]) == np.sign(on_fast.f[1:]))
+    # large errors: the angle limit already lowers the bandwidth below what the servo follows
+    np.testing.assert_array_equal(MBC(model=fast, bandwidth_scaling=True).command(eta, nu, *large).f,
+                                  MBC(model=slow, bandwidth_scaling=True).command(eta, nu, *large).f)

@@ -193,6 +193,7 @@ def test_reference_equals_the_trajectory_model(drive):
     {"lateral.law": "los", "vertical.law": "los", "lateral.lookahead": 8.0},
     {"lateral.law": "ilos", "vertical.law": "ilos", "lateral.sigma": 0.9},
     {"lateral.law": "alos", "vertical.law": "alos", "vertical.gamma": 0.002},
+    {"lateral.law": "alos", "vertical.law": "ilos", "current_feedforward": True},
 ])
 def test_guidance_equals_the_guidance_law_bit_for_bit(drive, rng, params):
     from fmus.auv_guidance import Guidance as GuidanceSlave
@@ -208,17 +209,20 @@ def test_guidance_equals_the_guidance_law_bit_for_bit(drive, rng, params):
     slave.configure(slave.parameters())
     law, traj = slave.law, get_trajectory("fig4")
 
+    v_c = np.array([0.3, -0.4, 0.1])
+
     def inputs(t, eta):
         r = reference(traj, t)
         values = {**dict(zip(ETA, eta)), **dict(zip(PATH_REF, np.concatenate((r.eta_d, r.eta_d_dot, r.eta_d_ddot)))),
-                  "path.x": r.path[0], "path.y": r.path[1], "path.z": r.path[2]}
+                  "path.x": r.path[0], "path.y": r.path[1], "path.z": r.path[2],
+                  **dict(zip(("current.u", "current.v", "current.w"), v_c))}
         return values, PathReference(point=r.path, eta_d=r.eta_d, eta_d_dot=r.eta_d_dot, eta_d_ddot=r.eta_d_ddot)
 
     eta = np.array([0.0, 0.8, -0.5, 0.0, 0.05, -0.1])
     values, path = inputs(0.0, eta)
     d.init(values)
-    state = law.initial_state(path, eta)
-    out = law.evaluate(state, path, eta)
+    state = law.initial_state(path, eta, v_c)
+    out = law.evaluate(state, path, eta, v_c)
     outputs = [f"{p}.{c}" for p in ("ref", "ref_dot", "ref_ddot") for c in ("x", "theta", "psi")]
     outputs += ["track.along", "track.cross", "track.vertical", "los.theta", "los.psi"]
 
@@ -233,7 +237,7 @@ def test_guidance_equals_the_guidance_law_bit_for_bit(drive, rng, params):
         d.set(values)
         d.s.doStep(n * H, H)
         state = law.advance(state, out, H)
-        out = law.evaluate(state, path, eta)
+        out = law.evaluate(state, path, eta, v_c)
         if n % 97 == 0:
             np.testing.assert_array_equal(d.get(outputs), expected(out))
     np.testing.assert_array_equal(d.get(outputs), expected(out))

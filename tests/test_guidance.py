@@ -27,20 +27,22 @@ def _lateral(law, **kw):
 def _straight(g, y0=10.0, T=500.0):
     """Cross-track error over time along the x axis with a beam current; heading = reference."""
     x, y = 0.0, y0
+    v_c = np.array([0.0, V_CROSS, 0.0])
 
     def path(x):
         return PathReference(point=np.array([x, 0.0, 0.0]), eta_d=np.array([x, 0.0, 0.0]),
-                             eta_d_dot=np.zeros(3), eta_d_ddot=np.zeros(3))
+                             eta_d_dot=np.array([math.sqrt(U * U - V_CROSS * V_CROSS), 0.0, 0.0]),
+                             eta_d_ddot=np.zeros(3))
     eta = np.array([x, y, 0.0, 0.0, 0.0, 0.0])
-    state = g.initial_state(path(x), eta)
-    out = g.evaluate(state, path(x), eta)
+    state = g.initial_state(path(x), eta, v_c)
+    out = g.evaluate(state, path(x), eta, v_c)
     ys = np.empty(round(T / H))
     for n in range(ys.size):
         psi = out.eta_d[2]
         x, y = x + H * U * math.cos(psi), y + H * (U * math.sin(psi) + V_CROSS)
         state = g.advance(state, out, H)
         eta = np.array([x, y, 0.0, 0.0, 0.0, 0.0])
-        out = g.evaluate(state, path(x), eta)
+        out = g.evaluate(state, path(x), eta, v_c)
         ys[n] = out.errors[1]
     return ys, state
 
@@ -88,6 +90,20 @@ def test_integral_and_adaptive_los_converge_to_the_path_in_a_current(law):
     assert np.max(np.abs(ys[t > 300.0])) < 1e-3
     if law == "alos":
         assert state[0] == pytest.approx(CRAB, rel=1e-3)  # the estimate is the crab angle
+
+
+def test_the_crab_feedforward_from_a_measured_current_removes_the_los_offset():
+    g = Guidance(lateral=PlaneGuidance(law="los"), vertical=PlaneGuidance(plane="vertical"), current_feedforward=True)
+    ys, _ = _straight(g)
+    t = np.arange(ys.size) * H
+    assert np.max(np.abs(ys[t > 200.0])) < 1e-6  # the feedforward is the exact crab angle
+    path = PathReference(point=np.zeros(3), eta_d=np.zeros(3), eta_d_dot=np.array([1.5, 0.0, 0.0]),
+                         eta_d_ddot=np.zeros(3))
+    # a current from below (negative w) needs the nose down, one from port a turn to port
+    theta_ff, psi_ff = g.crab_feedforward(path, np.array([0.0, 0.3, -0.2]))
+    assert theta_ff == pytest.approx(math.atan2(-0.2, math.hypot(1.5, 0.3))) and psi_ff == pytest.approx(
+        math.atan2(-0.3, 1.5))
+    assert Guidance().crab_feedforward(path, np.array([0.0, 0.3, -0.2])) == (0.0, 0.0)  # off by default
 
 
 def test_on_a_circle_in_a_current_the_integral_laws_leave_a_lag_that_shrinks_with_the_gain():

@@ -198,8 +198,8 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
         stage = "Reference"
         path = _path(traj, 0.0)
         stage = "Guidance"
-        g = guid.initial_state(path, x[plant.ETA])
-        ref = guid.evaluate(g, path, x[plant.ETA])
+        g = guid.initial_state(path, x[plant.ETA], env.v_c_e)
+        ref = guid.evaluate(g, path, x[plant.ETA], env.v_c_e)
         stage = ctrl.name.upper()
         z = ctrl.initial_state()
         out = command(x, ref, env, z)
@@ -218,13 +218,13 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
                 env_next = environment(p_env, deviation, draws, t_next)
                 stage = "Reference"
                 path_next = _path(traj, t_next)
-                measured, path_seen = (x_next, path_next) if gauss_seidel else (x, path)
+                measured, path_seen, env_seen = (x_next, path_next, env_next) if gauss_seidel else (x, path, env)
                 stage = "Guidance"
                 g = guid.advance(g, ref, h)
-                ref_next = guid.evaluate(g, path_seen, measured[plant.ETA])
+                ref_next = guid.evaluate(g, path_seen, measured[plant.ETA], env_seen.v_c_e)
                 stage = ctrl.name.upper()
                 z = ctrl.advance(z, out, h)
-                out = command(measured, ref_next if gauss_seidel else ref, env_next if gauss_seidel else env, z)
+                out = command(measured, ref_next if gauss_seidel else ref, env_seen, z)
             except ModelError as exc:
                 failure = Failure(stage, n * h, str(exc))
                 break

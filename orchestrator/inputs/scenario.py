@@ -228,7 +228,8 @@ _CURRENT = {"V_c": ("V_c", 1.0), "alpha_deg": ("alpha", _DEG), "beta_deg": ("bet
 _GUIDANCE_PLANE = {"lookahead": ("lookahead", 1.0), "sigma": ("sigma", 1.0), "gamma": ("gamma", 1.0),
                    "max_estimate_deg": ("max_estimate", _DEG), "max_correction_deg": ("max_correction", _DEG)}
 _GUIDANCE_FILTER = {"filter_omega": ("filter.omega", 1.0), "filter_zeta": ("filter.zeta", 1.0),
-                    "rate_max_deg": ("filter.rate_max", _DEG), "accel_max_deg": ("filter.accel_max", _DEG)}
+                    "rate_max_deg": ("filter.rate_max", _DEG), "accel_max_deg": ("filter.accel_max", _DEG),
+                    "feedforward_min_speed": ("feedforward_min_speed", 1.0)}
 _PLANES = ("lateral", "vertical")
 _EVALUATION = {"from_s"}
 
@@ -321,7 +322,8 @@ def _guidance(origin: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     """The Guidance FMU parameters of the [guidance] table: ``law`` and the plane keys apply
     to both planes, [guidance.lateral] and [guidance.vertical] override them per plane."""
     from models.guidance import GUIDANCE_LAWS
-    gui = _table(origin, doc, "guidance", {"law"} | set(_GUIDANCE_PLANE) | set(_GUIDANCE_FILTER) | set(_PLANES))
+    gui = _table(origin, doc, "guidance", {"law", "current_feedforward"} | set(_GUIDANCE_PLANE)
+                 | set(_GUIDANCE_FILTER) | set(_PLANES))
 
     def plane_keys(table: Mapping[str, Any], section: str) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -348,6 +350,11 @@ def _guidance(origin: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     for key, (name, factor) in _GUIDANCE_FILTER.items():
         if key in gui:
             params[name] = _number(origin, "guidance", key, gui[key], positive=True) * factor
+    if "current_feedforward" in gui:
+        if not isinstance(gui["current_feedforward"], bool):
+            raise ScenarioError(f"{origin}: guidance.current_feedforward = {gui['current_feedforward']!r}: "
+                                "must be true or false")
+        params["current_feedforward"] = gui["current_feedforward"]
     return params
 
 

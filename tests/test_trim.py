@@ -1,0 +1,77 @@
+"""Steady trim as an authority bound (models.trim) and its report over a run (orchestrator.report.authority)."""
+import math
+
+import numpy as np
+import pytest
+
+from models.current import current_velocity
+from models.dynamics import VehicleModel
+from models.parameters import load_vehicle
+from models.trim import steady_forces, steady_trim
+
+PATH_SPEED = np.array([1.5, 0.0, 0.0])  # m/s over ground along the path
+
+
+@pytest.fixture(scope="module")
+def flatfish_model():
+    return VehicleModel.from_parameters(load_vehicle("flatfish"))
+
+
+@pytest.fixture(scope="module")
+def remus_model():
+    return VehicleModel.from_parameters(load_vehicle("remus100"))
+
+
+def test_still_water_trim_is_straight_and_level(flatfish_model):
+    trim = steady_trim(flatfish_model, PATH_SPEED)
+    assert trim.within_limits
+    np.testing.assert_allclose(trim.attitude, 0.0, atol=1e-6)
+    assert trim.command[0] > 0.0  # thrust balances the drag
+    np.testing.assert_allclose(steady_forces(flatfish_model, trim.command, trim.attitude, PATH_SPEED), 0.0,
+                               atol=1e-6)
+
+
+def test_a_beam_current_needs_the_crab_angle(flatfish_model):
+    v_c = current_velocity(0.5144, 0.0, math.radians(90.0))
+    trim = steady_trim(flatfish_model, PATH_SPEED - v_c)
+    assert trim.within_limits
+    # the water flows past the vehicle at atan(0.514 / 1.5) = 18.9 deg off the path, and the
+    # trimmed vehicle heads into that flow
+    assert trim.attitude[2] == pytest.approx(-math.atan2(0.5144, 1.5), abs=math.radians(0.5))
+
+
+def test_fig11_current_can_be_held_by_the_flat_fish(flatfish_model):
+    v_c = current_velocity(1.0, math.radians(30.0), math.radians(30.0))
+    trim = steady_trim(flatfish_model, PATH_SPEED - v_c)
+    assert trim.within_limits and abs(trim.command[1]) < math.radians(12.0)
+
+
+def test_fig13_current_cannot_be_held_by_remus_fins(remus_model):
+    v_r = PATH_SPEED - current_velocity(0.8, math.radians(30.0), math.radians(30.0))
+    within = steady_trim(remus_model, v_r)
+    assert not within.within_limits
+    needed = steady_trim(remus_model, v_r, surface_bound=math.radians(60.0))
+    assert needed.solved and not needed.within_limits
+    assert abs(needed.command[1]) > 1.5 * remus_model.params.actuators.surface_max
+    neutral = VehicleModel.from_parameters(load_vehicle("remus100").with_buoyancy_excess(0.0))
+    assert steady_trim(neutral, v_r).within_limits  # the positive buoyancy is what breaks it
+
+
+def test_the_authority_report_samples_the_window(flatfish_model):
+    from orchestrator.engine.inprocess import SIGNALS
+    from orchestrator.engine.timeseries import TimeSeries
+    from orchestrator.report.authority import authority_bound
+    n = 2001
+    s = TimeSeries(SIGNALS, n)
+    index = {sig.name: i for i, sig in enumerate(SIGNALS)}
+    v_c = current_velocity(0.5144, 0.0, math.radians(90.0))
+    for k in range(n):
+        row = np.zeros(len(SIGNALS))
+        row[index["time"]] = 0.01 * k
+        row[index["ref_dot.x"]] = 1.5
+        row[index["eta_dot.x"]] = 1.5
+        row[[index["current.u"], index["current.v"], index["current.w"]]] = v_c
+        s.append(row)
+    report = authority_bound(s, flatfish_model, every_s=5.0)
+    assert report["samples"] == 5 and report["beyond_limit_percent"] == 0.0
+    assert abs(report["rudder_needed"][1]) < math.radians(1.0)
