@@ -337,6 +337,44 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_RUN_FAILED if failed else 0
 
 
+def _numbers(option: str, text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CliError(f"{option} {text!r}: must be comma-separated numbers") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise CliError(f"{option} {text!r}: must be comma-separated finite numbers")
+    return values
+
+
+def cmd_envelope(args: argparse.Namespace) -> int:
+    from .inputs.scenario import load_scenario
+    from .report.metrics import POSITION_LIMIT
+    from .studies.envelope import envelope, write_envelope
+    from .studies.sweep import print_progress
+    paper = load_scenario(args.scenario)
+    recommended = load_scenario(args.recommended or f"{paper.name}_guided")
+    if args.controller:
+        paper, recommended = paper.with_controller(args.controller), recommended.with_controller(args.controller)
+    configs = {"paper": paper, "recommended": recommended}
+    speeds = _numbers("--speeds", args.speeds)
+    directions = _numbers("--directions", args.directions)
+    progress = None if args.quiet else print_progress(f"envelope {paper.name} {paper.controller}")
+    cells = envelope(configs, Path(args.fmus), speeds=speeds, directions=directions, alpha_deg=args.alpha_deg,
+                     progress=progress, **_workers(args))
+    folder = Path(args.out) if args.out else Path("results") / f"{paper.name}-envelope-{paper.controller}"
+    doc = write_envelope(cells, folder, scenario=f"{paper.name} ({paper.controller.upper()})")
+    if args.json:
+        print(json.dumps(doc, indent=1))
+    elif not args.quiet:
+        for name, scenario in configs.items():
+            up_to = doc["within_up_to_m_s"][name]
+            print(f"{name} ({scenario.name}): within Table 2 in every direction up to "
+                  + ("no tested speed" if up_to is None else f"{up_to:g} m/s"))
+        print(f"results in {folder} (cells within {POSITION_LIMIT:g} m and 5 deg are dotted in envelope.png)")
+    return 0
+
+
 # --------------------------------------------------------------------------- bench
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -441,6 +479,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=_positive_int, default=1, help="runs per combination with seeds s, s+1, ...")
     batch_options(p)
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("envelope", help="robustness envelope: a grid of current speeds and directions, the "
+                       "paper's configuration against the recommended one, polar maps")
+    p.add_argument("scenario", help="a shipped scenario name or a TOML file (the paper's configuration)")
+    p.add_argument("--recommended", metavar="SCENARIO", help="the recommended configuration (default: "
+                   "<scenario>_guided)")
+    p.add_argument("--controller", choices=("mbc", "pid", "smc"), help="override both scenarios' controller")
+    p.add_argument("--speeds", default="0,0.25,0.5,0.75,1.0", help="current speeds in m/s (default 0 to 1 by 0.25)")
+    p.add_argument("--directions", default=",".join(str(d) for d in range(0, 360, 30)),
+                   help="current directions beta in deg (default every 30 deg)")
+    p.add_argument("--alpha-deg", type=float, default=0.0, help="angle of attack of the current: a vertical "
+                   "component (deg, default 0)")
+    batch_options(p)
+    p.set_defaults(func=cmd_envelope)
 
     p = sub.add_parser("bench", help="measure the cost of a run, of a sweep and of each part (on demand)")
     p.add_argument("--repeat", type=_positive_int, default=3, help="repetitions of each wall time (median)")
