@@ -375,6 +375,33 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_trim(args: argparse.Namespace) -> int:
+    import numpy as np
+    from models.current import CurrentParameters
+    from models.trajectory import get_trajectory
+    from .engine.runner import inprocess_setup
+    from .inputs.scenario import load_scenario
+    from .report.authority import path_trim
+    scenario = load_scenario(args.scenario)
+    speed = get_trajectory(scenario.trajectory).speed.U_max
+    current = CurrentParameters(**{**scenario.current, "seed": scenario.seed}).mean_velocity
+    report = {"scenario": scenario.name, "vehicle": scenario.vehicle, "path_speed": speed,
+              **path_trim(inprocess_setup(scenario).plant, np.array([speed, 0.0, 0.0]), current)}
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return 0
+    deg = 180.0 / math.pi
+    phi, theta, psi = (deg * a for a in report["attitude"])
+    print(f"{scenario.name}: {scenario.vehicle} holding a straight path at {speed:g} m/s in the scenario's mean "
+          f"current, relative velocity (" + ", ".join(f"{v:.3f}" for v in report["relative_velocity"]) + ") m/s")
+    print(f"  needs thrust {report['thrust']:.1f} N, stern {deg * report['stern']:.2f} deg, rudder "
+          f"{deg * report['rudder']:.2f} deg at roll {phi:.2f}, pitch {theta:.2f}, yaw {psi:.2f} deg")
+    verdict = "within the limits" if report["within_limits"] else (
+        "beyond the limits: no controller can hold this flight" if report["solved"] else "no steady flight found")
+    print(f"  limits: surfaces {deg * report['surface_limit']:.1f} deg, thrust {report['thrust_limit']:g} N; {verdict}")
+    return 0
+
+
 # --------------------------------------------------------------------------- bench
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -493,6 +520,12 @@ def build_parser() -> argparse.ArgumentParser:
                    "component (deg, default 0)")
     batch_options(p)
     p.set_defaults(func=cmd_envelope)
+
+    p = sub.add_parser("trim", help="the steady flight that holds the scenario's straight path in its current: "
+                       "the commands it needs against the actuator limits (an authority bound)")
+    p.add_argument("scenario", help="a shipped scenario name or a TOML file")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_trim)
 
     p = sub.add_parser("bench", help="measure the cost of a run, of a sweep and of each part (on demand)")
     p.add_argument("--repeat", type=_positive_int, default=3, help="repetitions of each wall time (median)")

@@ -75,3 +75,14 @@ def test_the_authority_report_samples_the_window(flatfish_model):
     report = authority_bound(s, flatfish_model, every_s=5.0)
     assert report["samples"] == 5 and report["beyond_limit_percent"] == 0.0
     assert abs(report["rudder_needed"][1]) < math.radians(1.0)
+
+
+def test_the_trim_command_gives_the_verdict(capsys):
+    from orchestrator.cli import main
+    assert main(["trim", "fig13"]) == 0
+    assert "beyond the limits: no controller can hold this flight" in capsys.readouterr().out
+    assert main(["trim", "fig11", "--json"]) == 0
+    import json
+    report = json.loads(capsys.readouterr().out)
+    assert report["within_limits"] is True and report["vehicle"] == "flatfish"
+    assert report["attitude"][1] == pytest.approx(math.radians(26.1), abs=math.radians(0.5))

@@ -53,3 +53,16 @@ def authority_bound(series: TimeSeries, model: VehicleModel, from_s: float | Non
     return {"surface_limit": limit, "samples": int(rows.size),
             "stern_needed": [min(stern), max(stern)], "rudder_needed": [min(rudder), max(rudder)],
             "beyond_limit_percent": 100.0 * beyond / rows.size}
+
+
+def path_trim(model: VehicleModel, path_velocity: np.ndarray, current: np.ndarray) -> dict[str, object]:
+    """The steady flight that holds a straight path at ``path_velocity`` (earth frame, m/s)
+    in a constant ``current`` (m/s): the relative velocity is their difference. JSON-ready:
+    the commands and attitude needed (surfaces searched to 60 deg) and whether they are
+    within the vehicle's limits (SI units: N, rad)."""
+    v_r = np.asarray(path_velocity, dtype=float) - np.asarray(current, dtype=float)
+    trim = steady_trim(model, v_r, surface_bound=SEARCH_BOUND)
+    return {"relative_velocity": v_r.tolist(), "thrust": float(trim.command[0]),
+            "stern": float(trim.command[1]), "rudder": float(trim.command[2]),
+            "attitude": trim.attitude.tolist(), "solved": trim.solved, "within_limits": trim.within_limits,
+            "surface_limit": model.params.actuators.surface_max, "thrust_limit": model.params.actuators.thrust_max}
