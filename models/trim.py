@@ -87,3 +87,39 @@ def steady_trim(model: VehicleModel, v_r: np.ndarray, *, surface_bound: float | 
     within = residual <= TRIM_TOLERANCE and abs(command[0]) <= act.thrust_max and \
         max(abs(command[1]), abs(command[2])) <= act.surface_max * (1.0 + 1e-9)
     return Trim(command=command, attitude=attitude, residual=residual, within_limits=bool(within))
+
+
+def steady_trim_at_pitch(model: VehicleModel, path_velocity: np.ndarray, current: np.ndarray, theta: float, *,
+                         surface_bound: float | None = None) -> tuple[Trim, float]:
+    """The steady flight at a given pitch angle theta that keeps the path's horizontal
+    velocity but lets the vehicle rise or sink: unknowns thrust, surfaces, roll, yaw and
+    the earth-frame vertical speed w (m/s, down positive). Returns (trim, w); where no
+    steady flight holds even the attitude, no controller can keep that pitch."""
+    from scipy.optimize import least_squares
+
+    act = model.params.actuators
+    bound = act.surface_max if surface_bound is None else float(surface_bound)
+    scale = max(1.0, float(model.params.W)) * 1e-3
+    v_path = np.asarray(path_velocity, dtype=float)
+    v_c = np.asarray(current, dtype=float)
+
+    def forces(z: np.ndarray) -> np.ndarray:
+        v_r = np.array([v_path[0], v_path[1], z[5]]) - v_c
+        return steady_forces(model, z[:3], np.array([z[3], theta, z[4]]), v_r)
+
+    speed = float(np.linalg.norm(v_path)) + float(np.linalg.norm(v_c))
+    lower = np.array([-act.thrust_max, -bound, -bound, -_ATTITUDE_BOUNDS[0], -_ATTITUDE_BOUNDS[2], -speed])
+    best = None
+    for _, psi0 in _STARTS:
+        for w0 in (-0.5 * speed, 0.0, 0.5 * speed):
+            sol = least_squares(lambda z: forces(z) / scale, np.array([0.0, 0.0, 0.0, 0.0, psi0, w0]),
+                                bounds=(lower, -lower), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+            if best is None or sol.cost < best.cost:
+                best = sol
+    z = best.x
+    residual = float(np.linalg.norm(forces(z)))
+    command = z[:3].copy()
+    within = residual <= TRIM_TOLERANCE and abs(command[0]) <= act.thrust_max and \
+        max(abs(command[1]), abs(command[2])) <= act.surface_max * (1.0 + 1e-9)
+    return Trim(command=command, attitude=np.array([z[3], theta, z[4]]), residual=residual,
+                within_limits=bool(within)), float(z[5])

@@ -399,6 +399,17 @@ def cmd_trim(args: argparse.Namespace) -> int:
     verdict = "within the limits" if report["within_limits"] else (
         "beyond the limits: no controller can hold this flight" if report["solved"] else "no steady flight found")
     print(f"  limits: surfaces {deg * report['surface_limit']:.1f} deg, thrust {report['thrust_limit']:g} N; {verdict}")
+    if args.pitch_deg:
+        from models.trim import steady_trim_at_pitch
+        from .report.authority import SEARCH_BOUND
+        model = inprocess_setup(scenario).plant
+        print("  letting the depth go (the path's horizontal velocity kept), per pitch angle:")
+        for theta_deg in _numbers("--pitch-deg", args.pitch_deg):
+            trim, w = steady_trim_at_pitch(model, np.array([speed, 0.0, 0.0]), current, theta_deg / deg,
+                                           surface_bound=SEARCH_BOUND)
+            state = "within the limits" if trim.within_limits else "beyond the limits"
+            print(f"    pitch {theta_deg:6.1f} deg: stern {deg * trim.command[1]:7.2f} deg, rudder "
+                  f"{deg * trim.command[2]:6.2f} deg, vertical speed {w:+.2f} m/s (down +): {state}")
     return 0
 
 
@@ -524,6 +535,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("trim", help="the steady flight that holds the scenario's straight path in its current: "
                        "the commands it needs against the actuator limits (an authority bound)")
     p.add_argument("scenario", help="a shipped scenario name or a TOML file")
+    p.add_argument("--pitch-deg", metavar="LIST", help="also the steady flights at these pitch angles that keep "
+                   "the horizontal path but let the depth go (comma-separated, deg)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_trim)
 

@@ -86,3 +86,14 @@ def test_the_trim_command_gives_the_verdict(capsys):
     report = json.loads(capsys.readouterr().out)
     assert report["within_limits"] is True and report["vehicle"] == "flatfish"
     assert report["attitude"][1] == pytest.approx(math.radians(26.1), abs=math.radians(0.5))
+
+
+def test_in_the_fig13_current_remus_can_only_fly_nose_down_and_sinking(remus_model):
+    from models.trim import steady_trim_at_pitch
+    v_c = current_velocity(0.8, math.radians(30.0), math.radians(30.0))
+    level, w_level = steady_trim_at_pitch(remus_model, PATH_SPEED, v_c, 0.0, surface_bound=math.radians(60.0))
+    assert level.solved and not level.within_limits and w_level > 0.2  # level: the stern would need ~20 deg
+    down, w_down = steady_trim_at_pitch(remus_model, PATH_SPEED, v_c, math.radians(-20.0))
+    assert down.within_limits and w_down > 0.5  # nose down 20 deg it can fly, sinking 0.58 m/s
+    np.testing.assert_allclose(steady_forces(remus_model, down.command, down.attitude,
+                                             np.array([1.5, 0.0, w_down]) - v_c), 0.0, atol=1e-6)
