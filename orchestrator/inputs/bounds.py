@@ -52,10 +52,10 @@ CURRENT = {"V_c": {"minimum": 0.0, "maximum": 10.0}, "alpha_deg": _range(360.0),
            "ramp_time": {"minimum": 0.0, "maximum": MAX_DURATION_S}}
 #: [guidance] upper limits: look-ahead (m), ILOS gain (m/s), ALOS gain (rad/(m s)), bounds of
 #: the estimate and the correction (deg), the filter's frequency (rad/s), damping (-), rate
-#: (deg/s) and acceleration (deg/s2) limits.
+#: (deg/s) and acceleration (deg/s2) limits, the current feedforward's lowest speed (m/s).
 GUIDANCE_MAX = {"lookahead": 1e4, "sigma": 1e3, "gamma": 1e3, "max_estimate_deg": 180.0,
                 "max_correction_deg": 89.0, "filter_omega": 1e3, "filter_zeta": 1e2, "rate_max_deg": 1e5,
-                "accel_max_deg": 1e6}
+                "accel_max_deg": 1e6, "feedforward_min_speed": 10.0}
 #: A numeric FMU parameter override.
 PARAMETER = _range(MAX_PARAMETER_MAGNITUDE)
 #: scenario.duration (s).

@@ -54,7 +54,7 @@ except ImportError:  # pragma: no cover - not POSIX: no locking
 LOCK = ".auv-cosim.lock"
 MANIFEST = ".auv-cosim-files.json"
 #: The record files of the kinds of results; a folder holds at most one kind.
-RECORDS = ("summary.json", "tune.json", "sweep.json")
+RECORDS = ("summary.json", "tune.json", "sweep.json", "envelope.json")
 #: What a run folder written before records listed their files holds.
 _LEGACY = frozenset({"results.csv", "units.json", "summary.json", "errors.png", "path3d.png", "actuators.png"})
 _STAGING = ".auv-cosim-staging-"
