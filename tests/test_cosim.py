@@ -76,8 +76,9 @@ def test_connections_follow_the_naming_rule(fmu_dir):
     assert ("current", "current.v", "controller") in cons
     assert ("reference", "path_ref_ddot.psi", "guidance") in cons
     assert ("guidance", "ref_ddot.psi", "controller") in cons
-    # every input is fed: vehicle 12, guidance 6 + 9 + 3, controller 6 + 6 + 9 + 3
-    assert len(cons) == 12 + 18 + 24
+    assert ("current", "current.w", "guidance") in cons
+    # every input is fed: vehicle 12, guidance 6 + 9 + 3 + 3, controller 6 + 6 + 9 + 3
+    assert len(cons) == 12 + 21 + 24
 
 
 def test_a_bad_parameter_stops_the_run_at_initialisation_naming_the_fmu(fmu_dir):

@@ -154,7 +154,7 @@ def test_our_master_runs_an_ssp_file(fig4_ssp, tmp_path):
     system, fmu_dir, stop = read_ssp(fig4_ssp, tmp_path)
     assert stop == 200.0 and [c.fmu for c in system.components] == ["Vehicle", "OceanCurrent", "Reference",
                                                                      "Guidance", "MBC"]
-    assert len(system.connections) == 54
+    assert len(system.connections) == 57
 
 
 def _rewrite(ssp: Path, target: Path, edit) -> Path:
