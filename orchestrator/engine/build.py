@@ -6,6 +6,11 @@ so that it runs on any Python 3 with numpy, independent of this project being
 installed, and never picks up another copy of the code. Options: no external tool needed (``needsExecutionTool
 = false``), FMU state get/set and serialisation. The hash of the sources goes into
 ``resources/build_info.json``; a build is skipped while the hash is unchanged.
+
+The binary: the project's own FMI layer (:mod:`orchestrator.engine.native`), compiled once
+per build and put in place of PythonFMU's prebuilt library under the same name; where it
+cannot be compiled, PythonFMU's binary stays and the build warns (``binary`` in
+build_info.json says which one an FMU carries).
 """
 from __future__ import annotations
 
@@ -15,11 +20,15 @@ import re
 import shutil
 import sys
 import tempfile
+import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 import pythonfmu
+
+from . import native
 
 ROOT = Path(__file__).resolve().parents[2]
 FMU_SOURCES = ROOT / "fmus"
@@ -57,9 +66,12 @@ def _package_files(folder: Path) -> list[Path]:
 
 
 def source_hash() -> str:
-    """Hash of everything an FMU is made of: fmus/, models/, this recipe, the PythonFMU version."""
+    """Hash of everything an FMU is made of: fmus/, models/, this recipe, the PythonFMU version,
+    the native layer (its C source, the recorded Python locations, whether it is used)."""
     digest = hashlib.sha256(pythonfmu.__version__.encode())
     digest.update(Path(__file__).read_bytes())  # the recipe is part of the product
+    digest.update(Path(native.__file__).read_bytes())
+    digest.update(native.signature())
     for folder in (FMU_SOURCES, MODELS):
         for path in _package_files(folder):
             digest.update(path.relative_to(ROOT).as_posix().encode())
@@ -67,13 +79,24 @@ def source_hash() -> str:
     return digest.hexdigest()
 
 
-def built_hash(fmu: Path) -> str | None:
-    """The source hash recorded in a built FMU, or None."""
+def build_info(fmu: Path) -> dict:
+    """The build_info.json of a built FMU (empty if there is none)."""
     try:
         with zipfile.ZipFile(fmu) as z:
-            return json.loads(z.read(BUILD_INFO))["source_hash"]
+            info = json.loads(z.read(BUILD_INFO))
+        return info if isinstance(info, dict) else {}
     except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-        return None
+        return {}
+
+
+def built_hash(fmu: Path) -> str | None:
+    """The source hash recorded in a built FMU, or None."""
+    return build_info(fmu).get("source_hash")
+
+
+def built_binary(fmu: Path) -> str:
+    """Which FMI binary a built FMU carries: ``native`` (the project's layer) or ``pythonfmu``."""
+    return build_info(fmu).get("binary", native.STOCK)
 
 
 _IMPORT = re.compile(r"^(\s*)(from|import) (models|fmus)(?=[\s.])", re.MULTILINE)
@@ -131,8 +154,29 @@ def _stage(staging: Path, spec: FmuSpec, digest: str) -> Path:
     return script
 
 
-def build_fmu(spec: FmuSpec, out: Path, digest: str) -> Path:
-    """Build one FMU into ``out`` and record the source hash in it."""
+def _install_native(fmu: Path, library: Path) -> None:
+    """Put the native layer in place of PythonFMU's library of this platform and record the
+    GUID and the Python locations for it (rewrites the archive)."""
+    folder = native.platform_folder()
+    with zipfile.ZipFile(fmu) as z:
+        entries = [(item, z.read(item.filename)) for item in z.infolist()]
+    md = next(data for item, data in entries if item.filename == "modelDescription.xml")
+    root = ElementTree.fromstring(md)
+    binary = f"binaries/{folder}/{root.find('CoSimulation').get('modelIdentifier')}.so"
+    config = native.config_text(root.get("guid"), native.python_locations())
+    replaced = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(replaced, "w", zipfile.ZIP_DEFLATED) as z:
+        for item, data in entries:
+            if item.filename != binary:
+                z.writestr(item, data)
+        z.write(library, binary)
+        z.writestr(f"resources/{native.CONFIG_NAME}", config)
+    replaced.replace(fmu)
+
+
+def build_fmu(spec: FmuSpec, out: Path, digest: str, library: Path | None = None) -> Path:
+    """Build one FMU into ``out`` and record the source hash in it; ``library`` is the
+    compiled native layer (None: PythonFMU's binary stays)."""
     from pythonfmu.builder import FmuBuilder
     names = bundle_names(digest)
     with tempfile.TemporaryDirectory(prefix="auv_fmu_") as tmp:
@@ -140,7 +184,8 @@ def build_fmu(spec: FmuSpec, out: Path, digest: str) -> Path:
         script = _stage(staging, spec, digest)
         info = Path(tmp) / "build_info.json"
         info.write_text(json.dumps({"source_hash": digest, "fmu": spec.name, "packages": names,
-                                    "pythonfmu": pythonfmu.__version__}, indent=1))
+                                    "pythonfmu": pythonfmu.__version__,
+                                    "binary": native.NATIVE if library else native.STOCK}, indent=1))
         try:
             path = FmuBuilder.build_FMU(
                 script, dest=out, project_files=[staging / names["fmus"], staging / names["models"], info],
@@ -154,28 +199,47 @@ def build_fmu(spec: FmuSpec, out: Path, digest: str) -> Path:
     path = Path(path)
     if path.name != f"{spec.name}.fmu":
         raise BuildError(f"building {spec.name} produced {path.name}")
+    if library is not None:
+        _install_native(path, library)
     return path
 
 
 def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str, ...] | None = None,
               log=None) -> dict[str, Path]:
-    """Build the FMUs (all, or ``names``) into ``out``; unchanged ones are skipped."""
+    """Build the FMUs (all, or ``names``) into ``out``; unchanged ones are skipped.
+
+    The native layer is compiled once for the FMUs that need building; if that is not
+    possible they keep PythonFMU's binary, with a :class:`~orchestrator.engine.native.
+    NativeBuildWarning` (and a line to ``log``) that says why.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     digest = source_hash()
-    built = {}
-    for spec in FMUS:
-        if names is not None and spec.name not in names:
-            continue
-        target = out / f"{spec.name}.fmu"
-        if not force and built_hash(target) == digest:
+    kind = native.intended_binary()
+    todo = [spec for spec in FMUS if names is None or spec.name in names]
+    built, library = {}, None
+    with tempfile.TemporaryDirectory(prefix="auv_native_") as tmp:
+        for spec in todo:
+            target = out / f"{spec.name}.fmu"
+            if not force and built_hash(target) == digest and built_binary(target) == kind:
+                if log:
+                    log(f"{spec.name}: up to date")
+                built[spec.name] = target
+                continue
+            if library is None:
+                library, why = native.compile_library(Path(tmp))
+                if library is None:
+                    message = (f"the FMUs keep PythonFMU's prebuilt binary ({why}); it needs LD_PRELOAD, "
+                               "PYTHONHOME and PYTHONPATH in non-Python hosts (auv-cosim host-env) and can "
+                               "crash them at exit")
+                    warnings.warn(message, native.NativeBuildWarning, stacklevel=2)
+                    if log:
+                        log(f"warning: {message}")
+                    library = False
+            build_fmu(spec, out, digest, library or None)
             if log:
-                log(f"{spec.name}: up to date")
-        else:
-            build_fmu(spec, out, digest)
-            if log:
-                log(f"{spec.name}: built")
-        built[spec.name] = target
+                log(f"{spec.name}: built" + ("" if library else " (PythonFMU's binary)"))
+            built[spec.name] = target
     return built
 
 
