@@ -19,6 +19,7 @@ from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
 from .studies import taguchi
 from .engine.build import BuildError
+from .engine.hostenv import HostEnvError
 from .interop.export import ExportError
 from .engine.master import MasterError
 from .inputs.scenario import ScenarioError
@@ -113,6 +114,13 @@ def cmd_validate(args: argparse.Namespace) -> int:
         problems += len(found)
         print(f"{spec.name}: " + ("no problems" if not found else "; ".join(found)))
     return 0 if problems == 0 else 1
+
+
+def cmd_host_env(args: argparse.Namespace) -> int:
+    from .engine.hostenv import host_environment, shell_lines
+    for line in shell_lines(host_environment(Path(args.fmus)), args.shell):
+        print(line)
+    return 0
 
 
 # --------------------------------------------------------------------------- run, compare
@@ -468,6 +476,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", nargs="?", default=str(Path("build") / "fmus"), help="folder of FMUs (default: build/fmus)")
     p.set_defaults(func=cmd_validate)
 
+    p = sub.add_parser("host-env", help="the environment a non-Python FMI host needs for the FMUs, as shell lines")
+    p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs (default: build/fmus)")
+    p.add_argument("--shell", choices=("sh", "csh", "fish"), default="sh", help="syntax of the lines (default: sh)")
+    p.set_defaults(func=cmd_host_env)
+
     p = sub.add_parser("roll", help="roll zero-dynamics analysis (paper section 3.2, Fig. 3)")
     p.add_argument("--vehicle", default="flatfish", help=f"parameter set ({', '.join(vehicle_names())}) "
                    "or a TOML file")
@@ -497,7 +510,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError,
-            ExportError, SweepError, TuneError, OutputError) as exc:
+            ExportError, SweepError, TuneError, OutputError, HostEnvError) as exc:
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:

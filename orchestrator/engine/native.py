@@ -32,10 +32,9 @@ CONFIG_NAME = "fmi2_python.cfg"
 NATIVE, STOCK = "native", "pythonfmu"
 #: Environment variables that override the recorded locations, and how.
 OVERRIDES = {
-    "AUV_COSIM_LIBPYTHON": "the Python library to load when the host has none loaded "
-                           "(a libpython already in the process, e.g. by LD_PRELOAD, is always used)",
-    "PYTHONHOME": "replaces the recorded Python home (the standard library's prefix)",
-    "PYTHONPATH": "searched before the recorded site-packages folders",
+    "AUV_COSIM_LIBPYTHON": "the libpython to load (one already in the process, e.g. by LD_PRELOAD, is used first)",
+    "PYTHONHOME": "replaces the recorded Python home",
+    "PYTHONPATH": "searched before the recorded site-packages",
 }
 #: Compiler options: C99, position independent, only the FMI functions exported.
 _CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wno-format-truncation")
