@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmus.support import AuvSlave, Var, vector
+from fmus.support import AuvSlave, Var, state_array, vector
 from models import current
 from models.current import CurrentParameters
 
@@ -65,7 +65,8 @@ class OceanCurrent(AuvSlave):
                 "draws": self.draws.tolist()}
 
     def set_state(self, state):
-        self.rng = current.make_generator(self.params)
-        self.rng.bit_generator.state = state["rng"]
-        self.deviation = np.array(state["deviation"])
-        self.draws = np.array(state["draws"])
+        deviation = state_array(state, "deviation", current.initial_deviation().shape)
+        draws = state_array(state, "draws", (current.N_DISTURBANCE + current.N_GAUSS_MARKOV,))
+        rng = current.make_generator(self.params)
+        rng.bit_generator.state = state["rng"]  # raises on a state of another generator
+        self.rng, self.deviation, self.draws = rng, deviation, draws

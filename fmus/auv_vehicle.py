@@ -1,15 +1,23 @@
 """Vehicle FMU: the 6-DOF plant (models.plant) with its actuators (SPEC 2, 3)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from fmus.support import (ACTUATOR_FIELDS, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS,
-                          AuvSlave, Var, unset_parameter_set_values, vector)
+                          AuvSlave, Var, state_array, unset_parameter_set_values, vector)
 from models import plant
 from models.dynamics import VehicleModel
+from models.kinematics import PITCH_LIMIT
 from models.parameters import ActuatorParameters, load_vehicle
 
 _START = SET_STARTS["plant"]
+#: A sub-step is at most this fraction of the plant's stable RK4 step (-): accuracy, not only
+#: stability. The 0.01 s communication step is one sub-step for both shipped vehicles.
+SUBSTEP_FRACTION = 0.5
+#: At most this many sub-steps in one doStep (-); a longer step is refused.
+MAX_SUBSTEPS = 100_000
 
 
 class Vehicle(AuvSlave):
@@ -50,6 +58,11 @@ class Vehicle(AuvSlave):
     )
 
     def configure(self, p):
+        theta0 = float(p["eta0.theta"])
+        if not abs(theta0) <= PITCH_LIMIT:
+            raise ValueError(f"parameter eta0.theta = {theta0!r} rad ({math.degrees(theta0):.2f} deg): the "
+                             f"initial pitch must be within +/-{math.degrees(PITCH_LIMIT):g} deg (the Euler-angle "
+                             "kinematics are singular at 90 deg)")
         params = load_vehicle(p["vehicle"], self.data_dir)
         for message in unset_parameter_set_values(params, "plant", p):
             self.warn(message)
@@ -57,6 +70,7 @@ class Vehicle(AuvSlave):
         actuators = ActuatorParameters(**{k: float(p[f"actuators.{k}"]) for k in ACTUATOR_FIELDS})
         params = params.replace(actuators=actuators, added_mass_coriolis=bool(p["added_mass_coriolis"]))
         self.model = VehicleModel.from_parameters(params)
+        self.max_substep = SUBSTEP_FRACTION * plant.stable_step(self.model)
         self.x0 = plant.initial_state(np.array([p[f"eta0.{c}"] for c in ETA]),
                                       np.array([p[f"nu0.{c}"] for c in NU]))
 
@@ -71,12 +85,29 @@ class Vehicle(AuvSlave):
         self.x = self.x0
         return self._outputs(self.x)
 
+    def _substeps(self, h: float) -> int:
+        return max(1, math.ceil(h / self.max_substep)) if math.isfinite(self.max_substep) else 1
+
+    def step_refusal(self, h):
+        n = self._substeps(h)
+        if n > MAX_SUBSTEPS:
+            return (f"a step of {h!r} s needs {n} RK4 sub-steps of at most {self.max_substep:.3g} s (half the "
+                    f"plant's stable step); at most {MAX_SUBSTEPS} are done in one doStep")
+        return None
+
     def step(self, t_next, h, inputs):
-        self.x = plant.step(self.model, self.x, inputs[0:3], h, inputs[3:6], inputs[6:12])
+        """One RK4 step, or n equal sub-steps where h exceeds the sub-step bound (inputs held)."""
+        n = self._substeps(h)
+        cmd, v_c, tau_d = inputs[0:3], inputs[3:6], inputs[6:12]
+        if n == 1:
+            self.x = plant.step(self.model, self.x, cmd, h, v_c, tau_d)
+        else:
+            for _ in range(n):
+                self.x = plant.step(self.model, self.x, cmd, h / n, v_c, tau_d)
         return self._outputs(self.x)
 
     def get_state(self):
         return {"x": self.x.tolist()}
 
     def set_state(self, state):
-        self.x = np.array(state["x"])
+        self.x = state_array(state, "x", (plant.STATE_SIZE,))

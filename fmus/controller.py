@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 
 from fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS, AuvSlave,
-                          Var, unset_parameter_set_values, vector)
+                          Var, state_array, unset_parameter_set_values, vector)
 from models.control import CommandMapping
 from models.dynamics import VehicleModel
 from models.parameters import load_vehicle
@@ -105,11 +105,14 @@ class ControllerSlave(AuvSlave):
 
     def set_state(self, state):
         from models.control import ControlOutput
-        self.state = np.array(state["state"])
-        o = state["out"]
-        self.out = ControlOutput(f=np.array(o["f"]), f_raw=np.array(o["f_raw"]),
-                                 saturated=np.array(o["saturated"], dtype=bool),
-                                 target=np.array(o["target"]), e=np.array(o["e"]), e_dot=np.array(o["e_dot"]))
+        state_vector = state_array(state, "state", self.law.initial_state().shape)
+        o = state.get("out")
+        if not isinstance(o, dict):
+            raise ValueError("state entry 'out' is not a table")
+        fields = {k: state_array(o, k, (len(CMD),)) for k in ("f", "f_raw", "target", "e", "e_dot")}
+        saturated = state_array(o, "saturated", (len(CMD),), bool)
+        self.state = state_vector
+        self.out = ControlOutput(saturated=saturated, **fields)
 
 
 def gain_vector(p: dict, name: str) -> tuple[float, float, float]:

@@ -21,11 +21,19 @@ computed in ``do_step`` only, so they do not depend directly on the inputs durin
 stepping (``<Outputs>`` lists no dependencies); in Initialization Mode they are
 calculated from the parameters and inputs (``<InitialUnknowns>``).
 
-Errors: a Python exception never leaves an FMI call. A bad parameter is logged with
-status error at the end of Initialization Mode (PythonFMU cannot return an error
-status from an initialization call) and every later ``doStep`` returns discard; a
-non-finite input or a failing step is logged with status error and ``doStep`` returns
-discard. The message always names the variable and the value.
+Errors. Every FMI entry point checks its arguments before it changes anything: value
+references (known, of the call's type, settable now), the step (positive, finite, after
+initialisation, before terminate), the call order (one Initialization Mode), FMU states
+(shape and content). A refusal is an :class:`FmiRefusal` (a ValueError) whose message
+names the call and the argument; the project's FMI binary (``fmus/native``) returns
+fmi2Error for it and logs the message, and the instance stays as it was. A bad
+parameter or input value is such a refusal of ``fmi2ExitInitializationMode``. Under
+PythonFMU's prebuilt binary, where an exception in most calls would crash the host, the
+slave logs the refusal with status error instead and the call has no effect (a refused
+``doStep`` returns discard; a refused parameter makes every later ``doStep`` return
+discard). A failure while stepping (a non-finite input, the plant leaving its domain) is
+logged with status error, ``doStep`` returns discard, and every later step is refused.
+The message always names the variable and the value.
 """
 from __future__ import annotations
 
@@ -191,6 +199,43 @@ def unset_parameter_set_values(params: Any, role: str, given: dict[str, Any]) ->
             for name, value in parameter_set_values(params, role).items() if _same(given[name], start[name])]
 
 
+class FmiRefusal(ValueError):
+    """An FMI call refused before it changed anything; the message names the call and the
+    argument (see the module docstring)."""
+
+
+#: build_info.json ``binary`` of FMUs that carry PythonFMU's prebuilt library.
+STOCK_BINARY = "pythonfmu"
+
+
+def carried_binary(resources: str | None) -> str | None:
+    """The FMI binary of the FMU whose resources folder this is (from its build_info.json),
+    or None outside an FMU."""
+    if not resources:
+        return None
+    try:
+        info = json.loads((Path(resources) / "build_info.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return info.get("binary", STOCK_BINARY) if isinstance(info, dict) else None
+
+
+def state_array(state: dict[str, Any], key: str, shape: tuple[int, ...], dtype: type = float) -> np.ndarray:
+    """``state[key]`` as an array of ``shape`` (finite if float), or ValueError naming the key."""
+    try:
+        value = np.array(state[key], dtype=dtype)
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"state entry {key!r} is missing or not numeric") from None
+    if value.shape != shape:
+        raise ValueError(f"state entry {key!r} has shape {value.shape}, not {shape}")
+    if dtype is float and not np.all(np.isfinite(value)):
+        raise ValueError(f"state entry {key!r} is not finite")
+    return value
+
+
+_PYTHON_TYPE = {"Integer": int, "Boolean": bool, "String": str}
+
+
 def source_hash(folder: Path) -> str:
     """SHA-256 over the .py and .toml files of a package folder (names and contents)."""
     digest = hashlib.sha256()
@@ -230,9 +275,15 @@ class AuvSlave(Fmi2Slave):
         self._out = slice(n_par + n_in, len(self._decl))
         self._init_mode = False
         self._started = False
+        self._terminated = False
         self._failed: str | None = None
         self._last_step, self._nominal = None, None
-        self._index: dict[tuple[int, ...], np.ndarray | slice] = {}
+        self._index: dict[tuple[int, ...], np.ndarray | slice] = {}  # fmi2GetReal
+        self._set_index: tuple[dict, dict] = ({}, {})  # fmi2SetReal before / after initialisation
+        #: PythonFMU's binary turns an exception into a crash of the host: refusals are logged
+        self._refusals_raise = carried_binary(self.resources) != STOCK_BINARY
+        if not self._refusals_raise:
+            self._fmu_state_from_bytes = self._tolerant_state_from_bytes
 
     # ------------------------------------------------------------------ declarations
     def _scalar(self, var: Var):
@@ -341,10 +392,23 @@ class AuvSlave(Fmi2Slave):
         return None
 
     # ------------------------------------------------------------------ FMI
+    def _refuse(self, message: str, result: Any = None) -> Any:
+        """Refuse a call (``message`` names the call and the argument): raise
+        :class:`FmiRefusal`, or under PythonFMU's binary log it and return ``result``."""
+        if self._refusals_raise:
+            raise FmiRefusal(message)
+        self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
+        return result
+
     def enter_initialization_mode(self) -> None:
+        if self._started or self._init_mode:
+            return self._refuse("fmi2EnterInitializationMode: the instance was initialised already (a second "
+                                "Initialization Mode would reset it; use fmi2Reset)")
         self._init_mode = True
 
     def exit_initialization_mode(self) -> None:
+        if not self._init_mode:
+            return self._refuse("fmi2ExitInitializationMode: the instance is not in Initialization Mode")
         self._init_mode = False
         try:
             for var in self.PARAMETERS:
@@ -358,17 +422,41 @@ class AuvSlave(Fmi2Slave):
                 raise ValueError(problem)
             self._real[self._out] = self.start(inputs)
             self._started = True
-        except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call
-            self.fail(f"initialization refused: {exc}")
+        except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call unannounced
+            if self._refusals_raise:
+                self._init_mode = True  # still in Initialization Mode: the host may correct and retry
+                raise FmiRefusal(f"fmi2ExitInitializationMode refused: {exc}") from None
+            self.fail(f"fmi2ExitInitializationMode refused: {exc}")
+
+    def terminate(self) -> None:
+        self._terminated = True
+
+    def step_refusal(self, h: float) -> str | None:
+        """Why a step of ``h`` (positive, finite) is refused, or None (a hook for subclasses)."""
+        return None
+
+    def _step_refusal(self, current_time: float, step_size: float) -> str | None:
+        if not self._started:
+            return "the instance is not initialised (fmi2ExitInitializationMode first)"
+        if self._terminated:
+            return "the instance was terminated"
+        if not (math.isfinite(current_time) and math.isfinite(step_size)):
+            return "the time and the step size must be finite"
+        if step_size <= 0.0:
+            return "the step size must be positive"
+        return self.step_refusal(step_size)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._failed is not None:
             self.log(f"{self.instance_name}: refusing to step after an earlier error: {self._failed}",
                      Fmi2Status.error)
             return False
+        if not (self._started and step_size > 0.0 and math.isfinite(step_size) and math.isfinite(current_time)
+                and not self._terminated) or step_size != self._last_step:
+            problem = self._step_refusal(current_time, step_size)
+            if problem:
+                return self._refuse(f"fmi2DoStep(t = {current_time!r} s, h = {step_size!r} s): {problem}", False)
         try:
-            if not self._started:
-                raise RuntimeError("doStep called before exitInitializationMode")
             inputs = self._real[self._in].copy()
             problem = self._check_inputs(inputs)
             if problem:
@@ -387,54 +475,99 @@ class AuvSlave(Fmi2Slave):
             self.fail(f"t = {current_time:.6g} s: {exc}")
             return False
 
+    # ------------------------------------------------------------------ values
+    def _vr_refusal(self, call: str, vrs: Sequence[int], kind: str, setting: bool) -> str | None:
+        """Why a list of value references is refused for ``call``, or None."""
+        n = len(self._decl)
+        for vr in vrs:
+            if isinstance(vr, bool) or not isinstance(vr, (int, np.integer)) or not 0 <= vr < n:
+                return f"{call}: value reference {vr!r} is not a variable of {type(self).__name__} (0..{n - 1})"
+            var = self._decl[vr]
+            if var.type != kind:
+                return f"{call}: value reference {vr} ({var.name}) is a {var.type}, not a {kind}"
+            if setting and var.causality == "output":
+                return f"{call}: value reference {vr} ({var.name}) is an output; it cannot be set"
+            if setting and var.causality == "parameter" and self._started:
+                return (f"{call}: value reference {vr} ({var.name}) is a fixed parameter; it can only be set "
+                        "before fmi2ExitInitializationMode")
+        return None
+
+    def _where(self, call: str, vrs: Sequence[int], cache: dict, setting: bool) -> np.ndarray | slice | None:
+        """The index of checked Real value references, cached (hosts ask for the same lists
+        every step; a contiguous run becomes a slice); None after a logged refusal."""
+        key = tuple(vrs)
+        where = cache.get(key)
+        if where is None:
+            problem = self._vr_refusal(call, key, "Real", setting)
+            if problem:
+                return self._refuse(problem)
+            contiguous = key and key == tuple(range(key[0], key[0] + len(key)))
+            where = slice(key[0], key[0] + len(key)) if contiguous else np.array(key, dtype=int)
+            cache[key] = where
+        return where
+
     def get_real(self, vrs: list[int]) -> list[float]:
+        where = self._where("fmi2GetReal", vrs, self._index, False)
+        if where is None:
+            return [0.0] * len(vrs)  # refused and logged (PythonFMU's binary)
         if self._init_mode:
             try:
                 self._real[self._out] = self.initial_outputs(self._real[self._in].copy())
             except Exception as exc:  # noqa: BLE001
                 self.log(f"{self.instance_name}: initial outputs not available yet: {exc}",
                          Fmi2Status.warning)
-        return self._real[self._where(vrs)].tolist()
+        return self._real[where].tolist()
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        self._real[self._where(vrs)] = values
-
-    def _where(self, vrs: list[int]) -> np.ndarray | slice:
-        """An index for a list of value references, cached (hosts ask for the same lists every
-        step); a contiguous run becomes a slice."""
-        key = tuple(vrs)
-        where = self._index.get(key)
+        where = self._where("fmi2SetReal", vrs, self._set_index[self._started], True)
         if where is None:
-            contiguous = key and key == tuple(range(key[0], key[0] + len(key)))
-            where = slice(key[0], key[0] + len(key)) if contiguous else np.array(key, dtype=int)
-            self._index[key] = where
-        return where
+            return None
+        if len(values) != len(vrs):
+            return self._refuse(f"fmi2SetReal: {len(values)} values for {len(vrs)} value references")
+        self._real[where] = values
+        return None
 
-    def _get_other(self, vrs: list[int], kind: type) -> list[Any]:
-        return [kind(self._other[vr]) for vr in vrs]
+    def _get_other(self, call: str, vrs: list[int], kind: str) -> list[Any]:
+        problem = self._vr_refusal(call, vrs, kind, False)
+        if problem:
+            return self._refuse(problem, [_PYTHON_TYPE[kind]()] * len(vrs))
+        return [_PYTHON_TYPE[kind](self._other[vr]) for vr in vrs]
 
-    def _set_other(self, vrs: list[int], values: list[Any], kind: type) -> None:
+    def _set_other(self, call: str, vrs: list[int], values: list[Any], kind: str) -> None:
+        problem = self._vr_refusal(call, vrs, kind, True)
+        if problem is None and len(values) != len(vrs):
+            problem = f"{call}: {len(values)} values for {len(vrs)} value references"
+        if problem is None:
+            python_type = _PYTHON_TYPE[kind]
+            bad = [(vr, v) for vr, v in zip(vrs, values)
+                   if not isinstance(v, python_type) or (python_type is int and isinstance(v, bool))]
+            if bad:
+                problem = f"{call}: value {bad[0][1]!r} of value reference {bad[0][0]} is not a {kind}"
+        if problem:
+            return self._refuse(problem)
         for vr, value in zip(vrs, values):
-            self._other[vr] = kind(value)
+            self._other[vr] = value
+        return None
 
     def get_integer(self, vrs):
-        return self._get_other(vrs, int)
+        return self._get_other("fmi2GetInteger", vrs, "Integer")
 
     def get_boolean(self, vrs):
-        return self._get_other(vrs, bool)
+        return self._get_other("fmi2GetBoolean", vrs, "Boolean")
 
     def get_string(self, vrs):
-        return self._get_other(vrs, str)
+        return self._get_other("fmi2GetString", vrs, "String")
 
     def set_integer(self, vrs, values):
-        self._set_other(vrs, values, int)
+        self._set_other("fmi2SetInteger", vrs, values, "Integer")
 
     def set_boolean(self, vrs, values):
-        self._set_other(vrs, values, bool)
+        self._set_other("fmi2SetBoolean", vrs, values, "Boolean")
 
     def set_string(self, vrs, values):
-        self._set_other(vrs, values, str)
+        self._set_other("fmi2SetString", vrs, values, "String")
 
+    # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict[str, Any]:
         try:
             return {"real": self._real.tolist(),
@@ -442,20 +575,59 @@ class AuvSlave(Fmi2Slave):
                     "started": self._started, "failed": self._failed,
                     "internal": self.get_state() if self._started else {}}
         except Exception as exc:  # noqa: BLE001
-            self.log(f"{self.instance_name}: cannot save the FMU state: {exc}", Fmi2Status.error)
-            return {}
+            return self._refuse(f"fmi2GetFMUstate: the state cannot be saved: {exc}", {})
+
+    def _state_refusal(self, state: Any) -> str | None:
+        """Why ``state`` is not an FMU state of this FMU (shape and types), or None."""
+        if not isinstance(state, dict):
+            return f"the state is a {type(state).__name__}, not a state of {type(self).__name__}"
+        if "corrupted" in state:
+            return f"the serialized state is corrupted: {state['corrupted']}"
+        missing = {"real", "other", "started", "failed", "internal"} - set(state)
+        if missing:
+            return f"the state lacks {', '.join(sorted(missing))}"
+        real = state["real"]
+        if (not isinstance(real, list) or len(real) != len(self._decl)
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in real)):
+            return f"state entry 'real' is not a list of {len(self._decl)} numbers"
+        other = state["other"]
+        if not isinstance(other, dict) or set(other) != {str(vr) for vr in self._other}:
+            return f"state entry 'other' does not hold the variables {sorted(self._other)}"
+        for vr in self._other:
+            kind = _PYTHON_TYPE[self._decl[vr].type]
+            value = other[str(vr)]
+            if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+                return f"state entry 'other' has {value!r} for {self._decl[vr].name} ({self._decl[vr].type})"
+        if not isinstance(state["started"], bool) or not isinstance(state["failed"], (str, type(None))):
+            return "state entries 'started' and 'failed' must be a bool and a message or null"
+        if not isinstance(state["internal"], dict):
+            return "state entry 'internal' is not a table"
+        return None
+
+    def _apply_state(self, state: dict[str, Any]) -> None:
+        self._real[:] = state["real"]
+        self._other = {int(k): v for k, v in state["other"].items()}
+        self._started = state["started"]
+        self._failed = state["failed"]
+        if self._started:
+            self.configure(self.parameters())
+            self.set_state(state["internal"])
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        problem = self._state_refusal(state)
+        if problem:
+            return self._refuse(f"fmi2SetFMUstate: {problem}")
+        saved = (self._real.copy(), dict(self._other), self._started, self._failed,
+                 self.get_state() if self._started else {})
         try:
-            self._real[:] = state["real"]
-            self._other = {int(k): v for k, v in state["other"].items()}
-            self._started = state["started"]
-            self._failed = state["failed"]
-            if self._started:
-                self.configure(self.parameters())
-                self.set_state(state["internal"])
-        except Exception as exc:  # noqa: BLE001
-            self.fail(f"cannot restore the FMU state: {exc}")
+            self._apply_state(state)
+        except Exception as exc:  # noqa: BLE001 - the instance goes back to where it was
+            real, other, started, failed, internal = saved
+            self._real[:] = real
+            self._apply_state({"real": real.tolist(), "other": {str(k): v for k, v in other.items()},
+                               "started": started, "failed": failed, "internal": internal})
+            return self._refuse(f"fmi2SetFMUstate: the state cannot be restored: {exc}")
+        return None
 
     @staticmethod
     def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
@@ -463,4 +635,15 @@ class AuvSlave(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
-        return json.loads(state.decode("utf-8"))
+        try:
+            return json.loads(bytes(state).decode("utf-8"))
+        except (TypeError, ValueError) as exc:
+            raise FmiRefusal(f"fmi2DeSerializeFMUstate: the bytes are not a serialized state: {exc}") from None
+
+    @classmethod
+    def _tolerant_state_from_bytes(cls, state: bytes) -> dict[str, Any]:
+        """Under PythonFMU's binary: a corrupted state becomes one that fmi2SetFMUstate refuses."""
+        try:
+            return cls._fmu_state_from_bytes(state)
+        except FmiRefusal as exc:
+            return {"corrupted": str(exc)}

@@ -373,6 +373,8 @@ def load_vehicle(name_or_path: str | Path, data_dir: Path | None = None) -> Vehi
         path = (data_dir or DATA_DIR) / f"{text}.toml"
         if not path.is_file():
             raise ParameterError(f"unknown vehicle {text!r} (known: {', '.join(vehicle_names(data_dir))})")
+    if path.exists() and not path.is_file():  # a FIFO or a device would block or never end
+        raise ParameterError(f"parameter file {str(path)!r} is not a regular file")
     try:
         with open(path, "rb") as fh:
             doc = tomllib.load(fh)

@@ -96,6 +96,37 @@ def step(model: VehicleModel, x: np.ndarray, cmd: np.ndarray, h: float,
     return x1
 
 
+#: RK4's stability limit on the negative real axis, |lambda h| <= 2.785 (-).
+RK4_STABILITY_LIMIT = 2.785
+#: Surge speeds at which the plant is linearised for its stable step (m/s): at rest and at
+#: twice the shipped vehicles' cruise speed (the damping, so the fastest rate, grows with speed).
+STABILITY_SPEEDS = (0.0, 3.0)
+#: Relative perturbation of the numerical Jacobian (-).
+_JACOBIAN_STEP = 1e-6
+
+
+def stable_step(model: VehicleModel) -> float:
+    """The largest RK4 step (s) that is stable for the plant linearised about straight runs
+    at :data:`STABILITY_SPEEDS` with the actuators at rest: 2.785 / max |eigenvalue| of
+    the Jacobian of :func:`derivative` (central differences). The actuator lags are the
+    fastest modes of the shipped vehicles (1/0.2 s and 1/0.05 s). ``inf`` where the
+    linearisation is not finite (parameters the integration refuses anyway)."""
+    fastest = 0.0
+    zero = np.zeros(3)
+    for speed in STABILITY_SPEEDS:
+        x = initial_state(np.zeros(6), np.array([speed, 0.0, 0.0, 0.0, 0.0, 0.0]))
+        jacobian = np.empty((STATE_SIZE, STATE_SIZE))
+        for i in range(STATE_SIZE):
+            dx = np.zeros(STATE_SIZE)
+            dx[i] = _JACOBIAN_STEP * max(1.0, abs(x[i]))
+            jacobian[:, i] = (derivative(model, x + dx, zero, None, None)
+                              - derivative(model, x - dx, zero, None, None)) / (2.0 * dx[i])
+        if not np.all(np.isfinite(jacobian)):
+            return math.inf
+        fastest = max(fastest, float(np.max(np.abs(np.linalg.eigvals(jacobian)))))
+    return RK4_STABILITY_LIMIT / fastest if fastest > 0.0 else math.inf
+
+
 def outputs_eta_dot(x: np.ndarray) -> np.ndarray:
     """eta_dot = J(eta) nu of a plant state."""
     eta, nu = x[ETA], x[NU]

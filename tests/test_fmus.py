@@ -19,7 +19,8 @@ from models.control import MBC, PID, SMC, CommandMapping
 from models.current import CurrentParameters
 from models.dynamics import VehicleModel
 from models.trajectory import LOSGuidance, get_trajectory, guided_reference
-from orchestrator.engine.build import FMUS, build_all, built_hash, bundle_names, source_hash, validate
+from orchestrator.engine.build import (FMUS, build_all, built_binary, built_hash, bundle_names, source_hash,
+                                       validate)
 from orchestrator.engine.master import Instance, _extract
 from orchestrator.engine.system import Component
 
@@ -284,13 +285,19 @@ def test_state_restore_and_repeat_is_bit_identical(drive, fmu, params, inputs, s
     ("SMC", {"phi": 0.0}, "SMC phi = 0.0"),
     ("SMC", {"mapping.speed_floor": -1.0}, "mapping.speed_floor = -1.0"),
 ])
-def test_bad_parameter_is_refused_with_a_message_naming_it(drive, fmu, params, message):
+def test_bad_parameter_is_refused_with_a_message_naming_it(drive, fmu_dir, fmu, params, message):
     d = drive(fmu, parameters=params)
-    d.init()
+    if built_binary(fmu_dir / f"{fmu}.fmu") == "native":  # fmi2ExitInitializationMode returns fmi2Error
+        with pytest.raises(FMICallException, match="error"):
+            d.init()
+        with pytest.raises(FMICallException, match="error"):  # still in Initialization Mode
+            d.step(0)
+    else:  # PythonFMU's binary cannot return an error there: every later step is discarded
+        d.init()
+        with pytest.raises(FMICallException, match="discard"):
+            d.step(0)
     errors = d.errors()
-    assert errors and message in errors[0], errors
-    with pytest.raises(FMICallException, match="discard"):
-        d.step(0)
+    assert errors and message in errors[0] and "fmi2ExitInitializationMode refused" in errors[0], errors
 
 
 def test_nan_input_is_refused_with_a_message(drive):

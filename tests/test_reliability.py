@@ -94,13 +94,17 @@ def _init_and_step(fmu_dir, fmu, name, value):
         s.setupExperiment(startTime=0.0)
         inst.set_parameters()
         s.enterInitializationMode()
-        s.exitInitializationMode()
-        try:
+        try:  # the project's binary refuses a bad parameter here with fmi2Error
+            s.exitInitializationMode()
+        except FMICallException as exc:
+            assert exc.status == 3, f"{fmu}.{name} = {value!r}: status {exc.status} (not error)"
+            return False, [t for status, t in inst.messages if status in ("error", "fatal")]
+        try:  # a failed step is discarded; the project's binary may also refuse a step (error)
             for n in range(3):
                 s.doStep(n * 0.01, 0.01)
             stepped = True
         except FMICallException as exc:
-            assert exc.status == 2, f"{fmu}.{name} = {value!r}: status {exc.status} (not discard)"
+            assert exc.status in (2, 3), f"{fmu}.{name} = {value!r}: status {exc.status} (not discard or error)"
             stepped = False
         errors = [t for status, t in inst.messages if status in ("error", "fatal")]
         return stepped, errors

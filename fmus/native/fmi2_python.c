@@ -130,8 +130,9 @@ static const char BOOTSTRAP[] =
     "        raise TypeError(f'module {module_name!r} defines several Fmi2Slave classes: {best}')\n"
     "    return best[0](instance_name=instance_name, resources=resources, visible=bool(visible))\n"
     "def describe(kind, value, tb, full):\n"
-    "    lines = traceback.format_exception(kind, value, tb) if full else traceback.format_exception_only(kind, value)\n"
-    "    return ''.join(lines).rstrip()\n"
+    "    if full:\n"
+    "        return ''.join(traceback.format_exception(kind, value, tb)).rstrip()\n"
+    "    return str(value) or kind.__name__\n"
     "def categories(slave):\n"
     "    return list(getattr(slave, 'log_categories', {}) or {})\n";
 
@@ -694,8 +695,9 @@ static Outcome python_error(Instance *c, const char *call) {
     int interrupt = type && P.PyErr_GivenExceptionMatches(type, *P.PyExc_KeyboardInterrupt);
     char text[MESSAGE_SIZE];
     describe_pending_error(text, sizeof text, !refusal && !interrupt);
-    if (refusal) {
-        queue_format(c, fmi2Error, "logStatusError", "%s: %s refused: %s", c->name, call, text);
+    if (refusal) {  /* the slave's message names the call if it starts with the FMI name */
+        if (strncmp(text, "fmi2", 4) == 0) queue_format(c, fmi2Error, "logStatusError", "%s: %s", c->name, text);
+        else queue_format(c, fmi2Error, "logStatusError", "%s: %s refused: %s", c->name, call, text);
         return CALL_REFUSED;
     }
     if (interrupt) {
