@@ -236,6 +236,11 @@ def state_array(state: dict[str, Any], key: str, shape: tuple[int, ...], dtype: 
 _PYTHON_TYPE = {"Integer": int, "Boolean": bool, "String": str}
 
 
+def _a(type_name: str) -> str:
+    """'a Real', 'an Integer'."""
+    return f"{'an' if type_name[0] in 'AEIOU' else 'a'} {type_name}"
+
+
 def source_hash(folder: Path) -> str:
     """SHA-256 over the .py and .toml files of a package folder (names and contents)."""
     digest = hashlib.sha256()
@@ -484,7 +489,7 @@ class AuvSlave(Fmi2Slave):
                 return f"{call}: value reference {vr!r} is not a variable of {type(self).__name__} (0..{n - 1})"
             var = self._decl[vr]
             if var.type != kind:
-                return f"{call}: value reference {vr} ({var.name}) is a {var.type}, not a {kind}"
+                return f"{call}: value reference {vr} ({var.name}) is {_a(var.type)}, not {_a(kind)}"
             if setting and var.causality == "output":
                 return f"{call}: value reference {vr} ({var.name}) is an output; it cannot be set"
             if setting and var.causality == "parameter" and self._started:
@@ -542,7 +547,7 @@ class AuvSlave(Fmi2Slave):
             bad = [(vr, v) for vr, v in zip(vrs, values)
                    if not isinstance(v, python_type) or (python_type is int and isinstance(v, bool))]
             if bad:
-                problem = f"{call}: value {bad[0][1]!r} of value reference {bad[0][0]} is not a {kind}"
+                problem = f"{call}: value {bad[0][1]!r} of value reference {bad[0][0]} is not {_a(kind)}"
         if problem:
             return self._refuse(problem)
         for vr, value in zip(vrs, values):

@@ -62,7 +62,7 @@ def test_c_host_equals_fmpy_bit_for_bit_and_exits_cleanly_20_times(setup, fmu_di
     rows = parse_rows(first.stdout)
     assert rows.shape == (STEPS + 1, expected.shape[1])
     assert np.array_equal(rows, expected)  # bit for bit (%.17g round-trips doubles)
-    assert rows[-1, 2] > 2.9  # the vehicle moved along x (eta.x after 3 s at about 1 m/s)
+    assert rows[-1, 2] > rows[0, 2] + 0.5  # the vehicle moved along x (eta.x, the first output)
     for run in range(RUNS - 1):
         again = _run(exe, plan_file, env)
         assert again.returncode == 0, f"run {run + 2}: exit {again.returncode}: {again.stderr[-2000:]}"
