@@ -233,6 +233,12 @@ def state_array(state: dict[str, Any], key: str, shape: tuple[int, ...], dtype: 
     return value
 
 
+#: Whether refusals are raised (the project's binary, or in-process) or logged (PythonFMU's
+#: binary, which crashes the host on most exceptions). The FMUs of one build share this
+#: module (under the build's package name, which covers the binary) and its resources folder
+#: holds the build's build_info.json.
+REFUSALS_RAISE = carried_binary(str(Path(__file__).resolve().parents[1])) != STOCK_BINARY
+
 _PYTHON_TYPE = {"Integer": int, "Boolean": bool, "String": str}
 
 
@@ -286,9 +292,7 @@ class AuvSlave(Fmi2Slave):
         self._index: dict[tuple[int, ...], np.ndarray | slice] = {}  # fmi2GetReal
         self._set_index: tuple[dict, dict] = ({}, {})  # fmi2SetReal before / after initialisation
         #: PythonFMU's binary turns an exception into a crash of the host: refusals are logged
-        self._refusals_raise = carried_binary(self.resources) != STOCK_BINARY
-        if not self._refusals_raise:
-            self._fmu_state_from_bytes = self._tolerant_state_from_bytes
+        self._refusals_raise = REFUSALS_RAISE and carried_binary(self.resources) != STOCK_BINARY
 
     # ------------------------------------------------------------------ declarations
     def _scalar(self, var: Var):
@@ -640,15 +644,12 @@ class AuvSlave(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
+        """The state from its bytes; corrupted bytes are refused (under PythonFMU's binary they
+        become a state that fmi2SetFMUstate refuses)."""
         try:
             return json.loads(bytes(state).decode("utf-8"))
         except (TypeError, ValueError) as exc:
-            raise FmiRefusal(f"fmi2DeSerializeFMUstate: the bytes are not a serialized state: {exc}") from None
-
-    @classmethod
-    def _tolerant_state_from_bytes(cls, state: bytes) -> dict[str, Any]:
-        """Under PythonFMU's binary: a corrupted state becomes one that fmi2SetFMUstate refuses."""
-        try:
-            return cls._fmu_state_from_bytes(state)
-        except FmiRefusal as exc:
-            return {"corrupted": str(exc)}
+            message = f"fmi2DeSerializeFMUstate: the bytes are not a serialized state: {exc}"
+            if REFUSALS_RAISE:
+                raise FmiRefusal(message) from None
+            return {"corrupted": message}

@@ -2,9 +2,12 @@
 test time, extracted FMUs, plans of coupled runs and the same runs through fmpy."""
 from __future__ import annotations
 
+import json
 import os
+import signal
 import subprocess
 import sys
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -198,3 +201,108 @@ def minimal_env(extra: dict[str, str] | None = None) -> dict[str, str]:
     if "TMPDIR" in os.environ:
         env.setdefault("TMPDIR", os.environ["TMPDIR"])
     return env
+
+
+# --------------------------------------------------------------------------- misuse probes
+
+PRELUDE = r'''
+import ctypes, json, os, signal, sys, threading, time
+from fmpy import read_model_description
+from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+folder = sys.argv[1]
+md = read_model_description(os.path.join(folder, "modelDescription.xml"))
+VR = {v.name: v.valueReference for v in md.modelVariables}
+N_VARS = len(md.modelVariables)
+GUID = md.guid.encode()
+RESOURCES = os.path.join(folder, "resources")
+URI = ("file://" + RESOURCES).encode()
+LOGGING_ON = int(os.environ.get("PROBE_LOGGING_ON", "0"))  # errors must be logged even without it
+messages = []
+def _log(env, name, status, category, message):
+    messages.append([int(status), message.decode("utf-8", "replace") if message else ""])
+callbacks = fmi2CallbackFunctions()
+callbacks.logger = fmi2CallbackLoggerTYPE(_log)
+callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+_slave = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                   instanceName="probe")
+F = _slave._functions
+out = {}
+
+def rec(key, value):
+    out[key] = value if not isinstance(value, (ctypes.c_int,)) else value.value
+    return value
+
+def inst(resource=URI, guid=GUID, kind=1, name=b"probe", cb=True):
+    c = F["fmi2Instantiate"](name, kind, guid, resource, ctypes.byref(callbacks) if cb else None, 0, LOGGING_ON)
+    return c or None
+
+def vrs(*refs):
+    return (ctypes.c_uint * len(refs))(*refs)
+
+def init(c, reals=None, strings=None):
+    rec("setup", F["fmi2SetupExperiment"](c, 0, 0.0, 0.0, 0, 0.0))
+    for name, value in (reals or {}).items():
+        F["fmi2SetReal"](c, vrs(VR[name]), 1, (ctypes.c_double * 1)(value))
+    for name, value in (strings or {}).items():
+        F["fmi2SetString"](c, vrs(VR[name]), 1, (ctypes.c_char_p * 1)(value))
+    rec("enter", F["fmi2EnterInitializationMode"](c))
+    return rec("exit", F["fmi2ExitInitializationMode"](c))
+
+def get_real(c, *refs):
+    values = (ctypes.c_double * len(refs))()
+    return F["fmi2GetReal"](c, vrs(*refs), len(refs), values), list(values)
+
+def set_real(c, refs, values):
+    return F["fmi2SetReal"](c, vrs(*refs), len(refs), (ctypes.c_double * len(values))(*values))
+
+def step(c, t=0.0, h=0.01):
+    return F["fmi2DoStep"](c, t, h, 1)
+
+def finish(c):
+    rec("terminate", F["fmi2Terminate"](c))
+    F["fmi2FreeInstance"](c)
+    out["freed"] = True
+
+def state_bytes(c):
+    state = ctypes.c_void_p()
+    F["fmi2GetFMUstate"](c, ctypes.byref(state))
+    size = ctypes.c_size_t()
+    F["fmi2SerializedFMUstateSize"](c, state, ctypes.byref(size))
+    buf = (ctypes.c_char * size.value)()
+    F["fmi2SerializeFMUstate"](c, state, buf, size)
+    F["fmi2FreeFMUstate"](c, ctypes.byref(state))
+    return bytes(buf)
+
+def deserialize(c, data):
+    state = ctypes.c_void_p()
+    status = F["fmi2DeSerializeFMUstate"](c, data, len(data), ctypes.byref(state))
+    return status, state
+'''
+
+EPILOGUE = r'''
+out["messages"] = messages
+print("PROBE-RESULT " + json.dumps(out), flush=True)
+'''
+#: Ends a probe without the interpreter's teardown (PythonFMU's binary can crash there).
+HARD_EXIT = "sys.stderr.flush()\nos._exit(0)\n"
+
+def run_probe(folder: Path, body: str, tmp: Path, *, hard_exit: bool = False, logging_on: bool = False
+              ) -> tuple[subprocess.CompletedProcess, dict]:
+    """Runs a probe body (after :data:`PRELUDE`) in its own Python process, under a timeout;
+    fails on a signal or a hang; returns the process and the probe's ``out`` table."""
+    script = PRELUDE + textwrap.dedent(body) + EPILOGUE + (HARD_EXIT if hard_exit else "")
+    env = {**os.environ, "PROBE_TMP": str(tmp), "PROBE_LOGGING_ON": str(int(logging_on))}
+    try:
+        proc = subprocess.run([sys.executable, "-c", script, str(folder)], capture_output=True, text=True,
+                              timeout=PROBE_TIMEOUT, env=env)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"the probe hung (no end within {PROBE_TIMEOUT} s)")
+    assert proc.returncode >= 0, f"the probe crashed with signal {signal.Signals(-proc.returncode).name}: " \
+                                 f"{proc.stderr[-3000:]}"
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("PROBE-RESULT ")]
+    assert proc.returncode == 0 and lines, f"exit {proc.returncode}: {proc.stderr[-3000:]}"
+    return proc, json.loads(lines[-1][len("PROBE-RESULT "):])
+
+
