@@ -98,6 +98,7 @@ static pthread_mutex_t python_lock = PTHREAD_MUTEX_INITIALIZER;
 static int python_ready = 0;          /* the table is filled and Python initialised */
 static PyObject *bootstrap = NULL;    /* namespace of the helper functions below */
 static PyObject *name_do_step, *name_get_real, *name_set_real, *name_log_queue;
+static wchar_t *python_home = NULL;   /* given to Py_SetPythonHome: must live as long as Python */
 
 #define PY_NONE ((PyObject *)P._Py_NoneStruct)
 
@@ -370,8 +371,8 @@ static int ensure_python(const Config *cfg, char *why, size_t why_size) {
         if (!check_home(use_recorded ? cfg->home : env_home, use_recorded ? cfg->stdlib : NULL, why, why_size))
             goto done;
         if (use_recorded && cfg->home[0]) {
-            wchar_t *home = P.Py_DecodeLocale(cfg->home, NULL);  /* kept for the life of the process */
-            if (home && P.SetPythonHome) P.SetPythonHome(home);
+            python_home = P.Py_DecodeLocale(cfg->home, NULL);
+            if (python_home && P.SetPythonHome) P.SetPythonHome(python_home);
             else setenv("PYTHONHOME", cfg->home, 1);
         }
         P.Py_InitializeEx(0);  /* 0: no signal handlers, the host keeps its own */
