@@ -81,7 +81,7 @@
     X(PySequence_Size) X(PySequence_GetItem) X(PyLong_FromUnsignedLong) X(PyLong_FromLong) \
     X(PyLong_AsLong) X(PyFloat_FromDouble) X(PyFloat_AsDouble) X(PyBool_FromLong) \
     X(PyErr_Occurred) X(PyErr_Fetch) X(PyErr_NormalizeException) X(PyErr_GivenExceptionMatches) \
-    X(PyErr_Clear) X(PyErr_SetInterrupt)
+    X(PyErr_Clear) X(PyErr_SetInterrupt) X(PyType_GetFlags) X(PyList_GetItem)
 
 #define PY_DATA(X) X(_Py_NoneStruct) X(PyExc_ValueError) X(PyExc_KeyboardInterrupt)
 
@@ -690,7 +690,27 @@ typedef enum { CALL_OK, CALL_REFUSED, CALL_FAILED } Outcome;
 
 /* After a Python call that raised: classify, log, clear. A ValueError is a refusal; a
  * KeyboardInterrupt is given back to the host; anything else is a failure. */
-static Outcome python_error(Instance *c, const char *call) {
+/* The call being made, formatted only for a message (not on every call). */
+typedef struct {
+    const char *name;
+    const fmi2ValueReference *vr;
+    size_t nvr;
+    int timed;
+    double t, h;
+} CallInfo;
+
+static void describe_vrs(char *out, size_t size, const char *call, const fmi2ValueReference vr[], size_t nvr);
+
+static const char *call_text(const CallInfo *ci, char *out, size_t size) {
+    if (ci->vr) describe_vrs(out, size, ci->name, ci->vr, ci->nvr);
+    else if (ci->timed) snprintf(out, size, "%s(t=%.17g, h=%.17g)", ci->name, ci->t, ci->h);
+    else snprintf(out, size, "%s", ci->name);
+    return out;
+}
+
+static Outcome python_error(Instance *c, const CallInfo *ci) {
+    char call[512];
+    call_text(ci, call, sizeof call);
     PyObject *type = P.PyErr_Occurred();
     int refusal = type && P.PyErr_GivenExceptionMatches(type, *P.PyExc_ValueError);
     int interrupt = type && P.PyErr_GivenExceptionMatches(type, *P.PyExc_KeyboardInterrupt);
@@ -770,8 +790,9 @@ static PyObject *tuple_of(int n, PyObject *items[]) {
 /* Calls slave.<method>(*items) (items stolen). Returns the result, or NULL with the outcome
  * set and the message queued; the slave's log is drained. Must hold the GIL. */
 static PyObject *call_slave(Instance *c, PyObject *method_name, const char *method, int n, PyObject *items[],
-                            const char *call, Outcome *outcome) {
+                            const CallInfo *ci, Outcome *outcome) {
     PyObject *bound = NULL, *result = NULL, *args = tuple_of(n, items);
+    const char *call = ci->name;
     *outcome = CALL_OK;
     if (!args) {
         queue_format(c, fmi2Error, "logStatusError", "%s: %s: out of memory", c->name, call);
@@ -787,7 +808,7 @@ static PyObject *call_slave(Instance *c, PyObject *method_name, const char *meth
     }
     bound = method_name ? P.PyObject_GetAttr(c->slave, method_name) : P.PyObject_GetAttrString(c->slave, method);
     if (bound) result = P.PyObject_CallObject(bound, args);
-    if (!result) *outcome = python_error(c, call);
+    if (!result) *outcome = python_error(c, ci);
     if (bound) P.Py_DecRef(bound);
     P.Py_DecRef(args);
     drain_log(c);
@@ -914,7 +935,8 @@ static PyObject *create_slave(Instance *c, Outcome *outcome) {
     *outcome = CALL_OK;
     if (args) slave = P.PyObject_CallObject(bootstrap_function("create"), args);
     if (!slave) {
-        if (P.PyErr_Occurred()) python_error(c, "fmi2Instantiate (creating the Python slave)");
+        CallInfo ci = {"fmi2Instantiate (creating the Python slave)", NULL, 0, 0, 0.0, 0.0};
+        if (P.PyErr_Occurred()) python_error(c, &ci);
         *outcome = CALL_FAILED;
     }
     if (args) P.Py_DecRef(args);
@@ -1041,7 +1063,8 @@ static fmi2Status simple_call(Instance *c, PythonCall *entered, const char *meth
     PythonCall own, *pc = entered ? entered : &own;
     Outcome outcome;
     if (!entered && !enter_python(c, call, &own)) return fmi2Error;
-    PyObject *r = call_slave(c, NULL, method, n, items, call, &outcome);
+    CallInfo ci = {call, NULL, 0, 0, 0.0, 0.0};
+    PyObject *r = call_slave(c, NULL, method, n, items, &ci, &outcome);
     if (r) P.Py_DecRef(r);
     fmi2Status status = leave_python(c, pc, outcome, fmi2OK);
     if (outcome == CALL_OK && next_state) c->state = next_state;
@@ -1126,7 +1149,8 @@ static void clear_strings(Instance *c) {
 }
 
 /* Converts one result item into the host's array; 0 with a message on a bad item. */
-static int store_item(Instance *c, ValueType type, PyObject *item, void *values, size_t i, const char *call) {
+static int store_item(Instance *c, ValueType type, PyObject *item, void *values, size_t i, const CallInfo *ci) {
+    char call[512];
     switch (type) {
     case T_REAL: {
         double v = P.PyFloat_AsDouble(item);
@@ -1139,7 +1163,7 @@ static int store_item(Instance *c, ValueType type, PyObject *item, void *values,
         if (v == -1 && P.PyErr_Occurred()) break;
         if (v < INT_MIN || v > INT_MAX) {
             queue_format(c, fmi2Error, "logStatusError", "%s: %s: value %ld at position %zu does not fit an "
-                         "fmi2Integer", c->name, call, v, i);
+                         "fmi2Integer", c->name, call_text(ci, call, sizeof call), v, i);
             return 0;
         }
         ((fmi2Integer *)values)[i] = (fmi2Integer)v;
@@ -1164,8 +1188,8 @@ static int store_item(Instance *c, ValueType type, PyObject *item, void *values,
     if (P.PyErr_Occurred()) {
         char text[MESSAGE_SIZE];
         describe_pending_error(text, sizeof text, 0);
-        queue_format(c, fmi2Error, "logStatusError", "%s: %s: result %zu is not a %s value: %s", c->name, call, i,
-                     GET_METHOD[type] + 4, text);
+        queue_format(c, fmi2Error, "logStatusError", "%s: %s: result %zu is not a %s value: %s", c->name,
+                     call_text(ci, call, sizeof call), i, GET_METHOD[type] + 4, text);
     }
     return 0;
 }
@@ -1176,33 +1200,35 @@ static fmi2Status get_values(fmi2Component comp, ValueType type, const fmi2Value
     Instance *c = live_instance(comp, call);
     PythonCall pc;
     Outcome outcome;
-    char what[256];
+    CallInfo ci = {call, vr, nvr, 0, 0.0, 0.0};
+    char what[512];
     if (!c || !allowed(c, MASK_GET, call)) return fmi2Error;
     if (nvr == 0) return fmi2OK;
     if (vr == NULL || values == NULL)
         return refuse(c, "%s: nvr = %zu, but the value-reference or value array is NULL", call, nvr);
     if (!enter_python(c, call, &pc)) return fmi2Error;
-    describe_vrs(what, sizeof what, call, vr, nvr);
     if (type == T_STRING) {
         clear_strings(c);
         c->strings = calloc(nvr, sizeof *c->strings);
     }
     PyObject *items[] = {vr_list(vr, nvr)};
-    PyObject *result = call_slave(c, type == T_REAL ? name_get_real : NULL, GET_METHOD[type], 1, items, what,
+    PyObject *result = call_slave(c, type == T_REAL ? name_get_real : NULL, GET_METHOD[type], 1, items, &ci,
                                   &outcome);
     if (result) {
+        int is_list = (P.PyType_GetFlags(Py_TYPE(result)) & Py_TPFLAGS_LIST_SUBCLASS) != 0;
         Py_ssize_t n = P.PySequence_Size(result);
         if (n != (Py_ssize_t)nvr) {
             P.PyErr_Clear();
             queue_format(c, fmi2Error, "logStatusError", "%s: %s: the slave returned %zd values for %zu value "
-                         "references", c->name, what, n, nvr);
+                         "references", c->name, call_text(&ci, what, sizeof what), n, nvr);
             outcome = CALL_FAILED;
         }
-        for (size_t i = 0; outcome == CALL_OK && i < nvr; ++i) {
-            PyObject *item = P.PySequence_GetItem(result, (Py_ssize_t)i);
+        for (size_t i = 0; outcome == CALL_OK && i < nvr; ++i) {  /* a list: borrowed items, no copies */
+            PyObject *item = is_list ? P.PyList_GetItem(result, (Py_ssize_t)i)
+                                     : P.PySequence_GetItem(result, (Py_ssize_t)i);
             if (type == T_STRING && !c->strings) outcome = CALL_FAILED;
-            else if (!item || !store_item(c, type, item, values, i, what)) outcome = CALL_FAILED;
-            if (item) P.Py_DecRef(item);
+            else if (!item || !store_item(c, type, item, values, i, &ci)) outcome = CALL_FAILED;
+            if (item && !is_list) P.Py_DecRef(item);
         }
         P.PyErr_Clear();
         P.Py_DecRef(result);
@@ -1243,13 +1269,12 @@ static fmi2Status set_values(fmi2Component comp, ValueType type, const fmi2Value
     Instance *c = live_instance(comp, call);
     PythonCall pc;
     Outcome outcome = CALL_OK;
-    char what[256];
+    CallInfo ci = {call, vr, nvr, 0, 0.0, 0.0};
     if (!c || !allowed(c, MASK_SET, call)) return fmi2Error;
     if (nvr == 0) return fmi2OK;
     if (vr == NULL || values == NULL)
         return refuse(c, "%s: nvr = %zu, but the value-reference or value array is NULL", call, nvr);
     if (!enter_python(c, call, &pc)) return fmi2Error;
-    describe_vrs(what, sizeof what, call, vr, nvr);
     PyObject *list = P.PyList_New((Py_ssize_t)nvr);
     for (size_t i = 0; list && i < nvr; ++i) {
         PyObject *v = value_object(c, type, values, i, vr, call);
@@ -1263,7 +1288,7 @@ static fmi2Status set_values(fmi2Component comp, ValueType type, const fmi2Value
     }
     if (outcome == CALL_OK) {
         PyObject *items[] = {vr_list(vr, nvr), list};
-        PyObject *r = call_slave(c, type == T_REAL ? name_set_real : NULL, SET_METHOD[type], 2, items, what,
+        PyObject *r = call_slave(c, type == T_REAL ? name_set_real : NULL, SET_METHOD[type], 2, items, &ci,
                                  &outcome);
         if (r) P.Py_DecRef(r);
     }
@@ -1336,7 +1361,8 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
     if (FMUstate == NULL) return refuse(c, "fmi2GetFMUstate: the state pointer is NULL");
     if (*FMUstate != NULL && (target = own_state(c, *FMUstate, "fmi2GetFMUstate")) == NULL) return fmi2Error;
     if (!enter_python(c, "fmi2GetFMUstate", &pc)) return fmi2Error;
-    PyObject *value = call_slave(c, NULL, "_get_fmu_state", 0, NULL, "fmi2GetFMUstate", &outcome);
+    CallInfo ci = {"fmi2GetFMUstate", NULL, 0, 0, 0.0, 0.0};
+    PyObject *value = call_slave(c, NULL, "_get_fmu_state", 0, NULL, &ci, &outcome);
     if (value) {
         if (target) {
             P.Py_DecRef(target->value);
@@ -1363,7 +1389,8 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate) {
     if (!enter_python(c, "fmi2SetFMUstate", &pc)) return fmi2Error;
     P.Py_IncRef(s->value);
     PyObject *items[] = {s->value};
-    PyObject *r = call_slave(c, NULL, "_set_fmu_state", 1, items, "fmi2SetFMUstate", &outcome);
+    CallInfo ci = {"fmi2SetFMUstate", NULL, 0, 0, 0.0, 0.0};
+    PyObject *r = call_slave(c, NULL, "_set_fmu_state", 1, items, &ci, &outcome);
     if (r) P.Py_DecRef(r);
     fmi2Status status = leave_python(c, &pc, outcome, fmi2OK);
     if (outcome == CALL_OK) c->state = s->fmu_state;
@@ -1396,7 +1423,8 @@ fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
 static PyObject *state_bytes(Instance *c, StateCopy *s, Outcome *outcome) {
     P.Py_IncRef(s->value);
     PyObject *items[] = {s->value};
-    PyObject *b = call_slave(c, NULL, "_fmu_state_to_bytes", 1, items, "fmi2SerializeFMUstate", outcome);
+    CallInfo ci = {"fmi2SerializeFMUstate", NULL, 0, 0, 0.0, 0.0};
+    PyObject *b = call_slave(c, NULL, "_fmu_state_to_bytes", 1, items, &ci, outcome);
     if (b && P.PyBytes_AsString(b) == NULL) {
         P.PyErr_Clear();
         queue_format(c, fmi2Error, "logStatusError", "%s: fmi2SerializeFMUstate: the slave's "
@@ -1474,8 +1502,8 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
     if (!enter_python(c, "fmi2DeSerializeFMUstate", &pc)) return fmi2Error;
     PyObject *items[] = {P.PyBytes_FromStringAndSize(serializedState + STATE_MAGIC_SIZE + 1,
                                                      (Py_ssize_t)(size - STATE_MAGIC_SIZE - 1))};
-    PyObject *value = call_slave(c, NULL, "_fmu_state_from_bytes", 1, items, "fmi2DeSerializeFMUstate",
-                                 &outcome);
+    CallInfo ci = {"fmi2DeSerializeFMUstate", NULL, 0, 0, 0.0, 0.0};
+    PyObject *value = call_slave(c, NULL, "_fmu_state_from_bytes", 1, items, &ci, &outcome);
     if (value) {
         StateCopy *s = new_state(c, value, 1 << code);
         if (!s) {
@@ -1540,13 +1568,12 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
                       communicationStepSize);
     if (!enter_python(c, "fmi2DoStep", &pc)) return fmi2Error;
     PyObject *items[] = {P.PyFloat_FromDouble(currentCommunicationPoint), P.PyFloat_FromDouble(communicationStepSize)};
-    char what[128];
-    snprintf(what, sizeof what, "fmi2DoStep(t=%.17g, h=%.17g)", currentCommunicationPoint, communicationStepSize);
-    PyObject *r = call_slave(c, name_do_step, "do_step", 2, items, what, &outcome);
+    CallInfo ci = {"fmi2DoStep", NULL, 0, 1, currentCommunicationPoint, communicationStepSize};
+    PyObject *r = call_slave(c, name_do_step, "do_step", 2, items, &ci, &outcome);
     if (r) {
         int ok = P.PyObject_IsTrue(r);
         if (ok < 0) {
-            outcome = python_error(c, what);
+            outcome = python_error(c, &ci);
         } else if (!ok) {
             status = fmi2Discard;
         }
