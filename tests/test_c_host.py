@@ -94,3 +94,33 @@ def test_pythonhome_overrides_the_recorded_home(setup, tmp_path):
     assert proc.returncode == 1, proc.stderr
     assert "standard library is not at" in proc.stderr and str(tmp_path) in proc.stderr
     assert "fmi2Instantiate of vehicle" in proc.stderr and "returned NULL" in proc.stderr
+
+
+PYTHON_HOST = """
+import sys
+from fmpy import simulate_fmu
+from fmpy.fmi2 import FMU2Slave
+from fmpy import extract, read_model_description
+for name in ("Vehicle", "MBC"):  # loaded, run, freed and unloaded by fmpy
+    result = simulate_fmu(sys.argv[1] + "/" + name + ".fmu", stop_time=0.5, step_size=0.01)
+    assert abs(result["time"][-1] - 0.5) < 1e-9
+md = read_model_description(sys.argv[1] + "/Vehicle.fmu")  # and one the host never frees
+slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1] + "/Vehicle.fmu"),
+                  modelIdentifier="Vehicle", instanceName="kept")
+slave.instantiate()
+slave.setupExperiment(startTime=0.0)
+slave.enterInitializationMode()
+slave.exitInitializationMode()
+slave.doStep(0.0, 0.01)
+"""
+
+
+def test_a_python_host_exits_cleanly_20_times(fmu_dir):
+    """fmpy unloads the FMUs, or leaves one instance alive, and the interpreter then ends as
+    usual (no os._exit): the exit code is the host's in every run."""
+    if built_binary(fmu_dir / "Vehicle.fmu") != "native":
+        pytest.skip("the FMUs carry PythonFMU's binary, which can crash at exit")
+    for run in range(RUNS):
+        proc = subprocess.run([sys.executable, "-c", PYTHON_HOST, str(fmu_dir)], capture_output=True, text=True,
+                              timeout=300)
+        assert proc.returncode == 0, f"run {run + 1}: exit {proc.returncode}: {proc.stderr[-2000:]}"
