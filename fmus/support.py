@@ -581,7 +581,7 @@ class AuvSlave(Fmi2Slave):
         try:
             return {"real": self._real.tolist(),
                     "other": {str(k): v for k, v in self._other.items()},
-                    "started": self._started, "failed": self._failed,
+                    "started": self._started, "failed": self._failed, "init_mode": self._init_mode,
                     "internal": self.get_state() if self._started else {}}
         except Exception as exc:  # noqa: BLE001
             return self._refuse(f"fmi2GetFMUstate: the state cannot be saved: {exc}", {})
@@ -607,8 +607,9 @@ class AuvSlave(Fmi2Slave):
             value = other[str(vr)]
             if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
                 return f"state entry 'other' has {value!r} for {self._decl[vr].name} ({self._decl[vr].type})"
-        if not isinstance(state["started"], bool) or not isinstance(state["failed"], (str, type(None))):
-            return "state entries 'started' and 'failed' must be a bool and a message or null"
+        if (not isinstance(state["started"], bool) or not isinstance(state["failed"], (str, type(None)))
+                or not isinstance(state.get("init_mode", False), bool)):
+            return "state entries 'started', 'init_mode' and 'failed' must be bools and a message or null"
         if not isinstance(state["internal"], dict):
             return "state entry 'internal' is not a table"
         return None
@@ -618,6 +619,8 @@ class AuvSlave(Fmi2Slave):
         self._other = {int(k): v for k, v in state["other"].items()}
         self._started = state["started"]
         self._failed = state["failed"]
+        self._init_mode = state.get("init_mode", False)
+        self._terminated = False  # a restored state is one that can go on
         if self._started:
             self.configure(self.parameters())
             self.set_state(state["internal"])
@@ -626,15 +629,12 @@ class AuvSlave(Fmi2Slave):
         problem = self._state_refusal(state)
         if problem:
             return self._refuse(f"fmi2SetFMUstate: {problem}")
-        saved = (self._real.copy(), dict(self._other), self._started, self._failed,
-                 self.get_state() if self._started else {})
+        saved = self._get_fmu_state(), self._terminated
         try:
             self._apply_state(state)
         except Exception as exc:  # noqa: BLE001 - the instance goes back to where it was
-            real, other, started, failed, internal = saved
-            self._real[:] = real
-            self._apply_state({"real": real.tolist(), "other": {str(k): v for k, v in other.items()},
-                               "started": started, "failed": failed, "internal": internal})
+            self._apply_state(saved[0])
+            self._terminated = saved[1]
             return self._refuse(f"fmi2SetFMUstate: the state cannot be restored: {exc}")
         return None
 
