@@ -322,9 +322,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     rows = []
     for spec, o in zip(specs, outcomes):
         s = o.summary or {}
-        cm = s.get("cruise_metrics", {})
+        cm = s.get("window_metrics") or {}
         rows.append({"run": spec.label, "total_sae": s.get("total_sae"), "within_limits": s.get("within_limits"),
-                     **{f"cruise_max_{d}": cm.get(d, {}).get("max_abs") for d in ("x", "y", "z", "phi", "theta", "psi")},
+                     **{f"window_max_{d}": (cm.get(d) or {}).get("max_abs") for d in ("x", "y", "z", "phi", "theta", "psi")},
                      "wall_s": o.wall_s, "error": o.error or ""})
     with open(folder / "sweep.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -343,6 +343,82 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     for r in failed:
         print(f"auv-cosim: sweep run {r['run']} failed: {r['error']}", file=sys.stderr)
     return EXIT_RUN_FAILED if failed else 0
+
+
+def _numbers(option: str, text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CliError(f"{option} {text!r}: must be comma-separated numbers") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise CliError(f"{option} {text!r}: must be comma-separated finite numbers")
+    return values
+
+
+def cmd_envelope(args: argparse.Namespace) -> int:
+    from .inputs.scenario import load_scenario
+    from .report.metrics import POSITION_LIMIT
+    from .studies.envelope import envelope, write_envelope
+    from .studies.sweep import print_progress
+    paper = load_scenario(args.scenario)
+    recommended = load_scenario(args.recommended or f"{paper.name}_guided")
+    if args.controller:
+        paper, recommended = paper.with_controller(args.controller), recommended.with_controller(args.controller)
+    configs = {"paper": paper, "recommended": recommended}
+    speeds = _numbers("--speeds", args.speeds)
+    directions = _numbers("--directions", args.directions)
+    progress = None if args.quiet else print_progress(f"envelope {paper.name} {paper.controller}")
+    cells = envelope(configs, Path(args.fmus), speeds=speeds, directions=directions, alpha_deg=args.alpha_deg,
+                     progress=progress, **_workers(args))
+    folder = Path(args.out) if args.out else Path("results") / f"{paper.name}-envelope-{paper.controller}"
+    doc = write_envelope(cells, folder, scenario=f"{paper.name} ({paper.controller.upper()})")
+    if args.json:
+        print(json.dumps(doc, indent=1))
+    elif not args.quiet:
+        for name, scenario in configs.items():
+            up_to = doc["within_up_to_m_s"][name]
+            print(f"{name} ({scenario.name}): within Table 2 in every direction up to "
+                  + ("no tested speed" if up_to is None else f"{up_to:g} m/s"))
+        print(f"results in {folder} (cells within {POSITION_LIMIT:g} m and 5 deg are dotted in envelope.png)")
+    return 0
+
+
+def cmd_trim(args: argparse.Namespace) -> int:
+    import numpy as np
+    from models.current import CurrentParameters
+    from models.trajectory import get_trajectory
+    from .engine.runner import inprocess_setup
+    from .inputs.scenario import load_scenario
+    from .report.authority import path_trim
+    scenario = load_scenario(args.scenario)
+    speed = get_trajectory(scenario.trajectory).speed.U_max
+    current = CurrentParameters(**{**scenario.current, "seed": scenario.seed}).mean_velocity
+    report = {"scenario": scenario.name, "vehicle": scenario.vehicle, "path_speed": speed,
+              **path_trim(inprocess_setup(scenario).plant, np.array([speed, 0.0, 0.0]), current)}
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return 0
+    deg = 180.0 / math.pi
+    phi, theta, psi = (deg * a for a in report["attitude"])
+    print(f"{scenario.name}: {scenario.vehicle} holding a straight path at {speed:g} m/s in the scenario's mean "
+          f"current, relative velocity (" + ", ".join(f"{v:.3f}" for v in report["relative_velocity"]) + ") m/s")
+    print(f"  needs thrust {report['thrust']:.1f} N, stern {deg * report['stern']:.2f} deg, rudder "
+          f"{deg * report['rudder']:.2f} deg at roll {phi:.2f}, pitch {theta:.2f}, yaw {psi:.2f} deg")
+    verdict = "within the limits" if report["within_limits"] else (
+        "beyond the limits: no controller can hold this flight" if report["solved"] else "no steady flight found")
+    print(f"  limits: surfaces {deg * report['surface_limit']:.1f} deg, thrust {report['thrust_limit']:g} N; {verdict}")
+    if args.pitch_deg:
+        from models.trim import steady_trim_at_pitch
+        from .report.authority import SEARCH_BOUND
+        model = inprocess_setup(scenario).plant
+        print("  letting the depth go (the path's horizontal velocity kept), per pitch angle:")
+        for theta_deg in _numbers("--pitch-deg", args.pitch_deg):
+            trim, w = steady_trim_at_pitch(model, np.array([speed, 0.0, 0.0]), current, theta_deg / deg,
+                                           surface_bound=SEARCH_BOUND)
+            state = "within the limits" if trim.within_limits else "beyond the limits"
+            print(f"    pitch {theta_deg:6.1f} deg: stern {deg * trim.command[1]:7.2f} deg, rudder "
+                  f"{deg * trim.command[2]:6.2f} deg, vertical speed {w:+.2f} m/s (down +): {state}")
+    return 0
 
 
 # --------------------------------------------------------------------------- bench
@@ -449,6 +525,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=_positive_int, default=1, help="runs per combination with seeds s, s+1, ...")
     batch_options(p)
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("envelope", help="robustness envelope: a grid of current speeds and directions, the "
+                       "paper's configuration against the recommended one, polar maps")
+    p.add_argument("scenario", help="a shipped scenario name or a TOML file (the paper's configuration)")
+    p.add_argument("--recommended", metavar="SCENARIO", help="the recommended configuration (default: "
+                   "<scenario>_guided)")
+    p.add_argument("--controller", choices=("mbc", "pid", "smc"), help="override both scenarios' controller")
+    p.add_argument("--speeds", default="0,0.25,0.5,0.75,1.0", help="current speeds in m/s (default 0 to 1 by 0.25)")
+    p.add_argument("--directions", default=",".join(str(d) for d in range(0, 360, 30)),
+                   help="current directions beta in deg (default every 30 deg)")
+    p.add_argument("--alpha-deg", type=float, default=0.0, help="angle of attack of the current: a vertical "
+                   "component (deg, default 0)")
+    batch_options(p)
+    p.set_defaults(func=cmd_envelope)
+
+    p = sub.add_parser("trim", help="the steady flight that holds the scenario's straight path in its current: "
+                       "the commands it needs against the actuator limits (an authority bound)")
+    p.add_argument("scenario", help="a shipped scenario name or a TOML file")
+    p.add_argument("--pitch-deg", metavar="LIST", help="also the steady flights at these pitch angles that keep "
+                   "the horizontal path but let the depth go (comma-separated, deg)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_trim)
 
     p = sub.add_parser("bench", help="measure the cost of a run, of a sweep and of each part (on demand)")
     p.add_argument("--repeat", type=_positive_int, default=3, help="repetitions of each wall time (median)")
