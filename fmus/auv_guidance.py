@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmus.support import ETA, ETA_UNITS, AuvSlave, Var, actuated_reference, vector
+from fmus.support import ETA, ETA_UNITS, AuvSlave, Var, actuated_reference, state_array, vector
 from models.guidance import GUIDANCE_LAWS, Guidance as GuidanceLaw, PathReference, PlaneGuidance, ReferenceFilter
 
 _PLANE = PlaneGuidance()
@@ -100,8 +100,10 @@ class Guidance(AuvSlave):
         return {"state": self.state.tolist(), "errors": list(o.errors), "corrections": list(o.corrections)}
 
     def set_state(self, state):
-        from models.guidance import GuidanceOutput
-        self.state = np.array(state["state"], dtype=float)
+        from models.guidance import STATE_SIZE, GuidanceOutput
+        vector_state = state_array(state, "state", (STATE_SIZE,))
+        errors, corrections = state_array(state, "errors", (3,)), state_array(state, "corrections", (2,))
         zeros = np.zeros(3)
+        self.state = vector_state
         self.out = GuidanceOutput(eta_d=zeros, eta_d_dot=zeros, eta_d_ddot=zeros,
-                                  errors=tuple(state["errors"]), corrections=tuple(state["corrections"]))
+                                  errors=tuple(errors.tolist()), corrections=tuple(corrections.tolist()))

@@ -11,7 +11,7 @@ import subprocess
 import pytest
 
 from native_support import PROBE_TIMEOUT, compile_c_host, extract, minimal_env, run_probe
-from orchestrator.engine.build import built_binary
+from orchestrator.engine.build import FMUS, built_binary
 
 OK, DISCARD, ERROR = 0, 2, 3
 
@@ -261,8 +261,8 @@ def unpacked(fmu_dir, tmp_path_factory):
     if built_binary(fmu_dir / "Vehicle.fmu") != "native":
         pytest.skip("the FMUs carry PythonFMU's binary (no C compiler at build time): these probes crash it")
     root = tmp_path_factory.mktemp("misuse")
-    for name in ("Vehicle", "OceanCurrent", "Reference", "MBC", "PID", "SMC"):
-        extract(fmu_dir / f"{name}.fmu", root / name)
+    for spec in FMUS:
+        extract(fmu_dir / f"{spec.name}.fmu", root / spec.name)
     return root
 
 

@@ -3,7 +3,6 @@ where no compiler works (with a warning), what each records, and ``auv-cosim hos
 from __future__ import annotations
 
 import json
-import os
 import shlex
 import subprocess
 import sys
