@@ -557,6 +557,17 @@ static void bury(Instance *c) {
     free(old);
 }
 
+/* At unload, only the C memory of freed instances goes; Python is left as it is (its
+ * interpreter outlives this library, which is what keeps hosts from crashing at exit). */
+__attribute__((destructor)) static void release_quarantine(void) {
+    pthread_mutex_lock(&registry_lock);
+    for (size_t i = 0; i < QUARANTINE; ++i) {
+        free(quarantine[i]);
+        quarantine[i] = NULL;
+    }
+    pthread_mutex_unlock(&registry_lock);
+}
+
 /* ------------------------------------------------------------------ logging */
 
 static int category_enabled(const Instance *c, const char *category) {
