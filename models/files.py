@@ -31,12 +31,12 @@ class InputFileError(ValueError):
     """An input file is missing, not a regular file, too large or not readable as text."""
 
 
-def _kind(mode: int) -> str:
-    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+def _not_regular(name: str, mode: int) -> InputFileError:
+    for test, kind in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
                        (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
         if test(mode):
-            return name
-    return "not a regular file"
+            return InputFileError(f"{name} is not a regular file (it is {kind})")
+    return InputFileError(f"{name} is not a regular file")
 
 
 def read_input_file(path: str | Path, what: str, limit: int = MAX_INPUT_BYTES) -> bytes:
@@ -50,12 +50,12 @@ def read_input_file(path: str | Path, what: str, limit: int = MAX_INPUT_BYTES) -
     try:
         info = os.stat(path)
         if not stat.S_ISREG(info.st_mode):
-            raise InputFileError(f"{name} is {_kind(info.st_mode)}, not a regular file")
+            raise _not_regular(name, info.st_mode)
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
         try:
             info = os.fstat(fd)
             if not stat.S_ISREG(info.st_mode):
-                raise InputFileError(f"{name} is {_kind(info.st_mode)}, not a regular file")
+                raise _not_regular(name, info.st_mode)
             if info.st_size > limit:
                 raise InputFileError(f"{name} is {info.st_size} bytes, more than the limit of {limit} bytes")
             chunks, size = [], 0
