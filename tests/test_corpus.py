@@ -552,13 +552,29 @@ def test_a_signal_during_a_run_writes_a_partial_run(sig, code, tmp_path, scenari
     assert list((tmp_path / "tmp").iterdir()) == []  # the extracted FMUs are removed
 
 
-@pytest.mark.parametrize("delay", [0.15, 0.3, 0.6, 1.0, 2.0])
+def _wait_until_signals_are_taken(pid: int, timeout: float = 30.0) -> None:
+    """Until the process takes SIGTERM: the first line of the project's code does that (the
+    interpreter itself takes only SIGINT), so the imports come after this moment."""
+    bit = 1 << (signal.SIGTERM - 1)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        status = Path(f"/proc/{pid}/status").read_text()
+        caught = next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:"))
+        if int(caught, 16) & bit:
+            return
+        time.sleep(0.001)
+    raise AssertionError("the process never took SIGTERM")
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads the signal mask from /proc")
+@pytest.mark.parametrize("delay", [0.0, 0.05, 0.2, 0.5, 1.0, 2.0])
 def test_ctrl_c_at_any_moment_of_start_up_is_one_line(delay, tmp_path, scenario_file, fmu_dir):
-    """From the first line of the project's code on (the interpreter's own start-up, about
-    0.05 s, comes before it)."""
+    """From the first line of the project's code on, during the imports and the start of the
+    run (the interpreter's own start-up before that line is out of the project's reach)."""
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scenario_file(1000.0)), "--fmus",
                              str(fmu_dir), "--out", str(tmp_path / "out"), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_until_signals_are_taken(proc.pid)
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
