@@ -49,6 +49,7 @@ from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
@@ -84,6 +85,9 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
               "output": Fmi2Causality.output}
 
+#: The communication step the FMUs are made for (s): the paper's 0.01 s, one RK4 step of
+#: the plant and one draw of the white disturbances. Declared as the FMUs' DefaultExperiment.
+COMMUNICATION_STEP = 0.01
 #: Relative tolerance within which t + h is snapped to the step-index grid (-). Hosts
 #: that accumulate time (Ecos: t += h) drift by about 3e-10 s over 20,000 steps.
 GRID_TOLERANCE = 1e-6
@@ -279,6 +283,8 @@ class AuvSlave(Fmi2Slave):
     description: ClassVar[str] = ""
     author = "auv-cosim"
     license = "MIT"
+    #: ``<DefaultExperiment startTime="0" stepSize="0.01">``: what hosts use unless told otherwise.
+    default_experiment = DefaultExperiment(start_time=0, step_size=COMMUNICATION_STEP)
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)

@@ -5,7 +5,10 @@ OSP configuration.
 SSP: ``SystemStructure.ssd`` (components with their connectors and units, the scenario's
 parameter values as inline parameter bindings, connections, unit definitions, a
 DefaultExperiment with the step size as an OSP fixed-step annotation, which libcosim
-needs) and the FMUs under ``resources/``, zipped into one ``.ssp``.
+needs) and the FMUs under ``resources/``, zipped into one ``.ssp``. Every component's
+parameter set has the same name, :data:`PARAMETER_SET`: hosts that group parameter sets
+by name across the components (Ecos applies one only when ``init(parameter_set=NAME)``
+names it) apply all of them with that one name; libcosim applies them without one.
 
 OSP: ``OspSystemStructure.xml`` beside the FMUs, and one ``<FMU>_OspModelDescription.xml``
 per FMU (OSP-IS unit definitions and variable groups: linear and angular position and
@@ -29,6 +32,8 @@ OSP_ANNOTATION = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 OSP_STRUCTURE = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 OSP_MODEL = "https://open-simulation-platform.com/OspModelDescription/1.0.0"
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+#: The name of every component's parameter set in an exported SSD: the scenario's values.
+PARAMETER_SET = "parameters"
 
 for prefix, uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP_ANNOTATION)):
     ET.register_namespace(prefix, uri)
@@ -89,7 +94,7 @@ def ssd_document(system: SystemDescription, fmu_dir: Path, *, name: str = "auv",
             bindings = ET.SubElement(el, _q(SSD, "ParameterBindings"))
             binding = ET.SubElement(bindings, _q(SSD, "ParameterBinding"))
             values = ET.SubElement(binding, _q(SSD, "ParameterValues"))
-            pset = ET.SubElement(values, _q(SSV, "ParameterSet"), {"version": "1.0", "name": f"{comp.name}_parameters"})
+            pset = ET.SubElement(values, _q(SSV, "ParameterSet"), {"version": "1.0", "name": PARAMETER_SET})
             params = ET.SubElement(pset, _q(SSV, "Parameters"))
             for pname, value in comp.parameters.items():
                 var = variables.get(pname)
