@@ -31,6 +31,9 @@ from .studies.taguchi import TaguchiError
 
 #: Speeds of the roll analysis, the paper's Fig. 3 range (m/s).
 EXIT_USAGE = 2
+#: ``validate``: the artefact was read and has problems (2: it cannot be read at all).
+EXIT_PROBLEMS = 1
+DEFAULT_FMUS = str(Path("build") / "fmus")
 
 
 class CliError(ValueError):
@@ -99,21 +102,17 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from .engine.build import FMUS, validate
-    folder = Path(args.dir)
-    if not folder.is_dir():
-        raise CliError(f"{str(folder)!r} is not a folder of FMUs (build them with: auv-cosim build)")
-    problems = 0
-    for spec in FMUS:
-        fmu = folder / f"{spec.name}.fmu"
-        if not fmu.is_file():
-            print(f"{spec.name}: missing ({fmu})")
-            problems += 1
-            continue
-        found = validate(fmu)
-        problems += len(found)
-        print(f"{spec.name}: " + ("no problems" if not found else "; ".join(found)))
-    return 0 if problems == 0 else 1
+    from .interop.validate import ValidationError, validate_path
+    path = Path(args.path)
+    if not path.exists() and args.path == DEFAULT_FMUS:
+        raise CliError(f"{args.path!r} not found (build the FMUs with: auv-cosim build)")
+    try:
+        findings = validate_path(path)
+    except ValidationError as exc:
+        raise CliError(str(exc)) from None
+    for finding in findings:
+        print(finding.line())
+    return 0 if all(f.ok for f in findings) else EXIT_PROBLEMS
 
 
 def cmd_host_env(args: argparse.Namespace) -> int:
@@ -570,8 +569,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="only print the FMU paths")
     p.set_defaults(func=cmd_build)
 
-    p = sub.add_parser("validate", help="fmpy validation of every FMU; exit code 1 on any problem")
-    p.add_argument("dir", nargs="?", default=str(Path("build") / "fmus"), help="folder of FMUs (default: build/fmus)")
+    p = sub.add_parser("validate", help="check an FMU, a folder of FMUs, an OSP folder or an .ssp; exit code 1 "
+                       "on any problem, 2 if PATH cannot be read as one of these")
+    p.add_argument("path", nargs="?", default=DEFAULT_FMUS, metavar="PATH",
+                   help="an .fmu, a folder of FMUs (default: build/fmus), an exported OSP folder or an .ssp")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("host-env", help="the environment a non-Python FMI host needs for the FMUs, as shell lines")

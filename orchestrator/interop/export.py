@@ -137,6 +137,30 @@ def write_ssp(system: SystemDescription, fmu_dir: Path, path: Path, *, name: str
     return path
 
 
+def _parameter_value(where: str, fmu: Path, variables: dict[str, VariableInfo], name: str | None,
+                     typed: ET.Element | None, ns: str) -> Any:
+    """The value of a parameter binding: ``typed`` is its ``<Real value="...">`` (or Integer,
+    Boolean, String) element in namespace ``ns``; the FMU must have that parameter of that type."""
+    var = variables.get(name)
+    if var is None or var.causality != "parameter":
+        raise ExportError(f"{where}: parameter {name!r} is not a parameter of {fmu.name}")
+    if typed is None or typed.tag != _q(ns, var.type):
+        raise ExportError(f"{where}: parameter {name!r} must be a {var.type}")
+    text = typed.get("value", "")
+    try:
+        if var.type == "Real":
+            return float(text)
+        if var.type == "Integer":
+            return int(text)
+    except ValueError:
+        raise ExportError(f"{where}: parameter {name!r} = {text!r} is not a {var.type}") from None
+    if var.type == "Boolean":
+        if text not in ("true", "false", "1", "0"):
+            raise ExportError(f"{where}: parameter {name!r} = {text!r} is not a Boolean (true or false)")
+        return text in ("true", "1")
+    return text
+
+
 def read_ssp(path: Path, extract_to: Path) -> tuple[SystemDescription, Path, float | None]:
     """Read an .ssp archive written by :func:`write_ssp` (or of the same subset of SSP 1.0):
     returns the system description, the folder of its FMUs, and the stop time.
@@ -173,23 +197,9 @@ def read_ssp(path: Path, extract_to: Path) -> tuple[SystemDescription, Path, flo
         if not fmu_file.is_file():
             raise ExportError(f"{path.name}: component {cname!r}: FMU {source!r} is missing from the archive")
         _, variables = read_variables(fmu_file)
-        params: dict[str, Any] = {}
-        for p in el.iterfind(f".//{_q(SSV, 'Parameter')}"):
-            pname = p.get("name")
-            var = variables.get(pname)
-            if var is None or var.causality != "parameter":
-                raise ExportError(f"{path.name}: component {cname!r}: parameter {pname!r} is not a parameter "
-                                  f"of {fmu_file.name}")
-            typed = next(iter(p), None)
-            if typed is None or typed.tag != _q(SSV, var.type):
-                raise ExportError(f"{path.name}: component {cname!r}: parameter {pname!r} must be a {var.type}")
-            text = typed.get("value", "")
-            try:
-                params[pname] = (float(text) if var.type == "Real" else int(text) if var.type == "Integer"
-                                 else text == "true" if var.type == "Boolean" else text)
-            except ValueError:
-                raise ExportError(f"{path.name}: component {cname!r}: parameter {pname!r} = {text!r} "
-                                  f"is not a {var.type}") from None
+        where = f"{path.name}: component {cname!r}"
+        params = {p.get("name"): _parameter_value(where, fmu_file, variables, p.get("name"), next(iter(p), None), SSV)
+                  for p in el.iterfind(f".//{_q(SSV, 'Parameter')}")}
         components.append(Component(cname, fmu_file.stem, params))
     connections = tuple(Connection(c.get("startElement"), c.get("startConnector"), c.get("endElement"),
                                    c.get("endConnector"))
@@ -287,3 +297,62 @@ def write_osp(system: SystemDescription, fmu_dir: Path, folder: Path) -> Path:
         osp_model_description(Path(fmu_dir) / f"{fmu}.fmu").write(
             folder / f"{fmu}_OspModelDescription.xml", encoding="utf-8", xml_declaration=True)
     return folder / "OspSystemStructure.xml"
+
+
+def read_osp(folder: Path) -> SystemDescription:
+    """Read an OSP configuration folder written by :func:`write_osp` (or of the same subset):
+    ``OspSystemStructure.xml`` with its Simulators (each an FMU file in the folder, named
+    ``<model>.fmu``), their initial values and the variable connections; returns the system
+    description, whose FMUs are in ``folder``.
+
+    Every Simulator's FMU must be there, every initial value must be a parameter of its FMU
+    with the declared type, and every connection must join an output to an input (in
+    either order) of the same unit; anything else is refused naming the element. Other connection kinds
+    (signal, variable-group connections) are not read.
+    """
+    folder = Path(folder)
+    where = f"{folder.name}/OspSystemStructure.xml"
+    try:
+        root = ET.parse(folder / "OspSystemStructure.xml").getroot()
+    except FileNotFoundError:
+        raise ExportError(f"{where}: not found") from None
+    except ET.ParseError as exc:
+        raise ExportError(f"{where}: not valid XML: {exc}") from None
+    if root.tag != _q(OSP_STRUCTURE, "OspSystemStructure"):
+        raise ExportError(f"{where}: the root element is {root.tag!r}, not OspSystemStructure in {OSP_STRUCTURE}")
+    step_text = root.findtext(_q(OSP_STRUCTURE, "BaseStepSize"))
+    try:
+        step = float(step_text)
+    except (TypeError, ValueError):
+        raise ExportError(f"{where}: BaseStepSize {step_text!r} is not a number") from None
+    if not step > 0:
+        raise ExportError(f"{where}: BaseStepSize {step_text!r} must be positive")
+    components, causality = [], {}
+    for sim in root.iterfind(f"{_q(OSP_STRUCTURE, 'Simulators')}/{_q(OSP_STRUCTURE, 'Simulator')}"):
+        name, source = sim.get("name"), sim.get("source", "")
+        fmu = folder / source
+        if Path(source).name != source or not source.endswith(".fmu"):
+            raise ExportError(f"{where}: simulator {name!r}: source {source!r} is not an FMU file in the folder")
+        if not fmu.is_file():
+            raise ExportError(f"{where}: simulator {name!r}: FMU {source!r} not found")
+        _, variables = read_variables(fmu)
+        causality[name] = {v.name: v.causality for v in variables.values()}
+        at = f"{where}: simulator {name!r}"
+        params = {iv.get("variable"): _parameter_value(at, fmu, variables, iv.get("variable"), next(iter(iv), None),
+                                                       OSP_STRUCTURE)
+                  for iv in sim.iterfind(f"{_q(OSP_STRUCTURE, 'InitialValues')}/{_q(OSP_STRUCTURE, 'InitialValue')}")}
+        components.append(Component(name, fmu.stem, params))
+    connections = []
+    for vc in root.iterfind(f"{_q(OSP_STRUCTURE, 'Connections')}/{_q(OSP_STRUCTURE, 'VariableConnection')}"):
+        ends = [(v.get("simulator"), v.get("name")) for v in vc.iterfind(_q(OSP_STRUCTURE, "Variable"))]
+        if len(ends) != 2:
+            raise ExportError(f"{where}: a VariableConnection has {len(ends)} variables instead of 2")
+        first, second = ends
+        if causality.get(first[0], {}).get(first[1]) == "input":  # OSP does not fix the order
+            first, second = second, first
+        connections.append(Connection(*first, *second))
+    try:
+        system = SystemDescription(tuple(components), tuple(connections), step)
+        return resolve_connections(system, folder)
+    except SystemError_ as exc:
+        raise ExportError(f"{where}: {exc}") from None
