@@ -134,7 +134,7 @@ def test_an_ssp_without_the_schema_tools_is_refused_naming_them(exported, capsys
     monkeypatch.setitem(sys.modules, "pyssp_standard", None)  # import fails as if not installed
     code, lines, err = _validate(exported[0], capsys)
     assert code == 2 and lines == []
-    assert "needs lxml and pyssp-standard" in err and "pip install 'auv-cosim[ssp]'" in err
+    assert "needs lxml and pyssp-standard" in err and "pip install lxml pyssp-standard" in err
     assert len(err.splitlines()) == 1
 
 

@@ -39,7 +39,7 @@ SSD_FILE = "SystemStructure.ssd"
 OSP_FILE = "OspSystemStructure.xml"
 OSP_MODEL_SUFFIX = "_OspModelDescription.xml"
 #: What to install for the SSD schema check.
-SSP_EXTRA = "pip install 'auv-cosim[ssp]' (lxml and pyssp-standard)"
+SSP_EXTRA = "pip install lxml pyssp-standard (the project's 'ssp' extra)"
 
 
 class ValidationError(ValueError):
@@ -170,8 +170,8 @@ def _ssd_schema():
         from lxml import etree
         import pyssp_standard
     except ImportError:
-        raise ValidationError(f"checking an .ssp against the SSP 1.0 schema needs lxml and pyssp-standard: "
-                              f"{SSP_EXTRA}") from None
+        raise ValidationError(f"checking an .ssp against the SSP 1.0 schema needs lxml and pyssp-standard, "
+                              f"which are not installed: {SSP_EXTRA}") from None
     xsd = Path(pyssp_standard.__file__).parent / "resources" / "SystemStructureDescription.xsd"
     return etree, etree.XMLSchema(etree.parse(str(xsd)))
 
