@@ -58,6 +58,7 @@ class Finding:
         return not self.problems
 
     def line(self) -> str:
+        """``item: no problems`` or ``item: problem; problem``."""
         return f"{self.item}: " + ("no problems" if self.ok else "; ".join(self.problems))
 
 
@@ -97,6 +98,7 @@ def fmu_problems(fmu: Path) -> list[str]:
 
 
 def validate_fmu_file(fmu: Path) -> list[Finding]:
+    """One FMU given on its own: unusable if it is not an FMU archive at all."""
     unusable = _not_an_fmu(fmu)
     if unusable:
         raise ValidationError(f"{fmu}: {unusable}")
@@ -104,6 +106,7 @@ def validate_fmu_file(fmu: Path) -> list[Finding]:
 
 
 def validate_folder(folder: Path) -> list[Finding]:
+    """Every ``*.fmu`` in a folder; unusable if it holds none."""
     fmus = sorted(folder.glob("*.fmu"))
     if not fmus:
         raise ValidationError(f"{str(folder)!r}: no .fmu files and no {OSP_FILE} in the folder "
@@ -144,6 +147,8 @@ def _osp_model_description_problems(description: Path, fmu: Path) -> list[str]:
 
 
 def validate_osp(folder: Path) -> list[Finding]:
+    """An OSP configuration folder: its structure file, the FMUs its Simulators name, the
+    OSP model descriptions beside them."""
     structure = folder / OSP_FILE
     findings = []
     for source in dict.fromkeys(_simulator_sources(structure)):
@@ -190,6 +195,9 @@ def ssd_schema_problems(ssd: bytes, schema=None) -> list[str]:
 
 
 def validate_ssp(ssp: Path) -> list[Finding]:
+    """An SSP archive: the SSD against the SSP 1.0 schema, the system as ``auv-cosim run``
+    reads it, every FMU in the archive; unusable if it is no zip with an SSD, or if the
+    schema tools are missing."""
     schema = _ssd_schema()  # refuses at once if the schema check is not possible
     try:
         with zipfile.ZipFile(ssp) as z:
