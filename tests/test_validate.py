@@ -181,8 +181,8 @@ def _ssd_edit(old: bytes, new: bytes):
     (_ssd_edit(b'<ssv:Parameter name="V_c">', b'<ssv:Parameter name="V_x">'),
      "system (components, parameters, connections)",
      "component 'current': parameter 'V_x' is not a parameter of OceanCurrent.fmu"),
-    (_ssd_edit(b'endConnector="eta.theta"', b'endConnector="eta.tilt"'),
-     "system (components, parameters, connections)", "reference.eta.tilt is not an input"),
+    (_ssd_edit(b'startElement="vehicle" startConnector="eta.theta"', b'startElement="vehicle" startConnector="eta.tilt"'),
+     "system (components, parameters, connections)", "connection source vehicle.eta.tilt is not an output"),
     (lambda name, data: b"broken" if name == "resources/MBC.fmu" else data, "resources/MBC.fmu",
      "not an FMU: not a zip archive"),
 ], ids=["schema", "unknown-parameter", "unknown-connector", "broken-fmu"])
@@ -206,9 +206,9 @@ def _osp_edit(file: str, old: str, new: str):
      "simulator 'controller': FMU 'MBC.fmu' not found"),
     (_osp_edit("OspSystemStructure.xml", '<Real value="0.8" />', '<String value="0.8" />'),
      "OspSystemStructure.xml", "simulator 'current': parameter 'V_c' must be a Real"),
-    (_osp_edit("OspSystemStructure.xml", '<Variable simulator="reference" name="eta.theta" />',
-               '<Variable simulator="reference" name="eta.tilt" />'),
-     "OspSystemStructure.xml", "reference.eta.tilt is not an input"),
+    (_osp_edit("OspSystemStructure.xml", '<Variable simulator="vehicle" name="eta.theta" />',
+               '<Variable simulator="vehicle" name="eta.tilt" />'),
+     "OspSystemStructure.xml", "connection source vehicle.eta.tilt is not an output"),
     (_osp_edit("OspSystemStructure.xml", "<Simulators>", "<Simulators"), "OspSystemStructure.xml", "not valid XML"),
     (_osp_edit("Vehicle_OspModelDescription.xml", 'ref="eta.theta" unit="rad"', 'ref="eta.theta" unit="deg"'),
      "Vehicle_OspModelDescription.xml", "variable 'eta.theta' has unit 'deg', but 'rad' in Vehicle.fmu"),
@@ -219,3 +219,13 @@ def test_problems_in_an_osp_folder_name_the_item(exported, tmp_path, capsys, edi
     edit(folder)
     code, lines, _ = _validate(folder, capsys)
     assert code == 1 and problem in _line_of(item, lines), lines
+
+
+def test_an_osp_connection_may_name_the_input_first(exported, tmp_path, capsys):
+    folder = _copy_tree(exported[1], tmp_path / "osp")
+    _osp_edit("OspSystemStructure.xml",
+              '<Variable simulator="vehicle" name="eta.theta" />\n      <Variable simulator="guidance" name="eta.theta" />',
+              '<Variable simulator="guidance" name="eta.theta" />\n      <Variable simulator="vehicle" name="eta.theta" />'
+              )(folder)
+    code, lines, _ = _validate(folder, capsys)
+    assert code == 0 and _line_of("OspSystemStructure.xml", lines) == "OspSystemStructure.xml: no problems"
