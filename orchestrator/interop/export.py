@@ -5,7 +5,10 @@ OSP configuration.
 SSP: ``SystemStructure.ssd`` (components with their connectors and units, the scenario's
 parameter values as inline parameter bindings, connections, unit definitions, a
 DefaultExperiment with the step size as an OSP fixed-step annotation, which libcosim
-needs) and the FMUs under ``resources/``, zipped into one ``.ssp``.
+needs) and the FMUs under ``resources/``, zipped into one ``.ssp``. Every component's
+parameter set has the same name, :data:`PARAMETER_SET`: hosts that group parameter sets
+by name across the components (Ecos applies one only when ``init(parameter_set=NAME)``
+names it) apply all of them with that one name; libcosim applies them without one.
 
 OSP: ``OspSystemStructure.xml`` beside the FMUs, and one ``<FMU>_OspModelDescription.xml``
 per FMU (OSP-IS unit definitions and variable groups: linear and angular position and
@@ -20,7 +23,7 @@ from typing import Any
 from xml.etree import ElementTree as ET
 
 from ..engine.master import VariableInfo, read_variables, resolve_connections
-from ..engine.system import SystemDescription
+from ..engine.system import Component, Connection, SystemDescription, SystemError_
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -29,6 +32,8 @@ OSP_ANNOTATION = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 OSP_STRUCTURE = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 OSP_MODEL = "https://open-simulation-platform.com/OspModelDescription/1.0.0"
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+#: The name of every component's parameter set in an exported SSD: the scenario's values.
+PARAMETER_SET = "parameters"
 
 for prefix, uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP_ANNOTATION)):
     ET.register_namespace(prefix, uri)
@@ -89,7 +94,7 @@ def ssd_document(system: SystemDescription, fmu_dir: Path, *, name: str = "auv",
             bindings = ET.SubElement(el, _q(SSD, "ParameterBindings"))
             binding = ET.SubElement(bindings, _q(SSD, "ParameterBinding"))
             values = ET.SubElement(binding, _q(SSD, "ParameterValues"))
-            pset = ET.SubElement(values, _q(SSV, "ParameterSet"), {"version": "1.0", "name": f"{comp.name}_parameters"})
+            pset = ET.SubElement(values, _q(SSV, "ParameterSet"), {"version": "1.0", "name": PARAMETER_SET})
             params = ET.SubElement(pset, _q(SSV, "Parameters"))
             for pname, value in comp.parameters.items():
                 var = variables.get(pname)
@@ -130,6 +135,20 @@ def write_ssp(system: SystemDescription, fmu_dir: Path, path: Path, *, name: str
         for fmu in sorted({c.fmu for c in system.components}):
             z.write(Path(fmu_dir) / f"{fmu}.fmu", f"resources/{fmu}.fmu")
     return path
+
+
+def _parameter_value(where: str, fmu: Path, variables: dict[str, VariableInfo], name: str | None,
+                     typed: ET.Element | None, ns: str) -> Any:
+    """The value of a parameter binding: ``typed`` is its ``<Real value="...">`` (or Integer,
+    Boolean, String) element in namespace ``ns``; the FMU must have that parameter of that type.
+    The value is read by its XML Schema type (:func:`orchestrator.interop.ssp_read.typed_value`)."""
+    from .ssp_read import typed_value
+    var = variables.get(name)
+    if var is None or var.causality != "parameter":
+        raise ExportError(f"{where}: parameter {name!r} is not a parameter of {fmu.name}")
+    if typed is None or typed.tag != _q(ns, var.type):
+        raise ExportError(f"{where}: parameter {name!r} must be a {var.type}")
+    return typed_value(var.type, typed.get("value"), f"{where}: parameter {name!r}", typed.get("unit"), var.unit)
 
 
 def __getattr__(name: str) -> Any:
@@ -218,3 +237,62 @@ def write_osp(system: SystemDescription, fmu_dir: Path, folder: Path) -> Path:
         osp_model_description(Path(fmu_dir) / f"{fmu}.fmu").write(
             folder / f"{fmu}_OspModelDescription.xml", encoding="utf-8", xml_declaration=True)
     return folder / "OspSystemStructure.xml"
+
+
+def read_osp(folder: Path) -> SystemDescription:
+    """Read an OSP configuration folder written by :func:`write_osp` (or of the same subset):
+    ``OspSystemStructure.xml`` with its Simulators (each an FMU file in the folder, named
+    ``<model>.fmu``), their initial values and the variable connections; returns the system
+    description, whose FMUs are in ``folder``.
+
+    Every Simulator's FMU must be there, every initial value must be a parameter of its FMU
+    with the declared type, and every connection must join an output to an input (in
+    either order) of the same unit; anything else is refused naming the element. Other connection kinds
+    (signal, variable-group connections) are not read.
+    """
+    folder = Path(folder)
+    where = f"{folder.name}/OspSystemStructure.xml"
+    try:
+        root = ET.parse(folder / "OspSystemStructure.xml").getroot()
+    except FileNotFoundError:
+        raise ExportError(f"{where}: not found") from None
+    except ET.ParseError as exc:
+        raise ExportError(f"{where}: not valid XML: {exc}") from None
+    if root.tag != _q(OSP_STRUCTURE, "OspSystemStructure"):
+        raise ExportError(f"{where}: the root element is {root.tag!r}, not OspSystemStructure in {OSP_STRUCTURE}")
+    step_text = root.findtext(_q(OSP_STRUCTURE, "BaseStepSize"))
+    try:
+        step = float(step_text)
+    except (TypeError, ValueError):
+        raise ExportError(f"{where}: BaseStepSize {step_text!r} is not a number") from None
+    if not step > 0:
+        raise ExportError(f"{where}: BaseStepSize {step_text!r} must be positive")
+    components, causality = [], {}
+    for sim in root.iterfind(f"{_q(OSP_STRUCTURE, 'Simulators')}/{_q(OSP_STRUCTURE, 'Simulator')}"):
+        name, source = sim.get("name"), sim.get("source", "")
+        fmu = folder / source
+        if Path(source).name != source or not source.endswith(".fmu"):
+            raise ExportError(f"{where}: simulator {name!r}: source {source!r} is not an FMU file in the folder")
+        if not fmu.is_file():
+            raise ExportError(f"{where}: simulator {name!r}: FMU {source!r} not found")
+        _, variables = read_variables(fmu)
+        causality[name] = {v.name: v.causality for v in variables.values()}
+        at = f"{where}: simulator {name!r}"
+        params = {iv.get("variable"): _parameter_value(at, fmu, variables, iv.get("variable"), next(iter(iv), None),
+                                                       OSP_STRUCTURE)
+                  for iv in sim.iterfind(f"{_q(OSP_STRUCTURE, 'InitialValues')}/{_q(OSP_STRUCTURE, 'InitialValue')}")}
+        components.append(Component(name, fmu.stem, params))
+    connections = []
+    for vc in root.iterfind(f"{_q(OSP_STRUCTURE, 'Connections')}/{_q(OSP_STRUCTURE, 'VariableConnection')}"):
+        ends = [(v.get("simulator"), v.get("name")) for v in vc.iterfind(_q(OSP_STRUCTURE, "Variable"))]
+        if len(ends) != 2:
+            raise ExportError(f"{where}: a VariableConnection has {len(ends)} variables instead of 2")
+        first, second = ends
+        if causality.get(first[0], {}).get(first[1]) == "input":  # OSP does not fix the order
+            first, second = second, first
+        connections.append(Connection(*first, *second))
+    try:
+        system = SystemDescription(tuple(components), tuple(connections), step)
+        return resolve_connections(system, folder)
+    except SystemError_ as exc:
+        raise ExportError(f"{where}: {exc}") from None

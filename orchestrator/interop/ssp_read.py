@@ -25,7 +25,7 @@ from ..engine.master import read_variables, resolve_connections
 from ..engine.system import Component, Connection, SystemDescription, SystemError_
 from ..inputs import bounds
 from ..inputs.files import ArchiveError, extract_archive, read_input_file
-from .export import OSP_ANNOTATION, SSD, SSV, ExportError
+from .export import OSP_ANNOTATION, SSD, SSV, ExportError, _parameter_value
 
 #: Largest SystemStructure.ssd (bytes).
 MAX_SSD_BYTES = 16 << 20
@@ -74,8 +74,10 @@ def _xs_double(text: str | None) -> float | None:
     return float(text.replace("INF", "inf"))
 
 
-def _value(kind: str, text: str | None, where: str, unit: str | None, var_unit: str) -> Any:
-    """A parameter value from its XML text, by the variable's FMI type."""
+def typed_value(kind: str, text: str | None, where: str, unit: str | None, var_unit: str) -> Any:
+    """A parameter value from its XML text, by the variable's FMI type and the XML Schema
+    type of its element (``where`` names it in messages; ``unit`` is the element's unit
+    attribute, which must be the variable's ``var_unit`` when given)."""
     shown = bounds.show(text)
     if text is None:
         raise ExportError(f"{where}: no value attribute")
@@ -139,16 +141,9 @@ def _component(el: ET.Element, extract_to: Path, where: str) -> Component:
                               "parameter values are read")
     for p in el.iterfind(f".//{_q(SSV, 'Parameter')}"):
         pname = p.get("name")
-        var = variables.get(pname)
-        if var is None or var.causality != "parameter":
-            raise ExportError(f"{here}: parameter {pname!r} is not a parameter of {fmu_file.name}")
         if pname in params:
             raise ExportError(f"{here}: parameter {pname!r} is given twice")
-        typed = next(iter(p), None)
-        if typed is None or typed.tag != _q(SSV, var.type):
-            raise ExportError(f"{here}: parameter {pname!r} must be a {var.type}")
-        params[pname] = _value(var.type, typed.get("value"), f"{here}: parameter {pname!r}", typed.get("unit"),
-                               var.unit)
+        params[pname] = _parameter_value(here, fmu_file, variables, pname, next(iter(p), None), SSV)
     return Component(cname, fmu_file.stem, params)
 
 
@@ -252,4 +247,4 @@ def read_ssp(path: Path, extract_to: Path) -> tuple[SystemDescription, Path, flo
     return ssp.system, ssp.fmu_dir, ssp.stop_time
 
 
-__all__ = ["MAX_SSD_BYTES", "MAX_STEPS", "SspFile", "read_ssp_file", "read_ssp"]
+__all__ = ["MAX_SSD_BYTES", "MAX_STEPS", "SspFile", "typed_value", "read_ssp_file", "read_ssp"]
