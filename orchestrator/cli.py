@@ -363,7 +363,11 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     recommended = load_scenario(args.recommended or f"{paper.name}_guided")
     if args.controller:
         paper, recommended = paper.with_controller(args.controller), recommended.with_controller(args.controller)
-    configs = {"paper": paper, "recommended": recommended}
+    if args.from_s < 0.0 or not math.isfinite(args.from_s):
+        raise CliError(f"--from-s {args.from_s!r}: must be a non-negative number of seconds")
+    import dataclasses
+    configs = {"paper": dataclasses.replace(paper, evaluate_from=args.from_s),
+               "recommended": dataclasses.replace(recommended, evaluate_from=args.from_s)}
     speeds = _numbers("--speeds", args.speeds)
     directions = _numbers("--directions", args.directions)
     progress = None if args.quiet else print_progress(f"envelope {paper.name} {paper.controller}")
@@ -536,6 +540,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="current directions beta in deg (default every 30 deg)")
     p.add_argument("--alpha-deg", type=float, default=0.0, help="angle of attack of the current: a vertical "
                    "component (deg, default 0)")
+    p.add_argument("--from-s", type=float, default=60.0, help="both configurations are judged over the cruise "
+                   "part from this time on (s, default 60: after the start transient in a current)")
     batch_options(p)
     p.set_defaults(func=cmd_envelope)
 
