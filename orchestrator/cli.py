@@ -518,7 +518,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from .studies.bench import benchmark, format_report
     say = (lambda text: None) if args.quiet or args.json else (lambda text: print(text, file=sys.stderr, flush=True))
     result = benchmark(Path(args.fmus), repeat=args.repeat, sweep_seconds=args.sweep_seconds,
-                       long_run=not args.no_long_run, say=say)
+                       long_run=not args.no_long_run, sweep=not args.no_sweep, libcosim=not args.no_libcosim,
+                       say=say)
     print(json.dumps(result, indent=1) if args.json else format_report(result))
     return 0
 
@@ -643,9 +644,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_trim)
 
     p = sub.add_parser("bench", help="measure the cost of a run, of a sweep and of each part (on demand)")
-    p.add_argument("--repeat", type=_positive_int, default=3, help="repetitions of each wall time (median)")
+    p.add_argument("--repeat", type=_positive_int, default=3, help="repetitions of each timing (the minimum "
+                   "CPU and wall time are reported)")
     p.add_argument("--sweep-seconds", type=float, default=50.0, help="simulated length of each tuning-array run")
     p.add_argument("--no-long-run", action="store_true", help="skip the 2-hour mission memory check")
+    p.add_argument("--no-sweep", action="store_true", help="skip the serial and parallel L25 sweep")
+    p.add_argument("--no-libcosim", action="store_true", help="skip the run in OSP libcosim")
     p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress lines")

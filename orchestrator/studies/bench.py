@@ -1,49 +1,351 @@
 """The benchmark behind ``auv-cosim bench``: what a run costs and how it grows (on demand;
 timings are never asserted in tests).
 
-All figures come from one process run, with a warm-up and the median of several
-repetitions where a figure is a wall time:
+Every timing is taken as CPU time of this process (``time.process_time``) and as wall
+time, after a warm-up, and the minimum of ``repeat`` repetitions is reported (the least
+disturbed run on a shared machine; CPU time is the figure to compare, wall time what a
+user waits). Loading and instantiating the FMUs is not part of a timed run.
 
-(a) fig4 with the MBC through the FMU co-simulation (Gauss-Seidel): wall time and
-    real-time factor (simulated time / wall time);
-(b) the same closed loop in-process without FMI;
-(c) the same FMUs in OSP libcosim, from the exported SSP (when libcosimpy is installed);
-(d) the L25 tuning array of the MBC, serially and on a 2-worker local Dask cluster, on
-    the first ``sweep_seconds`` of fig4;
-(e) the cost per step of the plant, of each controller, of the reference and of the
-    current, measured on their own, and the master's own share of a co-simulation step;
-(f) peak memory of a 200 s run and of a 2-hour mission (720,000 steps, every 100th
+(a) fig4 with the MBC through the FMU co-simulation (Gauss-Seidel): per-step cost and
+    real-time factor (RTF = simulated time / time);
+(b) the same closed loop in-process without FMI, and the overhead ratio (a) / (b);
+(c) the floor: the same master over do-nothing FMUs of the same shape (for each FMU of
+    the build, a PythonFMU slave with the same variables, value references and binary,
+    generated from the FMU's model description, whose ``doStep`` does nothing);
+    ``wrapper_us`` is the cost of the FMUs' Python wrapper itself: the set-step-get calls
+    of one step on the configured slave classes in-process, less the same calls on
+    the do-nothing slaves and less the work of the hooks;
+(d) the same FMUs in OSP libcosim, from the exported SSP (when libcosimpy is installed);
+(e) the L25 tuning array of the MBC, serially and on a 2-worker local Dask cluster, on
+    the first ``sweep_seconds`` of fig4 (wall time);
+(f) the cost per step of each part: the plant, each controller, the reference, the
+    guidance and the current, through the matrix forms of ``models`` and through the
+    plain-float kernels that the FMUs run (``models.kernels``);
+(g) peak memory of a 200 s run and of a 2-hour mission (720,000 steps, every 100th
     recorded), each in a fresh process.
 """
 from __future__ import annotations
 
+import dataclasses
+import json
 import resource
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
+#: Steps of the timed fig4 runs (200 s of simulated time at 0.01 s).
 STEPS = 20000
+#: Communication step (s).
 H = 0.01
+#: Calls per batch when a part is timed on its own (-).
+PART_CALLS = 2000
 
 
-def _median_wall(run: Callable[[], float], repeat: int) -> float:
-    run()  # warm-up
-    return statistics.median(run() for _ in range(repeat))
+class BenchError(RuntimeError):
+    """A timed run failed (the figures would not mean anything)."""
 
 
-def _per_call_us(call: Callable[[], object], n: int = 2000) -> float:
+@dataclass(frozen=True)
+class Timing:
+    """The least CPU and the least wall time of several runs of ``steps`` steps."""
+
+    cpu_s: float
+    wall_s: float
+    steps: int
+
+    @property
+    def us_per_step(self) -> float:
+        """CPU microseconds per step."""
+        return self.cpu_s / self.steps * 1e6
+
+    @property
+    def wall_us_per_step(self) -> float:
+        return self.wall_s / self.steps * 1e6
+
+    def rtf(self, h: float = H) -> float:
+        """Real-time factor on CPU time: simulated seconds per CPU second."""
+        return self.steps * h / self.cpu_s
+
+    def as_dict(self, h: float = H) -> dict[str, float]:
+        return {"cpu_s": self.cpu_s, "wall_s": self.wall_s, "us_per_step": self.us_per_step,
+                "wall_us_per_step": self.wall_us_per_step, "rtf": self.rtf(h), "wall_rtf": self.steps * h / self.wall_s}
+
+
+def least(run: Callable[[], tuple[float, float]], repeat: int, steps: int) -> Timing:
+    """Run ``run`` (returning (cpu_s, wall_s)) once to warm up, then ``repeat`` times; the
+    minimum of each."""
+    run()
+    cpu, wall = zip(*(run() for _ in range(repeat)))
+    return Timing(cpu_s=min(cpu), wall_s=min(wall), steps=steps)
+
+
+def _clock() -> tuple[float, float]:
+    return time.process_time(), time.perf_counter()
+
+
+def _since(start: tuple[float, float]) -> tuple[float, float]:
+    cpu, wall = _clock()
+    return cpu - start[0], wall - start[1]
+
+
+def time_cosimulation(system: Any, fmu_dir: Path, steps: int) -> tuple[float, float]:
+    """(CPU s, wall s) of ``steps`` steps of the system through its FMUs, loading excluded."""
+    from ..engine import signals
+    from ..engine.master import CoSimulation
+    with signals.deferred():
+        with CoSimulation(system, fmu_dir) as sim:
+            start = _clock()
+            result = sim.run(steps)
+            spent = _since(start)
+    if result.failure is not None or result.steps_done != steps:
+        raise BenchError(f"the timed co-simulation in {fmu_dir} failed: {result.failure}")
+    return spent
+
+
+def time_inprocess(setup: Any) -> tuple[float, float]:
+    """(CPU s, wall s) of the in-process loop of ``setup``."""
+    from ..engine.inprocess import run
+    start = _clock()
+    result = run(setup)
+    spent = _since(start)
+    if result.failure is not None:
+        raise BenchError(f"the timed in-process run failed: {result.failure}")
+    return spent
+
+
+# --------------------------------------------------------------------------- the floor
+
+_FLOOR_TEMPLATE = '''"""A do-nothing FMU of the shape of {name}: the same variables, nothing computed.
+
+Generated by orchestrator/studies/bench.py for the benchmark's floor.
+"""
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.enums import Fmi2Initial
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+#: (name, causality, type, start) by value reference.
+VARIABLES = {variables!r}
+_TYPES = {{"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}}
+
+
+class {name}(Fmi2Slave):
+    """Stores what is set, returns it when asked; a step does nothing."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.values = [start for _, _, _, start in VARIABLES]
+        for vr, (name, causality, kind, start) in enumerate(VARIABLES):
+            options = dict(causality=getattr(Fmi2Causality, causality), getter=lambda vr=vr: self.values[vr],
+                           setter=lambda value, vr=vr: self.values.__setitem__(vr, value))
+            if causality == "parameter":
+                options["variability"] = Fmi2Variability.fixed
+            elif kind == "Real":
+                options["variability"] = Fmi2Variability.continuous
+            else:
+                options["variability"] = Fmi2Variability.discrete
+            if causality == "output":
+                options["initial"] = Fmi2Initial.calculated
+            else:
+                options["start"] = start
+            self.register_variable(_TYPES[kind](name, **options), nested=False)
+
+    def get_real(self, vrs):
+        values = self.values
+        return [values[vr] for vr in vrs]
+
+    def set_real(self, vrs, values):
+        stored = self.values
+        for vr, value in zip(vrs, values):
+            stored[vr] = value
+
+    get_integer = get_boolean = get_string = get_real
+    set_integer = set_boolean = set_string = set_real
+
+    def do_step(self, current_time, step_size):
+        return True
+'''
+
+
+def floor_variables(fmu: Path) -> list[tuple[str, str, str, Any]]:
+    """(name, causality, type, start) of every variable of a built FMU, by value reference;
+    the value references must be 0 .. n-1 (as PythonFMU numbers them)."""
+    from ..engine.master import read_variables
+    md, _ = read_variables(fmu, validate=False)
+    ordered = sorted(md.modelVariables, key=lambda v: v.valueReference)
+    if [v.valueReference for v in ordered] != list(range(len(ordered))):
+        raise BenchError(f"{fmu.name}: value references are not 0..{len(ordered) - 1}; no floor FMU can mirror it")
+    out = []
+    for v in ordered:
+        start = v.start
+        if v.causality == "output":
+            start = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}[v.type]
+        elif v.type == "Real":
+            start = float(start)
+        elif v.type == "Integer":
+            start = int(start)
+        elif v.type == "Boolean":
+            start = start in (True, "true", "1")
+        out.append((v.name, v.causality, v.type, start))
+    return out
+
+
+def floor_source(name: str, variables: Sequence[tuple[str, str, str, Any]]) -> str:
+    """The Python source of the do-nothing slave ``name`` with these variables."""
+    if not name.isidentifier():
+        raise BenchError(f"FMU name {name!r} is not a Python identifier")
+    return _FLOOR_TEMPLATE.format(name=name, variables=list(variables))
+
+
+def build_floor_fmus(fmu_dir: Path, out: Path, names: Sequence[str] | None = None) -> dict[str, Path]:
+    """Do-nothing FMUs into ``out`` for the FMUs of :data:`~orchestrator.engine.build.FMUS`
+    (or ``names``) built in ``fmu_dir``, each with the binary its real FMU carries."""
+    from pythonfmu.builder import FmuBuilder
+    from ..engine import build, native
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    built: dict[str, Path] = {}
+    with tempfile.TemporaryDirectory(prefix="auv_floor_") as tmp:
+        library = None
+        for spec in build.FMUS:
+            if names is not None and spec.name not in names:
+                continue
+            real = Path(fmu_dir) / f"{spec.name}.fmu"
+            script = Path(tmp) / f"floor_{spec.name.lower()}.py"
+            script.write_text(floor_source(spec.name, floor_variables(real)))
+            binary = build.built_binary(real)
+            info = Path(tmp) / "build_info.json"
+            info.write_text(json.dumps({"fmu": spec.name, "floor": True, "binary": binary}))
+            path = Path(FmuBuilder.build_FMU(script, dest=out, project_files=[info], needsExecutionTool=False))
+            sys.modules.pop(script.stem, None)
+            if binary == native.NATIVE:
+                if library is None:
+                    library, why = native.compile_library(Path(tmp) / "native")
+                    if library is None:
+                        raise BenchError(f"the floor FMUs need the FMUs' native binary: {why}")
+                build._install_native(path, library)  # the same binary as the real FMU
+            built[spec.name] = path
+    return built
+
+
+# --------------------------------------------------------------------------- the wrapper
+
+def _step_calls(slave: Any, inputs_vr: list[int], outputs_vr: list[int], t: float) -> None:
+    slave.set_real(inputs_vr, [0.0] * len(inputs_vr))
+    slave.do_step(t, H)
+    slave.get_real(outputs_vr)
+
+
+def _step_calls_us(slave: Any, inputs_vr: list[int], outputs_vr: list[int], repeat: int) -> float:
+    """CPU us of one step's calls on ``slave``, the least of ``repeat`` batches."""
+    def batch() -> float:
+        start = time.process_time()
+        for k in range(PART_CALLS):
+            _step_calls(slave, inputs_vr, outputs_vr, k * H)
+        return (time.process_time() - start) / PART_CALLS * 1e6
+    batch()
+    return min(batch() for _ in range(repeat))
+
+
+def wrapper_pairs(system: Any, fmu_dir: Path) -> list[tuple[Any, Any, list[int], list[int]]]:
+    """Per component of the system: (its slave class, started in-process with its ``step``
+    hook replaced by returning the outputs of the start, the do-nothing slave of the same
+    shape, the input and the output value references)."""
+    from ..engine.preflight import configured_slaves
+    pairs = []
+    for slave in configured_slaves(system).values():
+        name = type(slave).__name__
+        n_par, n_in = len(slave.PARAMETERS), len(slave.INPUTS)
+        inputs_vr = list(range(n_par, n_par + n_in))
+        outputs_vr = list(range(n_par + n_in, n_par + n_in + len(slave.OUTPUTS)))
+        slave.enter_initialization_mode()
+        slave.exit_initialization_mode()
+        if not slave._started:
+            raise BenchError(f"{name}: the slave does not start in-process: {slave._failed}")
+        outputs = slave._real[slave._out].copy()
+        slave.step = lambda t_next, h, inputs, outputs=outputs: outputs  # the wrapper alone
+        namespace: dict[str, Any] = {}
+        exec(floor_source(name, floor_variables(Path(fmu_dir) / f"{name}.fmu")), namespace)  # noqa: S102
+        pairs.append((slave, namespace[name](instance_name=name), inputs_vr, outputs_vr))
+    return pairs
+
+
+def wrapper_cost_us(system: Any, fmu_dir: Path, repeat: int) -> dict[str, float]:
+    """Per step, in-process (no FMI): the cost of set_real + do_step + get_real on the
+    system's slave classes without their work (:func:`wrapper_pairs`) and on the do-nothing
+    slaves of the same shape (CPU us, the least of ``repeat`` batches), and the difference."""
+    results = {"auv_slave_us": 0.0, "floor_slave_us": 0.0}
+    for slave, floor, inputs_vr, outputs_vr in wrapper_pairs(system, fmu_dir):
+        results["auv_slave_us"] += _step_calls_us(slave, inputs_vr, outputs_vr, repeat)
+        results["floor_slave_us"] += _step_calls_us(floor, inputs_vr, outputs_vr, repeat)
+    results["wrapper_us"] = results["auv_slave_us"] - results["floor_slave_us"]
+    return results
+
+
+# --------------------------------------------------------------------------- parts
+
+def per_call_us(call: Callable[[], object], repeat: int, n: int = PART_CALLS) -> float:
+    """CPU microseconds per call: the least of ``repeat`` batches of ``n`` calls."""
     call()
-    start = time.perf_counter()
-    for _ in range(n):
-        call()
-    return (time.perf_counter() - start) / n * 1e6
+    best = float("inf")
+    for _ in range(repeat):
+        start = time.process_time()
+        for _ in range(n):
+            call()
+        best = min(best, time.process_time() - start)
+    return best / n * 1e6
 
+
+def part_costs_us(setup: Any, repeat: int) -> dict[str, float]:
+    """CPU us per call of each part at a representative cruise state."""
+    from models import current, plant
+    from models.control import MBC, PID, SMC
+    from models.guidance import Guidance, PathReference, PlaneGuidance
+    from models.trajectory import reference
+    model, traj = setup.plant, setup.trajectory
+    x = plant.initial_state(np.array([30.0, 0.5, 0.2, 0.01, 0.05, 0.1]),
+                            np.array([1.5, 0.02, 0.01, 0.005, 0.01, 0.01]), np.array([120.0, 0.1, -0.1]))
+    ref = reference(traj, 50.0)
+    path = PathReference(point=ref.path, eta_d=ref.eta_d, eta_d_dot=ref.eta_d_dot, eta_d_ddot=ref.eta_d_ddot)
+    alos = Guidance(lateral=PlaneGuidance(law="alos"), vertical=PlaneGuidance(law="alos", plane="vertical"))
+    g_state = alos.initial_state(path, x[:6])
+    g_out = alos.evaluate(g_state, path, x[:6])
+    cmd, v_c, tau_d = np.array([120.0, 0.1, -0.1]), np.array([0.3, 0.2, 0.1]), np.ones(6)
+    costs = {"plant (models)": per_call_us(lambda: plant.step(model, x, cmd, H, v_c, tau_d), repeat)}
+    kernels = _kernel_parts(setup, x, cmd, v_c, tau_d, ref, repeat)
+    costs.update({f"{k} (kernel)": v for k, v in kernels.items() if k == "plant"})
+    for cls in (MBC, PID, SMC):
+        law = cls(model=model)
+        state = law.initial_state()
+        costs[f"{cls.name} (models)"] = per_call_us(
+            lambda: law.command(x[:6], x[6:12], ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot, state), repeat)
+        if cls.name in kernels:
+            costs[f"{cls.name} (kernel)"] = kernels[cls.name]
+    costs["reference"] = per_call_us(lambda: reference(traj, 50.0), repeat)
+    costs["guidance (ALOS)"] = per_call_us(lambda: (alos.evaluate(g_state, path, x[:6]),
+                                                   alos.advance(g_state, g_out, H)), repeat)
+    rng = current.make_generator(setup.current)
+    dev = current.initial_deviation()
+    costs["current"] = per_call_us(lambda: current.sample(setup.current, dev, rng, H), repeat)
+    return costs
+
+
+def _kernel_parts(setup, x, cmd, v_c, tau_d, ref, repeat) -> dict[str, float]:
+    """CPU us per call of the plain-float kernels (empty where there are none)."""
+    try:
+        from models import kernels
+    except ImportError:
+        return {}
+    return kernels.bench_calls(setup.plant, x, cmd, v_c, tau_d, ref, H,
+                               lambda call: per_call_us(call, repeat))
+
+
+# --------------------------------------------------------------------------- the rest
 
 def _child_peak_rss_mb(duration: float, record_every: int, fmu_dir: Path) -> float:
     """Peak resident memory (MB) of a fresh process running fig4 for ``duration`` seconds.
@@ -67,50 +369,31 @@ def _child_peak_rss_mb(duration: float, record_every: int, fmu_dir: Path) -> flo
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, long_run: bool = True,
-              say: Callable[[str], None] = lambda text: None) -> dict:
-    """Measure everything listed in the module docstring; returns the JSON-ready figures."""
-    import dataclasses
-    from ..engine.build import build_all
-    from ..engine.inprocess import run
-    from ..engine.master import run_system
-    from ..engine.runner import inprocess_setup
-    from ..inputs.scenario import load_scenario
-    build_all(fmu_dir)
-    scenario = load_scenario("fig4")
-    system = scenario.system()
-    simulated = STEPS * H
-
-    say("(a) co-simulation of fig4 with the MBC ...")
-    cosim = _median_wall(lambda: run_system(system, fmu_dir, STEPS).wall_s, repeat)
-    say("(b) the same loop in-process ...")
-    setup = inprocess_setup(scenario)
-    inproc = _median_wall(lambda: run(setup).wall_s, repeat)
-
-    libcosim = None
+def _libcosim(system: Any, fmu_dir: Path, repeat: int, say: Callable[[str], None]) -> Timing | None:
     try:
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     except ImportError:
-        say("(c) libcosimpy is not installed: skipped")
-    else:
-        say("(c) the same FMUs in libcosim ...")
-        from ..interop.export import write_ssp
-        log_output_level(CosimLogLevel.ERROR)
-        with tempfile.TemporaryDirectory(prefix="auv_bench_") as tmp:
-            import zipfile
-            ssp = write_ssp(system, fmu_dir, Path(tmp) / "fig4.ssp", stop_time=simulated)
-            with zipfile.ZipFile(ssp) as z:
-                z.extractall(Path(tmp) / "ssp")
+        say("(d) libcosimpy is not installed: skipped")
+        return None
+    say("(d) the same FMUs in libcosim ...")
+    import zipfile
+    from ..interop.export import write_ssp
+    log_output_level(CosimLogLevel.ERROR)
+    with tempfile.TemporaryDirectory(prefix="auv_bench_") as tmp:
+        ssp = write_ssp(system, fmu_dir, Path(tmp) / "fig4.ssp", stop_time=STEPS * H)
+        with zipfile.ZipFile(ssp) as z:
+            z.extractall(Path(tmp) / "ssp")
 
-            def libcosim_run() -> float:
-                execution = CosimExecution.from_ssp_file(str(Path(tmp) / "ssp" / "SystemStructure.ssd"))
-                start = time.perf_counter()
-                execution.step(STEPS)
-                return time.perf_counter() - start
-            libcosim = _median_wall(libcosim_run, max(1, repeat - 1))
+        def run() -> tuple[float, float]:
+            execution = CosimExecution.from_ssp_file(str(Path(tmp) / "ssp" / "SystemStructure.ssd"))
+            start = _clock()
+            execution.step(STEPS)
+            return _since(start)
+        return least(run, max(1, repeat - 1), STEPS)
 
-    say(f"(d) the L25 tuning array on the first {sweep_seconds:g} s of fig4, serial and on 2 workers ...")
+
+def _sweep(scenario: Any, fmu_dir: Path, sweep_seconds: float) -> dict[str, Any]:
     from .sweep import RunSpec, run_batch
     from .tune import PAPER_FACTORS, _with_levels
     from . import taguchi
@@ -120,78 +403,94 @@ def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, lo
              for k, row in enumerate(design)]
     start = time.perf_counter()
     serial_outcomes = run_batch(specs, workers=0)
-    sweep_serial = time.perf_counter() - start
+    serial = time.perf_counter() - start
     start = time.perf_counter()
     parallel_outcomes = run_batch(specs, workers=2)
-    sweep_parallel = time.perf_counter() - start
+    parallel = time.perf_counter() - start
     same = [a.summary["total_sae"] if a.summary else None for a in serial_outcomes] == \
            [b.summary["total_sae"] if b.summary else None for b in parallel_outcomes]
+    return {"sweep_runs": len(specs), "sweep_seconds_per_run": sweep_seconds, "sweep_serial_s": serial,
+            "sweep_parallel_s": parallel, "sweep_speedup": serial / parallel, "sweep_parallel_equals_serial": same}
 
-    say("(e) cost per step of each part ...")
-    from models import current, plant
-    from models.control import MBC, PID, SMC
-    from models.guidance import Guidance, PathReference, PlaneGuidance
-    from models.trajectory import reference
-    model, traj = setup.plant, setup.trajectory
-    x = plant.initial_state(np.array([30.0, 0.5, 0.2, 0.01, 0.05, 0.1]),
-                            np.array([1.5, 0.02, 0.01, 0.005, 0.01, 0.01]), np.array([120.0, 0.1, -0.1]))
-    ref = reference(traj, 50.0)
-    path = PathReference(point=ref.path, eta_d=ref.eta_d, eta_d_dot=ref.eta_d_dot, eta_d_ddot=ref.eta_d_ddot)
-    alos = Guidance(lateral=PlaneGuidance(law="alos"), vertical=PlaneGuidance(law="alos", plane="vertical"))
-    g_state = alos.initial_state(path, x[:6])
-    g_out = alos.evaluate(g_state, path, x[:6])
-    cmd = np.array([120.0, 0.1, -0.1])
-    per_step = {"plant": _per_call_us(lambda: plant.step(model, x, cmd, H, np.array([0.3, 0.2, 0.1]), np.ones(6)))}
-    for cls in (MBC, PID, SMC):
-        law = cls(model=model)
-        state = law.initial_state()
-        per_step[cls.name] = _per_call_us(lambda: law.command(x[:6], x[6:12], ref.eta_d, ref.eta_d_dot,
-                                                             ref.eta_d_ddot, state))
-    per_step["reference"] = _per_call_us(lambda: reference(traj, 50.0))
-    per_step["guidance (ALOS)"] = _per_call_us(lambda: (alos.evaluate(g_state, path, x[:6]),
-                                                        alos.advance(g_state, g_out, H)))
-    rng = current.make_generator(setup.current)
-    dev = current.initial_deviation()
-    per_step["current"] = _per_call_us(lambda: current.sample(setup.current, dev, rng, H))
-    step_us = cosim / STEPS * 1e6
-    parts = per_step["plant"] + per_step["mbc"] + per_step["reference"] + per_step["current"]
-    per_step["cosim_step"] = step_us
-    per_step["inprocess_step"] = inproc / STEPS * 1e6
-    per_step["master_and_fmi"] = step_us - parts
 
-    memory = {"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, long_run: bool = True,
+              sweep: bool = True, libcosim: bool = True,
+              say: Callable[[str], None] = lambda text: None) -> dict:
+    """Measure everything listed in the module docstring; returns the JSON-ready figures."""
+    from ..engine.build import build_all
+    from ..engine.runner import inprocess_setup
+    from ..inputs.scenario import load_scenario
+    build_all(fmu_dir)
+    scenario = load_scenario("fig4")
+    system = scenario.system()
+    figures: dict[str, Any] = {"steps": STEPS, "repeat": repeat, "clock": "process_time (CPU), minimum of repeats"}
+
+    say(f"(a) co-simulation of fig4 with the MBC ({STEPS} steps, minimum of {repeat}) ...")
+    cosim = least(lambda: time_cosimulation(system, fmu_dir, STEPS), repeat, STEPS)
+    say("(b) the same loop in-process ...")
+    setup = inprocess_setup(scenario)
+    inproc = least(lambda: time_inprocess(setup), repeat, STEPS)
+    say("(c) the floor: the same master over do-nothing FMUs of the same shape ...")
+    with tempfile.TemporaryDirectory(prefix="auv_floor_fmus_") as tmp:
+        build_floor_fmus(fmu_dir, Path(tmp), [c.fmu for c in system.components])
+        floor = least(lambda: time_cosimulation(system, Path(tmp), STEPS), repeat, STEPS)
+    figures.update(cosim=cosim.as_dict(), inprocess=inproc.as_dict(), floor=floor.as_dict(),
+                   overhead_ratio=cosim.cpu_s / inproc.cpu_s, wall_overhead_ratio=cosim.wall_s / inproc.wall_s,
+                   boundary_us=cosim.us_per_step - inproc.us_per_step)
+    figures["wrapper"] = wrapper_cost_us(system, fmu_dir, repeat)
+
+    if libcosim:
+        lib = _libcosim(system, fmu_dir, repeat, say)
+        figures["libcosim"] = None if lib is None else {**lib.as_dict(), "ratio": lib.cpu_s / cosim.cpu_s}
+    if sweep:
+        say(f"(e) the L25 array on the first {sweep_seconds:g} s of fig4, serial and on 2 workers ...")
+        figures.update(_sweep(scenario, fmu_dir, sweep_seconds))
+
+    say("(f) cost per call of each part ...")
+    figures["per_call_us"] = part_costs_us(setup, repeat)
+
+    figures["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     if long_run:
-        say("(f) peak memory: 200 s run and a 2-hour mission, each in a fresh process ...")
-        memory["rss_200s_mb"] = _child_peak_rss_mb(simulated, 1, fmu_dir)
-        memory["rss_2h_mb"] = _child_peak_rss_mb(7200.0, 100, fmu_dir)
-        memory["rss_ratio_2h_to_200s"] = memory["rss_2h_mb"] / memory["rss_200s_mb"]
-    return {
-        "cosim_wall_s": cosim, "realtime_factor": simulated / cosim,
-        "inprocess_wall_s": inproc, "overhead_ratio": cosim / inproc,
-        "libcosim_wall_s": libcosim, "libcosim_ratio": None if libcosim is None else libcosim / cosim,
-        "sweep_runs": len(specs), "sweep_seconds_per_run": sweep_seconds,
-        "sweep_serial_s": sweep_serial, "sweep_parallel_s": sweep_parallel,
-        "sweep_speedup": sweep_serial / sweep_parallel, "sweep_parallel_equals_serial": same,
-        "per_step_us": per_step, **memory,
-    }
+        say("(g) peak memory: 200 s run and a 2-hour mission, each in a fresh process ...")
+        figures["rss_200s_mb"] = _child_peak_rss_mb(STEPS * H, 1, fmu_dir)
+        figures["rss_2h_mb"] = _child_peak_rss_mb(7200.0, 100, fmu_dir)
+        figures["rss_ratio_2h_to_200s"] = figures["rss_2h_mb"] / figures["rss_200s_mb"]
+    return figures
+
+
+def _timing_line(label: str, t: dict[str, float]) -> str:
+    return (f"{label}{t['us_per_step']:7.1f} us/step CPU, RTF {t['rtf']:6.1f} "
+            f"(wall {t['wall_us_per_step']:.1f} us/step, RTF {t['wall_rtf']:.1f})")
 
 
 def format_report(b: dict) -> str:
+    """The figures of :func:`benchmark` as text."""
+    w = b["wrapper"]
     lines = [
-        f"(a) co-simulation, fig4 MBC:   {b['cosim_wall_s']:.2f} s for 200 s, real-time factor {b['realtime_factor']:.1f}",
-        f"(b) in-process, same loop:     {b['inprocess_wall_s']:.2f} s; overhead ratio (a/b) {b['overhead_ratio']:.2f}",
-        "(c) libcosim, same FMUs:       " + ("not measured (libcosimpy missing)" if b["libcosim_wall_s"] is None else
-                                         f"{b['libcosim_wall_s']:.2f} s; libcosim / ours {b['libcosim_ratio']:.2f}"),
-        f"(d) L25 array ({b['sweep_runs']} runs of {b['sweep_seconds_per_run']:g} s): serial {b['sweep_serial_s']:.1f} s, "
-        f"2 workers {b['sweep_parallel_s']:.1f} s, speed-up {b['sweep_speedup']:.2f} "
-        f"(results {'identical' if b['sweep_parallel_equals_serial'] else 'DIFFERENT'})",
-        "(e) per step (us): " + ", ".join(f"{k} {v:.1f}" for k, v in b["per_step_us"].items()),
-        f"(f) peak RSS of this process {b['peak_rss_mb']:.0f} MB",
+        f"fig4 with the MBC, {b['steps']} steps; {b['clock']} of {b['repeat']}",
+        _timing_line("(a) co-simulation (FMUs):     ", b["cosim"]),
+        _timing_line("(b) in-process, same loop:    ", b["inprocess"]),
+        f"    overhead ratio (a)/(b) {b['overhead_ratio']:.2f} (wall {b['wall_overhead_ratio']:.2f}); "
+        f"FMI boundary and wrapper {b['boundary_us']:.1f} us/step",
+        _timing_line("(c) floor (do-nothing FMUs):  ", b["floor"]),
+        f"    FMU wrapper in-process: {w['auv_slave_us']:.1f} us/step on the FMUs' slaves, "
+        f"{w['floor_slave_us']:.1f} on do-nothing slaves: {w['wrapper_us']:.1f} us/step of wrapper",
     ]
+    if "libcosim" in b:
+        lib = b["libcosim"]
+        lines.append("(d) libcosim, same FMUs:       " + ("not measured (libcosimpy missing)" if lib is None else
+                     f"{lib['us_per_step']:.1f} us/step CPU; libcosim / ours {lib['ratio']:.2f}"))
+    if "sweep_runs" in b:
+        lines.append(f"(e) L25 array ({b['sweep_runs']} runs of {b['sweep_seconds_per_run']:g} s): serial "
+                     f"{b['sweep_serial_s']:.1f} s, 2 workers {b['sweep_parallel_s']:.1f} s (wall), speed-up "
+                     f"{b['sweep_speedup']:.2f} (results {'identical' if b['sweep_parallel_equals_serial'] else 'DIFFERENT'})")
+    lines.append("(f) per call (us CPU): " + ", ".join(f"{k} {v:.1f}" for k, v in b["per_call_us"].items()))
+    lines.append(f"(g) peak RSS of this process {b['peak_rss_mb']:.0f} MB")
     if "rss_2h_mb" in b:
         lines.append(f"    200 s run {b['rss_200s_mb']:.0f} MB, 2-hour mission (every 100th step recorded) "
                      f"{b['rss_2h_mb']:.0f} MB, ratio {b['rss_ratio_2h_to_200s']:.2f}")
     return "\n".join(lines)
 
 
-__all__ = ["benchmark", "format_report"]
+__all__ = ["BenchError", "Timing", "benchmark", "build_floor_fmus", "floor_source", "floor_variables",
+           "format_report", "least", "time_cosimulation", "time_inprocess", "wrapper_cost_us", "wrapper_pairs"]

@@ -1,0 +1,93 @@
+"""The benchmark's pieces (never its timings): the do-nothing floor FMUs mirror the real
+FMUs' shape and do nothing, the minimum of repeats is taken, the wrapper cost is the
+difference of the two slaves."""
+import json
+import zipfile
+
+import pytest
+
+from orchestrator.engine import native
+from orchestrator.engine.build import FMUS, built_binary
+from orchestrator.engine.master import CoSimulation, read_variables
+from orchestrator.inputs.scenario import load_scenario
+from orchestrator.studies import bench
+
+
+@pytest.fixture(scope="module")
+def floor_dir(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("floor")
+    bench.build_floor_fmus(fmu_dir, out)
+    return out
+
+
+def test_floor_fmus_have_the_real_fmus_variables_and_binary(fmu_dir, floor_dir):
+    for spec in FMUS:
+        real_md, real = read_variables(fmu_dir / f"{spec.name}.fmu")
+        floor_md, floor = read_variables(floor_dir / f"{spec.name}.fmu")  # validated by fmpy
+        assert {n: (v.value_reference, v.type, v.causality) for n, v in floor.items()} == \
+               {n: (v.value_reference, v.type, v.causality) for n, v in real.items()}, spec.name
+        assert floor_md.coSimulation.modelIdentifier == spec.name
+        binary = built_binary(fmu_dir / f"{spec.name}.fmu")
+        assert built_binary(floor_dir / f"{spec.name}.fmu") == binary
+        with zipfile.ZipFile(floor_dir / f"{spec.name}.fmu") as z:  # the native layer is really in place
+            assert (f"resources/{native.CONFIG_NAME}" in z.namelist()) == (binary == native.NATIVE)
+
+
+def test_the_floor_runs_fig4_under_the_master_and_computes_nothing(floor_dir):
+    system = load_scenario("fig4").system()
+    with CoSimulation(system, floor_dir) as sim:
+        result = sim.run(50)
+    assert result.failure is None and result.steps_done == 50
+    data = result.series.data
+    # every output stays at its start value (0): the parameters and inputs set do not leak into outputs
+    assert (data[:, 1:] == 0.0).all()
+    assert data[-1, 0] == pytest.approx(0.5)
+
+
+def test_floor_source_keeps_starts_and_refuses_a_bad_name(fmu_dir):
+    variables = bench.floor_variables(fmu_dir / "Vehicle.fmu")
+    starts = {name: start for name, _, _, start in variables}
+    assert starts["vehicle"] == "flatfish" and starts["added_mass_coriolis"] is True
+    namespace = {}
+    exec(bench.floor_source("Vehicle", variables), namespace)
+    slave = namespace["Vehicle"](instance_name="v")
+    vr = [k for k, v in enumerate(variables) if v[0] == "vehicle"]
+    assert slave.get_string(vr) == ["flatfish"]
+    slave.set_real([0, 3], [1.5, 2.5])
+    assert slave.get_real([3, 0]) == [2.5, 1.5]
+    with pytest.raises(bench.BenchError, match="not a Python identifier"):
+        bench.floor_source("not a name", variables)
+
+
+def test_least_takes_the_minimum_of_cpu_and_wall_after_a_warm_up():
+    calls = iter([(9.0, 9.0), (3.0, 5.0), (2.0, 6.0), (4.0, 4.0)])
+    t = bench.least(lambda: next(calls), 3, 100)
+    assert (t.cpu_s, t.wall_s) == (2.0, 4.0)  # the warm-up (9, 9) is not counted
+    assert t.us_per_step == pytest.approx(2e4) and t.rtf(0.01) == pytest.approx(0.5)
+
+
+def test_wrapper_pairs_step_the_real_slaves_through_every_input_and_output(fmu_dir):
+    system = load_scenario("fig4").system()
+    pairs = bench.wrapper_pairs(system, fmu_dir)
+    assert sorted(type(s).__name__ for s, *_ in pairs) == sorted(c.fmu for c in system.components)
+    for slave, floor, inputs_vr, outputs_vr in pairs:
+        _, variables = read_variables(fmu_dir / f"{type(slave).__name__}.fmu")
+        by_vr = {v.value_reference: v for v in variables.values()}
+        assert [by_vr[vr].causality for vr in inputs_vr] == ["input"] * len(slave.INPUTS)
+        assert [by_vr[vr].causality for vr in outputs_vr] == ["output"] * len(slave.OUTPUTS)
+        before = slave.get_real(outputs_vr)
+        bench._step_calls(slave, inputs_vr, outputs_vr, 0.0)  # the real wrapper's checks run and pass
+        assert slave._failed is None and slave.get_real(outputs_vr) == before
+        bench._step_calls(floor, inputs_vr, outputs_vr, 0.0)
+    w = bench.wrapper_cost_us(system, fmu_dir, 1)
+    assert w["wrapper_us"] == pytest.approx(w["auv_slave_us"] - w["floor_slave_us"])
+
+
+def test_report_names_every_figure():
+    timing = bench.Timing(cpu_s=2.0, wall_s=2.5, steps=20000).as_dict()
+    figures = {"steps": 20000, "repeat": 3, "clock": "CPU", "cosim": timing, "inprocess": timing, "floor": timing,
+               "overhead_ratio": 1.0, "wall_overhead_ratio": 1.0, "boundary_us": 0.0,
+               "wrapper": {"auv_slave_us": 20.0, "floor_slave_us": 5.0, "wrapper_us": 15.0},
+               "per_call_us": {"plant (kernel)": 20.0}, "peak_rss_mb": 70.0}
+    text = bench.format_report(json.loads(json.dumps(figures)))
+    assert "RTF  100.0" in text and "15.0 us/step of wrapper" in text and "plant (kernel) 20.0" in text
