@@ -8,6 +8,7 @@ import numpy as np
 from fmus.support import (ACTUATOR_FIELDS, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS,
                           AuvSlave, Var, state_array, unset_parameter_set_values, vector)
 from models import plant
+from models.kernels import PlantKernel
 from models.dynamics import VehicleModel
 from models.kinematics import PITCH_LIMIT
 from models.parameters import ActuatorParameters, load_vehicle
@@ -70,20 +71,18 @@ class Vehicle(AuvSlave):
         actuators = ActuatorParameters(**{k: float(p[f"actuators.{k}"]) for k in ACTUATOR_FIELDS})
         params = params.replace(actuators=actuators, added_mass_coriolis=bool(p["added_mass_coriolis"]))
         self.model = VehicleModel.from_parameters(params)
+        self.kernel = PlantKernel(self.model)
         self.max_substep = SUBSTEP_FRACTION * plant.stable_step(self.model)
         self.x0 = plant.initial_state(np.array([p[f"eta0.{c}"] for c in ETA]),
                                       np.array([p[f"nu0.{c}"] for c in NU]))
 
-    def _outputs(self, x):
-        return np.concatenate((x[:12], plant.outputs_eta_dot(x), x[plant.ACT]))
-
     def initial_outputs(self, inputs):
         self.configure(self.parameters())
-        return self._outputs(self.x0)
+        return self.kernel.outputs(self.x0.tolist())
 
     def start(self, inputs):
-        self.x = self.x0
-        return self._outputs(self.x)
+        self.x = self.x0.tolist()
+        return self.kernel.outputs(self.x)
 
     def _substeps(self, h: float) -> int:
         return max(1, math.ceil(h / self.max_substep)) if math.isfinite(self.max_substep) else 1
@@ -98,16 +97,18 @@ class Vehicle(AuvSlave):
     def step(self, t_next, h, inputs):
         """One RK4 step, or n equal sub-steps where h exceeds the sub-step bound (inputs held)."""
         n = self._substeps(h)
-        cmd, v_c, tau_d = inputs[0:3], inputs[3:6], inputs[6:12]
+        values = inputs.tolist()
+        cmd, v_c, tau_d = values[0:3], values[3:6], values[6:12]
+        step = self.kernel.step
         if n == 1:
-            self.x = plant.step(self.model, self.x, cmd, h, v_c, tau_d)
+            self.x = step(self.x, cmd, h, v_c, tau_d)
         else:
             for _ in range(n):
-                self.x = plant.step(self.model, self.x, cmd, h / n, v_c, tau_d)
-        return self._outputs(self.x)
+                self.x = step(self.x, cmd, h / n, v_c, tau_d)
+        return self.kernel.outputs(self.x)
 
     def get_state(self):
-        return {"x": self.x.tolist()}
+        return {"x": list(self.x)}
 
     def set_state(self, state):
-        self.x = state_array(state, "x", (plant.STATE_SIZE,))
+        self.x = state_array(state, "x", (plant.STATE_SIZE,)).tolist()

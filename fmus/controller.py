@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 
 from fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS, AuvSlave,
                           Var, actuated_reference, state_array, unset_parameter_set_values, vector)
 from models.control import CommandMapping
 from models.dynamics import VehicleModel
+from models.kernels import controller_kernel
 from models.parameters import load_vehicle
 
 _MAP = CommandMapping()
@@ -85,12 +85,16 @@ class ControllerSlave(AuvSlave):
         mapping = CommandMapping(speed_floor=float(p["mapping.speed_floor"]),
                                  recompute_thrust=bool(p["mapping.recompute_thrust"]))
         self.law = self.build_law(VehicleModel.from_parameters(params), mapping, p)
+        self.kernel = controller_kernel(self.law)
         self.current_aware = bool(p["current_aware"])
 
     def _evaluate(self, inputs, state):
-        v_c = inputs[21:24] if self.current_aware else None
-        out = self.law.command(inputs[0:6], inputs[6:12], inputs[12:15], inputs[15:18], inputs[18:21], state, v_c)
-        return out, np.concatenate((out.f, out.saturated.astype(float)))
+        x = inputs.tolist()
+        out = self.kernel.command(x[0:6], x[6:12], x[12:15], x[15:18], x[18:21], state,
+                                  x[21:24] if self.current_aware else None)
+        f, saturated = out.f, out.saturated
+        return out, [float(f[0]), float(f[1]), float(f[2]),
+                     float(saturated[0]), float(saturated[1]), float(saturated[2])]
 
     def initial_outputs(self, inputs):
         self.configure(self.parameters())
@@ -102,14 +106,15 @@ class ControllerSlave(AuvSlave):
         return y
 
     def step(self, t_next, h, inputs):
-        self.state = self.law.advance(self.state, self.out, h)
+        self.state = self.kernel.advance(self.state, self.out, h)
         self.out, y = self._evaluate(inputs, self.state)
         return y
 
     def get_state(self):
         o = self.out
-        return {"state": self.state.tolist(), "out": {k: getattr(o, k).tolist() for k in (
-            "f", "f_raw", "saturated", "target", "e", "e_dot")}}
+        return {"state": self.state.tolist(),
+                "out": {**{k: [float(v) for v in getattr(o, k)] for k in ("f", "f_raw", "target", "e", "e_dot")},
+                        "saturated": [bool(v) for v in o.saturated]}}
 
     def set_state(self, state):
         from models.control import ControlOutput

@@ -492,9 +492,10 @@ class AuvSlave(Fmi2Slave):
                 self._last_step, self._nominal = step_size, nominal_step(0.0, step_size)[0]
             h, t_next = self._nominal, snap_time(current_time + step_size, self._nominal)
             outputs = self.step(t_next, h, inputs)
-            if not math.isfinite(float(outputs.sum())) and not np.all(np.isfinite(outputs)):
-                bad = int(np.flatnonzero(~np.isfinite(outputs))[0])
-                raise ValueError(f"output {self.OUTPUTS[bad].name} became {float(outputs[bad])!r}")
+            if not math.isfinite(float(sum(outputs) if isinstance(outputs, list) else outputs.sum())):
+                bad = next((k for k, v in enumerate(outputs) if not math.isfinite(v)), None)
+                if bad is not None:
+                    raise ValueError(f"output {self.OUTPUTS[bad].name} became {float(outputs[bad])!r}")
             self._real[self._out] = outputs
             return True
         except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call

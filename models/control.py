@@ -135,10 +135,21 @@ def force_to_command(model: VehicleModel, P: np.ndarray, target: np.ndarray, u: 
     q = u_eff * abs(u_eff)
     p0 = (P @ model.thrust_axis).tolist()
     rows = (q * (P @ model.C_all)).tolist()  # [a_s, a_r, b_s, b_r, c_s, c_r] per row
+    f_raw, f, saturated = solve_command(p0, rows, [float(v) for v in target], u, mapping, model.params.actuators)
+    return np.array(f_raw), np.array(f), np.array(saturated)
+
+
+def solve_command(p0: list[float], rows: list[list[float]], target: list[float], u: float,
+                  mapping: CommandMapping, act) -> tuple[list[float], list[float], list[bool]]:
+    """The float core of :func:`force_to_command`: solve the three projected rows
+    ``p0_i T + sum_s (a_is delta_s + b_is delta_s|delta_s| + c_is delta_s^2) = target_i``
+    (``rows[i] = [a_s, a_r, b_s, b_r, c_s, c_r]``) and saturate at the actuator limits
+    ``act``; returns (f_raw, f, saturated) as lists. ``u`` names the speed in errors.
+    """
     a = [row[0:2] for row in rows]
     b = [row[2:4] for row in rows]
     c = [row[4:6] for row in rows]
-    t0, t1, t2 = (float(v) for v in target)
+    t0, t1, t2 = target
     (p00, p10, p20) = p0
     (a00, a01), (a10, a11), (a20, a21) = a
     (b00, b01), (b10, b11), (b20, b21) = b
@@ -185,7 +196,6 @@ def force_to_command(model: VehicleModel, P: np.ndarray, target: np.ndarray, u: 
             break
     if not (math.isfinite(T) and math.isfinite(d0) and math.isfinite(d1)):
         raise ControlError(f"the force-to-command mapping gave a non-finite command {[T, d0, d1]!r}")
-    act = model.params.actuators
     t_max, s_max = act.thrust_max, act.surface_max
     sat = [abs(T) > t_max, abs(d0) > s_max, abs(d1) > s_max]
     T_sat, s0, s1 = min(max(T, -t_max), t_max), min(max(d0, -s_max), s_max), min(max(d1, -s_max), s_max)
@@ -194,7 +204,7 @@ def force_to_command(model: VehicleModel, P: np.ndarray, target: np.ndarray, u: 
         thrust = -residual(0.0, s0, s1)[0] / p00  # residual = surface terms - t_0
         sat[0] = abs(thrust) > t_max
         T_sat = min(max(thrust, -t_max), t_max)
-    return np.array([T, d0, d1]), np.array([T_sat, s0, s1]), np.array(sat)
+    return [T, d0, d1], [T_sat, s0, s1], sat
 
 
 # --------------------------------------------------------------------------- controllers

@@ -35,6 +35,7 @@ from typing import Callable
 import numpy as np
 
 from models import plant
+from models.kernels import PlantKernel, controller_kernel, floats
 from models.control import TrackingController
 from models.current import (CurrentParameters, advance, draw, environment, initial_deviation,
                             make_generator)
@@ -157,7 +158,8 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
     h = setup.step_size
     gauss_seidel = coupling == "gauss-seidel"
     model, ctrl, traj, guid = setup.plant, setup.controller, setup.trajectory, setup.guidance
-    x = plant.initial_state(np.asarray(setup.eta0, dtype=float), np.asarray(setup.nu0, dtype=float))
+    vehicle, law = PlantKernel(model), controller_kernel(ctrl)  # what the FMUs step with
+    x = plant.initial_state(np.asarray(setup.eta0, dtype=float), np.asarray(setup.nu0, dtype=float)).tolist()
     p_env = setup.current
     rng = make_generator(p_env)
     series = TimeSeries(SIGNALS, N // record_every + 1)
@@ -167,9 +169,7 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
 
     def record(t: float) -> None:
         row[0] = t
-        row[1:13] = x[:12]
-        row[13:19] = plant.outputs_eta_dot(x)
-        row[19:22] = x[plant.ACT]
+        row[1:22] = vehicle.outputs(x)
         row[22:25] = env.v_c_e
         row[25:31] = env.tau_d
         row[31:34] = path.eta_d
@@ -186,8 +186,8 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
         series.append(row)
 
     def command(xm, r, e, z):
-        return ctrl.command(xm[plant.ETA], xm[plant.NU], r.eta_d, r.eta_d_dot, r.eta_d_ddot, z,
-                            e.v_c_e if setup.current_aware else None)
+        return law.command(xm[0:6], xm[6:12], floats(r.eta_d), floats(r.eta_d_dot), floats(r.eta_d_ddot), z,
+                           floats(e.v_c_e) if setup.current_aware else None)
 
     start = time.perf_counter()
     stage = "OceanCurrent"
@@ -198,10 +198,10 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
         stage = "Reference"
         path = _path(traj, 0.0)
         stage = "Guidance"
-        g = guid.initial_state(path, x[plant.ETA], env.v_c_e)
-        ref = guid.evaluate(g, path, x[plant.ETA], env.v_c_e)
+        g = guid.initial_state(path, np.array(x[0:6]), env.v_c_e)
+        ref = guid.evaluate(g, path, np.array(x[0:6]), env.v_c_e)
         stage = ctrl.name.upper()
-        z = ctrl.initial_state()
+        z = law.initial_state()
         out = command(x, ref, env, z)
     except ModelError as exc:
         failure = Failure(stage, 0.0, str(exc))
@@ -211,7 +211,7 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
             t_next = (n + 1) * h
             try:
                 stage = "Vehicle"
-                x_next = plant.step(model, x, out.f, h, env.v_c_e, env.tau_d)
+                x_next = vehicle.step(x, floats(out.f), h, floats(env.v_c_e), floats(env.tau_d))
                 stage = "OceanCurrent"
                 deviation = advance(p_env, deviation, draws, h)
                 draws = draw(rng)
@@ -221,9 +221,9 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
                 measured, path_seen, env_seen = (x_next, path_next, env_next) if gauss_seidel else (x, path, env)
                 stage = "Guidance"
                 g = guid.advance(g, ref, h)
-                ref_next = guid.evaluate(g, path_seen, measured[plant.ETA], env_seen.v_c_e)
+                ref_next = guid.evaluate(g, path_seen, np.array(measured[0:6]), env_seen.v_c_e)
                 stage = ctrl.name.upper()
-                z = ctrl.advance(z, out, h)
+                z = law.advance(z, out, h)
                 out = command(measured, ref_next if gauss_seidel else ref, env_seen, z)
             except ModelError as exc:
                 failure = Failure(stage, n * h, str(exc))
