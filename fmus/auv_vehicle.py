@@ -24,6 +24,8 @@ MAX_SUBSTEPS = 100_000
 class Vehicle(AuvSlave):
     """Under-actuated AUV plant: RK4 over each step, commands, current and disturbance held."""
 
+    FLOAT_INPUTS = True
+
     description = ("6-DOF AUV plant (Santhakumar & Asokan; Fossen 2011): RK4 at the communication "
                    "step, actuator lag, rate limit and saturation, ocean current through nu_r")
     PARAMETERS = (
@@ -97,8 +99,7 @@ class Vehicle(AuvSlave):
     def step(self, t_next, h, inputs):
         """One RK4 step, or n equal sub-steps where h exceeds the sub-step bound (inputs held)."""
         n = self._substeps(h)
-        values = inputs.tolist()
-        cmd, v_c, tau_d = values[0:3], values[3:6], values[6:12]
+        cmd, v_c, tau_d = inputs[0:3], inputs[3:6], inputs[6:12]
         step = self.kernel.step
         if n == 1:
             self.x = step(self.x, cmd, h, v_c, tau_d)

@@ -63,6 +63,7 @@ class ControllerSlave(AuvSlave):
     """A tracking controller FMU; subclasses add their gains and build the law."""
 
     INITIAL_DEPENDS_ON_INPUTS = True
+    FLOAT_INPUTS = True
     INPUTS = INPUTS
     OUTPUTS = OUTPUTS
 
@@ -89,7 +90,7 @@ class ControllerSlave(AuvSlave):
         self.current_aware = bool(p["current_aware"])
 
     def _evaluate(self, inputs, state):
-        x = inputs.tolist()
+        x = inputs if isinstance(inputs, list) else inputs.tolist()
         out = self.kernel.command(x[0:6], x[6:12], x[12:15], x[15:18], x[18:21], state,
                                   x[21:24] if self.current_aware else None)
         f, saturated = out.f, out.saturated

@@ -13,7 +13,8 @@ A slave declares its variables as :class:`Var` tuples (``PARAMETERS``, ``INPUTS`
 ``start(inputs)``
     set the internal state at the end of Initialization Mode; returns the outputs;
 ``step(t_next, h, inputs)``
-    advance over one communication step; returns the outputs at ``t_next``;
+    advance over one communication step; returns the outputs at ``t_next`` (an array or
+    a list; ``inputs`` is an array, or a list of floats where ``FLOAT_INPUTS`` is set);
 and ``get_state``/``set_state`` for everything that is not a variable.
 
 Timing: an output read after ``doStep(t, h)`` is the value at ``t + h``. Outputs are
@@ -280,6 +281,9 @@ class AuvSlave(Fmi2Slave):
     OUTPUTS: ClassVar[tuple[Var, ...]] = ()
     #: Outputs whose Initialization Mode value depends on the inputs.
     INITIAL_DEPENDS_ON_INPUTS: ClassVar[bool] = False
+    #: ``step`` takes the inputs as a list of floats (the FMUs that step plain-float
+    #: kernels); otherwise as an array.
+    FLOAT_INPUTS: ClassVar[bool] = False
     description: ClassVar[str] = ""
     author = "auv-cosim"
     license = "MIT"
@@ -408,13 +412,13 @@ class AuvSlave(Fmi2Slave):
         self._failed = message
         self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
 
-    def _check_inputs(self, inputs: np.ndarray) -> str | None:
-        if math.isfinite(float(inputs.sum())) if inputs.size else True:
-            return None  # the sum of finite numbers this size is finite: the cheap test first
-        bad = np.flatnonzero(~np.isfinite(inputs))
-        if bad.size:
-            var = self.INPUTS[int(bad[0])]
-            return f"input {var.name} = {float(inputs[bad[0]])!r} [{var.unit}] is not finite"
+    def _check_inputs(self, inputs: Sequence[float]) -> str | None:
+        """Why the inputs cannot be used (the first non-finite one), or None."""
+        if math.isfinite(sum(inputs)):
+            return None  # the cheap test first; a sum that overflows falls through to the test of each
+        for var, value in zip(self.INPUTS, inputs):
+            if not math.isfinite(value):
+                return f"input {var.name} = {float(value)!r} [{var.unit}] is not finite"
         return None
 
     # ------------------------------------------------------------------ FMI
@@ -483,15 +487,15 @@ class AuvSlave(Fmi2Slave):
             if problem:
                 return self._refuse(f"fmi2DoStep(t = {current_time!r} s, h = {step_size!r} s): {problem}", False)
         try:
-            inputs = self._real[self._in].copy()
-            problem = self._check_inputs(inputs)
+            values = self._real[self._in].tolist()
+            problem = self._check_inputs(values)
             if problem:
                 self.fail(f"t = {current_time:.6g} s: {problem}")
                 return False
             if step_size != self._last_step:
                 self._last_step, self._nominal = step_size, nominal_step(0.0, step_size)[0]
             h, t_next = self._nominal, snap_time(current_time + step_size, self._nominal)
-            outputs = self.step(t_next, h, inputs)
+            outputs = self.step(t_next, h, values if self.FLOAT_INPUTS else np.array(values))
             if not math.isfinite(float(sum(outputs) if isinstance(outputs, list) else outputs.sum())):
                 bad = next((k for k, v in enumerate(outputs) if not math.isfinite(v)), None)
                 if bad is not None:

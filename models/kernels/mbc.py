@@ -72,7 +72,7 @@ class MBCKernel:
     """:class:`models.control.MBC` (and its model) in floats; ``command`` as the law's."""
 
     __slots__ = ("law", "_M", "_M_C", "_M_C_rows", "_M_RB", "_M_A_C", "_M_A", "_M_inv", "_M_A_lin", "_lin", "_quad", "_prod",
-                 "_restoring", "_arm", "_C_all", "_K_P", "_K_D", "_omega_n", "_form", "_desired", "_scaling",
+                 "_restoring", "_arm", "_C_all", "_C_forces", "_C_moments", "_K_P", "_K_D", "_omega_n", "_form", "_desired", "_scaling",
                  "_mapping", "_act", "_floor_q")
 
     def __init__(self, law: MBC) -> None:
@@ -92,6 +92,8 @@ class MBCKernel:
         self._restoring = PlantKernel(model)._restoring
         self._arm = k.thrust_roll_arm
         self._C_all = tuple(tuple(float(v) for v in row) for row in np.asarray(model.C_all))
+        self._C_forces = tuple(tuple(self._C_all[i][j] for i in range(3)) for j in range(6))  # columns, rows X..Z
+        self._C_moments = tuple(tuple(self._C_all[i][j] for i in range(3, 6)) for j in range(6))  # rows K..N
         self._K_P = tuple(float(v) for v in law.gains.K_P)
         self._K_D = tuple(float(v) for v in law.gains.K_D)
         self._omega_n = np.sqrt(np.asarray(law.gains.K_P, dtype=float))
@@ -262,10 +264,16 @@ class MBCKernel:
         """:func:`models.control.force_to_command` with P tau(f) in floats."""
         u_eff = effective_speed(u, self._mapping, signed=relative)
         qq = u_eff * abs(u_eff)
-        arm, C = self._arm, self._C_all
+        arm = self._arm
         p0 = [row[0] + arm * row[3] for row in P]
-        rows = [[qq * (row[0] * C[0][j] + row[1] * C[1][j] + row[2] * C[2][j] + row[3] * C[3][j]
-                       + row[4] * C[4][j] + row[5] * C[5][j]) for j in range(6)] for row in P]
+        if self._form == "full":
+            C = self._C_all
+            rows = [[qq * (row[0] * C[0][j] + row[1] * C[1][j] + row[2] * C[2][j] + row[3] * C[3][j]
+                           + row[4] * C[4][j] + row[5] * C[5][j]) for j in range(6)] for row in P]
+        else:  # P's first row acts on the forces only, the others on the moments only
+            r0, r1, r2 = P[0][:3], P[1][3:], P[2][3:]
+            rows = [[qq * _dot3(r0, col) for col in self._C_forces], [qq * _dot3(r1, col) for col in self._C_moments],
+                    [qq * _dot3(r2, col) for col in self._C_moments]]
         return solve_command(p0, rows, target, u, self._mapping, self._act)
 
 

@@ -29,6 +29,7 @@ to then are kept.
 from __future__ import annotations
 
 import ctypes
+import math
 import os
 import tempfile
 import time
@@ -48,6 +49,15 @@ _STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pend
 _EXTRACTED: dict[tuple[Path, int, int], Path] = {}  # (FMU file, mtime ns, size) -> extracted folder
 _LOADED_LIBRARIES: dict[int, object] = {}  # FMU libraries stay loaded for the life of the process
 _TEMP_DIRS: list[tempfile.TemporaryDirectory] = []
+
+
+#: fmi2Warning: a status above it fails the call.
+_WARNING = 1
+
+
+def _raise(function: str, status: int) -> None:
+    from fmpy.fmi1 import FMICallException
+    raise FMICallException(function=function, status=status)
 
 
 class MasterError(ValueError):
@@ -145,8 +155,7 @@ class Instance:
                               + (f" ({logged})" if logged else "")) from None
         self.outputs = [v for v in self.variables.values() if v.causality == "output" and v.type == "Real"]
         self._out_vr = (ctypes.c_uint * len(self.outputs))(*[v.value_reference for v in self.outputs])
-        self._out_val = (ctypes.c_double * len(self.outputs))()
-        self.out_view = np.ctypeslib.as_array(self._out_val)
+        self.bind_outputs(np.zeros(len(self.outputs)), 0)
         # the C functions themselves for the three calls of every step (fmpy's wrapper adds
         # more than the call costs); their status is checked in _check
         functions = self.slave._functions
@@ -157,6 +166,19 @@ class Instance:
         self._in_val: ctypes.Array | None = None
         self.in_view: np.ndarray | None = None
         self.gather: np.ndarray | None = None
+
+    def bind_outputs(self, Y: np.ndarray, offset: int) -> None:
+        """Let fmi2GetReal write the outputs straight into ``Y[offset:offset + n]`` (no copy)."""
+        n = len(self.outputs)
+        self.out_view = Y[offset:offset + n]
+        self._out_val = (ctypes.c_double * n).from_buffer(self.out_view) if n else (ctypes.c_double * 0)()
+
+    def step_plan(self) -> tuple:
+        """What one step needs, for the master's loop: (C functions, instance handle,
+        value-reference arrays and buffers, the gather index)."""
+        n_in = len(self.in_view) if self.in_view is not None else 0
+        return (self, self._c_set_real, self._c_do_step, self._c_get_real, self.slave.component, self.inputs_vr,
+                n_in, self._in_val, self.in_view, self.gather, self._out_vr, len(self.outputs), self._out_val)
 
     def connect_inputs(self, names: list[str], gather: np.ndarray) -> None:
         n = len(names)
@@ -193,9 +215,8 @@ class Instance:
 
     @staticmethod
     def _check(status: int, function: str) -> None:
-        if status > 1:  # worse than fmi2Warning
-            from fmpy.fmi1 import FMICallException
-            raise FMICallException(function=function, status=status)
+        if status > _WARNING:
+            _raise(function, status)
 
     def set_inputs(self, values: np.ndarray) -> None:
         if self.in_view is not None and len(self.in_view):
@@ -301,6 +322,8 @@ class CoSimulation:
             offset += len(inst.outputs)
             self.signals += [Signal(v.name, v.unit) for v in inst.outputs]
         self.Y = np.zeros(offset)
+        for inst in self.instances:
+            inst.bind_outputs(self.Y, self.offsets[inst.name])
         index = {}
         for inst in self.instances:
             for k, v in enumerate(inst.outputs):
@@ -308,7 +331,8 @@ class CoSimulation:
         for inst in self.instances:
             cons = [c for c in self.system.connections if c.target == inst.name]
             inst.connect_inputs([c.target_variable for c in cons],
-                                np.array([index[(c.source, c.source_variable)] for c in cons], dtype=int))
+                                np.array([index[(c.source, c.source_variable)] for c in cons], dtype=np.intp))
+        self._plan = [inst.step_plan() for inst in self.instances]
 
     # ------------------------------------------------------------------ phases
     def _check_log(self, t: float) -> Failure | None:
@@ -327,34 +351,39 @@ class CoSimulation:
             inst.slave.enterInitializationMode()
         for inst in self.instances:  # in Gauss-Seidel order: each sees its sources' values
             inst.set_inputs(self.Y[inst.gather])
-            off = self.offsets[inst.name]
-            self.Y[off:off + len(inst.outputs)] = inst.get_outputs()
+            inst.get_outputs()  # into Y
         for inst in self.instances:
             inst.slave.exitInitializationMode()
         for inst in self.instances:
-            off = self.offsets[inst.name]
-            self.Y[off:off + len(inst.outputs)] = inst.get_outputs()
+            inst.get_outputs()
         return self._check_log(0.0)
 
     def _step(self, t: float, h: float) -> None:
+        """One communication step of every instance (the C functions called directly, the
+        inputs gathered from Y into the instances' buffers, the outputs written into Y)."""
+        Y, take = self.Y, np.take
         if self.coupling == "gauss-seidel":
-            for inst in self.instances:
+            for inst, c_set, c_do, c_get, comp, in_vr, n_in, in_val, in_view, gather, out_vr, n_out, out_val \
+                    in self._plan:
                 self._current = inst
-                inst.set_inputs(self.Y[inst.gather])
-                inst.do_step(t, h)
-                off = self.offsets[inst.name]
-                self.Y[off:off + len(inst.outputs)] = inst.get_outputs()
+                if n_in:
+                    take(Y, gather, out=in_view, mode="clip")  # valid indices: no bounds buffer
+                    if (status := c_set(comp, in_vr, n_in, in_val)) > _WARNING:
+                        _raise("fmi2SetReal", status)
+                if (status := c_do(comp, t, h, 1)) > _WARNING:
+                    _raise("fmi2DoStep", status)
+                if (status := c_get(comp, out_vr, n_out, out_val)) > _WARNING:
+                    _raise("fmi2GetReal", status)
         else:
-            for inst in self.instances:
+            for inst in self.instances:  # every input from the outputs of t_n first
                 self._current = inst
-                inst.set_inputs(self.Y[inst.gather])
+                inst.set_inputs(Y[inst.gather])
             for inst in self.instances:
                 self._current = inst
                 inst.do_step(t, h)
             for inst in self.instances:
                 self._current = inst
-                off = self.offsets[inst.name]
-                self.Y[off:off + len(inst.outputs)] = inst.get_outputs()
+                inst.get_outputs()
 
     def run(self, steps: int, *, record_every: int = 1,
             progress: Callable[[int, int], None] | None = None, progress_every: int = 500,
@@ -400,8 +429,8 @@ class CoSimulation:
                     if "KeyboardInterrupt" in failure.message:  # a signal arrived inside an FMU
                         failure = _interrupted(received or [signals.SIGNALS[0]], t)
                     break
-                bad = np.flatnonzero(~np.isfinite(self.Y))
-                if bad.size:
+                bad = () if math.isfinite(self.Y.sum()) else np.flatnonzero(~np.isfinite(self.Y))
+                if len(bad):
                     sig = self.signals[int(bad[0]) + 1]
                     owner = next(i.name for i in reversed(self.instances) if self.offsets[i.name] <= bad[0])
                     failure = Failure(owner, t0 + (n + 1) * h, f"output {sig.name} = {self.Y[bad[0]]!r}")

@@ -303,7 +303,7 @@ def per_call_us(call: Callable[[], object], repeat: int, n: int = PART_CALLS) ->
 
 def part_costs_us(setup: Any, repeat: int) -> dict[str, float]:
     """CPU us per call of each part at a representative cruise state."""
-    from models import current, plant
+    from models import current, kernels, plant
     from models.control import MBC, PID, SMC
     from models.guidance import Guidance, PathReference, PlaneGuidance
     from models.trajectory import reference
@@ -317,15 +317,17 @@ def part_costs_us(setup: Any, repeat: int) -> dict[str, float]:
     g_out = alos.evaluate(g_state, path, x[:6])
     cmd, v_c, tau_d = np.array([120.0, 0.1, -0.1]), np.array([0.3, 0.2, 0.1]), np.ones(6)
     costs = {"plant (models)": per_call_us(lambda: plant.step(model, x, cmd, H, v_c, tau_d), repeat)}
-    kernels = _kernel_parts(setup, x, cmd, v_c, tau_d, ref, repeat)
-    costs.update({f"{k} (kernel)": v for k, v in kernels.items() if k == "plant"})
+    vehicle, xl, cl, vl, tl = kernels.PlantKernel(model), x.tolist(), cmd.tolist(), v_c.tolist(), tau_d.tolist()
+    costs["plant (kernel)"] = per_call_us(lambda: vehicle.step(xl, cl, H, vl, tl), repeat)
+    r = [kernels.floats(v) for v in (ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot)]
     for cls in (MBC, PID, SMC):
         law = cls(model=model)
         state = law.initial_state()
         costs[f"{cls.name} (models)"] = per_call_us(
             lambda: law.command(x[:6], x[6:12], ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot, state), repeat)
-        if cls.name in kernels:
-            costs[f"{cls.name} (kernel)"] = kernels[cls.name]
+        kernel = kernels.controller_kernel(law)
+        if not isinstance(kernel, kernels.ReferenceLaw):
+            costs[f"{cls.name} (kernel)"] = per_call_us(lambda: kernel.command(xl[:6], xl[6:12], *r, state), repeat)
     costs["reference"] = per_call_us(lambda: reference(traj, 50.0), repeat)
     costs["guidance (ALOS)"] = per_call_us(lambda: (alos.evaluate(g_state, path, x[:6]),
                                                    alos.advance(g_state, g_out, H)), repeat)
@@ -333,16 +335,6 @@ def part_costs_us(setup: Any, repeat: int) -> dict[str, float]:
     dev = current.initial_deviation()
     costs["current"] = per_call_us(lambda: current.sample(setup.current, dev, rng, H), repeat)
     return costs
-
-
-def _kernel_parts(setup, x, cmd, v_c, tau_d, ref, repeat) -> dict[str, float]:
-    """CPU us per call of the plain-float kernels (empty where there are none)."""
-    try:
-        from models import kernels
-    except ImportError:
-        return {}
-    return kernels.bench_calls(setup.plant, x, cmd, v_c, tau_d, ref, H,
-                               lambda call: per_call_us(call, repeat))
 
 
 # --------------------------------------------------------------------------- the rest
