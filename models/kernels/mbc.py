@@ -219,9 +219,10 @@ class MBCKernel:
             top = _cross(omega, wl)  # J^-1 J_dot on the linear block: R^T R S(omega) w = omega x w
             td = [T_dot[i][1] * wa[1] + T_dot[i][2] * wa[2] for i in range(3)]
             bottom = [T_inv[i][0] * td[0] + T_inv[i][1] * td[1] + T_inv[i][2] * td[2] for i in range(3)]
-            mjj = _matvec(self._M, (*top, *bottom))
-            y = [cw[i] + dw[i] - mjj[i] for i in range(6)]
-            py = (_dot3(r0, y[:3]), _dot3(t1, y[3:]), _dot3(t2, y[3:]))  # P y and P g
+            y = [cw[i] + dw[i] for i in range(6)]
+            z = (*top, *bottom)
+            # P y - P M z, with P M = (M P^T)^T (M is symmetric): the columns m0, m1, m2 again
+            py = (_dot3(r0, y[:3]) - _dot(m0, z), _dot3(t1, y[3:]) - _dot(m1, z), _dot3(t2, y[3:]) - _dot(m2, z))
             pg = (_dot3(r0, g[:3]), _dot3(t1, g[3:]), _dot3(t2, g[3:]))
             base = [G[i][0] * eta_d_ddot[0] + G[i][1] * eta_d_ddot[1] + G[i][2] * eta_d_ddot[2] + py[i] + pg[i]
                     for i in range(3)]
