@@ -1,11 +1,11 @@
 """OceanCurrent FMU: current velocity and white disturbances (models.current, SPEC 4)."""
 from __future__ import annotations
 
-import numpy as np
 
 from fmus.support import AuvSlave, Var, state_array, vector
 from models import current
 from models.current import CurrentParameters
+from models.kernels import CurrentKernel
 
 _FIELDS = (("V_c", "mean current speed", "m/s"), ("alpha", "angle of attack of the current", "rad"),
            ("beta", "side-slip angle of the current", "rad"),
@@ -32,6 +32,7 @@ class OceanCurrent(AuvSlave):
                        for name, text, unit in _FIELDS) + (
         Var("seed", "parameter", "seed of the PCG64 random generator", 0, type="Integer"),)
     INPUTS = ()
+    FLOAT_INPUTS = True
     OUTPUTS = (vector("current", ("u", "v", "w"), "output", "m/s", "ocean current velocity, earth frame")
                + vector("disturbance", ("X", "Y", "Z"), "output", "N", "disturbance force, body frame")
                + vector("disturbance", ("K", "M", "N"), "output", "N.m", "disturbance moment, body frame"))
@@ -39,6 +40,7 @@ class OceanCurrent(AuvSlave):
     def configure(self, p):
         self.params = CurrentParameters(**{name: float(p[name]) for name, _, _ in _FIELDS},
                                         seed=int(p["seed"]))
+        self.kernel = CurrentKernel(self.params)
 
     _start_time = 0.0  #: s, set by setupExperiment
 
@@ -46,33 +48,30 @@ class OceanCurrent(AuvSlave):
         self._start_time = float(start_time)
 
     def _outputs(self, t):
-        env = current.environment(self.params, self.deviation, self.draws, t)
-        return np.concatenate((env.v_c_e, env.tau_d))
+        return self.kernel.environment(self.deviation, self.draws, t)
 
     def initial_outputs(self, inputs):
         self.configure(self.parameters())
-        draws = current.draw(current.make_generator(self.params))
-        env = current.environment(self.params, current.initial_deviation(), draws, self._start_time)
-        return np.concatenate((env.v_c_e, env.tau_d))
+        draws = self.kernel.draw(current.make_generator(self.params))
+        return self.kernel.environment(current.initial_deviation().tolist(), draws, self._start_time)
 
     def start(self, inputs):
         self.rng = current.make_generator(self.params)
-        self.deviation = current.initial_deviation()
-        self.draws = current.draw(self.rng)
+        self.deviation = current.initial_deviation().tolist()
+        self.draws = self.kernel.draw(self.rng)
         return self._outputs(self._start_time)
 
     def step(self, t_next, h, inputs):
-        self.deviation = current.advance(self.params, self.deviation, self.draws, h)
-        self.draws = current.draw(self.rng)
+        self.deviation = self.kernel.advance(self.deviation, self.draws, h)
+        self.draws = self.kernel.draw(self.rng)
         return self._outputs(t_next)
 
     def get_state(self):
-        return {"rng": self.rng.bit_generator.state, "deviation": self.deviation.tolist(),
-                "draws": self.draws.tolist()}
+        return {"rng": self.rng.bit_generator.state, "deviation": list(self.deviation), "draws": list(self.draws)}
 
     def set_state(self, state):
         deviation = state_array(state, "deviation", current.initial_deviation().shape)
         draws = state_array(state, "draws", (current.N_DISTURBANCE + current.N_GAUSS_MARKOV,))
         rng = current.make_generator(self.params)
         rng.bit_generator.state = state["rng"]  # raises on a state of another generator
-        self.rng, self.deviation, self.draws = rng, deviation, draws
+        self.rng, self.deviation, self.draws = rng, deviation.tolist(), draws.tolist()

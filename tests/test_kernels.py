@@ -1,6 +1,6 @@
 """The plain-float kernels against the matrix forms of ``models`` on the states of real runs:
-the plant step bit for bit, its eta_dot output and the MBC's command within their stated
-bounds (every form, both damping velocities, with and without a current measurement,
+the plant step and the environment bit for bit, the plant's eta_dot output and the MBC's
+command within their stated bounds (every form, both damping velocities, with and without a current measurement,
 with and without bandwidth scaling, both vehicles)."""
 import dataclasses
 import itertools
@@ -158,3 +158,36 @@ def test_the_loop_and_the_fmus_use_the_mbc_kernel_and_the_reference_elsewhere(mo
 def test_kernel_output_has_the_fields_of_the_reference_output():
     from models.control import ControlOutput
     assert KernelOutput._fields == tuple(f.name for f in dataclasses.fields(ControlOutput))
+
+
+@pytest.mark.parametrize("name", ("fig11", "fig13", "fig4_guided"))
+def test_the_runs_environment_is_the_references_to_the_bit(runs, name):
+    from models import current
+    setup, data = runs[name]
+    recorded = _cols(data, "current.u", "current.v", "current.w", *[f"disturbance.{c}" for c in "XYZKMN"])
+    p = setup.current
+    rng, deviation = current.make_generator(p), current.initial_deviation()
+    draws = current.draw(rng)
+    for n in range(len(data)):
+        env = current.environment(p, deviation, draws, n * 0.01)
+        assert (_bits(np.concatenate((env.v_c_e, env.tau_d))) == _bits(recorded[n])).all(), f"{name}: row {n}"
+        deviation = current.advance(p, deviation, draws, 0.01)
+        draws = current.draw(rng)
+
+
+def test_current_kernel_with_gauss_markov_variation_and_ramp_is_the_reference_to_the_bit():
+    from models import current
+    from models.kernels.current import CurrentKernel
+    p = current.CurrentParameters(V_c=0.8, alpha=0.5, beta=-0.4, sigma_V=0.1, sigma_alpha=0.05, sigma_beta=0.05,
+                                  time_constant=20.0, force_amplitude=5.0, moment_amplitude=3.0, seed=7,
+                                  ramp_time=10.0)
+    kernel = CurrentKernel(p)
+    rng_ref, rng_k = current.make_generator(p), current.make_generator(p)
+    dev_ref, dev_k = current.initial_deviation(), current.initial_deviation().tolist()
+    draws_ref, draws_k = current.draw(rng_ref), kernel.draw(rng_k)
+    for n in range(3000):
+        env = current.environment(p, dev_ref, draws_ref, n * 0.01)
+        assert (_bits(np.concatenate((env.v_c_e, env.tau_d))) == _bits(kernel.environment(dev_k, draws_k, n * 0.01))).all()
+        dev_ref, dev_k = current.advance(p, dev_ref, draws_ref, 0.01), kernel.advance(dev_k, draws_k, 0.01)
+        assert (_bits(dev_ref) == _bits(dev_k)).all()
+        draws_ref, draws_k = current.draw(rng_ref), kernel.draw(rng_k)

@@ -5,7 +5,8 @@ so that co-simulation and in-process runs stay identical.
 
 ``plant``: the plant's derivative, RK4 step and outputs (bit-identical to
 :func:`models.plant.step`); ``mbc``: the model-based controller, every form (to rounding,
-see :data:`models.kernels.mbc.COMMAND_RTOL`). Laws without a kernel run their reference
+see :data:`models.kernels.mbc.COMMAND_RTOL`); ``current``: the current and the white
+disturbances (bit-identical to :mod:`models.current`). Laws without a kernel run their reference
 through :class:`ReferenceLaw`, which has the kernels' interface.
 """
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..control import MBC, TrackingController
+from .current import CurrentKernel
 from .mbc import COMMAND_RTOL, KernelOutput, MBCKernel
 from .plant import ETA_DOT_ULPS, PlantKernel
 
@@ -57,5 +59,5 @@ def floats(values: Any) -> list[float]:
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
 
-__all__ = ["COMMAND_RTOL", "ETA_DOT_ULPS", "KernelOutput", "MBCKernel", "PlantKernel", "ReferenceLaw",
+__all__ = ["COMMAND_RTOL", "ETA_DOT_ULPS", "CurrentKernel", "KernelOutput", "MBCKernel", "PlantKernel", "ReferenceLaw",
            "controller_kernel", "floats"]

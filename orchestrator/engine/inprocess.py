@@ -35,10 +35,9 @@ from typing import Callable
 import numpy as np
 
 from models import plant
-from models.kernels import PlantKernel, controller_kernel, floats
+from models.kernels import CurrentKernel, PlantKernel, controller_kernel, floats
 from models.control import TrackingController
-from models.current import (CurrentParameters, advance, draw, environment, initial_deviation,
-                            make_generator)
+from models.current import CurrentParameters, initial_deviation, make_generator
 from models.dynamics import VehicleModel
 from models.errors import ModelError, ParameterError
 from models.guidance import Guidance, PathReference
@@ -159,6 +158,7 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
     gauss_seidel = coupling == "gauss-seidel"
     model, ctrl, traj, guid = setup.plant, setup.controller, setup.trajectory, setup.guidance
     vehicle, law = PlantKernel(model), controller_kernel(ctrl)  # what the FMUs step with
+    ocean = CurrentKernel(setup.current)
     x = plant.initial_state(np.asarray(setup.eta0, dtype=float), np.asarray(setup.nu0, dtype=float)).tolist()
     p_env = setup.current
     rng = make_generator(p_env)
@@ -170,8 +170,7 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
     def record(t: float) -> None:
         row[0] = t
         row[1:22] = vehicle.outputs(x)
-        row[22:25] = env.v_c_e
-        row[25:31] = env.tau_d
+        row[22:31] = env
         row[31:34] = path.eta_d
         row[34:37] = path.eta_d_dot
         row[37:40] = path.eta_d_ddot
@@ -187,19 +186,19 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
 
     def command(xm, r, e, z):
         return law.command(xm[0:6], xm[6:12], floats(r.eta_d), floats(r.eta_d_dot), floats(r.eta_d_ddot), z,
-                           floats(e.v_c_e) if setup.current_aware else None)
+                           e[0:3] if setup.current_aware else None)
 
     start = time.perf_counter()
     stage = "OceanCurrent"
     try:  # the values of t_0, as the FMUs calculate them in Initialization Mode
-        deviation = initial_deviation()
-        draws = draw(rng)
-        env = environment(p_env, deviation, draws, 0.0)
+        deviation = initial_deviation().tolist()
+        draws = ocean.draw(rng)
+        env = ocean.environment(deviation, draws, 0.0)  # [v_c_e (3), tau_d (6)]
         stage = "Reference"
         path = _path(traj, 0.0)
         stage = "Guidance"
-        g = guid.initial_state(path, np.array(x[0:6]), env.v_c_e)
-        ref = guid.evaluate(g, path, np.array(x[0:6]), env.v_c_e)
+        g = guid.initial_state(path, np.array(x[0:6]), np.array(env[0:3]))
+        ref = guid.evaluate(g, path, np.array(x[0:6]), np.array(env[0:3]))
         stage = ctrl.name.upper()
         z = law.initial_state()
         out = command(x, ref, env, z)
@@ -211,17 +210,17 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
             t_next = (n + 1) * h
             try:
                 stage = "Vehicle"
-                x_next = vehicle.step(x, floats(out.f), h, floats(env.v_c_e), floats(env.tau_d))
+                x_next = vehicle.step(x, floats(out.f), h, env[0:3], env[3:9])
                 stage = "OceanCurrent"
-                deviation = advance(p_env, deviation, draws, h)
-                draws = draw(rng)
-                env_next = environment(p_env, deviation, draws, t_next)
+                deviation = ocean.advance(deviation, draws, h)
+                draws = ocean.draw(rng)
+                env_next = ocean.environment(deviation, draws, t_next)
                 stage = "Reference"
                 path_next = _path(traj, t_next)
                 measured, path_seen, env_seen = (x_next, path_next, env_next) if gauss_seidel else (x, path, env)
                 stage = "Guidance"
                 g = guid.advance(g, ref, h)
-                ref_next = guid.evaluate(g, path_seen, np.array(measured[0:6]), env_seen.v_c_e)
+                ref_next = guid.evaluate(g, path_seen, np.array(measured[0:6]), np.array(env_seen[0:3]))
                 stage = ctrl.name.upper()
                 z = law.advance(z, out, h)
                 out = command(measured, ref_next if gauss_seidel else ref, env_seen, z)
