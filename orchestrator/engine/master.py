@@ -270,7 +270,7 @@ class CoSimulation:
         for inst in self.instances:
             self.offsets[inst.name] = offset
             offset += len(inst.outputs)
-            self.signals += [Signal(v.name, v.unit) for v in inst.outputs]
+            self.signals += [Signal(v.name, v.unit, inst.name) for v in inst.outputs]
         self.Y = np.zeros(offset)
         index = {}
         for inst in self.instances:

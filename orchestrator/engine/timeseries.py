@@ -1,9 +1,14 @@
 """A recorded run: named columns with units over a time grid, preallocated.
 
 Rows are communication points t_n = n h (computed from the step index, never
-accumulated). The CSV has one header row of signal names (the first column is
+accumulated). The CSV has one header row of column names (the first column is
 ``time``) and full-precision values, readable by pandas (``pd.read_csv``) and by fmpy
-(``fmpy.util.read_csv``); the units go to a side file (``units.json``: name -> unit).
+(``fmpy.util.read_csv``); the units go to a side file (``units.json``: column -> unit).
+
+A signal recorded from a co-simulation carries the instance that produced it, and its
+column is qualified by it (``vehicle.eta.x``), so that a system with two instances of
+one FMU stays unambiguous. The variable's own name (``eta.x``) still selects the column
+whenever only one instance has that variable.
 """
 from __future__ import annotations
 
@@ -17,10 +22,17 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Signal:
-    """A recorded column: structured name (``eta.x``) and SI unit."""
+    """A recorded column: variable name (``eta.x``), SI unit, and the instance that
+    produced it (``vehicle``; empty for ``time`` and for in-process records)."""
 
     name: str
     unit: str
+    instance: str = ""
+
+    @property
+    def column(self) -> str:
+        """The column name: ``instance.name``, or the name alone without an instance."""
+        return f"{self.instance}.{self.name}" if self.instance else self.name
 
 
 class TimeSeries:
@@ -28,15 +40,24 @@ class TimeSeries:
 
     def __init__(self, signals: Sequence[Signal], capacity: int) -> None:
         self.signals = tuple(signals)
-        self.index = {s.name: i for i, s in enumerate(self.signals)}
-        if len(self.index) != len(self.signals):
+        columns = [s.column for s in self.signals]
+        if len(set(columns)) != len(columns):
             raise ValueError("duplicate signal names")
+        self.index = {c: i for i, c in enumerate(columns)}
+        # a variable name alone selects its column when one instance alone has it
+        short: dict[str, list[int]] = {}
+        for i, s in enumerate(self.signals):
+            short.setdefault(s.name, []).append(i)
+        for name, where in short.items():
+            if len(where) == 1:
+                self.index.setdefault(name, where[0])
         self._data = np.full((capacity, len(self.signals)), np.nan)
         self.rows = 0
 
     @property
     def names(self) -> tuple[str, ...]:
-        return tuple(s.name for s in self.signals)
+        """The column names, in order (qualified by instance where there is one)."""
+        return tuple(s.column for s in self.signals)
 
     @property
     def data(self) -> np.ndarray:
@@ -52,16 +73,29 @@ class TimeSeries:
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[:, self.index[name]]
 
+    def __contains__(self, name: str) -> bool:
+        return name in self.index
+
     def columns(self, prefix: str) -> np.ndarray:
-        """The columns whose names start with ``prefix`` (e.g. ``"eta."``), in order."""
-        idx = [i for i, s in enumerate(self.signals) if s.name.startswith(prefix)]
+        """The columns whose variable (or column) names start with ``prefix`` (e.g. ``"eta."``), in order."""
+        idx = [i for i, s in enumerate(self.signals) if s.name.startswith(prefix) or s.column.startswith(prefix)]
         return self.data[:, idx]
 
-    def write_csv(self, path: Path) -> None:
-        """Write the filled rows as CSV (names in the header, 17 significant digits)."""
-        np.savetxt(Path(path), self.data, delimiter=",", fmt="%.17g",
+    def every(self, k: int) -> "TimeSeries":
+        """A copy holding every k-th row (row 0, k, 2k, ...)."""
+        rows = self.data[::k]
+        out = TimeSeries(self.signals, len(rows))
+        out._data[:] = rows
+        out.rows = len(rows)
+        return out
+
+    def write_csv(self, path: Path, every: int = 1) -> None:
+        """Write the filled rows (or every ``every``-th) as CSV: column names in the header,
+        17 significant digits."""
+        np.savetxt(Path(path), self.data[::every], delimiter=",", fmt="%.17g",
                    header=",".join(self.names), comments="")
 
     def write_units(self, path: Path) -> None:
-        """Write the side file of units: a JSON object name -> SI unit."""
-        Path(path).write_text(json.dumps({s.name: s.unit for s in self.signals}, indent=1) + "\n")
+        """Write the side file of units: a JSON object column -> SI unit."""
+        Path(path).write_text(json.dumps({s.column: s.unit for s in self.signals}, indent=1) + "\n")
+

@@ -120,3 +120,32 @@ def format_table(summaries: Mapping[str, Mapping[str, object]]) -> str:
         lines.append(f"| {name} | " + " | ".join(cells)
                      + f" | {s['total_sae']:.1f} | {'yes' if s['within_limits'] else 'no'} |")
     return "\n".join(lines)
+
+
+#: An angle error beyond this means the run has diverged: the vehicle has turned away (rad).
+DIVERGED_ANGLE = math.pi / 2
+#: A position error beyond this means the run has diverged (m).
+DIVERGED_POSITION = 50.0
+
+
+def cruise_window(series: TimeSeries) -> tuple[float, float] | None:
+    """The cruise part as a time interval (s): from the first to the last point whose
+    reference speed is at least :data:`CRUISE_SPEED`; None if there is none."""
+    t = series["time"]
+    cruise = np.flatnonzero(series["ref_dot.x"] >= CRUISE_SPEED)
+    if cruise.size == 0:
+        return None
+    return float(t[cruise[0]]), float(t[cruise[-1]])
+
+
+def is_diverged(max_abs: Mapping[str, float]) -> bool:
+    """Whether per-DOF maxima of |error| (m, rad) say the run diverged: an angle error
+    beyond :data:`DIVERGED_ANGLE` or a position error beyond :data:`DIVERGED_POSITION`."""
+    return any(value > (DIVERGED_POSITION if limit_of(dof) == POSITION_LIMIT else DIVERGED_ANGLE)
+               for dof, value in max_abs.items())
+
+
+def series_diverged(series: TimeSeries) -> bool:
+    """:func:`is_diverged` over the whole recorded run."""
+    errors = tracking_errors(series)
+    return is_diverged({d: float(np.max(np.abs(e))) if e.size else 0.0 for d, e in errors.items()})
