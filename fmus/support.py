@@ -48,6 +48,7 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 # the folder it came from (the first FMU's extracted resources) may be removed later.
 from models import (actuators, control, current, dynamics, errors, integrator,  # noqa: F401
                     kinematics, parameters, plant, roll, trajectory)
+from models.errors import number_text
 
 #: Unit definitions: name -> (SI base-unit exponents, display unit, factor to display).
 UNITS: dict[str, tuple[dict[str, int], str | None, float]] = {
@@ -187,7 +188,8 @@ def parameter_set_values(params: Any, role: str) -> dict[str, Any]:
 def unset_parameter_set_values(params: Any, role: str, given: dict[str, Any]) -> list[str]:
     """Parameters left at their (flat-fish) start value where the set ``params`` differs."""
     start = SET_STARTS[role]
-    return [f"{name} = {given[name]!r} is its start value, but parameter set '{params.name}' has {value!r}"
+    return [f"{name} = {number_text(given[name])} is its start value, but parameter set '{params.name}' has "
+            f"{number_text(value)}"
             for name, value in parameter_set_values(params, role).items() if _same(given[name], start[name])]
 
 
@@ -337,7 +339,7 @@ class AuvSlave(Fmi2Slave):
         bad = np.flatnonzero(~np.isfinite(inputs))
         if bad.size:
             var = self.INPUTS[int(bad[0])]
-            return f"input {var.name} = {float(inputs[bad[0]])!r} [{var.unit}] is not finite"
+            return f"input {var.name} = {number_text(inputs[bad[0]])} [{var.unit}] is not finite"
         return None
 
     # ------------------------------------------------------------------ FMI
@@ -350,7 +352,7 @@ class AuvSlave(Fmi2Slave):
             for var in self.PARAMETERS:
                 value = self._real[self._by_name[var.name]] if var.type == "Real" else None
                 if value is not None and not math.isfinite(value):
-                    raise ValueError(f"parameter {var.name} = {float(value)!r}: must be finite")
+                    raise ValueError(f"parameter {var.name} = {number_text(value)}: must be finite")
             self.configure(self.parameters())
             inputs = self._real[self._in].copy()
             problem = self._check_inputs(inputs)
@@ -380,7 +382,7 @@ class AuvSlave(Fmi2Slave):
             outputs = self.step(t_next, h, inputs)
             if not math.isfinite(float(outputs.sum())) and not np.all(np.isfinite(outputs)):
                 bad = int(np.flatnonzero(~np.isfinite(outputs))[0])
-                raise ValueError(f"output {self.OUTPUTS[bad].name} became {float(outputs[bad])!r}")
+                raise ValueError(f"output {self.OUTPUTS[bad].name} became {number_text(outputs[bad])}")
             self._real[self._out] = outputs
             return True
         except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call

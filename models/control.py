@@ -26,7 +26,7 @@ import numpy as np
 
 from .actuators import limits
 from .dynamics import VehicleModel, earth_frame_terms
-from .errors import ModelError, ParameterError
+from .errors import ModelError, ParameterError, number_text
 from .kinematics import jacobians, ssa
 
 #: Indices of the actuated states x, theta, psi in eta (eq. 9).
@@ -42,7 +42,7 @@ def _gain_vector(name: str, values, *, positive: bool = True) -> np.ndarray:
     for label, v in zip(("x", "theta", "psi"), arr):
         if not math.isfinite(v) or (v <= 0 if positive else v < 0):
             kind = "positive" if positive else "non-negative"
-            raise ParameterError(f"{name}[{label}] = {float(v)!r}: must be finite and {kind}")
+            raise ParameterError(f"{name}[{label}] = {number_text(v)}: must be finite and {kind}")
     arr.setflags(write=False)
     return arr
 
@@ -50,7 +50,7 @@ def _gain_vector(name: str, values, *, positive: bool = True) -> np.ndarray:
 def _positive(name: str, value: float, *, strict: bool = True) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or (value <= 0 if strict else value < 0):
-        raise ParameterError(f"{name} = {value!r}: must be finite and {'positive' if strict else 'non-negative'}")
+        raise ParameterError(f"{name} = {number_text(value)}: must be finite and {'positive' if strict else 'non-negative'}")
     return float(value)
 
 
@@ -291,8 +291,8 @@ class MBCGains:
         K_D = _gain_vector("MBC K_D", self.K_D)
         _positive("MBC epsilon", self.epsilon)
         if not K_D.min() > self.epsilon:
-            raise ParameterError(f"MBC gains: lambda_min(K_D) = {float(K_D.min())!r} must exceed "
-                                 f"epsilon = {self.epsilon!r} > 0 (eq. 12)")
+            raise ParameterError(f"MBC gains: lambda_min(K_D) = {number_text(K_D.min())} must exceed "
+                                 f"epsilon = {number_text(self.epsilon)} > 0 (eq. 12)")
 
 
 @dataclass(frozen=True, eq=False)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, number_text
 
 #: Uniform random numbers drawn per step (disturbance forces and moments).
 N_DISTURBANCE = 6
@@ -66,13 +66,13 @@ class CurrentParameters:
                      "time_constant", "force_amplitude", "moment_amplitude"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ParameterError(f"current.{name} = {value!r}: must be a finite number")
+                raise ParameterError(f"current.{name} = {number_text(value)}: must be a finite number")
         for name in ("V_c", "sigma_V", "sigma_alpha", "sigma_beta", "force_amplitude",
                      "moment_amplitude"):
             if getattr(self, name) < 0:
-                raise ParameterError(f"current.{name} = {getattr(self, name)!r}: must not be negative")
+                raise ParameterError(f"current.{name} = {number_text(getattr(self, name))}: must not be negative")
         if not self.time_constant > 0:
-            raise ParameterError(f"current.time_constant = {self.time_constant!r}: must be positive")
+            raise ParameterError(f"current.time_constant = {number_text(self.time_constant)}: must be positive")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError(f"current.seed = {self.seed!r}: must be a non-negative integer")
 

@@ -19,3 +19,20 @@ class KinematicSingularityError(ModelError):
 
 class NonFiniteError(ModelError):
     """A signal (state, input or command) is NaN or infinite."""
+
+
+#: Significant digits of a number in a message: enough for any value a user types,
+#: few enough to hide binary rounding (math.degrees(math.radians(120)) = 119.99999999999999).
+MESSAGE_DIGITS = 12
+
+
+def number_text(value: object) -> str:
+    """A value as a message shows it: a number with up to :data:`MESSAGE_DIGITS`
+    significant digits and no numpy wrapper (``120``, ``0``, ``-1``, ``nan``), anything
+    else as its repr."""
+    import numbers
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return repr(value)
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    return f"{float(value):.{MESSAGE_DIGITS}g}"

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .errors import KinematicSingularityError
+from .errors import KinematicSingularityError, number_text
 
 #: Largest |pitch| at which the Euler-angle kinematics are used (rad). Near +/-90 deg
 #: 1/cos(theta) grows without bound and a fixed-step integrator would step across the
@@ -47,7 +47,7 @@ def check_pitch(theta: float) -> float:
         theta = float(theta)
         deg = f" ({math.degrees(theta):.2f} deg)" if math.isfinite(theta) else ""
         raise KinematicSingularityError(
-            f"Euler-angle kinematics: pitch theta = {theta!r} rad{deg} is beyond the limit of "
+            f"Euler-angle kinematics: pitch theta = {number_text(theta)} rad{deg} is beyond the limit of "
             f"{math.degrees(PITCH_LIMIT):g} deg (singular at +/-90 deg)")
     return c
 

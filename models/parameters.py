@@ -32,7 +32,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, number_text
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -126,11 +126,11 @@ def dimensional_unit(group: str, name: str) -> str:
 
 def _finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(f"{name} = {value!r}: must be a finite number")
+        raise ParameterError(f"{name} = {number_text(value)}: must be a finite number")
     if positive and not value > 0:
-        raise ParameterError(f"{name} = {value!r}: must be positive")
+        raise ParameterError(f"{name} = {number_text(value)}: must be positive")
     if nonnegative and not value >= 0:
-        raise ParameterError(f"{name} = {value!r}: must not be negative")
+        raise ParameterError(f"{name} = {number_text(value)}: must not be negative")
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ import numpy as np
 
 from .actuators import actuator_rate, is_ideal, saturate
 from .dynamics import VehicleModel
-from .errors import NonFiniteError
+from .errors import NonFiniteError, number_text
 from .integrator import rk4_step
 from .kinematics import Rzyx, Tzyx, check_pitch, rotation_rows
 
@@ -40,7 +40,7 @@ def check_finite(what: str, values: np.ndarray) -> None:
     values = np.asarray(values, dtype=float)
     if not np.all(np.isfinite(values)):
         bad = int(np.flatnonzero(~np.isfinite(values))[0])
-        raise NonFiniteError(f"{what}[{bad}] = {float(values[bad])!r}: must be finite")
+        raise NonFiniteError(f"{what}[{bad}] = {number_text(values[bad])}: must be finite")
 
 
 def derivative(model: VehicleModel, x: np.ndarray, c_sat: np.ndarray,

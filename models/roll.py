@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, number_text
 from .parameters import VehicleParameters
 
 #: Real parts within this distance of 0 count as on the imaginary axis (1/s).
@@ -46,7 +46,7 @@ def roll_matrix(p: VehicleParameters, U: float) -> np.ndarray:
     I_x = float(np.asarray(p.I_g)[0, 0]) + p.m * (p.r_G[1] ** 2 + p.r_G[2] ** 2)
     inertia = I_x - K_pdot
     if not inertia > 0:
-        raise ParameterError(f"{p.name}: I_x - K_pdot = {inertia!r} must be positive")
+        raise ParameterError(f"{p.name}: I_x - K_pdot = {number_text(inertia)} must be positive")
     stiffness = p.r_G[2] * p.W - p.r_B[2] * p.B
     # "+ 0.0" turns the -0.0 of K_p * 0 into 0.0
     return np.array([[K_p * abs(U) / inertia + 0.0, -stiffness / inertia],

@@ -85,7 +85,7 @@ def test_bad_duration_is_refused(model):
                       duration=1.005)
     with pytest.raises(ParameterError, match="not a whole number"):
         run(setup)
-    with pytest.raises(ParameterError, match="duration = -1.0"):
+    with pytest.raises(ParameterError, match="duration = -1:"):
         run(LoopSetup(plant=model, controller=MBC(model=model), trajectory=get_trajectory("fig4"),
                       duration=-1.0))
 

@@ -167,14 +167,14 @@ def test_smc_with_zero_error_gives_the_feedforward_only(model):
 
 @pytest.mark.parametrize("make, match", [
     (lambda: MBCGains(K_D=(4.0, 0.05, 10.0)), r"lambda_min\(K_D\) = 0.05 must exceed epsilon"),
-    (lambda: MBCGains(K_P=(16.0, -20.0, 20.0)), r"MBC K_P\[theta\] = -20.0"),
+    (lambda: MBCGains(K_P=(16.0, -20.0, 20.0)), r"MBC K_P\[theta\] = -20:"),
     (lambda: MBCGains(K_P=(16.0, float("nan"), 20.0)), r"MBC K_P\[theta\] = nan"),
-    (lambda: MBCGains(epsilon=0.0), "MBC epsilon = 0.0"),
-    (lambda: PIDGains(K_P=(0, 1, 1)), r"PID K_P\[x\] = 0.0"),
-    (lambda: PIDGains(K_I=(-1, 0, 0)), r"PID K_I\[x\] = -1.0"),
-    (lambda: SMCGains(phi=0.0), "SMC phi = 0.0"),
+    (lambda: MBCGains(epsilon=0.0), "MBC epsilon = 0:"),
+    (lambda: PIDGains(K_P=(0, 1, 1)), r"PID K_P\[x\] = 0:"),
+    (lambda: PIDGains(K_I=(-1, 0, 0)), r"PID K_I\[x\] = -1:"),
+    (lambda: SMCGains(phi=0.0), "SMC phi = 0:"),
     (lambda: SMCGains(lam=-0.3), "SMC lambda = -0.3"),
-    (lambda: CommandMapping(speed_floor=0.0), "mapping.speed_floor = 0.0"),
+    (lambda: CommandMapping(speed_floor=0.0), "mapping.speed_floor = 0:"),
 ])
 def test_bad_gains_are_refused_naming_the_value(make, match):
     with pytest.raises(ParameterError, match=match):

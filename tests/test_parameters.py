@@ -108,7 +108,7 @@ def test_malformed_toml_is_refused_with_the_file_name(tmp_path):
 
 def test_negative_mass_is_refused_naming_the_item(tmp_path):
     path = _write(tmp_path, _flatfish_text().replace("value = 1462.0", "value = -1462.0"))
-    with pytest.raises(ParameterError, match=r"m = -1462.0: must be positive"):
+    with pytest.raises(ParameterError, match=r"m = -1462: must be positive"):
         load_vehicle(path)
 
 

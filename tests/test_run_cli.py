@@ -96,4 +96,4 @@ def test_bad_scenario_content_is_one_line(tmp_path):
     bad.write_text('[scenario]\nduration = -3\n')
     proc = _cli("run", str(bad))
     assert proc.returncode == 2
-    assert proc.stderr.strip() == "auv-cosim: error: bad.toml: scenario.duration = -3.0: must be positive"
+    assert proc.stderr.strip() == "auv-cosim: error: bad.toml: scenario.duration = -3: must be positive"

@@ -79,7 +79,7 @@ def test_swapping_the_controller_changes_only_the_controller_component():
 
 
 @pytest.mark.parametrize("doc, message", [
-    ({"scenario": {"duration": -5.0}}, r"scenario.duration = -5.0: must be positive"),
+    ({"scenario": {"duration": -5.0}}, r"scenario.duration = -5: must be positive"),
     ({"scenario": {"duration": "long"}}, r"scenario.duration = 'long': must be a number"),
     ({"scenario": {"duration": 1.005}}, r"whole number of 0.01 s steps"),
     ({"scenario": {"controller": "lqr"}}, r"scenario.controller = 'lqr': unknown controller"),
@@ -88,12 +88,12 @@ def test_swapping_the_controller_changes_only_the_controller_component():
     ({"scenario": {"seed": -1}}, r"scenario.seed = -1"),
     ({"scenario": {"speed": 3}}, r"scenario.speed: unknown key"),
     ({"currents": {}}, r"\[currents\]: unknown section"),
-    ({"current": {"V_c": -1.0}}, r"current.V_c = -1.0: must be at least 0"),
+    ({"current": {"V_c": -1.0}}, r"current.V_c = -1: must be at least 0"),
     ({"current": {"alpha": 30}}, r"current.alpha: unknown key .*alpha_deg"),
     ({"current": {"V_c": float("nan")}}, r"current.V_c = nan: must be finite"),
-    ({"initial": {"theta_deg": 95.0}}, r"initial.theta_deg = 95.0: must stay below 89 deg"),
+    ({"initial": {"theta_deg": 95.0}}, r"initial.theta_deg = 95: must stay below 89 deg"),
     ({"guidance": {"enabled": "yes"}}, r"guidance.enabled = 'yes': must be true or false"),
-    ({"guidance": {"lookahead": 0}}, r"guidance.lookahead = 0.0: must be positive"),
+    ({"guidance": {"lookahead": 0}}, r"guidance.lookahead = 0: must be positive"),
     ({"vehicle_parameters": {"actuators.surface_max": {"value": 25, "unit": "grad"}}}, r"unit 'grad' not understood"),
     ({"controller_parameters": {"lqr": {}}}, r"controller_parameters.lqr: unknown key"),
 ])

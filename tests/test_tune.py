@@ -44,7 +44,7 @@ def test_a_sweep_with_a_refused_parameter_keeps_the_other_runs(short, fmu_dir):
     outcomes = run_batch(specs, workers=2)
     assert [o.label for o in outcomes] == [s.label for s in specs]
     bad = outcomes[1]
-    assert not bad.ok and "actuators.thrust_max = -5.0" in bad.error
+    assert not bad.ok and "actuators.thrust_max = -5:" in bad.error
     assert outcomes[0].ok and outcomes[2].ok
     assert outcomes[0].summary["total_sae"] != outcomes[2].summary["total_sae"]
 
@@ -115,7 +115,7 @@ def test_tune_and_sweep_commands(tmp_path, fmu_dir):
     proc = _cli("sweep", str(scen), "--vary", "controller.K_P.x=0,16", "--workers", "0", "--fmus", str(fmu_dir),
                 "--out", str(tmp_path / "s"), "--quiet")
     assert proc.returncode == 1
-    assert "K_P.x=0" in proc.stderr and "MBC K_P[x] = 0.0" in proc.stderr and "Traceback" not in proc.stderr
+    assert "K_P.x=0" in proc.stderr and "MBC K_P[x] = 0:" in proc.stderr and "Traceback" not in proc.stderr
     rows = json.loads((tmp_path / "s" / "sweep.json").read_text())["runs"]
     assert rows[0]["error"] and not rows[1]["error"] and rows[1]["total_sae"] > 0
     proc = _cli("tune", str(scen), "--controller", "smc", "--workers", "0", "--fmus", str(fmu_dir))

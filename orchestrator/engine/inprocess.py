@@ -33,7 +33,7 @@ from models.control import TrackingController
 from models.current import (CurrentParameters, advance, draw, environment, initial_deviation,
                             make_generator)
 from models.dynamics import VehicleModel
-from models.errors import ModelError, ParameterError
+from models.errors import ModelError, ParameterError, number_text
 from models.trajectory import LOSGuidance, Trajectory, guided_reference
 
 from .timeseries import Signal, TimeSeries
@@ -95,12 +95,12 @@ class LoopSetup:
         """Number of communication steps N (duration = N h exactly)."""
         duration = self.trajectory.speed.duration if self.duration is None else self.duration
         if not (math.isfinite(duration) and duration > 0):
-            raise ParameterError(f"duration = {duration!r}: must be a positive number of seconds")
+            raise ParameterError(f"duration = {number_text(duration)}: must be a positive number of seconds")
         if not (math.isfinite(self.step_size) and self.step_size > 0):
-            raise ParameterError(f"step_size = {self.step_size!r}: must be positive")
+            raise ParameterError(f"step_size = {number_text(self.step_size)}: must be positive")
         n = round(duration / self.step_size)
         if n < 1 or abs(n * self.step_size - duration) > 1e-9 * max(1.0, duration):
-            raise ParameterError(f"duration = {duration!r} s is not a whole number of "
+            raise ParameterError(f"duration = {number_text(duration)} s is not a whole number of "
                                  f"{self.step_size} s steps")
         return n
 

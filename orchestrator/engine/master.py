@@ -37,6 +37,8 @@ from typing import Callable
 
 import numpy as np
 
+from models.errors import number_text
+
 from .inprocess import Failure
 from .system import Component, SystemDescription, SystemError_, connect_by_name
 from .timeseries import Signal, TimeSeries
@@ -166,7 +168,7 @@ class Instance:
                         raise TypeError
                     s.setString([var.value_reference], [value])
             except TypeError:
-                raise MasterError(f"{self.name}: parameter {name} = {value!r} is not a {var.type}") from None
+                raise MasterError(f"{self.name}: parameter {name} = {number_text(value)} is not a {var.type}") from None
 
     @staticmethod
     def _check(status: int, function: str) -> None:
@@ -375,7 +377,7 @@ class CoSimulation:
                 if bad.size:
                     sig = self.signals[int(bad[0]) + 1]
                     owner = next(i.name for i in reversed(self.instances) if self.offsets[i.name] <= bad[0])
-                    failure = Failure(owner, (n + 1) * h, f"output {sig.name} = {self.Y[bad[0]]!r}")
+                    failure = Failure(owner, (n + 1) * h, f"output {sig.name} = {number_text(self.Y[bad[0]])}")
                     break
                 done = n + 1
                 if done % record_every == 0:

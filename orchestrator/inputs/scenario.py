@@ -20,7 +20,7 @@ from typing import Any, Mapping
 
 from fmus.support import parameter_set_values as fmu_set_values
 from models.control import CONTROLLERS
-from models.errors import ParameterError
+from models.errors import ParameterError, number_text
 from models.parameters import load_vehicle
 from models.trajectory import TRAJECTORIES
 
@@ -144,13 +144,13 @@ def _number(origin, section, key, value, *, minimum=None, positive=False, maximu
         raise ScenarioError(f"{where} = {value!r}: must be a number")
     value = float(value)
     if not math.isfinite(value):
-        raise ScenarioError(f"{where} = {value!r}: must be finite")
+        raise ScenarioError(f"{where} = {number_text(value)}: must be finite")
     if positive and not value > 0:
-        raise ScenarioError(f"{where} = {value!r}: must be positive")
+        raise ScenarioError(f"{where} = {number_text(value)}: must be positive")
     if minimum is not None and value < minimum:
-        raise ScenarioError(f"{where} = {value!r}: must be at least {minimum}")
+        raise ScenarioError(f"{where} = {number_text(value)}: must be at least {number_text(minimum)}")
     if maximum is not None and value > maximum:
-        raise ScenarioError(f"{where} = {value!r}: must be at most {maximum}")
+        raise ScenarioError(f"{where} = {number_text(value)}: must be at most {number_text(maximum)}")
     return value
 
 
@@ -175,7 +175,9 @@ def _override(origin: str, section: str, key: str, value: Any) -> Any:
     where = _where(origin, section, key)
     if isinstance(value, dict):
         if set(value) != {"value", "unit"}:
-            raise ScenarioError(f"{where}: a table must be {{ value = ..., unit = ... }}")
+            dotted = ".".join([key, *_first_path(value)])
+            raise ScenarioError(f"{where}: a table must be {{ value = ..., unit = ... }}; for the FMU parameter "
+                                f"{dotted!r} quote the name: \"{dotted}\" = ...")
         unit = value["unit"]
         if unit not in _UNIT_FACTORS:
             raise ScenarioError(f"{where}: unit {unit!r} not understood (known: {', '.join(_UNIT_FACTORS)})")
@@ -185,6 +187,14 @@ def _override(origin: str, section: str, key: str, value: Any) -> Any:
     if isinstance(value, int):
         return value
     return _number(origin, section, key, value)
+
+
+def _first_path(table: Mapping[str, Any]) -> list[str]:
+    """The keys down to the first non-table value (TOML reads ``nu0.q = 1`` as {"nu0": {"q": 1}})."""
+    if not table:
+        return []
+    key, value = next(iter(table.items()))
+    return [key, *(_first_path(value) if isinstance(value, dict) else [])]
 
 
 def parameter_set_values(vehicle: str) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -229,7 +239,7 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
     if "duration" in s:
         duration = _number(origin, "scenario", "duration", s["duration"], positive=True)
         if abs(round(duration / 0.01) * 0.01 - duration) > 1e-9:
-            raise ScenarioError(f"{origin}: scenario.duration = {duration!r}: must be a whole number of 0.01 s steps")
+            raise ScenarioError(f"{origin}: scenario.duration = {number_text(duration)}: must be a whole number of 0.01 s steps")
     seed = s.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError(f"{origin}: scenario.seed = {seed!r}: must be a non-negative integer")
@@ -245,7 +255,7 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
         if key in init:
             velocity[i] = _number(origin, "initial", key, init[key])
     if abs(offset[4]) >= math.radians(89.0):
-        raise ScenarioError(f"{origin}: initial.theta_deg = {math.degrees(offset[4])!r}: must stay below 89 deg")
+        raise ScenarioError(f"{origin}: initial.theta_deg = {number_text(math.degrees(offset[4]))}: must stay below 89 deg")
 
     cur = _table(origin, doc, "current", set(_CURRENT))
     current = {}
@@ -279,6 +289,9 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
             raise ScenarioError(f"{origin}: [controller_parameters.{ctrl}] must be a table")
         controller_parameters[ctrl] = MappingProxyType(
             {k: _override(origin, f"controller_parameters.{ctrl}", k, v) for k, v in table.items()})
+    if "scenario" not in doc:
+        raise ScenarioError(f"{origin}: no [scenario] table; a scenario file needs at least [scenario] "
+                            "(with, e.g., name = ... and trajectory = ...)")
     return Scenario(name=name, description=_string(origin, "scenario", "description", s.get("description", "")),
                     vehicle=vehicle, controller=controller, trajectory=trajectory, duration=duration, seed=seed,
                     initial_error=tuple(offset), initial_velocity=tuple(velocity),

@@ -149,3 +149,14 @@ def series_diverged(series: TimeSeries) -> bool:
     """:func:`is_diverged` over the whole recorded run."""
     errors = tracking_errors(series)
     return is_diverged({d: float(np.max(np.abs(e))) if e.size else 0.0 for d, e in errors.items()})
+
+
+def diverged_of(summary: Mapping[str, object]) -> bool | None:
+    """Whether a run summary says the run diverged: its ``diverged`` entry if it has one,
+    else :func:`is_diverged` of its whole-run maxima; None without metrics."""
+    if summary.get("diverged") is not None:
+        return bool(summary["diverged"])
+    metrics = summary.get("metrics")
+    if not isinstance(metrics, Mapping):
+        return None
+    return is_diverged({d: float(m["max_abs"]) for d, m in metrics.items()})

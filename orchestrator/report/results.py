@@ -11,14 +11,60 @@ import sys
 import time
 from pathlib import Path
 
+from dataclasses import dataclass
+from typing import Mapping
+
 from ..engine.master import MasterResult
+from ..engine.system import VEHICLE, SystemDescription, SystemError_
 from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario
 from .metrics import format_table, summarize
 from .plots import plot_commands, plot_errors, plot_path_3d
 
+#: Signals that the tracking metrics and the figures need.
+TRACKING_SIGNALS = ("eta.x", "path.x", "ref.theta", "ref_dot.x", "act.thrust", "cmd.thrust")
 
-def summary_of(scenario: Scenario, result: MasterResult) -> dict:
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What names a run that has no scenario file (an .ssp): its name and controller."""
+
+    name: str
+    controller: str
+    description: str = ""
+
+
+def has_tracking_signals(series: TimeSeries) -> bool:
+    """Whether the series holds what the metrics and the figures need."""
+    return all(name in series for name in TRACKING_SIGNALS)
+
+
+def actuator_limits(system: SystemDescription) -> dict[str, float] | None:
+    """The saturation limits (N, rad) that the system's Vehicle FMU applies: its
+    parameter values, or the FMU's start values; None without a vehicle component."""
+    from fmus.support import SET_STARTS
+    try:
+        given = system.component(VEHICLE).parameters
+    except SystemError_:
+        return None
+    p = {**SET_STARTS["plant"], **given}
+    surface = float(p["actuators.surface_max"])
+    return {"thrust": float(p["actuators.thrust_max"]), "stern": surface, "rudder": surface}
+
+
+def write_plots(folder: Path, runs: Mapping[str, TimeSeries], *, title: str, fmt: str = "png",
+                limits: Mapping[str, float] | None = None,
+                diverged: Mapping[str, bool | None] | None = None,
+                window: tuple[float, float] | None = None) -> list[Path]:
+    """errors, path3d and actuators figures of the runs in ``fmt`` (png, svg, pdf)."""
+    return [plot_errors(runs, folder / f"errors.{fmt}", title=f"{title}: tracking errors", window=window,
+                        diverged=diverged),
+            plot_path_3d(runs, folder / f"path3d.{fmt}", title=f"{title}: path", diverged=diverged),
+            plot_commands(runs, folder / f"actuators.{fmt}", title=f"{title}: actuators, command and actual",
+                          limits=limits)]
+
+
+def summary_of(scenario: Scenario | RunInfo, result: MasterResult) -> dict:
     """The JSON summary of a run (SI units: m, rad)."""
     series = result.series
     duration = float(series["time"][-1]) if series.rows else 0.0
@@ -28,7 +74,7 @@ def summary_of(scenario: Scenario, result: MasterResult) -> dict:
                "failure": None if result.failure is None else {
                    "component": result.failure.component, "time_s": result.failure.time,
                    "message": result.failure.message}}
-    if series.rows:
+    if series.rows and has_tracking_signals(series):
         summary.update(summarize(series))
     return summary
 
@@ -80,23 +126,29 @@ def check_output(folder: Path, scenario: Scenario, coupling: str, force: bool) -
         raise OutputError(f"{folder} holds the results of another run; choose another --out or add --force")
 
 
-def write_run(folder: Path, scenario: Scenario, result: MasterResult, *, plots: bool = True) -> dict:
-    """Write CSV, units, summary and plots of one run; returns the summary."""
+def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, *, plots: bool = True,
+              fmt: str = "png", system: SystemDescription | None = None, csv_every: int = 1,
+              extra: Mapping[str, object] | None = None) -> dict:
+    """Write CSV (every ``csv_every``-th row), units, summary (computed from every
+    recorded row, with ``extra`` entries added) and the figures of one run in ``fmt``;
+    returns the summary. ``system`` (default: the scenario's) gives the actuator limits."""
     folder.mkdir(parents=True, exist_ok=True)
-    result.series.write_csv(folder / "results.csv")
+    result.series.write_csv(folder / "results.csv", every=csv_every)
     result.series.write_units(folder / "units.json")
-    summary = summary_of(scenario, result)
+    summary = {**summary_of(scenario, result), **(extra or {})}
     (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    if plots and result.series.rows > 1:
-        runs = {scenario.controller.upper(): result.series}
-        plot_errors(runs, folder / "errors.png", title=f"{scenario.name} ({scenario.controller.upper()})")
-        plot_path_3d(runs, folder / "path3d.png", title=f"{scenario.name}: {scenario.description}")
-        plot_commands(runs, folder / "actuators.png", title=f"{scenario.name}: actuators")
+    if plots and result.series.rows > 1 and has_tracking_signals(result.series):
+        label = scenario.controller.upper()
+        if system is None and isinstance(scenario, Scenario):
+            system = scenario.system()
+        write_plots(folder, {label: result.series}, title=f"{scenario.name}, {label}", fmt=fmt,
+                    limits=actuator_limits(system) if system is not None else None,
+                    diverged={label: summary.get("diverged")})
     return summary
 
 
 def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSeries],
-                     summaries: dict[str, dict]) -> str:
+                     summaries: dict[str, dict], *, fmt: str = "png") -> str:
     """The comparison table (comparison.md) and figures of several controllers on one scenario."""
     folder.mkdir(parents=True, exist_ok=True)
     table = format_table({name.upper(): s for name, s in summaries.items() if "metrics" in s})
@@ -106,12 +158,12 @@ def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSerie
             f"speed >= 1 m/s); total SAE = SAE_x + SAE_theta + SAE_psi over the whole run (m, rad).\n\n"
             + table + "\n" + ("\n" + "\n".join(failures) + "\n" if failures else ""))
     (folder / "comparison.md").write_text(text)
-    plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1}
+    plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1 and has_tracking_signals(s)}
     if plotted:
-        plot_errors(plotted, folder / "errors.png", title=f"{scenario.name}: tracking errors")
-        plot_path_3d(plotted, folder / "path3d.png", title=f"{scenario.name}: {scenario.description}")
-        plot_commands(plotted, folder / "actuators.png", title=f"{scenario.name}: actuators")
+        write_plots(folder, plotted, title=scenario.name, fmt=fmt, limits=actuator_limits(scenario.system()),
+                    diverged={name.upper(): summaries.get(name, {}).get("diverged") for name in runs})
     return text
 
 
-__all__ = ["summary_of", "Progress", "OutputError", "check_output", "write_run", "write_comparison", "format_table"]
+__all__ = ["summary_of", "Progress", "OutputError", "check_output", "write_run", "write_comparison", "format_table",
+           "RunInfo", "actuator_limits", "has_tracking_signals", "write_plots", "TRACKING_SIGNALS"]

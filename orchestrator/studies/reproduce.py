@@ -1,78 +1,341 @@
 """The main job on defaults: build the FMUs, run the paper's scenarios with the three
-controllers through the co-simulation, and write results, tables and plots.
+controllers through the co-simulation, and write results, tables and figures.
+
+What runs is data: :data:`TABLES`, each a heading and its scenarios; every scenario of
+every table runs with :data:`CONTROLLERS` once, however many tables list it. A run whose
+system (FMUs, parameter values, steps) equals an earlier run's is not run again: its
+results are that run's (``fig10_scaled`` changes only a parameter of the MBC, so its PID
+and SMC runs are fig10's). Runs go to a local Dask cluster (``workers`` processes), or
+run one after the other with ``workers=0``; the results are the same bit for bit.
 
 Writes under the output folder ``<scenario>-compare/`` per scenario (``comparison.md``,
-figures, and one folder per controller with ``results.csv``, ``units.json``,
-``summary.json``), ``roll/`` with the zero-dynamics analysis (Fig. 3), and ``README.md``
-with all comparison tables.
+the comparison figures, and one folder per controller with ``results.csv`` (every
+``decimate``-th step), ``units.json``, ``summary.json`` (computed from every step) and
+that controller's figures), ``roll/`` with the zero-dynamics analysis (Fig. 3), and
+``README.md``: every table, each followed by its figures (relative links).
 """
 from __future__ import annotations
 
 import json
+import math
+import os
 import sys
+import time
+from dataclasses import dataclass
 from pathlib import Path
-
+from typing import Callable, Sequence
 
 from models.parameters import load_vehicle
 from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
 from ..engine.build import build_all
-from ..report.plots import plot_roll_locus
 from ..engine.runner import run_scenario
-from ..report.results import Progress, write_comparison, write_run
-from ..inputs.scenario import ScenarioError, load_scenario
+from ..engine.timeseries import TimeSeries
+from ..inputs.scenario import Scenario, ScenarioError, load_scenario
+from ..report.metrics import format_table
+from ..report.plots import plot_roll_locus
+from ..report.results import write_comparison, write_run
+from .sweep import INTERRUPTED, RunOutcome, RunSpec, run_batch
 
-#: The scenarios of the main job, in the paper's order.
-PAPER_SCENARIOS = ("fig4", "fig6", "fig8", "fig10", "fig10_scaled", "fig11", "fig13_still", "fig13", "table2", "servo_rate")
+
+@dataclass(frozen=True)
+class Table:
+    """One table of the main job's README: a heading, its scenarios, a note under it."""
+
+    title: str
+    scenarios: tuple[str, ...]
+    note: str = ""
+
+
+#: The tables of the main job, in the paper's order; adding a table is adding a line.
+TABLES: tuple[Table, ...] = (
+    Table("The paper's scenarios", ("fig4", "fig6", "fig8", "fig10", "fig10_scaled", "fig11", "fig13_still",
+                                    "fig13", "table2", "servo_rate")),
+)
 CONTROLLERS = ("mbc", "pid", "smc")
 #: Exit code after Ctrl-C (128 + SIGINT).
-INTERRUPTED = 130
+EXIT_INTERRUPTED = 130
+#: Default decimation of the CSV files (every 10th step: 0.1 s); the summaries use every step.
+DEFAULT_DECIMATE = 10
+#: Points of a run kept for the comparison figures at most (they are drawn in this process).
+COMPARISON_POINTS = 5000
 
 
-def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False) -> int:
-    """Run everything; returns 0, 1 if a run failed (its results are still written), or 130
-    if the user pressed Ctrl-C (the results so far are written)."""
-    def say(text: str) -> None:
-        if not quiet:
-            print(text, file=sys.stderr, flush=True)
+def scenario_names(tables: Sequence[Table] = TABLES) -> list[str]:
+    """Every scenario of the tables, once, in the order first listed."""
+    return list(dict.fromkeys(name for table in tables for name in table.scenarios))
 
-    out.mkdir(parents=True, exist_ok=True)
-    build_all(fmu_dir, log=say)
-    (out / "roll").mkdir(exist_ok=True)
-    for vehicle, stem, title in (("flatfish", "roll", "paper values, Fig. 3"), ("remus100", "remus100", "REMUS 100")):
+
+def default_workers() -> int:
+    """All cores this process may use (0: serial, when there is only one)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return cores if cores > 1 else 0
+
+
+@dataclass(frozen=True)
+class ReproduceRun(RunSpec):
+    """One run of the main job: where it writes, and how."""
+
+    folder: str = ""
+    decimate: int = 1
+    fmt: str = "png"
+
+
+@dataclass(frozen=True)
+class ReproduceOutcome(RunOutcome):
+    """A run's outcome and its record thinned for the comparison figures."""
+
+    series: TimeSeries | None = None
+
+
+def run_and_write(spec: ReproduceRun) -> ReproduceOutcome:
+    """Run one scenario and write its folder (CSV, units, summary, figures); in a worker
+    or in this process. Never raises: an error comes back in the outcome."""
+    start = time.perf_counter()
+    try:
+        result = run_scenario(spec.scenario, fmu_dir=Path(spec.fmu_dir), coupling=spec.coupling)
+        summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate)
+        series = result.series.every(max(1, math.ceil(result.series.rows / COMPARISON_POINTS)))
+        error = None if result.failure is None else str(result.failure)
+        return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start, series)
+    except Exception as exc:  # noqa: BLE001 - a task reports, never raises
+        return ReproduceOutcome(spec.label, None, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
+
+
+@dataclass(frozen=True)
+class _Job:
+    scenario: str
+    controller: str
+    run: ReproduceRun | None      #: None: the same system as ``same_as``, not run again
+    same_as: tuple[str, str] | None = None
+
+
+def plan(names: Sequence[str], out: Path, fmu_dir: Path, *, decimate: int, fmt: str,
+         load: Callable[[str], Scenario] = load_scenario) -> tuple[list[_Job], dict[str, Scenario]]:
+    """The runs of the scenarios with every controller; a run whose system equals an
+    earlier one's points to it instead."""
+    jobs, bases, seen = [], {}, []
+    for name in names:
+        base = bases[name] = load(name)
+        for ctrl in CONTROLLERS:
+            scenario = base.with_controller(ctrl)
+            key = (scenario.system(), scenario.steps())
+            same = next((first for k, first in seen if k == key), None)
+            if same is not None:
+                jobs.append(_Job(name, ctrl, None, same))
+                continue
+            seen.append((key, (name, ctrl)))
+            jobs.append(_Job(name, ctrl, ReproduceRun(f"{name} {ctrl}", scenario, str(fmu_dir),
+                                                      folder=str(out / f"{name}-compare" / ctrl),
+                                                      decimate=decimate, fmt=fmt)))
+    return jobs, bases
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}" if seconds >= 3600 \
+        else f"{seconds // 60}:{seconds % 60:02d}"
+
+
+class Counter:
+    """The overall counter: runs done of all, elapsed time and an estimate of the rest
+    (from the simulated steps done so far, so that long and short runs count fairly)."""
+
+    def __init__(self, steps: Sequence[int], say: Callable[[str], None]) -> None:
+        self.steps, self.say = list(steps), say
+        self.total_steps = sum(self.steps)
+        self.done_steps, self.done = 0, 0
+        self.start = time.perf_counter()
+
+    def __call__(self, k: int, label: str, outcome: RunOutcome) -> None:
+        self.done += 1
+        self.done_steps += self.steps[k]
+        elapsed = time.perf_counter() - self.start
+        left = elapsed * (self.total_steps - self.done_steps) / self.done_steps if self.done_steps else 0.0
+        status = f"FAILED: {outcome.error}" if outcome.error else f"{outcome.wall_s:.1f} s"
+        width = len(str(len(self.steps)))
+        self.say(f"[{self.done:{width}d}/{len(self.steps)}] {label}: {status}; elapsed {_clock(elapsed)}, "
+                 f"left about {_clock(left)}")
+
+
+def _folder_size(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def _roll(out: Path, fmt: str) -> list[tuple[str, Path]]:
+    (out / "roll").mkdir(parents=True, exist_ok=True)
+    figures = []
+    for vehicle, stem, title in (("flatfish", "roll", "flat-fish, the paper's values, Fig. 3"),
+                                 ("remus100", "remus100", "REMUS 100")):
         params = load_vehicle(vehicle)
         if vehicle == "flatfish":
             params = params.with_buoyancy_excess(PAPER_BUOYANCY_EXCESS_MASS)
         report, locus = roll_report(params)
         (out / "roll" / f"{stem}.json").write_text(json.dumps(report, indent=1) + "\n")
-        plot_roll_locus(locus, out / "roll" / f"{stem}_locus.png", title=f"Roll zero dynamics ({title})")
+        figures.append((f"Roll zero dynamics ({title})",
+                        plot_roll_locus(locus, out / "roll" / f"{stem}_locus.{fmt}",
+                                        title=f"Roll zero dynamics ({title})")))
+    return figures
 
-    report, failed = ["# Results of `auv-cosim reproduce`\n"], False
-    for name in PAPER_SCENARIOS:
-        try:
-            base = load_scenario(name)
-        except ScenarioError as exc:
-            say(f"{name}: skipped: {exc}")
-            report.append(f"## {name}\n\nskipped: {exc}\n")
+
+def _figure_links(out: Path, title: str, paths: Sequence[Path]) -> list[str]:
+    """Markdown that shows each figure (PNG, SVG) or links to it (PDF), relative to ``out``."""
+    lines = []
+    for path in paths:
+        rel = path.relative_to(out).as_posix()
+        name = f"{title}: {path.stem}"
+        lines.append(f"[{name}]({rel})" if path.suffix == ".pdf" else f"![{name}]({rel})")
+    return lines
+
+
+def _scenario_table(rows: Sequence[tuple[str, str, dict]]) -> str:
+    """One Markdown table of (scenario, run label, summary) rows: :func:`format_table` with
+    a scenario column in front."""
+    head, rule, *body = format_table({f"{scen} | {label}": s for scen, label, s in rows}).splitlines()
+    return "\n".join(["| scenario " + head, "|---" + rule, *body])
+
+
+def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario], jobs: Sequence[_Job],
+                 summaries: dict[tuple[str, str], dict], fmt: str, roll_figures: Sequence[tuple[str, Path]],
+                 footer: str) -> Path:
+    """results/README.md: every table, each followed by the figures of its scenarios."""
+    by_key = {(j.scenario, j.controller): j for j in jobs}
+    text = ["# Results of `auv-cosim reproduce`", "",
+            "Maximum |error| over the cruise part (reference speed >= 1 m/s), m and deg; total SAE = "
+            "SAE_x + SAE_theta + SAE_psi over every 0.01 s step (m, rad). A run marked \"= NAME\" has the "
+            "same system as that run (the scenario changes nothing for its controller) and was not run again.",
+            ""]
+    for table in tables:
+        present = [name for name in table.scenarios if name in bases]
+        rows, notes = [], []
+        for name in present:
+            for ctrl in CONTROLLERS:
+                job = by_key[(name, ctrl)]
+                source = job.same_as or (name, ctrl)
+                s = summaries.get(source)
+                if s is None:
+                    continue
+                label = ctrl.upper() + (f" (= {source[0]} {source[1].upper()})" if job.same_as else "")
+                if "metrics" in s:
+                    rows.append((name, label, s))
+                if s.get("failure"):
+                    f = s["failure"]
+                    notes.append(f"- {name} {label}: {f['component']} failed at t = {f['time_s']:.2f} s: "
+                                 f"{f['message']}")
+        if not rows:
             continue
-        folder = out / f"{name}-compare"
-        summaries, series = {}, {}
-        for ctrl in CONTROLLERS:
-            scenario = base.with_controller(ctrl)
-            bar = Progress(f"{name} {ctrl}", enabled=not quiet)
-            result = run_scenario(scenario, fmu_dir=fmu_dir, progress=bar)
-            bar.close()
-            summaries[ctrl] = write_run(folder / ctrl, scenario, result, plots=False)
-            series[ctrl] = result.series
-            failed |= result.failure is not None
-            say(f"{name} {ctrl}: {result.wall_s:.1f} s" + (f" -- {result.failure}" if result.failure else ""))
-            if result.failure is not None and "interrupted by the user" in result.failure.message:
-                write_comparison(folder, base, series, summaries)
-                (out / "README.md").write_text("\n".join(report))
-                return INTERRUPTED
-        text = write_comparison(folder, base, series, summaries)
-        report.append(text.replace("# ", "## ", 1))
+        text += [f"## {table.title}", "", _scenario_table(rows), ""]
+        text += notes + ([""] if notes else []) + ([table.note, ""] if table.note else [])
+        for name in present:
+            folder = out / f"{name}-compare"
+            text += [f"### {name}: {bases[name].description}", "",
+                     f"Table and failures: [{name}-compare/comparison.md]({name}-compare/comparison.md)", ""]
+            text += _figure_links(out, name, [folder / f"{kind}.{fmt}" for kind in ("errors", "path3d", "actuators")
+                                              if (folder / f"{kind}.{fmt}").is_file()])
+            for ctrl in CONTROLLERS:
+                job = by_key[(name, ctrl)]
+                source = job.same_as or (name, ctrl)
+                sub = out / f"{source[0]}-compare" / source[1]
+                figures = [sub / f"{kind}.{fmt}" for kind in ("errors", "path3d", "actuators")
+                           if (sub / f"{kind}.{fmt}").is_file()]
+                if figures:
+                    text += ["", f"{name} with the {ctrl.upper()} alone"
+                             + (f" (the run of {source[0]})" if job.same_as else "") + ":", ""]
+                    text += _figure_links(out, f"{name} {ctrl.upper()}", figures)
+            text.append("")
+    if roll_figures:
+        text += ["## Roll zero dynamics (the paper's Fig. 3)", ""]
+        for title, path in roll_figures:
+            text += _figure_links(out, title, [path]) + [""]
+    text += [footer, ""]
+    path = out / "README.md"
+    path.write_text("\n".join(text))
+    return path
+
+
+def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | None = None,
+              scheduler: str | None = None, only: Sequence[str] | None = None,
+              decimate: int = DEFAULT_DECIMATE, fmt: str = "png", tables: Sequence[Table] = TABLES,
+              load: Callable[[str], Scenario] = load_scenario) -> int:
+    """Run everything; returns 0, 1 if a run failed (its results are still written), or 130
+    if the user pressed Ctrl-C (the results so far are written). ``only`` restricts the job
+    to these scenarios; ``workers`` None means :func:`default_workers`."""
+    def say(text: str) -> None:
         if not quiet:
-            print(text)
-    (out / "README.md").write_text("\n".join(report))
+            print(text, file=sys.stderr, flush=True)
+
+    names = scenario_names(tables)
+    if only:
+        unknown = [n for n in only if n not in names]
+        if unknown:
+            raise ScenarioError(f"--only {unknown[0]!r}: not a scenario of the main job (its scenarios: "
+                                f"{', '.join(names)})")
+        names = [n for n in names if n in only]
+    workers = default_workers() if workers is None else workers
+    start = time.perf_counter()
+    jobs, bases = plan(names, out, fmu_dir, decimate=decimate, fmt=fmt, load=load)  # bad input: before any file
+    runs = [j for j in jobs if j.run is not None]
+    out.mkdir(parents=True, exist_ok=True)
+    build_all(fmu_dir, log=say)
+    roll_figures = _roll(out, fmt)
+    for j in jobs:
+        if j.same_as:
+            say(f"{j.scenario} {j.controller}: the same system as {' '.join(j.same_as)}; not run again")
+    where = f"the Dask scheduler {scheduler}" if scheduler else (
+        f"{workers} worker processes" if workers else "one process (serial)")
+    say(f"{len(runs)} runs of {len(names)} scenarios on {where}")
+    counter = Counter([j.run.scenario.steps() for j in runs], say)
+    summaries: dict[tuple[str, str], dict] = {}
+    series: dict[tuple[str, str], TimeSeries] = {}
+    failed = False
+
+    def compare_when_complete(name: str) -> None:
+        members = [j for j in jobs if j.scenario == name]
+        sources = {j.controller: j.same_as or (name, j.controller) for j in members}
+        if all(src in summaries for src in sources.values()):
+            text = write_comparison(out / f"{name}-compare", bases[name],
+                                    {c: series[src] for c, src in sources.items() if src in series},
+                                    {c: summaries[src] for c, src in sources.items()}, fmt=fmt)
+            if not quiet:
+                print(text, flush=True)
+
+    def on_result(k: int, outcome: RunOutcome) -> None:
+        nonlocal failed
+        job = runs[k]
+        counter(k, job.run.label, outcome)
+        key = (job.scenario, job.controller)
+        summaries[key] = outcome.summary or {"failure": {"component": "task", "time_s": 0.0,
+                                                         "message": outcome.error}}
+        if getattr(outcome, "series", None) is not None:
+            series[key] = outcome.series
+        failed |= outcome.error is not None
+        for name in dict.fromkeys(j.scenario for j in jobs if key in (j.same_as, (j.scenario, j.controller))):
+            compare_when_complete(name)
+
+    interrupted = False
+    try:
+        run_batch([j.run for j in runs], workers=workers, scheduler=scheduler, task=run_and_write,
+                  on_result=on_result)
+    except KeyboardInterrupt:
+        interrupted = True
+    interrupted |= any(INTERRUPTED in (s.get("failure") or {}).get("message", "") for s in summaries.values())
+    wall = time.perf_counter() - start
+    footer = (f"{counter.done} of {len(runs)} runs ({len(jobs) - len(runs)} identical runs not repeated) in "
+              f"{_clock(wall)} (wall) on {where}; CSV files hold every {decimate}. step.")
+    readme = write_readme(out, tables, bases, jobs, summaries, fmt, roll_figures, footer)
+    size = _folder_size(out)
+    readme.write_text(readme.read_text() + f"Disk use of this folder: {size / 1e6:.1f} MB.\n")
+    state = "interrupted" if interrupted else "done"
+    if not quiet:
+        print(f"{state}: {counter.done} of {len(runs)} runs in {_clock(wall)}; results in {out} "
+              f"({size / 1e6:.1f} MB; tables and figures: {readme})", file=sys.stderr, flush=True)
+    if interrupted:
+        return EXIT_INTERRUPTED
     return 1 if failed else 0
+
+
+__all__ = ["TABLES", "Table", "CONTROLLERS", "DEFAULT_DECIMATE", "reproduce", "plan", "run_and_write",
+           "scenario_names", "default_workers", "write_readme"]

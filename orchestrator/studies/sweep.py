@@ -19,7 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
+import numpy as np
+
+from models.errors import number_text
+
 from ..inputs.scenario import Scenario
+from ..report.metrics import DOFS, diverged_of
 
 #: Task retries when a worker dies (SPEC 9).
 RETRIES = 2
@@ -37,6 +42,7 @@ class RunSpec:
     scenario: Scenario
     fmu_dir: str
     coupling: str = "gauss-seidel"
+    factors: tuple[tuple[str, Any], ...] = ()   #: the varied keys and their values in this run
 
 
 @dataclass(frozen=True)
@@ -69,12 +75,22 @@ def execute(spec: RunSpec) -> RunOutcome:
         return RunOutcome(spec.label, None, detail, time.perf_counter() - start)
 
 
+#: What the master says when the user pressed Ctrl-C during a run.
+INTERRUPTED = "interrupted by the user"
+
+
 def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | None = None,
-              progress: Callable[[int, int], None] | None = None) -> list[RunOutcome]:
+              progress: Callable[[int, int], None] | None = None,
+              task: Callable[[Any], RunOutcome] = execute,
+              on_result: Callable[[int, RunOutcome], None] | None = None) -> list[RunOutcome]:
     """Run the specs and return their outcomes in the order of ``specs``.
 
     ``workers=0`` runs serially in this process (no Dask); otherwise a LocalCluster with
     ``workers`` worker processes is started, or the cluster at ``scheduler`` is used.
+    ``task`` runs one spec (a module-level function, so that Dask can send it; default
+    :func:`execute`); ``on_result(k, outcome)`` is called as each run ``specs[k]`` ends,
+    in the order they end. A serial batch stops with KeyboardInterrupt after a run that
+    the user interrupted (Ctrl-C); the outcomes so far have gone to ``on_result``.
     """
     from ..engine.build import build_all
     for fmu_dir in {s.fmu_dir for s in specs}:
@@ -83,9 +99,13 @@ def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | No
     if scheduler is None and workers == 0:
         outcomes = []
         for k, spec in enumerate(specs):
-            outcomes.append(execute(spec))
+            outcomes.append(task(spec))
+            if on_result:
+                on_result(k, outcomes[-1])
             if progress:
                 progress(k + 1, total)
+            if outcomes[-1].error and INTERRUPTED in outcomes[-1].error:
+                raise KeyboardInterrupt
         return outcomes
     from distributed import Client, LocalCluster, as_completed
     cluster = None
@@ -99,7 +119,7 @@ def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | No
     except (OSError, TimeoutError) as exc:
         raise SweepError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}") from None
     try:
-        futures = client.map(execute, specs, pure=False, retries=RETRIES)
+        futures = client.map(task, specs, pure=False, retries=RETRIES)
         index = {f.key: k for k, f in enumerate(futures)}
         outcomes: list[RunOutcome | None] = [None] * total
         done = 0
@@ -109,6 +129,8 @@ def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | No
                 outcomes[k] = future.result()
             except Exception as exc:  # noqa: BLE001 - e.g. the worker died more than RETRIES times
                 outcomes[k] = RunOutcome(specs[k].label, None, f"task failed: {type(exc).__name__}: {exc}", 0.0)
+            if on_result:
+                on_result(k, outcomes[k])
             done += 1
             if progress:
                 progress(done, total)
@@ -154,7 +176,7 @@ def vary_scenario(base: Scenario, key: str, value: Any) -> Scenario:
     import dataclasses
     if key == "seed":
         if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-            raise SweepError(f"seed = {value!r}: must be a non-negative integer")
+            raise SweepError(f"seed = {number_text(value)}: must be a non-negative integer")
         return dataclasses.replace(base, seed=value)
     if key == "controller":
         return base.with_controller(str(value))
@@ -169,7 +191,7 @@ def vary_scenario(base: Scenario, key: str, value: Any) -> Scenario:
         if field is None:
             raise SweepError(f"--vary {key!r}: unknown current key")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise SweepError(f"--vary {key}={value!r}: must be a number")
+            raise SweepError(f"--vary {key}={number_text(value)}: must be a number")
         return dataclasses.replace(base, current={**base.current, field: float(value) * factor})
     if section == "vehicle":
         return base.with_parameters(vehicle_parameters={name: value})
@@ -196,8 +218,54 @@ def sweep_specs(base: Scenario, vary: list[tuple[str, list[Any]]], seeds: int, f
             label = ",".join(f"{k}={v}" for k, v in zip(keys, combo)) or base.name
             if seeds > 1:
                 label += f",seed={run.seed}"
-            specs.append(RunSpec(label, run, str(fmu_dir), coupling))
+            specs.append(RunSpec(label, run, str(fmu_dir), coupling, tuple(zip(keys, combo))))
     return specs
+
+
+#: Per-run results of a sweep that get statistics over the runs of a combination
+#: (total SAE in m + rad; cruise maxima of |error| in m or rad).
+SWEEP_METRICS = ("total_sae",) + tuple(f"cruise_max_{d}" for d in DOFS)
+
+
+def sweep_rows(specs: Sequence[RunSpec], outcomes: Sequence[RunOutcome]) -> list[dict[str, Any]]:
+    """One row per run: a column per varied key, the seed, the metrics, whether it
+    stayed within Table 2 and whether it diverged, its wall time and error."""
+    rows = []
+    for spec, o in zip(specs, outcomes):
+        s = o.summary or {}
+        cm = s.get("cruise_metrics", {})
+        row: dict[str, Any] = {"run": spec.label, **dict(spec.factors)}
+        row.setdefault("seed", spec.scenario.seed)
+        row.update({"total_sae": s.get("total_sae"), "within_limits": s.get("within_limits"),
+                    "diverged": diverged_of(s) if s else None,
+                    **{f"cruise_max_{d}": cm.get(d, {}).get("max_abs") for d in DOFS},
+                    "wall_s": o.wall_s, "error": o.error or ""})
+        rows.append(row)
+    return rows
+
+
+def statistics(rows: Sequence[Mapping[str, Any]], factors: Sequence[str]) -> list[dict[str, Any]]:
+    """Per combination of the factors' values (in the order first met): the number of
+    runs, of failed, diverged and within-Table-2 runs, and the mean, standard deviation
+    (sample, n - 1; None under two runs), minimum and maximum of each of
+    :data:`SWEEP_METRICS` over the runs that gave a value."""
+    groups: dict[tuple, list[Mapping[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault(tuple(row[f] for f in factors), []).append(row)
+    table = []
+    for values, members in groups.items():
+        entry: dict[str, Any] = dict(zip(factors, values))
+        entry.update({"runs": len(members), "failed": sum(bool(r["error"]) for r in members),
+                      "diverged": sum(bool(r["diverged"]) for r in members),
+                      "within_limits": sum(bool(r["within_limits"]) for r in members)})
+        for metric in SWEEP_METRICS:
+            v = np.array([r[metric] for r in members if r[metric] is not None], dtype=float)
+            entry.update({f"{metric}_mean": float(v.mean()) if v.size else None,
+                          f"{metric}_std": float(v.std(ddof=1)) if v.size > 1 else None,
+                          f"{metric}_min": float(v.min()) if v.size else None,
+                          f"{metric}_max": float(v.max()) if v.size else None})
+        table.append(entry)
+    return table
 
 
 def print_progress(label: str) -> Callable[[int, int], None]:

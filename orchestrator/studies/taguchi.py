@@ -71,7 +71,7 @@ ARRAYS: Mapping[str, tuple[int, str]] = MappingProxyType({"L9": (3, "taguchi"), 
 GOALS = ("smaller", "larger", "nominal")
 
 _CONVENTIONS = ("taguchi", "power")
-_PLOT_SUFFIXES = (".png", ".svg")
+_PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 
 class TaguchiError(ValueError):
@@ -492,11 +492,16 @@ def analyze_csv(path: str | Path, goal: str = "smaller", target: float | None = 
 # --------------------------------------------------------------------------- plot
 
 
-def main_effects_plot(analysis: TaguchiAnalysis, path: str | Path) -> Path:
-    """Main-effects plot: one subplot per factor, mean S/N (dB) vs level; saved as PNG or SVG.
+def main_effects_plot(analysis: TaguchiAnalysis, path: str | Path, *,
+                      level_values: Mapping[str, Sequence[float]] | None = None,
+                      level_label: Mapping[str, str] | None = None, title: str | None = None) -> Path:
+    """Main-effects plot: one subplot per factor, mean S/N (dB) per level; saved as PNG, SVG or PDF.
 
-    Uses the Agg canvas directly (no pyplot, no screen, no global backend change). The grand
-    mean is drawn dashed and the best level is marked. Returns the written path.
+    With ``level_values`` (factor -> the value of each level, e.g. the gains) the x axis
+    shows those values, and ``level_label`` (factor -> what they are, e.g. ``K_P.x``) names
+    it; otherwise it shows the level numbers. ``title`` (e.g. the scenario and controller)
+    heads the figure. Uses the Agg canvas directly (no pyplot, no screen, no global backend
+    change). The grand mean is drawn dashed and the best level is marked. Returns the path.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -507,25 +512,29 @@ def main_effects_plot(analysis: TaguchiAnalysis, path: str | Path) -> Path:
     if not out.parent.is_dir():
         raise TaguchiError(f"{out}: directory {out.parent} does not exist")
     names = analysis.factor_names
-    fig = Figure(figsize=(max(3.0, 2.4 * len(names)), 3.2), layout="constrained")
+    fig = Figure(figsize=(max(3.0, 2.4 * len(names)), 3.4), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, len(names), sharey=True, squeeze=False)[0]
     mu = analysis.grand_mean
     for ax, name in zip(axes, names):
         means = analysis.level_means[name]
-        lv = np.arange(1, len(means) + 1)
-        ax.plot(lv, means, "o-", color="tab:blue")
+        values = (level_values or {}).get(name)
+        if values is not None and len(values) != len(means):
+            raise TaguchiError(f"factor {name!r}: {len(values)} level values for {len(means)} levels")
+        x = np.asarray(values, dtype=float) if values is not None else np.arange(1, len(means) + 1)
+        ax.plot(x, means, "o-", color="tab:blue")
         best = analysis.best_levels[name]
-        ax.plot([best], [means[best - 1]], "o", color="tab:red", markersize=9, fillstyle="none")
+        ax.plot([x[best - 1]], [means[best - 1]], "o", color="tab:red", markersize=9, fillstyle="none")
         ax.axhline(mu, color="grey", linestyle="--", linewidth=0.8)
-        ax.set_xticks(lv)
-        ax.set_xlabel("level")
+        ax.set_xticks(x, [f"{v:g}" for v in x])
+        ax.set_xlabel((level_label or {}).get(name, "value") if values is not None else "level")
         ax.set_title(name)
     axes[0].set_ylabel("mean S/N (dB)")
-    fig.suptitle(f"Main effects ({analysis.goal} is better)" if analysis.goal != "nominal"
-                 else "Main effects (nominal is best)")
+    goal = "nominal is best" if analysis.goal == "nominal" else f"{analysis.goal} is better"
+    fig.suptitle(f"{title} ({goal})" if title else f"Main effects ({goal})")
+    from ..report.plots import save_figure
     try:
-        fig.savefig(out, format=out.suffix.lower().lstrip("."))
+        save_figure(fig, out)
     except OSError as exc:
         raise TaguchiError(f"{out}: cannot write plot: {exc}") from exc
     return out

@@ -25,6 +25,7 @@ import numpy as np
 
 from . import taguchi
 from ..inputs.scenario import Scenario, ScenarioError
+from ..report.metrics import diverged_of
 from .sweep import RunOutcome, RunSpec, run_batch
 
 if sys.version_info >= (3, 11):
@@ -33,6 +34,9 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 ACTUATED = ("x", "theta", "psi")
+#: A confirmation more than this factor away from the additive prediction (either way)
+#: means the prediction does not hold (the factors interact) (-).
+PREDICTION_TOLERANCE = 2.0
 
 
 class TuneError(ValueError):
@@ -131,11 +135,41 @@ class TuneResult:
     predicted_sae: float
     confirmation: RunOutcome
     confirmation_sae: float
+    scenario: str = ""
+    controller: str = ""
 
     @property
     def best_run(self) -> int:
         """Index of the array run with the smallest response."""
         return int(np.argmin(self.responses))
+
+    def diverged_runs(self) -> list[int]:
+        """1-based numbers of the array runs that failed or diverged."""
+        return [k + 1 for k, o in enumerate(self.outcomes)
+                if o.error is not None or (o.summary is not None and diverged_of(o.summary))]
+
+    @property
+    def warnings(self) -> list[str]:
+        """What makes the choice doubtful: a best level at the edge of its range (the
+        optimum may lie beyond), diverged runs in the array, an additive prediction far
+        from the confirmation run."""
+        out = []
+        for f in self.factors:
+            level = self.analysis.best_levels[f.name]
+            if level in (1, len(f.levels)):
+                out.append(f"{f.name}: the best level {f.levels[level - 1]:g} is at the "
+                           f"{'bottom' if level == 1 else 'top'} of its range {f.levels[0]:g} to {f.levels[-1]:g}; "
+                           "the optimum may lie beyond it")
+        bad = self.diverged_runs()
+        if bad:
+            out.append(f"{len(bad)} of {len(self.outcomes)} array runs diverged or failed (runs "
+                       f"{', '.join(map(str, bad))}): they dominate the S/N sums, and the additive prediction "
+                       "is not meaningful")
+        low, high = sorted((self.predicted_sae, self.confirmation_sae))
+        if not (low > 0 and high / low <= PREDICTION_TOLERANCE):
+            out.append(f"the additive prediction (SAE {self.predicted_sae:.4g}) is far from the confirmation run "
+                       f"(SAE {self.confirmation_sae:.4g}): the factors interact and the prediction does not hold")
+        return out
 
     def table(self) -> list[dict[str, Any]]:
         rows = []
@@ -160,7 +194,8 @@ class TuneResult:
                 "confirmation_failure": self.confirmation.error,
                 "best_array_run": {"run": best + 1, "sae": self.responses[best],
                                    "levels": {f.name: int(lv) for f, lv in zip(self.factors, self.design[best])}},
-                "confirmation_worse_than_best_run": self.confirmation_sae > self.responses[best]}
+                "confirmation_worse_than_best_run": self.confirmation_sae > self.responses[best],
+                "diverged_runs": self.diverged_runs(), "warnings": self.warnings}
 
 
 def _with_levels(scenario: Scenario, factors: Sequence[Factor], levels: Sequence[int]) -> Scenario:
@@ -194,11 +229,13 @@ def tune(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path, *, worker
     return TuneResult(array=array, factors=tuple(factors), design=design, outcomes=tuple(outcomes),
                       responses=tuple(responses), analysis=analysis, best_values=best_values,
                       predicted_sn=predicted, predicted_sae=taguchi.predicted_response_smaller(predicted),
-                      confirmation=confirmation, confirmation_sae=response(confirmation, steps))
+                      confirmation=confirmation, confirmation_sae=response(confirmation, steps),
+                      scenario=scenario.name, controller=scenario.controller)
 
 
-def write_tune(result: TuneResult, folder: Path) -> None:
-    """tune_runs.csv, tune.json and main_effects.png."""
+def write_tune(result: TuneResult, folder: Path, fmt: str = "png") -> None:
+    """tune_runs.csv, tune.json and the main-effects plot (``main_effects.<fmt>``: mean S/N
+    over the gain values of each factor)."""
     folder.mkdir(parents=True, exist_ok=True)
     rows = result.table()
     with open(folder / "tune_runs.csv", "w", newline="") as fh:
@@ -206,7 +243,11 @@ def write_tune(result: TuneResult, folder: Path) -> None:
         writer.writeheader()
         writer.writerows(rows)
     (folder / "tune.json").write_text(json.dumps(result.to_dict(), indent=1) + "\n")
-    taguchi.main_effects_plot(result.analysis, folder / "main_effects.png")
+    taguchi.main_effects_plot(result.analysis, folder / f"main_effects.{fmt}",
+                              level_values={f.name: f.levels for f in result.factors},
+                              level_label={f.name: ", ".join(f.parameters) for f in result.factors},
+                              title=f"Main effects: {result.scenario}, {result.controller.upper()} "
+                                    f"({result.array}, response total SAE)")
 
 
 __all__ = ["Factor", "PAPER_FACTORS", "TuneError", "TuneResult", "choose_array", "load_levels", "response",
