@@ -27,9 +27,12 @@ from .studies.sweep import SweepError
 from .studies.tune import TuneError
 from .engine.system import SystemError_
 from .studies.taguchi import TaguchiError
+from .inputs.overrides import StartValueError
+from .report.plots import PlotError
 
-#: Speeds of the roll analysis, the paper's Fig. 3 range (m/s).
 EXIT_USAGE = 2
+#: Exit code when the reader of the output went away (128 + SIGPIPE), as a shell reports it.
+EXIT_BROKEN_PIPE = 141
 
 
 class CliError(ValueError):
@@ -51,7 +54,7 @@ def cmd_roll(args: argparse.Namespace) -> int:
         from .report.plots import plot_roll_locus
         plot_roll_locus(locus, Path(args.plot), title=f"Roll zero dynamics ({report['vehicle']})")
     if args.json:
-        print(json.dumps(report, indent=1))
+        print(json.dumps({**report, "verdict": _roll_verdict(locus)}, indent=1))
         return 0
     def fmt(A):
         return "\n".join("  [" + ", ".join(f"{v:9.4f}" for v in row) + "]" for row in A)
@@ -62,8 +65,22 @@ def cmd_roll(args: argparse.Namespace) -> int:
     for item in locus:
         vals = "   ".join(f"{v.real:+.4f}{v.imag:+.4f}j" for v in item.values)
         print(f"   {item.U:5.2f}     {vals:40s}  {item.verdict}")
-    print("stable (no eigenvalue in the right half-plane):", "yes" if report["stable"] else "no")
+    print("verdict:", _roll_verdict(locus))
     return 0
+
+
+def _roll_verdict(locus) -> str:
+    """One verdict over the speeds: unstable, marginally or asymptotically stable, or where each holds."""
+    def speeds(verdict: str) -> str:
+        U = [item.U for item in locus if item.verdict == verdict]
+        return f"U = {U[0]:g} m/s" if len(U) == 1 else f"U = {U[0]:g} to {U[-1]:g} m/s"
+    found = list(dict.fromkeys(item.verdict for item in locus))
+    if "unstable" in found:
+        return f"unstable (an eigenvalue in the right half-plane at {speeds('unstable')})"
+    if len(found) == 1:
+        detail = " (eigenvalues on the imaginary axis)" if found[0] == "marginally stable" else ""
+        return f"{found[0]} at every speed{detail}"
+    return "; ".join(f"{v} at {speeds(v)}" for v in found)
 
 
 # --------------------------------------------------------------------------- taguchi
@@ -74,7 +91,7 @@ def cmd_taguchi_analyze(args: argparse.Namespace) -> int:
     analysis = taguchi.analyze_csv(args.csv, goal=args.goal, target=args.target,
                                    response=args.response)
     if args.plot:
-        taguchi.main_effects_plot(analysis, Path(args.plot))
+        taguchi.main_effects_plot(analysis, Path(args.plot), title=f"Main effects: {Path(args.csv).name}")
     if args.json:
         print(json.dumps(analysis.to_dict(), indent=1))
         return 0
@@ -132,70 +149,121 @@ def _controllers(text: str) -> list[str]:
     return names
 
 
-def _run_one(scenario, args, folder: Path) -> tuple[dict, object]:
+def _default_folder(name: str, coupling: str) -> Path:
+    """results/<name>, with the coupling when it is not the default (Gauss-Seidel)."""
+    return Path("results") / (name if coupling == "gauss-seidel" else f"{name}-{coupling}")
+
+
+def _with_stop_time(scenario, stop_time: float | None):
+    """The scenario ending at ``stop_time`` (s) instead of its own duration."""
+    if stop_time is None:
+        return scenario
+    import dataclasses
+    if abs(round(stop_time / 0.01) * 0.01 - stop_time) > 1e-9:
+        raise CliError(f"--stop-time {stop_time:g}: must be a whole number of 0.01 s steps")
+    return dataclasses.replace(scenario, duration=stop_time)
+
+
+def _failure_line(label: str, failure, folder: Path) -> str:
+    """The one line that says why a run stopped (Ctrl-C, or a component's failure)."""
+    from .studies.sweep import INTERRUPTED
+    if INTERRUPTED in failure.message:
+        return f"auv-cosim: {label}: interrupted by the user (Ctrl-C) at t = {failure.time:g} s; " \
+               f"results up to then in {folder}"
+    prefix = f"{failure.component}: "
+    message = failure.message[len(prefix):] if failure.message.startswith(prefix) else failure.message
+    return f"auv-cosim: {label}: {failure.component} failed at t = {failure.time:.2f} s: {message} " \
+           f"(results up to then in {folder})"
+
+
+def _run_one(scenario, args, folder: Path) -> tuple[dict, object, object]:
+    """Run a scenario with the command line's start values and write its folder; returns
+    the summary, the result and the system that ran."""
+    from .engine.build import build_all
     from .engine.runner import run_scenario
+    from .inputs.overrides import apply_start_values
     from .report.results import Progress, check_output, write_run
     check_output(folder, scenario, args.coupling, args.force)
+    build_all(Path(args.fmus))
+    system, start_values = apply_start_values(scenario.system(), Path(args.fmus), args.start_value or [])
     bar = Progress(f"{scenario.name} {scenario.controller}", enabled=not args.quiet)
     try:
         result = run_scenario(scenario, fmu_dir=Path(args.fmus), coupling=args.coupling,
-                              record_every=args.decimate, progress=bar)
+                              record_every=args.decimate, progress=bar, system=system)
     finally:
         bar.close()
-    summary = write_run(folder, scenario, result)
+    summary = write_run(folder, scenario, result, fmt=args.format, system=system,
+                        extra={"start_values": start_values} if start_values else None)
     if result.failure is not None:
-        print(f"auv-cosim: {scenario.name} with {scenario.controller}: {result.failure} "
-              f"(results up to then in {folder})", file=sys.stderr)
-    return summary, result
+        print(_failure_line(f"{scenario.name} with {scenario.controller}", result.failure, folder), file=sys.stderr)
+    return summary, result, system
+
+
+def _ssp_info(extracted: Path, path: Path, system):
+    """The run's name (the SSD's system structure name, else the file's) and its controller
+    (the FMU of the ``controller`` component)."""
+    import xml.etree.ElementTree as ET
+    from .engine.system import CONTROLLER, SystemError_ as _NoComponent
+    from .report.results import RunInfo
+    try:
+        name = ET.parse(extracted / "SystemStructure.ssd").getroot().get("name") or path.stem
+    except (OSError, ET.ParseError):
+        name = path.stem
+    try:
+        controller = system.component(CONTROLLER).fmu.lower()
+    except _NoComponent:
+        controller = ""
+    return RunInfo(name, controller, f"from {path.name}")
 
 
 def _run_ssp(args: argparse.Namespace) -> int:
     import tempfile
     from .interop.export import read_ssp
-    from .engine.master import run_system
-    from .report.results import Progress
     from .report.metrics import format_table
+    if args.controller:
+        raise CliError("--controller does not apply to an .ssp file: its components are fixed")
     path = Path(args.scenario)
-    folder = Path(args.out) if args.out else Path("results") / path.stem
     with tempfile.TemporaryDirectory(prefix="auv_ssp_") as tmp:
         system, fmu_dir, stop = read_ssp(path, Path(tmp))
-        if args.controller:
-            raise CliError("--controller does not apply to an .ssp file: its components are fixed")
-        steps = round((stop if stop else 200.0) / system.step_size)
+        info = _ssp_info(Path(tmp), path, system)
+        duration = args.stop_time if args.stop_time is not None else (stop if stop else 200.0)
+        steps = round(duration / system.step_size)
+        if steps < 1 or abs(steps * system.step_size - duration) > 1e-9:
+            raise CliError(f"--stop-time {duration:g}: must be a whole number of {system.step_size:g} s steps")
+        folder = Path(args.out) if args.out else _default_folder(path.stem, args.coupling)
+        from .inputs.overrides import apply_start_values
+        from .engine.master import run_system
+        from .report.results import Progress, check_output, write_run
+        check_output(folder, info, args.coupling, args.force)
+        system, start_values = apply_start_values(system, fmu_dir, args.start_value or [])
         bar = Progress(path.stem, enabled=not args.quiet)
         try:
             result = run_system(system, fmu_dir, steps, coupling=args.coupling, record_every=args.decimate,
                                 progress=bar)
         finally:
             bar.close()
-    folder.mkdir(parents=True, exist_ok=True)
-    result.series.write_csv(folder / "results.csv")
-    result.series.write_units(folder / "units.json")
-    from .report.metrics import summarize
-    summary = {"ssp": str(path), "coupling": result.coupling, "steps": result.steps_done, "wall_s": result.wall_s,
-               "failure": None if result.failure is None else str(result.failure)}
-    if result.series.rows and "ref.x" in result.series.index:
-        summary.update(summarize(result.series))
-    (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    extra = {"ssp": str(path), **({"start_values": start_values} if start_values else {})}
+    summary = write_run(folder, info, result, fmt=args.format, system=system, extra=extra)
     if args.json:
         print(json.dumps(summary, indent=1))
-    elif not args.quiet and "metrics" in summary:
-        print(format_table({path.stem: summary}))
+    elif not args.quiet:
+        if "metrics" in summary:
+            print(format_table({(info.controller or path.stem).upper(): summary}))
+        print(f"results in {folder}")
     if result.failure is not None:
-        print(f"auv-cosim: {path.name}: {result.failure} (results up to then in {folder})", file=sys.stderr)
-        return EXIT_RUN_FAILED
-    return 0
+        print(_failure_line(path.name, result.failure, folder), file=sys.stderr)
+    return _exit_code(result)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .inputs.scenario import load_scenario
     if str(args.scenario).endswith(".ssp"):
         return _run_ssp(args)
-    scenario = load_scenario(args.scenario)
+    scenario = _with_stop_time(load_scenario(args.scenario), args.stop_time)
     if args.controller:
         scenario = scenario.with_controller(args.controller)
-    folder = Path(args.out) if args.out else Path("results") / f"{scenario.name}-{scenario.controller}"
-    summary, result = _run_one(scenario, args, folder)
+    folder = Path(args.out) if args.out else _default_folder(f"{scenario.name}-{scenario.controller}", args.coupling)
+    summary, result, _ = _run_one(scenario, args, folder)
     if args.json:
         print(json.dumps(summary, indent=1))
     elif not args.quiet:
@@ -215,18 +283,17 @@ def _exit_code(result) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from .report.results import write_comparison
     from .inputs.scenario import load_scenario
-    base = load_scenario(args.scenario)
-    folder = Path(args.out) if args.out else Path("results") / f"{base.name}-compare"
-    summaries, series, failed, code = {}, {}, False, 0
+    base = _with_stop_time(load_scenario(args.scenario), args.stop_time)
+    folder = Path(args.out) if args.out else _default_folder(f"{base.name}-compare", args.coupling)
+    summaries, series, code, system = {}, {}, 0, None
     for name in _controllers(args.controllers):
         scenario = base.with_controller(name)
-        summary, result = _run_one(scenario, args, folder / name)
+        summary, result, system = _run_one(scenario, args, folder / name)
         summaries[name], series[name] = summary, result.series
-        failed |= result.failure is not None
         code = max(code, _exit_code(result))
         if code == EXIT_INTERRUPTED:
             break
-    text = write_comparison(folder, base, series, summaries)
+    text = write_comparison(folder, base, series, summaries, fmt=args.format, system=system)
     if args.json:
         print(json.dumps({"scenario": base.name, "runs": list(summaries.values())}, indent=1))
     elif not args.quiet:
@@ -278,8 +345,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
     progress = None if args.quiet else print_progress(f"tune {scenario.name} {args.controller}")
     result = tune(scenario, factors, Path(args.fmus), progress=progress, **_workers(args))
     folder = Path(args.out) if args.out else Path("results") / f"{scenario.name}-tune-{args.controller}"
-    write_tune(result, folder)
+    write_tune(result, folder, fmt=args.format)
     report = result.to_dict()
+    if not args.quiet:
+        for warning in result.warnings:
+            print(f"auv-cosim: warning: {warning}", file=sys.stderr)
     if args.json:
         print(json.dumps(report, indent=1))
     elif not args.quiet:
@@ -292,8 +362,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
         print("best levels: " + ", ".join(f"{n} = {result.best_values[n]:g} (level {result.analysis.best_levels[n]})"
                                           for n in names))
         best = report["best_array_run"]
-        print(f"confirmation run: SAE {result.confirmation_sae:.1f}; additive prediction {result.predicted_sae:.1f}; "
-              f"best array run {best['run']}: SAE {best['sae']:.1f}")
+        doubtful = " (not meaningful, see the warnings)" if any("prediction" in w for w in result.warnings) else ""
+        print(f"confirmation run: SAE {result.confirmation_sae:.1f}; additive prediction {result.predicted_sae:.4g}"
+              f"{doubtful}; best array run {best['run']}: SAE {best['sae']:.1f}")
         if report["confirmation_worse_than_best_run"]:
             print(f"the confirmation is worse than array run {best['run']} (interactions): its levels are "
                   + ", ".join(f"{k} {v}" for k, v in best["levels"].items()))
@@ -302,39 +373,49 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    import csv
     from .inputs.scenario import load_scenario
-    from .studies.sweep import parse_vary, print_progress, run_batch, sweep_specs
+    from .report.plots import plot_sweep
+    from .studies.sweep import parse_vary, print_progress, run_batch, statistics, sweep_rows, sweep_specs
     base = load_scenario(args.scenario)
-    specs = sweep_specs(base, parse_vary(args.vary or []), args.seeds, Path(args.fmus))
+    vary = parse_vary(args.vary or [])
+    specs = sweep_specs(base, vary, args.seeds, Path(args.fmus))
     progress = None if args.quiet else print_progress(f"sweep {base.name}")
     outcomes = run_batch(specs, progress=progress, **_workers(args))
     folder = Path(args.out) if args.out else Path("results") / f"{base.name}-sweep"
     folder.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for spec, o in zip(specs, outcomes):
-        s = o.summary or {}
-        cm = s.get("cruise_metrics", {})
-        rows.append({"run": spec.label, "total_sae": s.get("total_sae"), "within_limits": s.get("within_limits"),
-                     **{f"cruise_max_{d}": cm.get(d, {}).get("max_abs") for d in ("x", "y", "z", "phi", "theta", "psi")},
-                     "wall_s": o.wall_s, "error": o.error or ""})
-    with open(folder / "sweep.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    (folder / "sweep.json").write_text(json.dumps({"scenario": base.name, "runs": rows}, indent=1) + "\n")
+    factors = [key for key, _ in vary]
+    rows = sweep_rows(specs, outcomes)
+    stats = statistics(rows, factors)
+    _write_csv(folder / "sweep.csv", rows)
+    _write_csv(folder / "sweep_stats.csv", stats)
+    report = {"scenario": base.name, "factors": factors, "seeds": args.seeds, "runs": rows, "statistics": stats}
+    (folder / "sweep.json").write_text(json.dumps(report, indent=1) + "\n")
+    if any(r["total_sae_mean"] is not None for r in stats):
+        plot_sweep(stats, factors, folder / f"sweep.{args.format}", title=f"Sweep of {base.name}: total SAE over "
+                   f"{args.seeds} seed{'s' if args.seeds > 1 else ''} per combination")
     failed = [r for r in rows if r["error"]]
     if args.json:
-        print(json.dumps({"scenario": base.name, "runs": rows}, indent=1))
+        print(json.dumps(report, indent=1))
     elif not args.quiet:
-        for r in rows:
-            status = f"FAILED: {r['error']}" if r["error"] else (
-                f"total SAE {r['total_sae']:.1f}, within Table 2: {'yes' if r['within_limits'] else 'no'}")
-            print(f"{r['run']}: {status}")
+        head = [*factors, "runs", "failed", "diverged", "within"]
+        print(" ".join(f"{h:>12s}" for h in head) + "   total SAE: mean       std       min       max")
+        for r in stats:
+            cells = [f"{str(r[h]):>12s}" for h in factors] + [f"{r[h]:12d}" for h in head[len(factors):]]
+            numbers = [r[f"total_sae_{k}"] for k in ("mean", "std", "min", "max")]
+            print(" ".join(cells) + "   " + " ".join("         -" if v is None else f"{v:10.4g}" for v in numbers))
         print(f"results in {folder}")
     for r in failed:
         print(f"auv-cosim: sweep run {r['run']} failed: {r['error']}", file=sys.stderr)
     return EXIT_RUN_FAILED if failed else 0
+
+
+def _write_csv(path: Path, rows: Sequence[dict]) -> None:
+    """Rows of one shape as a CSV file (the first row's keys as the header)."""
+    import csv
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 # --------------------------------------------------------------------------- bench
@@ -352,7 +433,74 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .studies.reproduce import reproduce
-    return reproduce(Path(args.out), fmu_dir=Path(args.fmus), quiet=args.quiet)
+    return reproduce(Path(args.out), fmu_dir=Path(args.fmus), quiet=args.quiet, workers=args.workers,
+                     scheduler=args.scheduler, only=args.only, decimate=args.decimate, fmt=args.format)
+
+
+# --------------------------------------------------------------------------- list
+
+def _list_parameters(fmu_dir: Path, names: Sequence[str]) -> dict[str, list[dict]]:
+    """Each FMU's parameters from its model description: name, type, unit, start, description."""
+    from fmpy import read_model_description
+    from .engine.build import FMUS, build_all
+    known = [spec.name for spec in FMUS]
+    for name in names:
+        if name not in known:
+            raise CliError(f"unknown FMU {name!r} (FMUs: {', '.join(known)})")
+    build_all(fmu_dir)
+    out = {}
+    for name in names or known:
+        md = read_model_description(str(fmu_dir / f"{name}.fmu"), validate=False)
+        out[name] = [{"name": v.name, "type": v.type,
+                      "unit": v.unit or (v.declaredType.unit if v.declaredType is not None else None) or "",
+                      "start": v.start, "description": v.description or ""}
+                     for v in md.modelVariables if v.causality == "parameter"]
+    return out
+
+
+def _vehicle_line(p) -> str:
+    return (f"L = {p.L:g} m, m = {p.m:g} kg, thrust up to {p.actuators.thrust_max:g} N, "
+            f"fins up to {math.degrees(p.actuators.surface_max):g} deg")
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from models.control import CONTROLLERS
+    from models.trajectory import TRAJECTORIES, get_trajectory
+    from .engine.system import CONTROLLER_FMUS
+    from .inputs.scenario import load_scenario, scenario_names
+    what = args.what
+    catalogue: dict[str, object] = {}
+    if what in ("all", "scenarios"):
+        catalogue["scenarios"] = {n: load_scenario(n).description for n in scenario_names()}
+    if what in ("all", "vehicles"):
+        catalogue["vehicles"] = {n: _vehicle_line(load_vehicle(n)) for n in vehicle_names()}
+    if what in ("all", "trajectories"):
+        speeds = {n: get_trajectory(n).speed for n in TRAJECTORIES}
+        catalogue["trajectories"] = {n: f"{v.duration:g} s, cruise {v.U_max:g} m/s after a {v.T_ramp:g} s ramp "
+                                        "(docs/trajectories.md)" for n, v in speeds.items()}
+    if what in ("all", "controllers"):
+        catalogue["controllers"] = {n: f"{CONTROLLER_FMUS[n]} FMU" for n in CONTROLLERS}
+    if what == "parameters":
+        catalogue["parameters"] = _list_parameters(Path(args.fmus), args.fmu)
+    elif args.fmu:
+        raise CliError("FMU names go with: auv-cosim list parameters [FMU ...]")
+    if args.json:
+        print(json.dumps(catalogue, indent=1))
+        return 0
+    for section, entries in catalogue.items():
+        if section == "parameters":
+            for fmu, params in entries.items():
+                print(f"{fmu} parameters (set with -p COMPONENT.NAME=VALUE, SI units):")
+                width = max(len(p["name"]) for p in params)
+                for p in params:
+                    unit = f" [{p['unit']}]" if p["unit"] else ""
+                    print(f"  {p['name']:{width}s}  {p['type']:7s} start {p['start']}{unit}  {p['description']}")
+            continue
+        print(f"{section}:")
+        width = max(len(n) for n in entries)
+        for name, text in entries.items():
+            print(f"  {name:{width}s}  {text}")
+    return 0
 
 
 # --------------------------------------------------------------------------- parser
@@ -374,11 +522,40 @@ _positive_int = _int_at_least(1, "must be at least 1")
 _nonnegative_int = _int_at_least(0, "must not be negative")
 
 
+def _seconds(text: str) -> float:
+    """An argparse type: a positive, finite time in seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text} must be a positive number of seconds")
+    return value
+
+
+def _version_text() -> str:
+    """auv-cosim's version and those of the FMI layers it runs on."""
+    from importlib.metadata import PackageNotFoundError, version
+    def of(package: str) -> str:
+        try:
+            return version(package)
+        except PackageNotFoundError:
+            return "not installed"
+    return (f"auv-cosim {of('auv-cosim')} (fmpy {of('fmpy')}, PythonFMU {of('pythonfmu')}, "
+            f"Python {sys.version.split()[0]})")
+
+
+def _format_option(p: argparse.ArgumentParser) -> None:
+    from .report.plots import FORMATS
+    p.add_argument("--format", choices=FORMATS, default="png", help="file format of the figures (default: png)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="auv-cosim",
         description="Tracking control of an under-actuated AUV (Santhakumar & Asokan) "
                     "as FMI co-simulation components.")
+    parser.add_argument("--version", action="version", version=_version_text())
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     fmus_default = str(Path("build") / "fmus")
@@ -392,11 +569,27 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="print the summary as JSON")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
         p.add_argument("--force", action="store_true", help="overwrite the results of another run in --out")
+        p.add_argument("--stop-time", type=_seconds, metavar="SECONDS",
+                       help="simulate to this time instead of the scenario's duration")
+        p.add_argument("-p", "--start-value", action="append", metavar="COMPONENT.NAME=VALUE",
+                       help="set an FMU parameter, e.g. -p controller.K_P.x=10 (typed as the FMU variable, SI "
+                            "units; repeatable; the parameters: auv-cosim list parameters)")
+        _format_option(p)
 
+    from .studies.reproduce import DEFAULT_DECIMATE
     p = sub.add_parser("reproduce", help="build the FMUs and run the paper's scenarios: results, tables, plots")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs (default: build/fmus)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--workers", type=_nonnegative_int, metavar="N",
+                       help="worker processes of a local Dask cluster (default: all cores; 0: serial, no Dask)")
+    group.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--only", nargs="+", metavar="NAME", help="run only these scenarios of the main job")
+    p.add_argument("--decimate", type=_positive_int, default=DEFAULT_DECIMATE, metavar="K",
+                   help=f"write every K-th step to the CSV files (default: {DEFAULT_DECIMATE}, i.e. 0.1 s; "
+                        "the summaries and tables always use every step)")
+    _format_option(p)
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("run", help="run one scenario through the FMU co-simulation")
@@ -424,6 +617,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", help="output folder")
         p.add_argument("--json", action="store_true", help="print the result as JSON")
         p.add_argument("--quiet", action="store_true", help="no progress, no table")
+        _format_option(p)
 
     p = sub.add_parser("tune", help="Taguchi robust tuning of a controller's gains by co-simulation")
     p.add_argument("scenario", help="a shipped scenario name or a TOML file")
@@ -464,6 +658,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="only print the FMU paths")
     p.set_defaults(func=cmd_build)
 
+    p = sub.add_parser("list", help="what there is: scenarios, vehicles, trajectories, controllers, and each "
+                       "FMU's parameters (units, start values, descriptions)")
+    p.add_argument("what", nargs="?", default="all",
+                   choices=("all", "scenarios", "vehicles", "trajectories", "controllers", "parameters"))
+    p.add_argument("fmu", nargs="*", metavar="FMU", help="with parameters: only these FMUs (e.g. MBC Vehicle)")
+    p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed (default: build/fmus)")
+    p.add_argument("--json", action="store_true", help="print as JSON")
+    p.set_defaults(func=cmd_list)
+
     p = sub.add_parser("validate", help="fmpy validation of every FMU; exit code 1 on any problem")
     p.add_argument("dir", nargs="?", default=str(Path("build") / "fmus"), help="folder of FMUs (default: build/fmus)")
     p.set_defaults(func=cmd_validate)
@@ -474,7 +677,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--paper-values", action="store_true",
                    help="use the paper's buoyancy B = 14391.27 N (5 kg positive) as in its eq. 27")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--plot", metavar="FILE", help="write the eigenvalue locus (PNG or SVG)")
+    p.add_argument("--plot", metavar="FILE", help="write the eigenvalue locus (.png, .svg or .pdf)")
     p.set_defaults(func=cmd_roll)
 
     p = sub.add_parser("taguchi", help="Taguchi robust design (paper Annexure A.2)")
@@ -485,7 +688,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--target", type=float, help="target value S of nominal-is-best")
     a.add_argument("--response", help="response column (default: the last column)")
     a.add_argument("--json", action="store_true", help="print the result as JSON")
-    a.add_argument("--plot", metavar="FILE", help="write the main-effects plot (PNG or SVG)")
+    a.add_argument("--plot", metavar="FILE", help="write the main-effects plot (.png, .svg or .pdf)")
     a.set_defaults(func=cmd_taguchi_analyze)
     return parser
 
@@ -497,9 +700,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError,
-            ExportError, SweepError, TuneError, OutputError) as exc:
+            ExportError, SweepError, TuneError, OutputError, StartValueError, PlotError) as exc:
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:  # the reader went away (| head): stop quietly
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     except OSError as exc:
         print(f"auv-cosim: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -520,9 +726,20 @@ def entry() -> None:
     code = main()
     from .engine.master import cleanup_extracted
     cleanup_extracted()
-    sys.stdout.flush()
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _silence_stdout()
+        code = code or EXIT_BROKEN_PIPE
     sys.stderr.flush()
     os._exit(code)
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that nothing more is written to a closed pipe."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 if __name__ == "__main__":  # pragma: no cover

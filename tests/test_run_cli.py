@@ -34,9 +34,11 @@ def test_run_writes_csv_units_summary_and_plots(fmu_dir, short_scenario, tmp_pat
     assert summary["total_sae"] == pytest.approx(sum(summary["metrics"][d]["sae"] for d in ("x", "theta", "psi")))
     import pandas as pd  # noqa: PLC0415 - optional reader check
     frame = pd.read_csv(out / "results.csv")
-    assert len(frame) == 3001 and "eta.theta" in frame.columns and "cmd.rudder" in frame.columns
+    # columns qualified by the instance that produced them, units in the side file by column
+    assert len(frame) == 3001 and "vehicle.eta.theta" in frame.columns and "controller.cmd.rudder" in frame.columns
     units = json.loads((out / "units.json").read_text())
-    assert units["eta.theta"] == "rad" and units["disturbance.K"] == "N.m"
+    assert units["vehicle.eta.theta"] == "rad" and units["current.disturbance.K"] == "N.m"
+    assert set(units) == set(frame.columns)
     assert json.loads((out / "summary.json").read_text())["steps"] == 3000
     for plot in ("errors.png", "path3d.png", "actuators.png"):
         assert (out / plot).stat().st_size > 5000

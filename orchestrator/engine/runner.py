@@ -8,14 +8,17 @@ from ..inputs.scenario import Scenario
 from .build import DEFAULT_OUT, build_all
 from .inprocess import LoopSetup
 from .master import MasterResult, run_system
+from .system import SystemDescription
 
 
 def run_scenario(scenario: Scenario, *, fmu_dir: Path = DEFAULT_OUT, coupling: str = "gauss-seidel",
-                 record_every: int = 1, progress: Callable[[int, int], None] | None = None) -> MasterResult:
-    """Build the FMUs if needed and run the scenario's system."""
+                 record_every: int = 1, progress: Callable[[int, int], None] | None = None,
+                 system: SystemDescription | None = None) -> MasterResult:
+    """Build the FMUs if needed and run the scenario's system (or ``system``, e.g. the
+    scenario's with start values set on the command line)."""
     build_all(fmu_dir)
-    return run_system(scenario.system(), fmu_dir, scenario.steps(), coupling=coupling,
-                      record_every=record_every, progress=progress)
+    return run_system(scenario.system() if system is None else system, fmu_dir, scenario.steps(),
+                      coupling=coupling, record_every=record_every, progress=progress)
 
 
 def inprocess_setup(scenario: Scenario) -> LoopSetup:

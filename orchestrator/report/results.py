@@ -148,8 +148,9 @@ def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, 
 
 
 def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSeries],
-                     summaries: dict[str, dict], *, fmt: str = "png") -> str:
-    """The comparison table (comparison.md) and figures of several controllers on one scenario."""
+                     summaries: dict[str, dict], *, fmt: str = "png", system: SystemDescription | None = None) -> str:
+    """The comparison table (comparison.md) and figures of several controllers on one
+    scenario; ``system`` (default: the scenario's) gives the actuator limits."""
     folder.mkdir(parents=True, exist_ok=True)
     table = format_table({name.upper(): s for name, s in summaries.items() if "metrics" in s})
     failures = [f"- {name.upper()}: {s['failure']['component']} failed at t = {s['failure']['time_s']:.2f} s: "
@@ -160,7 +161,8 @@ def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSerie
     (folder / "comparison.md").write_text(text)
     plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1 and has_tracking_signals(s)}
     if plotted:
-        write_plots(folder, plotted, title=scenario.name, fmt=fmt, limits=actuator_limits(scenario.system()),
+        write_plots(folder, plotted, title=scenario.name, fmt=fmt,
+                    limits=actuator_limits(scenario.system() if system is None else system),
                     diverged={name.upper(): summaries.get(name, {}).get("diverged") for name in runs})
     return text
 
