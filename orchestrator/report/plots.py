@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from models.roll import RollEigenvalues
 
 from ..engine.timeseries import TimeSeries
 from .metrics import DOFS, cruise_window, limit_of, series_diverged, tracking_errors
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
 
 #: File formats of every figure (the file suffix chooses).
 FORMATS = ("png", "svg", "pdf")
@@ -57,7 +60,7 @@ class PlotError(ValueError):
     """A figure cannot be written (unknown format)."""
 
 
-def _figure(figsize: tuple[float, float]):
+def _figure(figsize: tuple[float, float]) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     fig = Figure(figsize=figsize, layout="constrained")
@@ -73,7 +76,7 @@ def plot_format(path: Path) -> str:
     return fmt
 
 
-def save_figure(fig, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
     """Write a figure in the format of the file suffix (no creation date in SVG/PDF)."""
     path = Path(path)
     fmt = plot_format(path)
@@ -128,9 +131,9 @@ def _run_label(label: str, diverged: bool) -> str:
     return f"{label} (diverged)" if diverged else label
 
 
-def plot_errors(runs: Mapping[str, TimeSeries], path: Path, title: str = "", *,
-                window: tuple[float, float] | None = None,
-                diverged: Mapping[str, bool | None] | None = None) -> Path:
+def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
+                  window: tuple[float, float] | None = None,
+                  diverged: Mapping[str, bool | None] | None = None) -> Figure:
     """Tracking error of each DOF over time, one line per run (the paper's Fig. 5/7/9/10/11/13).
 
     ``window`` is the evaluation window (s) that the summary's maxima use, shaded; None
@@ -165,8 +168,8 @@ def plot_errors(runs: Mapping[str, TimeSeries], path: Path, title: str = "", *,
             if clipped:  # drawn until it first leaves the scale, and marked there
                 t, e = _until_exit(t, e, view)
             line, = ax.plot(t, e, color=colors[label], lw=0.9 if clipped else 1.2, ls="--" if clipped else "-",
-                            label=f"{label} (diverged; drawn until it leaves the scale)" if clipped else label,
-                            zorder=3)
+                            label=f"{label} (diverged; drawn until it leaves the scale)" if clipped
+                            else _run_label(label, flags[label]), zorder=3)
             handles.setdefault(label, line)
             if clipped:
                 _mark_exit(ax, *drawn[label], view, colors[label])
@@ -190,7 +193,7 @@ def plot_errors(runs: Mapping[str, TimeSeries], path: Path, title: str = "", *,
     fig.legend([handles[k] for k in order], [handles[k].get_label() for k in order],
                loc="outside lower center", ncols=min(len(order), 3), fontsize=8)
     fig.suptitle(title or "Tracking errors")
-    return save_figure(fig, path)
+    return fig
 
 
 def _until_exit(t: np.ndarray, values: np.ndarray, view: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -218,15 +221,15 @@ def _inside(xyz: tuple[np.ndarray, ...], box: np.ndarray) -> tuple[np.ndarray, .
     return tuple(np.where(keep, v, np.nan) for v in xyz)
 
 
-#: Width of a path figure and heights of its parts (inches): the 3-D view, the range of a
-#: projection's height (it follows the data's aspect), title and legend.
-_PATH_WIDTH, _VIEW_3D_HEIGHT, _MIN_VIEW_HEIGHT, _MAX_VIEW_HEIGHT, _PATH_FRAME_HEIGHT = 11.0, 4.6, 1.4, 5.0, 1.2
+#: Width of a path figure and heights of its parts (inches): the 3-D view's least, the range
+#: of a view's height (it follows the data's aspect), title and legend.
+_PATH_WIDTH, _VIEW_3D_BASE, _MIN_VIEW_HEIGHT, _MAX_VIEW_HEIGHT, _PATH_FRAME_HEIGHT = 11.0, 3.0, 1.4, 5.5, 1.2
 #: Direction of the 3-D view (deg): from above and behind the start, port side.
-_VIEW_ELEVATION_DEG, _VIEW_AZIMUTH_DEG = 24.0, -66.0
+_VIEW_ELEVATION_DEG, _VIEW_AZIMUTH_DEG = 22.0, -70.0
 
 
-def plot_path_3d(runs: Mapping[str, TimeSeries], path: Path, title: str = "", *,
-                 diverged: Mapping[str, bool | None] | None = None) -> Path:
+def path_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
+                diverged: Mapping[str, bool | None] | None = None) -> Figure:
     """Desired path and each run's path (the paper's Fig. 4/6): 3-D view, x-y plan and x-z
     elevation, equal scale on every axis, start (circle) and end (square) of each run.
 
@@ -242,8 +245,9 @@ def plot_path_3d(runs: Mapping[str, TimeSeries], path: Path, title: str = "", *,
     colors = run_colors(list(runs))
     extent = box[:, 1] - box[:, 0]
     # one column: 3-D view, plan, elevation; each projection as tall as its data at the figure's width
-    heights = [_VIEW_3D_HEIGHT] + [float(np.clip(_PATH_WIDTH * extent[j] / extent[0], _MIN_VIEW_HEIGHT,
-                                                 _MAX_VIEW_HEIGHT)) for j in (1, 2)]
+    heights = [float(np.clip(_VIEW_3D_BASE + 0.5 * _PATH_WIDTH * (extent[1] + extent[2]) / extent[0],
+                             _MIN_VIEW_HEIGHT, _MAX_VIEW_HEIGHT))]
+    heights += [float(np.clip(_PATH_WIDTH * extent[j] / extent[0], _MIN_VIEW_HEIGHT, _MAX_VIEW_HEIGHT)) for j in (1, 2)]
     fig = _figure((_PATH_WIDTH, sum(heights) + _PATH_FRAME_HEIGHT))
     grid = fig.add_gridspec(3, 1, height_ratios=heights)
     ax3 = fig.add_subplot(grid[0], projection="3d")
@@ -267,16 +271,18 @@ def plot_path_3d(runs: Mapping[str, TimeSeries], path: Path, title: str = "", *,
     ax3.set_xlim(*box[0])
     ax3.set_ylim(*box[1])
     ax3.set_zlim(*box[2])
-    ax3.set_box_aspect(tuple(extent), zoom=1.3)
+    ax3.set_box_aspect(tuple(extent), zoom=0.95)  # larger clips the ends of a long box
     from matplotlib.ticker import MaxNLocator
-    for axis, extent_k in zip((ax3.yaxis, ax3.zaxis), extent[1:]):
-        axis.set_major_locator(MaxNLocator(max(2, min(6, int(8 * extent_k / extent[0]) + 2))))
+    for axis, extent_k in zip((ax3.yaxis, ax3.zaxis), extent[1:]):  # short axes: few ticks
+        axis.set_major_locator(MaxNLocator(nbins=max(1, min(6, round(6 * extent_k / extent[0]))), min_n_ticks=2))
     ax3.invert_yaxis()
     ax3.invert_zaxis()
     ax3.view_init(elev=_VIEW_ELEVATION_DEG, azim=_VIEW_AZIMUTH_DEG)
     ax3.set_xlabel("x north (m)")
-    ax3.set_ylabel("y (m)", labelpad=2)
-    ax3.set_zlabel("z (m)", labelpad=2)
+    ax3.set_ylabel("y", labelpad=2)
+    ax3.set_zlabel("z", labelpad=2)
+    ax3.computed_zorder = False  # markers over the runs over the desired path, whatever the depth
+    ax3.tick_params(labelsize=7)
     for ax, i, j, ylabel in views:
         ax.set_xlim(*box[i])
         ax.set_ylim(*box[j][::-1])  # east and depth point down: plan seen from above, elevation from port
@@ -293,15 +299,15 @@ def plot_path_3d(runs: Mapping[str, TimeSeries], path: Path, title: str = "", *,
     if any(flags.values()):
         legend.set_title("diverged: dashed, clipped to the frame of the others", prop={"size": 8})
     fig.suptitle(title or "Trajectory tracking")
-    return save_figure(fig, path)
+    return fig
 
 
 #: The actuators as (name, unit shown, factor from SI).
 _ACTUATORS = (("thrust", "N", 1.0), ("stern", "deg", 180.0 / math.pi), ("rudder", "deg", 180.0 / math.pi))
 
 
-def plot_commands(runs: Mapping[str, TimeSeries], path: Path, title: str = "", *,
-                  limits: Mapping[str, float] | None = None) -> Path:
+def actuators_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
+                     limits: Mapping[str, float] | None = None) -> Figure:
     """Per actuator, the controller's command (``cmd.*``, thin dotted) and the actual
     actuator state (``act.*``, after lag and rate limit; solid) of each run, and the
     saturation limits ``limits`` (SI: N, rad; keys thrust, stern, rudder) as dashed lines."""
@@ -337,10 +343,10 @@ def plot_commands(runs: Mapping[str, TimeSeries], path: Path, title: str = "", *
     axes[-1].set_xlabel("time (s)")
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4), fontsize=8)
     fig.suptitle(title or "Actuators: command and actual")
-    return save_figure(fig, path)
+    return fig
 
 
-def plot_roll_locus(locus: Sequence[RollEigenvalues], path: Path, title: str = "") -> Path:
+def roll_locus_figure(locus: Sequence[RollEigenvalues], title: str = "") -> Figure:
     """Eigenvalues of the roll zero dynamics over forward speed (the paper's Fig. 3): in
     the complex plane (each branch a line through the speeds, coloured by speed) and
     their real parts and the imaginary part against the speed. Eigenvalues that do not
@@ -375,11 +381,11 @@ def plot_roll_locus(locus: Sequence[RollEigenvalues], path: Path, title: str = "
     parts.grid(True, lw=0.3)
     parts.legend(fontsize=8)
     fig.suptitle(title or "Roll zero dynamics: eigenvalues of A(U)")
-    return save_figure(fig, path)
+    return fig
 
 
-def plot_sweep(rows: Sequence[Mapping[str, object]], factors: Sequence[str], path: Path, *,
-               response: str = "total_sae", label: str = "total SAE (m, rad)", title: str = "") -> Path:
+def sweep_figure(rows: Sequence[Mapping[str, object]], factors: Sequence[str], *,
+                 response: str = "total_sae", label: str = "total SAE (m, rad)", title: str = "") -> Figure:
     """Statistics per combination of a sweep (rows of :func:`~orchestrator.studies.sweep.statistics`):
     the mean with +/- one standard deviation as a bar and the range (min to max) as a thin line."""
     fig = _figure((max(6.0, 0.9 * len(rows) + 2.5), 4.8))
@@ -402,8 +408,36 @@ def plot_sweep(rows: Sequence[Mapping[str, object]], factors: Sequence[str], pat
     counts = [int(r["runs"]) for r in rows]
     ax.set_title(title or f"Sweep: {label} per combination ({min(counts)}-{max(counts)} runs each)"
                  if len(set(counts)) > 1 else title or f"Sweep: {label} per combination ({counts[0]} runs each)")
-    return save_figure(fig, path)
+    return fig
+
+
+# --------------------------------------------------------------------------- files
+
+def plot_errors(runs: Mapping[str, TimeSeries], path: Path, title: str = "", **options) -> Path:
+    """:func:`errors_figure` written to ``path`` (its suffix chooses the format)."""
+    return save_figure(errors_figure(runs, title, **options), path)
+
+
+def plot_path_3d(runs: Mapping[str, TimeSeries], path: Path, title: str = "", **options) -> Path:
+    """:func:`path_figure` written to ``path``."""
+    return save_figure(path_figure(runs, title, **options), path)
+
+
+def plot_commands(runs: Mapping[str, TimeSeries], path: Path, title: str = "", **options) -> Path:
+    """:func:`actuators_figure` written to ``path``."""
+    return save_figure(actuators_figure(runs, title, **options), path)
+
+
+def plot_roll_locus(locus: Sequence[RollEigenvalues], path: Path, title: str = "") -> Path:
+    """:func:`roll_locus_figure` written to ``path``."""
+    return save_figure(roll_locus_figure(locus, title), path)
+
+
+def plot_sweep(rows: Sequence[Mapping[str, object]], factors: Sequence[str], path: Path, **options) -> Path:
+    """:func:`sweep_figure` written to ``path``."""
+    return save_figure(sweep_figure(rows, factors, **options), path)
 
 
 __all__ = ["FORMATS", "DPI", "PlotError", "plot_format", "save_figure", "run_colors", "break_wraps",
+           "errors_figure", "path_figure", "actuators_figure", "roll_locus_figure", "sweep_figure",
            "plot_errors", "plot_path_3d", "plot_commands", "plot_roll_locus", "plot_sweep"]
