@@ -82,7 +82,9 @@ def save_figure(fig: Figure, path: Path) -> Path:
     fmt = plot_format(path)
     metadata = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}.get(fmt)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format=fmt, dpi=DPI, metadata=metadata)
+    from matplotlib import rc_context
+    with rc_context({"svg.hashsalt": "auv-cosim"}):  # SVG element ids from the content, not at random
+        fig.savefig(path, format=fmt, dpi=DPI, metadata=metadata)
     return path
 
 

@@ -51,6 +51,7 @@ __all__ = [
     "design",
     "gf_orthogonal_array",
     "is_orthogonal",
+    "main_effects_figure",
     "main_effects_plot",
     "orthogonal_array",
     "predicted_response_smaller",
@@ -492,25 +493,19 @@ def analyze_csv(path: str | Path, goal: str = "smaller", target: float | None = 
 # --------------------------------------------------------------------------- plot
 
 
-def main_effects_plot(analysis: TaguchiAnalysis, path: str | Path, *,
-                      level_values: Mapping[str, Sequence[float]] | None = None,
-                      level_label: Mapping[str, str] | None = None, title: str | None = None) -> Path:
-    """Main-effects plot: one subplot per factor, mean S/N (dB) per level; saved as PNG, SVG or PDF.
+def main_effects_figure(analysis: TaguchiAnalysis, *, level_values: Mapping[str, Sequence[float]] | None = None,
+                        level_label: Mapping[str, str] | None = None, title: str | None = None) -> Any:
+    """The main-effects figure: one subplot per factor, mean S/N (dB) per level.
 
     With ``level_values`` (factor -> the value of each level, e.g. the gains) the x axis
     shows those values, and ``level_label`` (factor -> what they are, e.g. ``K_P.x``) names
     it; otherwise it shows the level numbers. ``title`` (e.g. the scenario and controller)
-    heads the figure. Uses the Agg canvas directly (no pyplot, no screen, no global backend
-    change). The grand mean is drawn dashed and the best level is marked. Returns the path.
+    heads the figure. Drawn on an Agg canvas (no pyplot, no screen, no global backend
+    change). The grand mean is drawn dashed and the best level is marked.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    out = Path(path)
-    if out.suffix.lower() not in _PLOT_SUFFIXES:
-        raise TaguchiError(f"{out}: plot file suffix must be one of {_PLOT_SUFFIXES}, got {out.suffix!r}")
-    if not out.parent.is_dir():
-        raise TaguchiError(f"{out}: directory {out.parent} does not exist")
     names = analysis.factor_names
     fig = Figure(figsize=(max(3.0, 2.4 * len(names)), 3.4), layout="constrained")
     FigureCanvasAgg(fig)
@@ -532,7 +527,19 @@ def main_effects_plot(analysis: TaguchiAnalysis, path: str | Path, *,
     axes[0].set_ylabel("mean S/N (dB)")
     goal = "nominal is best" if analysis.goal == "nominal" else f"{analysis.goal} is better"
     fig.suptitle(f"{title} ({goal})" if title else f"Main effects ({goal})")
+    return fig
+
+
+def main_effects_plot(analysis: TaguchiAnalysis, path: str | Path, **options: Any) -> Path:
+    """:func:`main_effects_figure` (``options`` go to it) saved as PNG, SVG or PDF; returns the path."""
     from ..report.plots import save_figure
+
+    out = Path(path)
+    if out.suffix.lower() not in _PLOT_SUFFIXES:
+        raise TaguchiError(f"{out}: plot file suffix must be one of {_PLOT_SUFFIXES}, got {out.suffix!r}")
+    if not out.parent.is_dir():
+        raise TaguchiError(f"{out}: directory {out.parent} does not exist")
+    fig = main_effects_figure(analysis, **options)
     try:
         save_figure(fig, out)
     except OSError as exc:
