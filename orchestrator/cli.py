@@ -397,10 +397,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report, indent=1))
     elif not args.quiet:
-        head = [*factors, "runs", "failed", "diverged", "within"]
-        print(" ".join(f"{h:>12s}" for h in head) + "   total SAE: mean       std       min       max")
+        head = [*factors, "runs", "failed", "diverged", "within_limits"]
+        print(" ".join(f"{h:>13s}" for h in head) + "   total SAE: mean       std       min       max")
         for r in stats:
-            cells = [f"{str(r[h]):>12s}" for h in factors] + [f"{r[h]:12d}" for h in head[len(factors):]]
+            cells = [f"{str(r[h]):>13s}" for h in factors] + [f"{r[h]:13d}" for h in head[len(factors):]]
             numbers = [r[f"total_sae_{k}"] for k in ("mean", "std", "min", "max")]
             print(" ".join(cells) + "   " + " ".join("         -" if v is None else f"{v:10.4g}" for v in numbers))
         print(f"results in {folder}")

@@ -401,6 +401,7 @@ def sweep_figure(rows: Sequence[Mapping[str, object]], factors: Sequence[str], *
     ax.errorbar(x, mean, yerr=std, fmt="o", color="tab:blue", ecolor="tab:blue", elinewidth=4, alpha=0.8,
                 capsize=0, label="mean +/- std")
     ax.set_xticks(x, ["\n".join(f"{f}={r[f]}" for f in factors) or "base" for r in rows], fontsize=8)
+    ax.set_xlim(-0.5, len(rows) - 0.5)
     finite = np.concatenate([lo[np.isfinite(lo)], hi[np.isfinite(hi)]])
     if finite.size and finite.min() > 0 and finite.max() / finite.min() > 100:
         ax.set_yscale("log")
