@@ -136,6 +136,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 EXIT_RUN_FAILED = 1
 EXIT_INTERRUPTED = 130
+#: Stop time of an .ssp run whose DefaultExperiment gives none (s): the paper's paths last 200 s.
+SSP_STOP_TIME = 200.0
 
 
 def _controllers(text: str) -> list[str]:
@@ -154,13 +156,20 @@ def _default_folder(name: str, coupling: str) -> Path:
     return Path("results") / (name if coupling == "gauss-seidel" else f"{name}-{coupling}")
 
 
+def _whole_steps(duration: float, step_size: float) -> int:
+    """The number of communication steps in ``duration`` (s); refused unless whole."""
+    steps = round(duration / step_size)
+    if steps < 1 or abs(steps * step_size - duration) > 1e-9:
+        raise CliError(f"--stop-time {duration:g}: must be a whole number of {step_size:g} s steps")
+    return steps
+
+
 def _with_stop_time(scenario, stop_time: float | None):
     """The scenario ending at ``stop_time`` (s) instead of its own duration."""
     if stop_time is None:
         return scenario
     import dataclasses
-    if abs(round(stop_time / 0.01) * 0.01 - stop_time) > 1e-9:
-        raise CliError(f"--stop-time {stop_time:g}: must be a whole number of 0.01 s steps")
+    _whole_steps(stop_time, scenario.system().step_size)
     return dataclasses.replace(scenario, duration=stop_time)
 
 
@@ -218,22 +227,20 @@ def _ssp_info(extracted: Path, path: Path, system):
 
 def _run_ssp(args: argparse.Namespace) -> int:
     import tempfile
+    from .engine.master import run_system
+    from .inputs.overrides import apply_start_values
     from .interop.export import read_ssp
     from .report.metrics import format_table
+    from .report.results import Progress, check_output, write_run
     if args.controller:
         raise CliError("--controller does not apply to an .ssp file: its components are fixed")
     path = Path(args.scenario)
     with tempfile.TemporaryDirectory(prefix="auv_ssp_") as tmp:
         system, fmu_dir, stop = read_ssp(path, Path(tmp))
         info = _ssp_info(Path(tmp), path, system)
-        duration = args.stop_time if args.stop_time is not None else (stop if stop else 200.0)
-        steps = round(duration / system.step_size)
-        if steps < 1 or abs(steps * system.step_size - duration) > 1e-9:
-            raise CliError(f"--stop-time {duration:g}: must be a whole number of {system.step_size:g} s steps")
+        duration = args.stop_time if args.stop_time is not None else (stop if stop else SSP_STOP_TIME)
+        steps = _whole_steps(duration, system.step_size)
         folder = Path(args.out) if args.out else _default_folder(path.stem, args.coupling)
-        from .inputs.overrides import apply_start_values
-        from .engine.master import run_system
-        from .report.results import Progress, check_output, write_run
         check_output(folder, info, args.coupling, args.force)
         system, start_values = apply_start_values(system, fmu_dir, args.start_value or [])
         bar = Progress(path.stem, enabled=not args.quiet)

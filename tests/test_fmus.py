@@ -274,15 +274,15 @@ def test_state_restore_and_repeat_is_bit_identical(drive, fmu, params, inputs, s
     ("MBC", {"K_D.theta": 0.05}, "lambda_min(K_D) = 0.05 must exceed epsilon"),
     ("MBC", {"K_P.x": float("nan")}, "parameter K_P.x = nan: must be finite"),
     ("MBC", {"form": "exact"}, "MBC form = 'exact'"),
-    ("Vehicle", {"actuators.thrust_max": -5.0}, "actuators.thrust_max = -5.0"),
+    ("Vehicle", {"actuators.thrust_max": -5.0}, "actuators.thrust_max = -5:"),
     ("Vehicle", {"vehicle": "submarine"}, "unknown vehicle 'submarine'"),
     ("Vehicle", {"buoyancy_excess_mass": float("inf")}, "buoyancy_excess_mass = inf"),
-    ("OceanCurrent", {"V_c": -1.0}, "current.V_c = -1.0"),
+    ("OceanCurrent", {"V_c": -1.0}, "current.V_c = -1:"),
     ("OceanCurrent", {"seed": -4}, "current.seed = -4"),
     ("Reference", {"trajectory": "circle"}, "unknown trajectory 'circle'"),
-    ("PID", {"K_P.psi": 0.0}, "PID K_P[psi] = 0.0"),
-    ("SMC", {"phi": 0.0}, "SMC phi = 0.0"),
-    ("SMC", {"mapping.speed_floor": -1.0}, "mapping.speed_floor = -1.0"),
+    ("PID", {"K_P.psi": 0.0}, "PID K_P[psi] = 0:"),
+    ("SMC", {"phi": 0.0}, "SMC phi = 0:"),
+    ("SMC", {"mapping.speed_floor": -1.0}, "mapping.speed_floor = -1:"),
 ])
 def test_bad_parameter_is_refused_with_a_message_naming_it(drive, fmu, params, message):
     d = drive(fmu, parameters=params)

@@ -155,7 +155,8 @@ class Counter:
         self.done_steps += self.steps[k]
         elapsed = time.perf_counter() - self.start
         left = elapsed * (self.total_steps - self.done_steps) / self.done_steps if self.done_steps else 0.0
-        status = f"FAILED: {outcome.error}" if outcome.error else f"{outcome.wall_s:.1f} s"
+        status = ("interrupted" if INTERRUPTED in outcome.error else f"FAILED: {outcome.error}") if outcome.error \
+            else f"{outcome.wall_s:.1f} s"
         width = len(str(len(self.steps)))
         self.say(f"[{self.done:{width}d}/{len(self.steps)}] {label}: {status}; elapsed {_clock(elapsed)}, "
                  f"left about {_clock(left)}")
@@ -277,7 +278,9 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
     workers = default_workers() if workers is None else workers
     start = time.perf_counter()
     jobs, bases = plan(names, out, fmu_dir, decimate=decimate, fmt=fmt, load=load)  # bad input: before any file
-    runs = [j for j in jobs if j.run is not None]
+    # longest first, so that no worker is left with a long run at the end (the order of the
+    # results does not depend on it)
+    runs = sorted((j for j in jobs if j.run is not None), key=lambda j: -j.run.scenario.steps())
     out.mkdir(parents=True, exist_ok=True)
     build_all(fmu_dir, log=say)
     roll_figures = _roll(out, fmt)

@@ -271,7 +271,8 @@ def statistics(rows: Sequence[Mapping[str, Any]], factors: Sequence[str]) -> lis
 def print_progress(label: str) -> Callable[[int, int], None]:
     """A progress callback printing 'label: k/n runs' on stderr."""
     def report(done: int, total: int) -> None:
-        end = "\n" if done == total else ""
-        sys.stderr.write(f"\r{label}: {done}/{total} runs done{end}")
+        tty = sys.stderr.isatty()  # a terminal gets one line that counts up, a file a line per run
+        end = "\n" if done == total or not tty else ""
+        sys.stderr.write(f"{chr(13) if tty else ''}{label}: {done}/{total} runs done{end}")
         sys.stderr.flush()
     return report
