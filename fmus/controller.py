@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 
 from fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS, AuvSlave,
-                          Var, unset_parameter_set_values, vector)
+                          Var, actuated_reference, unset_parameter_set_values, vector)
 from models.control import CommandMapping
 from models.dynamics import VehicleModel
 from models.parameters import load_vehicle
@@ -34,18 +34,23 @@ COMMON_PARAMETERS = (
     Var("limits.thrust_max", "parameter", "command saturation of thrust", _START["limits.thrust_max"], "N"),
     Var("limits.surface_max", "parameter", "command saturation of the surface angles",
         _START["limits.surface_max"], "rad"),
+    Var("limits.surface_rate_max", "parameter", "the controller's model of the surfaces' rate limit (used by "
+        "the MBC's bandwidth scaling)", _START["limits.surface_rate_max"], "rad/s"),
     Var("mapping.speed_floor", "parameter", "surface effectiveness u|u| floored at this speed",
         _MAP.speed_floor, "m/s"),
     Var("mapping.recompute_thrust", "parameter", "re-solve thrust for the drag of saturated surfaces",
         _MAP.recompute_thrust, type="Boolean"),
+    Var("current_aware", "parameter", "use the current input: model terms at the water-relative velocity and "
+        "fin effectiveness from the water-relative surge speed (off: the paper's controller)", False,
+        type="Boolean"),
 )
 
 INPUTS = (
     vector("eta", ETA, "input", ETA_UNITS, "measured earth-fixed position and attitude")
     + vector("nu", NU, "input", NU_UNITS, "measured body velocity")
-    + vector("ref", ACTUATED, "input", ("m", "rad", "rad"), "reference of the actuated states")
-    + vector("ref_dot", ACTUATED, "input", ("m/s", "rad/s", "rad/s"), "first time derivative of ref")
-    + vector("ref_ddot", ACTUATED, "input", ("m/s2", "rad/s2", "rad/s2"), "second time derivative of ref")
+    + actuated_reference("ref", "input", "reference of the actuated states")
+    + vector("current", ("u", "v", "w"), "input", "m/s", "measured ocean current velocity, earth frame "
+             "(used only with current_aware)")
 )
 
 OUTPUTS = (
@@ -75,13 +80,16 @@ class ControllerSlave(AuvSlave):
         params = params.replace(
             added_mass_coriolis=bool(p["model.added_mass_coriolis"]),
             actuators=dataclasses.replace(params.actuators, thrust_max=float(p["limits.thrust_max"]),
-                                          surface_max=float(p["limits.surface_max"])))
+                                          surface_max=float(p["limits.surface_max"]),
+                                          surface_rate_max=float(p["limits.surface_rate_max"])))
         mapping = CommandMapping(speed_floor=float(p["mapping.speed_floor"]),
                                  recompute_thrust=bool(p["mapping.recompute_thrust"]))
         self.law = self.build_law(VehicleModel.from_parameters(params), mapping, p)
+        self.current_aware = bool(p["current_aware"])
 
     def _evaluate(self, inputs, state):
-        out = self.law.command(inputs[0:6], inputs[6:12], inputs[12:15], inputs[15:18], inputs[18:21], state)
+        v_c = inputs[21:24] if self.current_aware else None
+        out = self.law.command(inputs[0:6], inputs[6:12], inputs[12:15], inputs[15:18], inputs[18:21], state, v_c)
         return out, np.concatenate((out.f, out.saturated.astype(float)))
 
     def initial_outputs(self, inputs):

@@ -190,7 +190,7 @@ def test_reproduce_refuses_an_unknown_scenario_before_writing(tmp_path, capsys):
 def test_sweep_statistics_per_combination():
     from orchestrator.studies.sweep import statistics
     rows = [{"V_c": v, "seed": s, "total_sae": sae, "within_limits": ok, "diverged": bad, "error": err,
-             **{f"cruise_max_{d}": 0.1 * s for d in ("x", "y", "z", "phi", "theta", "psi")}}
+             **{f"window_max_{d}": 0.1 * s for d in ("x", "y", "z", "phi", "theta", "psi")}}
             for v, s, sae, ok, bad, err in ((0.2, 0, 10.0, True, False, ""), (0.2, 1, 14.0, True, False, ""),
                                             (0.5, 0, 30.0, False, True, ""), (0.5, 1, None, None, None, "boom"))]
     stats = statistics(rows, ["V_c"])
@@ -199,7 +199,8 @@ def test_sweep_statistics_per_combination():
     assert (first["runs"], first["failed"], first["within_limits"]) == (2, 0, 2)
     assert first["total_sae_mean"] == 12.0 and first["total_sae_std"] == pytest.approx(math.sqrt(8.0))
     assert (first["total_sae_min"], first["total_sae_max"]) == (10.0, 14.0)
-    assert (second["failed"], second["diverged"], second["total_sae_mean"], second["total_sae_std"]) == (1, 1, 30.0, None)
+    assert (second["failed"], second["diverged"]) == (1, 1)
+    assert (second["total_sae_mean"], second["total_sae_std"]) == (30.0, None)
 
 
 def test_sweep_writes_a_column_per_factor_statistics_and_a_plot(fmu_dir, tmp_path):
@@ -237,8 +238,8 @@ def _tune_result(outcomes, responses, confirmation_sae, predicted_sae):
 def test_tune_warns_at_range_edges_diverged_runs_and_a_far_prediction():
     from orchestrator.studies.sweep import RunOutcome
     from orchestrator.studies import taguchi
-    ok = {"metrics": {d: {"max_abs": 0.1} for d in ("x", "y", "z", "phi", "theta", "psi")}}
-    gone = {"metrics": {**ok["metrics"], "psi": {"max_abs": 3.0}}}       # turned round: diverged
+    ok = {"diverged": False}
+    gone = {"diverged": True}                                          # e.g. turned round
     design = taguchi.design("L9", 3)
     # kp best at its middle level, kd and ki at the edges of their ranges
     responses = [10.0 + 5 * abs(int(r[0]) - 2) + int(r[1]) + (3 - int(r[2])) for r in design]
@@ -285,7 +286,8 @@ def test_a_bad_gain_is_one_clean_line(fmu_dir, tmp_path):
     proc = _cli("run", str(path), "--fmus", str(fmu_dir), "--out", str(tmp_path / "o"), "--quiet")
     assert proc.returncode != 0 and proc.stderr.count("\n") == 1, proc.stderr
     assert "MBC K_P[x] = -1: must be finite and positive" in proc.stderr
-    assert "controller: controller" not in proc.stderr and "controller failed at t = 0.00 s: controller:" not in proc.stderr
+    assert "controller: controller" not in proc.stderr
+    assert "controller failed at t = 0.00 s: controller:" not in proc.stderr
 
 
 def test_a_closed_pipe_ends_quietly():

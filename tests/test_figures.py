@@ -8,7 +8,7 @@ from matplotlib.patches import Rectangle
 from models.parameters import load_vehicle
 from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 from orchestrator.engine.timeseries import Signal, TimeSeries
-from orchestrator.report.metrics import cruise_window, tracking_errors
+from orchestrator.report.metrics import diverged, tracking_errors, window_bounds
 from orchestrator.report.plots import (FORMATS, PlotError, actuators_figure, break_wraps, errors_figure,
                                        path_figure, plot_errors, roll_locus_figure, save_figure)
 
@@ -85,7 +85,7 @@ def test_angle_errors_are_wrapped_and_no_segment_crosses_a_wrap(ramp):
 def test_the_evaluation_window_is_shaded_and_the_limit_bands_are_in_the_legend(ramp):
     t, speed = ramp
     series = synthetic(t, {"x": 0.1 * np.sin(t)}, speed)
-    window = cruise_window(series)
+    window = window_bounds(series)
     assert window == pytest.approx((6.7, 93.3))            # reference speed >= 1 m/s
     for given in (None, (20.0, 60.0)):
         fig = errors_figure({"MBC": series}, window=given)
@@ -107,20 +107,21 @@ def test_the_evaluation_window_is_shaded_and_the_limit_bands_are_in_the_legend(r
 
 
 def test_a_diverged_run_does_not_flatten_the_others(fig4_runs):
-    # fig4 with the paper's gains: PID and SMC diverge in this plant (README), the MBC tracks
+    # fig4 with the paper's gains: the PID diverges in this plant (README), the MBC tracks
     runs = {name.upper(): result.series for name, result in fig4_runs.items()}
+    gone = {label: diverged(tracking_errors(s)) for label, s in runs.items()}
+    assert gone["PID"] and not gone["MBC"]
     fig = errors_figure(runs)
-    panels = _axes_by_dof(fig)
-    mbc_errors = tracking_errors(runs["MBC"])
     labels = [text.get_text() for text in fig.legends[0].get_texts()]
     assert "MBC" in labels and any(label.startswith("PID (diverged") for label in labels)
-    for dof, ax in panels.items():
-        e = mbc_errors[dof] * (180 / math.pi if dof in ANGLES else 1.0)
+    kept = [label for label in runs if not gone[label]]
+    for dof, ax in _axes_by_dof(fig).items():
+        scale = 180 / math.pi if dof in ANGLES else 1.0
+        shown = np.concatenate([scale * tracking_errors(runs[label])[dof] for label in kept])
         lo, hi = ax.get_ylim()
-        assert lo <= e.min() and e.max() <= hi
-        assert hi - lo <= 1.3 * max(e.max() - e.min(), 0.08 if dof in "xyz" else 0.2), dof
-        lines = {line.get_label(): line for line in ax.get_lines()}
-        pid = next(line for label, line in lines.items() if label.startswith("PID"))
+        assert lo <= shown.min() and shown.max() <= hi
+        assert hi - lo <= 1.3 * max(shown.max() - shown.min(), 0.08 if dof in "xyz" else 0.2), dof
+        pid = next(line for line in ax.get_lines() if line.get_label().startswith("PID"))
         y = pid.get_ydata()
         # drawn until it leaves the scale: every point inside but the last
         assert np.all((y[:-1] >= lo) & (y[:-1] <= hi)) and not lo <= y[-1] <= hi, dof

@@ -29,7 +29,7 @@ import numpy as np
 from models.roll import RollEigenvalues
 
 from ..engine.timeseries import TimeSeries
-from .metrics import DOFS, cruise_window, limit_of, series_diverged, tracking_errors
+from .metrics import DOFS, diverged as errors_diverged, limit_of, tracking_errors, window_bounds
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -103,7 +103,7 @@ def break_wraps(t: np.ndarray, angle_deg: np.ndarray) -> tuple[np.ndarray, np.nd
 
 def _diverged_flags(runs: Mapping[str, TimeSeries], diverged: Mapping[str, bool | None] | None) -> dict[str, bool]:
     given = diverged or {}
-    return {label: bool(given[label]) if given.get(label) is not None else series_diverged(series)
+    return {label: bool(given[label]) if given.get(label) is not None else errors_diverged(tracking_errors(series))
             for label, series in runs.items()}
 
 
@@ -139,14 +139,14 @@ def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
     """Tracking error of each DOF over time, one line per run (the paper's Fig. 5/7/9/10/11/13).
 
     ``window`` is the evaluation window (s) that the summary's maxima use, shaded; None
-    takes the cruise part of the first run (:func:`~orchestrator.report.metrics.cruise_window`).
+    takes the cruise part of the first run (:func:`~orchestrator.report.metrics.window_bounds`).
     ``diverged`` flags runs (None for a run: judged from its errors); the scale follows
     the runs that did not diverge, or all runs if every one did. The region beyond the
     Table 2 limits is shaded; a panel whose scale does not reach them says so.
     """
     first = next(iter(runs.values()))
     if window is None:
-        window = cruise_window(first)
+        window = window_bounds(first)
     flags = _diverged_flags(runs, diverged)
     scaled = [label for label in runs if not flags[label]] or list(runs)
     colors = run_colors(list(runs))
@@ -368,7 +368,8 @@ def roll_locus_figure(locus: Sequence[RollEigenvalues], title: str = "") -> Figu
     plane.grid(True, lw=0.3)
     if np.allclose(values, values[0], rtol=0, atol=1e-9 * max(1.0, float(np.max(np.abs(values))))):
         for v in values[0]:
-            plane.annotate(f"{v.real + 0.0:.3g} {'-' if v.imag < 0 else '+'} {abs(v.imag):.3g}j", (v.real, v.imag), xytext=(8, 0),
+            text = f"{v.real + 0.0:.3g} {'-' if v.imag < 0 else '+'} {abs(v.imag):.3g}j"
+            plane.annotate(text, (v.real, v.imag), xytext=(8, 0),
                            textcoords="offset points", va="center", fontsize=8)
         plane.text(0.5, 0.62, f"the same eigenvalues at all {len(U)} speeds,\nU = {U[0]:g} to {U[-1]:g} m/s",
                    transform=plane.transAxes, ha="center", fontsize=9,

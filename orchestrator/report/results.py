@@ -32,6 +32,7 @@ class RunInfo:
     name: str
     controller: str
     description: str = ""
+    evaluate_from: float | None = None   #: s; start of the evaluation window (None: the cruise part)
 
 
 def has_tracking_signals(series: TimeSeries) -> bool:
@@ -50,6 +51,12 @@ def actuator_limits(system: SystemDescription) -> dict[str, float] | None:
     p = {**SET_STARTS["plant"], **given}
     surface = float(p["actuators.surface_max"])
     return {"thrust": float(p["actuators.thrust_max"]), "stern": surface, "rudder": surface}
+
+
+def window_of(summary: Mapping[str, object]) -> tuple[float, float] | None:
+    """The evaluation window (s) of a run summary, None if it has none."""
+    window = summary.get("window")
+    return (float(window["from_s"]), float(window["to_s"])) if isinstance(window, Mapping) else None
 
 
 def write_plots(folder: Path, runs: Mapping[str, TimeSeries], *, title: str, fmt: str = "png",
@@ -75,7 +82,7 @@ def summary_of(scenario: Scenario | RunInfo, result: MasterResult) -> dict:
                    "component": result.failure.component, "time_s": result.failure.time,
                    "message": result.failure.message}}
     if series.rows and has_tracking_signals(series):
-        summary.update(summarize(series))
+        summary.update(summarize(series, scenario.evaluate_from))
     return summary
 
 
@@ -143,7 +150,7 @@ def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, 
             system = scenario.system()
         write_plots(folder, {label: result.series}, title=f"{scenario.name}, {label}", fmt=fmt,
                     limits=actuator_limits(system) if system is not None else None,
-                    diverged={label: summary.get("diverged")})
+                    diverged={label: summary.get("diverged")}, window=window_of(summary))
     return summary
 
 
@@ -155,15 +162,19 @@ def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSerie
     table = format_table({name.upper(): s for name, s in summaries.items() if "metrics" in s})
     failures = [f"- {name.upper()}: {s['failure']['component']} failed at t = {s['failure']['time_s']:.2f} s: "
                 f"{s['failure']['message']}" for name, s in summaries.items() if s["failure"]]
-    text = (f"# {scenario.name}: {scenario.description}\n\nMaximum |error| over the cruise part (reference "
-            f"speed >= 1 m/s); total SAE = SAE_x + SAE_theta + SAE_psi over the whole run (m, rad).\n\n"
+    window = "the cruise part (reference speed >= 1 m/s)" + (
+        "" if scenario.evaluate_from is None else f" from t = {scenario.evaluate_from:g} s")
+    text = (f"# {scenario.name}: {scenario.description}\n\nMaximum |error| over {window}; within Table 2: "
+            f"x, y, z within 2 m and theta, psi within 5 deg there (roll is not actuated); total SAE = "
+            f"SAE_x + SAE_theta + SAE_psi over the whole run (m, rad).\n\n"
             + table + "\n" + ("\n" + "\n".join(failures) + "\n" if failures else ""))
     (folder / "comparison.md").write_text(text)
     plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1 and has_tracking_signals(s)}
     if plotted:
         write_plots(folder, plotted, title=scenario.name, fmt=fmt,
                     limits=actuator_limits(scenario.system() if system is None else system),
-                    diverged={name.upper(): summaries.get(name, {}).get("diverged") for name in runs})
+                    diverged={name.upper(): summaries.get(name, {}).get("diverged") for name in runs},
+                    window=next((window_of(s) for s in summaries.values() if window_of(s)), None))
     return text
 
 

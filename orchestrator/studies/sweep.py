@@ -24,7 +24,7 @@ import numpy as np
 from models.errors import number_text
 
 from ..inputs.scenario import Scenario
-from ..report.metrics import DOFS, diverged_of
+from ..report.metrics import DOFS
 
 #: Task retries when a worker dies (SPEC 9).
 RETRIES = 2
@@ -223,8 +223,8 @@ def sweep_specs(base: Scenario, vary: list[tuple[str, list[Any]]], seeds: int, f
 
 
 #: Per-run results of a sweep that get statistics over the runs of a combination
-#: (total SAE in m + rad; cruise maxima of |error| in m or rad).
-SWEEP_METRICS = ("total_sae",) + tuple(f"cruise_max_{d}" for d in DOFS)
+#: (total SAE in m + rad; maxima of |error| over the evaluation window in m or rad).
+SWEEP_METRICS = ("total_sae",) + tuple(f"window_max_{d}" for d in DOFS)
 
 
 def sweep_rows(specs: Sequence[RunSpec], outcomes: Sequence[RunOutcome]) -> list[dict[str, Any]]:
@@ -233,12 +233,12 @@ def sweep_rows(specs: Sequence[RunSpec], outcomes: Sequence[RunOutcome]) -> list
     rows = []
     for spec, o in zip(specs, outcomes):
         s = o.summary or {}
-        cm = s.get("cruise_metrics", {})
+        wm = s.get("window_metrics") or {}
         row: dict[str, Any] = {"run": spec.label, **dict(spec.factors)}
         row.setdefault("seed", spec.scenario.seed)
         row.update({"total_sae": s.get("total_sae"), "within_limits": s.get("within_limits"),
-                    "diverged": diverged_of(s) if s else None,
-                    **{f"cruise_max_{d}": cm.get(d, {}).get("max_abs") for d in DOFS},
+                    "diverged": s.get("diverged"),
+                    **{f"window_max_{d}": (wm.get(d) or {}).get("max_abs") for d in DOFS},
                     "wall_s": o.wall_s, "error": o.error or ""})
         rows.append(row)
     return rows

@@ -25,7 +25,6 @@ import numpy as np
 
 from . import taguchi
 from ..inputs.scenario import Scenario, ScenarioError
-from ..report.metrics import diverged_of
 from .sweep import RunOutcome, RunSpec, run_batch
 
 if sys.version_info >= (3, 11):
@@ -146,7 +145,7 @@ class TuneResult:
     def diverged_runs(self) -> list[int]:
         """1-based numbers of the array runs that failed or diverged."""
         return [k + 1 for k, o in enumerate(self.outcomes)
-                if o.error is not None or (o.summary is not None and diverged_of(o.summary))]
+                if o.error is not None or (o.summary or {}).get("diverged")]
 
     @property
     def warnings(self) -> list[str]:
