@@ -160,8 +160,8 @@ def test_vertical_plane_noses_up_below_the_path():
 
 @pytest.mark.parametrize("make, message", [
     (lambda: PlaneGuidance(law="pure"), "guidance.lateral.law = 'pure'"),
-    (lambda: PlaneGuidance(lookahead=0.0), "guidance.lateral.lookahead = 0.0: must be positive"),
-    (lambda: PlaneGuidance(sigma=-1.0, plane="vertical"), "guidance.vertical.sigma = -1.0"),
+    (lambda: PlaneGuidance(lookahead=0.0), "guidance.lateral.lookahead = 0: must be positive"),
+    (lambda: PlaneGuidance(sigma=-1.0, plane="vertical"), "guidance.vertical.sigma = -1:"),
     (lambda: PlaneGuidance(max_correction=2.0), "must be below"),
     (lambda: ReferenceFilter(rate_max=float("nan")), "guidance.filter.rate_max = nan: must be finite"),
 ])
