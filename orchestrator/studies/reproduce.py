@@ -205,9 +205,11 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
     """results/README.md: every table, each followed by the figures of its scenarios."""
     by_key = {(j.scenario, j.controller): j for j in jobs}
     text = ["# Results of `auv-cosim reproduce`", "",
-            "Maximum |error| over the cruise part (reference speed >= 1 m/s), m and deg; total SAE = "
-            "SAE_x + SAE_theta + SAE_psi over every 0.01 s step (m, rad). A run marked \"= NAME\" has the "
-            "same system as that run (the scenario changes nothing for its controller) and was not run again.",
+            "Maximum |error| over each run's evaluation window (the cruise part, reference speed >= 1 m/s, "
+            "from the scenario's `evaluation.from_s` where it has one; in `summary.json` as `window`), m and "
+            "deg; total SAE = SAE_x + SAE_theta + SAE_psi over every 0.01 s step (m, rad). A run marked "
+            "\"= NAME\" has the same system as that run (the scenario changes nothing for its controller) and "
+            "was not run again.",
             ""]
     for table in tables:
         present = [name for name in table.scenarios if name in bases]
