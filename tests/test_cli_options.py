@@ -177,6 +177,20 @@ def test_reproduce_decimates_the_csv_but_not_the_summaries(fmu_dir, tmp_path):
     assert a["metrics"] == b["metrics"] and a["total_sae"] == b["total_sae"]
 
 
+def test_reproduce_options_reach_the_main_job(monkeypatch, tmp_path):
+    import orchestrator.studies.reproduce as job
+    seen = {}
+    monkeypatch.setattr(job, "reproduce", lambda out, **kwargs: seen.update(out=out, **kwargs) or 0)
+    assert main(["reproduce", "--out", str(tmp_path), "--workers", "3", "--only", "fig4", "fig8", "--decimate", "5",
+                 "--format", "svg", "--quiet"]) == 0
+    assert (seen["workers"], seen["only"], seen["decimate"], seen["fmt"], seen["scheduler"]) == (
+        3, ["fig4", "fig8"], 5, "svg", None)
+    assert main(["reproduce", "--out", str(tmp_path), "--scheduler", "tcp://host:8786"]) == 0
+    assert (seen["workers"], seen["scheduler"], seen["decimate"], seen["fmt"]) == (None, "tcp://host:8786", 10, "png")
+    with pytest.raises(SystemExit):                            # one or the other
+        main(["reproduce", "--workers", "2", "--scheduler", "tcp://host:8786"])
+
+
 def test_reproduce_refuses_an_unknown_scenario_before_writing(tmp_path, capsys):
     out = tmp_path / "results"
     assert main(["reproduce", "--only", "fig99", "--out", str(out), "--fmus", str(tmp_path / "f")]) == 2
@@ -208,7 +222,7 @@ def test_sweep_writes_a_column_per_factor_statistics_and_a_plot(fmu_dir, tmp_pat
     scen.write_text('[scenario]\nname = "s"\nduration = 3.0\n[current]\nforce_amplitude = 20.0\n')
     out = tmp_path / "sweep"
     proc = _cli("sweep", str(scen), "--vary", "current.V_c=0.2,0.4", "--vary", "controller=mbc,pid", "--seeds", "2",
-                "--workers", "0", "--fmus", str(fmu_dir), "--out", str(out))
+                "--workers", "0", "--fmus", str(fmu_dir), "--out", str(out), "--format", "svg")
     assert proc.returncode == 0, proc.stderr
     import pandas as pd
     runs = pd.read_csv(out / "sweep.csv")
@@ -220,7 +234,7 @@ def test_sweep_writes_a_column_per_factor_statistics_and_a_plot(fmu_dir, tmp_pat
     row = stats[(stats["current.V_c"] == 0.4) & (stats["controller"] == "pid")].iloc[0]
     assert row["total_sae_mean"] == pytest.approx(group.mean()) and row["total_sae_std"] == pytest.approx(group.std())
     assert (row["total_sae_min"], row["total_sae_max"]) == (group.min(), group.max())
-    assert (out / "sweep.png").read_bytes().startswith(b"\x89PNG")
+    assert (out / "sweep.svg").read_bytes().startswith(b"<?xml") and not (out / "sweep.png").exists()
     assert "total SAE: mean" in proc.stdout
 
 

@@ -107,11 +107,11 @@ def test_tune_and_sweep_commands(tmp_path, fmu_dir):
     scen = tmp_path / "short.toml"
     scen.write_text('[scenario]\nname = "short"\nduration = 10.0\n')
     proc = _cli("tune", str(scen), "--controller", "pid", "--workers", "0", "--fmus", str(fmu_dir),
-                "--out", str(tmp_path / "t"), "--json", "--quiet")
+                "--out", str(tmp_path / "t"), "--json", "--quiet", "--format", "pdf")
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
     assert report["array"] == "L9" and len(report["runs"]) == 9 and set(report["best_levels"]) == {"kp", "kd", "ki"}
-    assert (tmp_path / "t" / "tune_runs.csv").is_file() and (tmp_path / "t" / "main_effects.png").is_file()
+    assert (tmp_path / "t" / "tune_runs.csv").is_file() and (tmp_path / "t" / "main_effects.pdf").read_bytes().startswith(b"%PDF")
     proc = _cli("sweep", str(scen), "--vary", "controller.K_P.x=0,16", "--workers", "0", "--fmus", str(fmu_dir),
                 "--out", str(tmp_path / "s"), "--quiet")
     assert proc.returncode == 1
