@@ -185,8 +185,8 @@ def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
         handles["band deg" if angle else "band m"] = band
         ax.set_ylim(*view)
         if -lim < view[0] and view[1] < lim:
-            ax.text(0.99, 0.97, f"Table 2 limit +/-{lim:g} {_UNIT[dof]} beyond this scale", transform=ax.transAxes,
-                    ha="right", va="top", fontsize=7, color="tab:red")
+            ax.set_title(f"Table 2 limit +/-{lim:g} {_UNIT[dof]} beyond this scale", loc="right", fontsize=7,
+                         color="tab:red", pad=2)
         ax.set_ylabel(f"{_LABEL[dof]} error ({_UNIT[dof]})")
         ax.grid(True, lw=0.3)
     for ax in (axes[2], axes[5]):
