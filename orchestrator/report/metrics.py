@@ -176,4 +176,3 @@ def format_table(summaries: Mapping[str, Mapping[str, object]]) -> str:
         verdict = "yes" if s["within_limits"] else ("no (diverged)" if s.get("diverged") else "no")
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {s['total_sae']:.1f} | {verdict} |")
     return "\n".join(lines)
-
