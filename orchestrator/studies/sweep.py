@@ -111,8 +111,12 @@ def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | No
     cluster = None
     try:
         if scheduler is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=40)
+            import dask
+            # the workers' statistical profiler samples every thread's stack every 10 ms: CPU
+            # the runs need (about 8 % of a batch of runs, measured)
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=40)
             client = Client(cluster)
         else:
             client = Client(scheduler, timeout="10s")
