@@ -1,4 +1,4 @@
-"""Actuator dynamics (SPEC 3): saturation, first-order lag and a rate limit on the surfaces.
+"""Actuator dynamics (design §3): saturation, first-order lag and a rate limit on the surfaces.
 
 The actuator state ``a = [T, delta_s, delta_r]`` (N, rad, rad) follows the command
 ``c`` through

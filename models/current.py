@@ -1,4 +1,4 @@
-"""Ocean current and external disturbances (paper section 5.1, eq. 30-31; SPEC 4).
+"""Ocean current and external disturbances (paper section 5.1, eq. 30-31; design §4).
 
 Current: speed ``V_c``, angle of attack ``alpha`` and side-slip angle ``beta`` give the
 earth-frame current velocity (eq. 31)
@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, number_text
 
 #: Uniform random numbers drawn per step (disturbance forces and moments).
 N_DISTURBANCE = 6
@@ -69,13 +69,13 @@ class CurrentParameters:
                      "time_constant", "force_amplitude", "moment_amplitude", "ramp_time"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ParameterError(f"current.{name} = {value!r}: must be a finite number")
+                raise ParameterError(f"current.{name} = {number_text(value)}: must be a finite number")
         for name in ("V_c", "sigma_V", "sigma_alpha", "sigma_beta", "force_amplitude",
                      "moment_amplitude", "ramp_time"):
             if getattr(self, name) < 0:
-                raise ParameterError(f"current.{name} = {getattr(self, name)!r}: must not be negative")
+                raise ParameterError(f"current.{name} = {number_text(getattr(self, name))}: must not be negative")
         if not self.time_constant > 0:
-            raise ParameterError(f"current.time_constant = {self.time_constant!r}: must be positive")
+            raise ParameterError(f"current.time_constant = {number_text(self.time_constant)}: must be positive")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError(f"current.seed = {self.seed!r}: must be a non-negative integer")
 

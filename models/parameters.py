@@ -3,7 +3,7 @@
 A parameter file is TOML; every value is a table ``{ value, unit, source }``. The
 loader converts units to SI and, for ``hydrodynamics.system = "prime"``, turns the
 SNAME prime (non-dimensional) coefficients into dimensional ones with 1/2 rho L^k
-(SPEC 3.1):
+(design §3.1):
 
 =====================  ==========================================================
 group                  k, and what the dimensional coefficient multiplies
@@ -32,7 +32,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, number_text
 from .files import InputFileError, read_toml_file
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -94,7 +94,7 @@ def product_indices(name: str) -> tuple[int, int, int]:
 
 
 def prime_exponent(group: str, name: str) -> int:
-    """The k of 1/2 rho L^k that makes a prime coefficient dimensional (SPEC 3.1)."""
+    """The k of 1/2 rho L^k that makes a prime coefficient dimensional (design §3.1)."""
     force, index, _ = parse_coefficient_name(group, name)
     moment = int(force >= 3)
     angular = int(group != "control" and index >= 3)
@@ -122,16 +122,16 @@ def dimensional_unit(group: str, name: str) -> str:
 
 def _finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(f"{name} = {value!r}: must be a finite number")
+        raise ParameterError(f"{name} = {number_text(value)}: must be a finite number")
     if positive and not value > 0:
-        raise ParameterError(f"{name} = {value!r}: must be positive")
+        raise ParameterError(f"{name} = {number_text(value)}: must be positive")
     if nonnegative and not value >= 0:
-        raise ParameterError(f"{name} = {value!r}: must not be negative")
+        raise ParameterError(f"{name} = {number_text(value)}: must not be negative")
 
 
 @dataclass(frozen=True)
 class ActuatorParameters:
-    """Actuator limits and dynamics (SPEC 3): first-order lag, saturation, surface rate limit.
+    """Actuator limits and dynamics (design §3): first-order lag, saturation, surface rate limit.
 
     A time constant of 0 s makes that actuator ideal (its state follows the saturated
     command at once).

@@ -1,4 +1,4 @@
-"""Reference trajectories of the actuated states (SPEC §5).
+"""Reference trajectories of the actuated states (design §5).
 
 The paper (Santhakumar & Asokan, §4 and Fig. 4, 6, 8) controls only the actuated
 earth-frame states x, theta and psi. A trajectory here is therefore
@@ -77,7 +77,7 @@ def _finite(owner: str, name: str, value: object) -> float:
 
 @dataclass(frozen=True)
 class SpeedProfile:
-    """Forward-speed profile along earth x (SPEC §5; paper §4, Fig. 4(b)).
+    """Forward-speed profile along earth x (design §5; paper §4, Fig. 4(b)).
 
     U(t) = dx_d/dt, with h = U_max/2 and omega = pi/T_ramp:
 
@@ -130,7 +130,7 @@ class SpeedProfile:
         return self._x_total
 
     def evaluate(self, t: float) -> tuple[float, float, float]:
-        """(x_d, xdot_d, xddot_d) at time t (m, m/s, m/s^2), closed form (SPEC §5)."""
+        """(x_d, xdot_d, xddot_d) at time t (m, m/s, m/s^2), closed form (design §5)."""
         if t <= 0.0:
             return 0.0, 0.0, 0.0
         h = self._half
@@ -194,7 +194,7 @@ class SpeedProfile:
 
 @dataclass(frozen=True)
 class Shape:
-    """One element of a path axis, a function of earth x (SPEC §5).
+    """One element of a path axis, a function of earth x (design §5).
 
     With xi = (x - start)/width:
 
@@ -276,7 +276,7 @@ class Shape:
 
 
 def path_axis(shapes: Sequence[Shape], x: float) -> tuple[float, float, float, float]:
-    """Sum of the shapes of one path axis at x: (f, f', f'', f''') (SPEC §5)."""
+    """Sum of the shapes of one path axis at x: (f, f', f'', f''') (design §5)."""
     f0 = f1 = f2 = f3 = 0.0
     for shape in shapes:
         g0, g1, g2, g3 = shape.evaluate(x)
@@ -301,7 +301,7 @@ def path_axis_array(shapes: Sequence[Shape], x: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Trajectory:
-    """A reference trajectory: speed profile along x and the path y_d(x), z_d(x) (SPEC §5)."""
+    """A reference trajectory: speed profile along x and the path y_d(x), z_d(x) (design §5)."""
 
     speed: SpeedProfile
     lateral: tuple[Shape, ...]    #: shapes summed into y_d(x) (m, positive to starboard)
@@ -345,7 +345,7 @@ class Trajectory:
 
 @dataclass(frozen=True, eq=False)
 class ActuatedReference:
-    """Reference of the actuated earth-frame states at one time (SPEC §5, §6).
+    """Reference of the actuated earth-frame states at one time (design §5, §6).
 
     All arrays are float, length 3 and read-only (copies of what was passed in).
     """
@@ -366,7 +366,7 @@ class ActuatedReference:
 
 
 def _tangent_angle(g: float, g1: float, g2: float) -> tuple[float, float, float]:
-    """angle = atan(g(x)) and its first two x-derivatives, from g, g', g'' (SPEC §5).
+    """angle = atan(g(x)) and its first two x-derivatives, from g, g', g'' (design §5).
 
     d(angle)/dx = g'/(1+g^2); d2(angle)/dx2 = g''/(1+g^2) - 2 g g'^2/(1+g^2)^2.
     """
@@ -384,7 +384,7 @@ def _tangent_angle_array(g: np.ndarray, g1: np.ndarray,
 
 
 def reference(traj: Trajectory, t: float) -> ActuatedReference:
-    """Actuated reference [x_d, theta_d, psi_d] and its time derivatives at time t (SPEC §5).
+    """Actuated reference [x_d, theta_d, psi_d] and its time derivatives at time t (design §5).
 
     x_d(t) from the speed profile; y_d, z_d and their x-derivatives at x_d;
     theta_d = atan(g) with g = -dz_d/dx, psi_d = atan(g) with g = dy_d/dx;
@@ -451,7 +451,7 @@ def reference_arrays(traj: Trajectory, t: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def fig4_trajectory() -> Trajectory:
-    """The paper's Fig. 4 trajectory exactly as SPEC §5: sway out and in, heave up and down.
+    """The paper's Fig. 4 trajectory exactly as design §5: sway out and in, heave up and down.
 
     Speed 1.5 m/s, 20 s ramps, 200 s (x_d(200) = 270 m); y_d: bump +5 m on [60, 140] m;
     z_d: bump -5 m (up) on [160, 260] m.

@@ -1,4 +1,4 @@
-"""The fmpy master against the in-process loop, both coupling schemes, and failures (SPEC 7)."""
+"""The fmpy master against the in-process loop, both coupling schemes, and failures (design §7)."""
 import math
 
 import numpy as np

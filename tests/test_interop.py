@@ -1,4 +1,4 @@
-"""SSP and OSP export, and the exported systems in OSP libcosim and in Ecos (SPEC 10).
+"""SSP and OSP export, and the exported systems in OSP libcosim and in Ecos (design §10).
 
 Both third-party co-simulators step all components on the outputs of the previous
 communication point (Jacobi); each must reproduce the fmpy master in Jacobi mode to 1e-9

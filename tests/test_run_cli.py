@@ -1,4 +1,4 @@
-"""`auv-cosim run` and `compare` through the FMUs: files, summary, exit codes (SPEC 7, 11)."""
+"""`auv-cosim run` and `compare` through the FMUs: files, summary, exit codes (design §7, §11)."""
 import json
 import subprocess
 import sys
@@ -34,9 +34,11 @@ def test_run_writes_csv_units_summary_and_plots(fmu_dir, short_scenario, tmp_pat
     assert summary["total_sae"] == pytest.approx(sum(summary["metrics"][d]["sae"] for d in ("x", "theta", "psi")))
     import pandas as pd  # noqa: PLC0415 - optional reader check
     frame = pd.read_csv(out / "results.csv")
-    assert len(frame) == 3001 and "eta.theta" in frame.columns and "cmd.rudder" in frame.columns
+    # columns qualified by the instance that produced them, units in the side file by column
+    assert len(frame) == 3001 and "vehicle.eta.theta" in frame.columns and "controller.cmd.rudder" in frame.columns
     units = json.loads((out / "units.json").read_text())
-    assert units["eta.theta"] == "rad" and units["disturbance.K"] == "N.m"
+    assert units["vehicle.eta.theta"] == "rad" and units["current.disturbance.K"] == "N.m"
+    assert set(units) == set(frame.columns)
     assert json.loads((out / "summary.json").read_text())["steps"] == 3000
     for plot in ("errors.png", "path3d.png", "actuators.png"):
         assert (out / plot).stat().st_size > 5000
@@ -96,4 +98,4 @@ def test_bad_scenario_content_is_one_line(tmp_path):
     bad.write_text('[scenario]\nduration = -3\n')
     proc = _cli("run", str(bad))
     assert proc.returncode == 2
-    assert proc.stderr.strip() == "auv-cosim: error: bad.toml: scenario.duration = -3.0: must be positive"
+    assert proc.stderr.strip() == "auv-cosim: error: bad.toml: scenario.duration = -3: must be positive"

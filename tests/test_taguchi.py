@@ -1,4 +1,4 @@
-"""Taguchi robust design (SPEC 8): arrays, S/N ratios and the paper's Tables 4-7.
+"""Taguchi robust design (design §8): arrays, S/N ratios and the paper's Tables 4-7.
 
 The data files are transcriptions of the paper (Annexure A.2):
 

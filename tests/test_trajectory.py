@@ -1,4 +1,4 @@
-"""Tests of models.trajectory (SPEC §5): speed profile, path shapes, references."""
+"""Tests of models.trajectory (design §5): speed profile, path shapes, references."""
 from __future__ import annotations
 
 import math

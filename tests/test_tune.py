@@ -1,4 +1,4 @@
-"""Taguchi tuning by co-simulation and sweeps on Dask (SPEC 8, 9)."""
+"""Taguchi tuning by co-simulation and sweeps on Dask (design §8, §9)."""
 import json
 import math
 import subprocess
@@ -44,7 +44,7 @@ def test_a_sweep_with_a_refused_parameter_keeps_the_other_runs(short, fmu_dir):
     outcomes = run_batch(specs, workers=2)
     assert [o.label for o in outcomes] == [s.label for s in specs]
     bad = outcomes[1]
-    assert not bad.ok and "actuators.thrust_max = -5.0" in bad.error
+    assert not bad.ok and "actuators.thrust_max = -5:" in bad.error
     assert outcomes[0].ok and outcomes[2].ok
     assert outcomes[0].summary["total_sae"] != outcomes[2].summary["total_sae"]
 
@@ -107,15 +107,15 @@ def test_tune_and_sweep_commands(tmp_path, fmu_dir):
     scen = tmp_path / "short.toml"
     scen.write_text('[scenario]\nname = "short"\nduration = 10.0\n')
     proc = _cli("tune", str(scen), "--controller", "pid", "--workers", "0", "--fmus", str(fmu_dir),
-                "--out", str(tmp_path / "t"), "--json", "--quiet")
+                "--out", str(tmp_path / "t"), "--json", "--quiet", "--format", "pdf")
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
     assert report["array"] == "L9" and len(report["runs"]) == 9 and set(report["best_levels"]) == {"kp", "kd", "ki"}
-    assert (tmp_path / "t" / "tune_runs.csv").is_file() and (tmp_path / "t" / "main_effects.png").is_file()
+    assert (tmp_path / "t" / "tune_runs.csv").is_file() and (tmp_path / "t" / "main_effects.pdf").read_bytes().startswith(b"%PDF")
     proc = _cli("sweep", str(scen), "--vary", "controller.K_P.x=0,16", "--workers", "0", "--fmus", str(fmu_dir),
                 "--out", str(tmp_path / "s"), "--quiet")
     assert proc.returncode == 2  # a refused value is bad input: found before any run, nothing created
-    assert "K_P.x=0" in proc.stderr and "MBC K_P[x] = 0.0" in proc.stderr and "Traceback" not in proc.stderr
+    assert "K_P.x=0" in proc.stderr and "MBC K_P[x] = 0:" in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "s").exists()
     proc = _cli("sweep", str(scen), "--vary", "controller.K_P.x=8,16", "--workers", "0", "--fmus", str(fmu_dir),
                 "--out", str(tmp_path / "s"), "--quiet")

@@ -1,5 +1,5 @@
 """Scenario files (TOML): which vehicle, controller, trajectory, current, disturbances,
-initial errors, duration, seed and parameter overrides (SPEC 7).
+initial errors, duration, seed and parameter overrides (design §7).
 
 Keys ending in ``_deg`` are in degrees (the file says so); everything else is SI. A
 parameter override is the FMU parameter's name and either a value in SI units or a
@@ -20,7 +20,7 @@ from typing import Any, Mapping
 
 from fmus.support import parameter_set_values as fmu_set_values
 from models.control import CONTROLLERS
-from models.errors import ParameterError
+from models.errors import ParameterError, number_text
 from models.parameters import load_vehicle
 from models.trajectory import TRAJECTORIES
 
@@ -159,13 +159,13 @@ def _number(origin, section, key, value, *, minimum=None, positive=False, maximu
         raise ScenarioError(f"{where} = {bounds.show(value)}: must be a number")
     value = float(value)
     if not math.isfinite(value):
-        raise ScenarioError(f"{where} = {value!r}: must be finite")
+        raise ScenarioError(f"{where} = {number_text(value)}: must be finite")
     if positive and not value > 0:
-        raise ScenarioError(f"{where} = {value!r}: must be positive")
+        raise ScenarioError(f"{where} = {number_text(value)}: must be positive")
     if minimum is not None and value < minimum:
-        raise ScenarioError(f"{where} = {value!r}: must be at least {minimum}")
+        raise ScenarioError(f"{where} = {number_text(value)}: must be at least {number_text(minimum)}")
     if maximum is not None and value > maximum:
-        raise ScenarioError(f"{where} = {value!r}: must be at most {maximum}")
+        raise ScenarioError(f"{where} = {number_text(value)}: must be at most {number_text(maximum)}")
     return value
 
 
@@ -190,7 +190,9 @@ def _override(origin: str, section: str, key: str, value: Any) -> Any:
     where = _where(origin, section, key)
     if isinstance(value, dict):
         if set(value) != {"value", "unit"}:
-            raise ScenarioError(f"{where}: a table must be {{ value = ..., unit = ... }}")
+            dotted = ".".join([key, *_first_path(value)])
+            raise ScenarioError(f"{where}: a table must be {{ value = ..., unit = ... }}; for the FMU parameter "
+                                f"{dotted!r} quote the name: \"{dotted}\" = ...")
         unit = value["unit"]
         if not isinstance(unit, str) or unit not in _UNIT_FACTORS:
             raise ScenarioError(f"{where}: unit {bounds.show(unit)} not understood (known: {', '.join(_UNIT_FACTORS)})")
@@ -206,6 +208,14 @@ def _override(origin: str, section: str, key: str, value: Any) -> Any:
         _number(origin, section, key, value, **bounds.PARAMETER)
         return value
     return _number(origin, section, key, value, **bounds.PARAMETER)
+
+
+def _first_path(table: Mapping[str, Any]) -> list[str]:
+    """The keys down to the first non-table value (TOML reads ``nu0.q = 1`` as {"nu0": {"q": 1}})."""
+    if not table:
+        return []
+    key, value = next(iter(table.items()))
+    return [key, *(_first_path(value) if isinstance(value, dict) else [])]
 
 
 def parameter_set_values(vehicle: str) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -262,7 +272,7 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
         duration = _number(origin, "scenario", "duration", s["duration"], **bounds.DURATION)
         problem = bounds.duration_problem(duration)
         if problem:
-            raise ScenarioError(f"{origin}: scenario.duration = {duration!r}: {problem}")
+            raise ScenarioError(f"{origin}: scenario.duration = {number_text(duration)}: {problem}")
     seed = s.get("seed", 0)
     problem = bounds.seed_problem(seed)
     if problem:
@@ -283,7 +293,8 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
         if key in init:
             velocity[i] = _number(origin, "initial", key, init[key], **bounds.INITIAL[key])
     if abs(offset[4]) >= math.radians(89.0):
-        raise ScenarioError(f"{origin}: initial.theta_deg = {math.degrees(offset[4])!r}: must stay below 89 deg")
+        raise ScenarioError(f"{origin}: initial.theta_deg = {number_text(math.degrees(offset[4]))}: "
+                            "must stay below 89 deg")
 
     cur = _table(origin, doc, "current", set(_CURRENT))
     current = {}
@@ -317,6 +328,9 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
         problem = bounds.text_problem(_string(origin, "scenario", key, s.get(key, "")))
         if problem:
             raise ScenarioError(f"{origin}: scenario.{key}: {problem}")
+    if "scenario" not in doc:
+        raise ScenarioError(f"{origin}: no [scenario] table; a scenario file needs at least [scenario] "
+                            "(with, e.g., name = ... and trajectory = ...)")
     return Scenario(name=name, description=_string(origin, "scenario", "description", s.get("description", "")),
                     vehicle=vehicle, controller=controller, trajectory=trajectory, duration=duration, seed=seed,
                     initial_error=tuple(offset), initial_velocity=tuple(velocity),

@@ -1,5 +1,5 @@
 """Export the system description as SSP 1.0 and as OSP configuration, and read SSP back
-(SPEC 10). One :class:`SystemDescription` serves the fmpy master, the SSP file and the
+(design §10). One :class:`SystemDescription` serves the fmpy master, the SSP file and the
 OSP configuration.
 
 SSP: ``SystemStructure.ssd`` (components with their connectors and units, the scenario's

@@ -12,6 +12,7 @@ be kept there by any control law with these actuators.
 from __future__ import annotations
 
 import math
+from typing import Mapping
 
 import numpy as np
 
@@ -66,3 +67,32 @@ def path_trim(model: VehicleModel, path_velocity: np.ndarray, current: np.ndarra
             "stern": float(trim.command[1]), "rudder": float(trim.command[2]),
             "attitude": trim.attitude.tolist(), "solved": trim.solved, "within_limits": trim.within_limits,
             "surface_limit": model.params.actuators.surface_max, "thrust_limit": model.params.actuators.thrust_max}
+
+
+def scenario_trim(scenario) -> dict[str, object]:
+    """:func:`path_trim` of a scenario: its vehicle holding a straight path at the
+    trajectory's cruise speed (m/s) in the scenario's mean current, with the scenario's
+    vehicle parameters. JSON-ready, with the scenario's name, vehicle and path speed."""
+    from models.current import CurrentParameters
+    from models.trajectory import get_trajectory
+    from ..engine.runner import inprocess_setup
+    speed = get_trajectory(scenario.trajectory).speed.U_max
+    current = CurrentParameters(**{**scenario.current, "seed": scenario.seed}).mean_velocity
+    return {"scenario": scenario.name, "vehicle": scenario.vehicle, "path_speed": speed,
+            "current": [float(c) for c in current], **path_trim(inprocess_setup(scenario).plant, np.array([speed, 0.0, 0.0]), current)}
+
+
+def trim_verdict(trim: Mapping[str, object]) -> str:
+    """Whether the trim of :func:`path_trim` is within the limits, in words."""
+    return ("within the limits" if trim["within_limits"] else
+            "beyond the limits: no controller can hold this flight" if trim["solved"] else "no steady flight found")
+
+
+def trim_sentence(trim: Mapping[str, object]) -> str:
+    """One line of what :func:`scenario_trim` found (degrees at this edge)."""
+    deg = 180.0 / math.pi
+    verdict = trim_verdict(trim)
+    return (f"holding a straight path at {trim['path_speed']:g} m/s in the mean current needs stern "
+            f"{deg * trim['stern']:.1f} deg and rudder {deg * trim['rudder']:.1f} deg (limit "
+            f"{deg * trim['surface_limit']:.1f} deg) at pitch {deg * trim['attitude'][1]:.1f} deg: {verdict}")
+

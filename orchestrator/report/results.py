@@ -1,4 +1,4 @@
-"""The results of runs: summaries, progress, and the files a run writes (SPEC 7, 11).
+"""The results of runs: summaries, progress, and the files a run writes (design §7, §11).
 
 A run writes into its folder ``results.csv`` (every recorded signal at every step, or
 every k-th; SI units), ``units.json``, ``summary.json`` and the plots. The CSV is
@@ -10,15 +10,68 @@ import sys
 import time
 from pathlib import Path
 
+from dataclasses import dataclass
+from typing import Mapping
+
 from ..engine.master import MasterResult
+from ..engine.system import VEHICLE, SystemDescription, SystemError_
 from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario
 from .metrics import format_table, summarize
 from .output import OutputError, staged
 from .plots import plot_commands, plot_errors, plot_path_3d
 
+#: Signals that the tracking metrics and the figures need.
+TRACKING_SIGNALS = ("eta.x", "path.x", "ref.theta", "ref_dot.x", "act.thrust", "cmd.thrust")
 
-def summary_of(scenario: Scenario, result: MasterResult) -> dict:
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What names a run that has no scenario file (an .ssp): its name and controller."""
+
+    name: str
+    controller: str
+    description: str = ""
+    evaluate_from: float | None = None   #: s; start of the evaluation window (None: the cruise part)
+
+
+def has_tracking_signals(series: TimeSeries) -> bool:
+    """Whether the series holds what the metrics and the figures need."""
+    return all(name in series for name in TRACKING_SIGNALS)
+
+
+def actuator_limits(system: SystemDescription) -> dict[str, float] | None:
+    """The saturation limits (N, rad) that the system's Vehicle FMU applies: its
+    parameter values, or the FMU's start values; None without a vehicle component."""
+    from fmus.support import SET_STARTS
+    try:
+        given = system.component(VEHICLE).parameters
+    except SystemError_:
+        return None
+    p = {**SET_STARTS["plant"], **given}
+    surface = float(p["actuators.surface_max"])
+    return {"thrust": float(p["actuators.thrust_max"]), "stern": surface, "rudder": surface}
+
+
+def window_of(summary: Mapping[str, object]) -> tuple[float, float] | None:
+    """The evaluation window (s) of a run summary, None if it has none."""
+    window = summary.get("window")
+    return (float(window["from_s"]), float(window["to_s"])) if isinstance(window, Mapping) else None
+
+
+def write_plots(folder: Path, runs: Mapping[str, TimeSeries], *, title: str, fmt: str = "png",
+                limits: Mapping[str, float] | None = None,
+                diverged: Mapping[str, bool | None] | None = None,
+                window: tuple[float, float] | None = None) -> list[Path]:
+    """errors, path3d and actuators figures of the runs in ``fmt`` (png, svg, pdf)."""
+    return [plot_errors(runs, folder / f"errors.{fmt}", title=f"{title}: tracking errors", window=window,
+                        diverged=diverged),
+            plot_path_3d(runs, folder / f"path3d.{fmt}", title=f"{title}: path", diverged=diverged),
+            plot_commands(runs, folder / f"actuators.{fmt}", title=f"{title}: actuators, command and actual",
+                          limits=limits)]
+
+
+def summary_of(scenario: Scenario | RunInfo, result: MasterResult) -> dict:
     """The JSON summary of a run (SI units: m, rad)."""
     series = result.series
     duration = float(series["time"][-1]) if series.rows else 0.0
@@ -32,7 +85,7 @@ def summary_of(scenario: Scenario, result: MasterResult) -> dict:
     if result.interrupted_by is not None:  # a partial run: where it stopped, and why
         summary.update(stopped_at_s=result.failure.time if result.failure else duration,
                        signal=result.interrupted_by)
-    if series.rows:
+    if series.rows and has_tracking_signals(series):
         summary.update(summarize(series, scenario.evaluate_from))
     return summary
 
@@ -59,25 +112,32 @@ class Progress:
             sys.stderr.write("\n")
 
 
-def write_run(folder: Path, scenario: Scenario, result: MasterResult, *, plots: bool = True) -> dict:
-    """Write CSV, units, plots and summary of one run (committed at once, the summary last:
-    :func:`orchestrator.report.output.staged`); returns the summary."""
+def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, *, plots: bool = True,
+              fmt: str = "png", system: SystemDescription | None = None, csv_every: int = 1,
+              extra: Mapping[str, object] | None = None) -> dict:
+    """Write CSV (every ``csv_every``-th row), units, summary (computed from every
+    recorded row, with ``extra`` entries added) and the figures of one run in ``fmt``,
+    committed at once, the summary last (:func:`orchestrator.report.output.staged`);
+    returns the summary. ``system`` (default: the scenario's) gives the actuator limits."""
     with staged(folder, record="summary.json") as stage:
-        result.series.write_csv(stage.path("results.csv"))
+        result.series.write_csv(stage.path("results.csv"), every=csv_every)
         result.series.write_units(stage.path("units.json"))
-        summary = summary_of(scenario, result)
-        if plots and result.series.rows > 1:
-            runs = {scenario.controller.upper(): result.series}
-            plot_errors(runs, stage.path("errors.png"), title=f"{scenario.name} ({scenario.controller.upper()})")
-            plot_path_3d(runs, stage.path("path3d.png"), title=f"{scenario.name}: {scenario.description}")
-            plot_commands(runs, stage.path("actuators.png"), title=f"{scenario.name}: actuators")
+        summary = {**summary_of(scenario, result), **(extra or {})}
+        if plots and result.series.rows > 1 and has_tracking_signals(result.series):
+            label = scenario.controller.upper()
+            if system is None and isinstance(scenario, Scenario):
+                system = scenario.system()
+            write_plots(stage.dir, {label: result.series}, title=f"{scenario.name}, {label}", fmt=fmt,
+                        limits=actuator_limits(system) if system is not None else None,
+                        diverged={label: summary.get("diverged")}, window=window_of(summary))
         stage.write_record(summary)
     return summary
 
 
 def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSeries],
-                     summaries: dict[str, dict]) -> str:
-    """The comparison table (comparison.md) and figures of several controllers on one scenario."""
+                     summaries: dict[str, dict], *, fmt: str = "png", system: SystemDescription | None = None) -> str:
+    """The comparison table (comparison.md) and figures of several controllers on one
+    scenario; ``system`` (default: the scenario's) gives the actuator limits."""
     table = format_table({name.upper(): s for name, s in summaries.items() if "metrics" in s})
     failures = [f"- {name.upper()}: {s['failure']['component']} failed at t = {s['failure']['time_s']:.2f} s: "
                 f"{s['failure']['message']}" for name, s in summaries.items() if s["failure"]]
@@ -89,12 +149,14 @@ def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSerie
             + table + "\n" + ("\n" + "\n".join(failures) + "\n" if failures else ""))
     with staged(folder) as stage:
         stage.write_text("comparison.md", text)
-        plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1}
+        plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1 and has_tracking_signals(s)}
         if plotted:
-            plot_errors(plotted, stage.path("errors.png"), title=f"{scenario.name}: tracking errors")
-            plot_path_3d(plotted, stage.path("path3d.png"), title=f"{scenario.name}: {scenario.description}")
-            plot_commands(plotted, stage.path("actuators.png"), title=f"{scenario.name}: actuators")
+            write_plots(stage.dir, plotted, title=scenario.name, fmt=fmt,
+                        limits=actuator_limits(scenario.system() if system is None else system),
+                        diverged={name.upper(): summaries.get(name, {}).get("diverged") for name in runs},
+                        window=next((window_of(s) for s in summaries.values() if window_of(s)), None))
     return text
 
 
-__all__ = ["summary_of", "Progress", "OutputError", "write_run", "write_comparison", "format_table"]
+__all__ = ["summary_of", "Progress", "OutputError", "write_run", "write_comparison", "format_table",
+           "RunInfo", "actuator_limits", "has_tracking_signals", "write_plots", "TRACKING_SIGNALS"]

@@ -169,7 +169,5 @@ def plot_envelope(cells: Sequence[Cell], path: Path, title: str = "") -> Path:
             ax.set_rlabel_position(22.5)
             fig.colorbar(mesh, ax=ax, shrink=0.75, label=f"{label}; dot: within {limit:g}, x: diverged")
     fig.suptitle(title or "Robustness envelope (direction: where the current flows; radius: V_c in m/s)")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    return path
+    from ..report.plots import save_figure
+    return save_figure(fig, path)

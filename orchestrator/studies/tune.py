@@ -1,4 +1,4 @@
-"""Taguchi robust tuning of a controller by co-simulation (SPEC 8, paper Annexure A.2).
+"""Taguchi robust tuning of a controller by co-simulation (design §8, paper Annexure A.2).
 
 The factors (gains) and their levels span an orthogonal array; every row is one run of
 the scenario through the FMUs (in parallel on Dask, :mod:`orchestrator.studies.sweep`), the
@@ -29,6 +29,9 @@ from .sweep import BatchInterrupted, RunOutcome, RunSpec, run_batch
 
 
 ACTUATED = ("x", "theta", "psi")
+#: A confirmation more than this factor away from the additive prediction (either way)
+#: means the prediction does not hold (the factors interact) (-).
+PREDICTION_TOLERANCE = 2.0
 
 
 class TuneError(ValueError):
@@ -128,11 +131,44 @@ class TuneResult:
     confirmation: RunOutcome | None     #: None: a signal stopped the confirmation run
     confirmation_sae: float | None
     interrupted_by: int | None = None   #: the signal that stopped the confirmation run
+    scenario: str = ""
+    controller: str = ""
 
     @property
     def best_run(self) -> int:
         """Index of the array run with the smallest response."""
         return int(np.argmin(self.responses))
+
+    def diverged_runs(self) -> list[int]:
+        """1-based numbers of the array runs that failed or diverged."""
+        return [k + 1 for k, o in enumerate(self.outcomes)
+                if o.error is not None or (o.summary or {}).get("diverged")]
+
+    @property
+    def warnings(self) -> list[str]:
+        """What makes the choice doubtful: a best level at the edge of its range (the
+        optimum may lie beyond), diverged runs in the array, an additive prediction far
+        from the confirmation run."""
+        out = []
+        for f in self.factors:
+            level = self.analysis.best_levels[f.name]
+            if level in (1, len(f.levels)):
+                out.append(f"{f.name}: the best level {f.levels[level - 1]:g} is at the "
+                           f"{'bottom' if level == 1 else 'top'} of its range {f.levels[0]:g} to {f.levels[-1]:g}; "
+                           "the optimum may lie beyond it")
+        bad = self.diverged_runs()
+        if bad:
+            out.append(f"{len(bad)} of {len(self.outcomes)} array runs diverged or failed (runs "
+                       f"{', '.join(map(str, bad))}): they dominate the S/N sums, and the additive prediction "
+                       "is not meaningful")
+        if self.confirmation_sae is None:
+            out.append("the confirmation run was interrupted: the additive prediction is not confirmed")
+            return out
+        low, high = sorted((self.predicted_sae, self.confirmation_sae))
+        if not (low > 0 and high / low <= PREDICTION_TOLERANCE):
+            out.append(f"the additive prediction (SAE {self.predicted_sae:.4g}) is far from the confirmation run "
+                       f"(SAE {self.confirmation_sae:.4g}): the factors interact and the prediction does not hold")
+        return out
 
     def table(self) -> list[dict[str, Any]]:
         return run_table(self.factors, self.design, self.outcomes, self.responses, self.analysis.sn)
@@ -149,7 +185,8 @@ class TuneResult:
                 "best_array_run": {"run": best + 1, "sae": self.responses[best],
                                    "levels": {f.name: int(lv) for f, lv in zip(self.factors, self.design[best])}},
                 "confirmation_worse_than_best_run": None if self.confirmation_sae is None
-                else self.confirmation_sae > self.responses[best]}
+                else self.confirmation_sae > self.responses[best],
+                "diverged_runs": self.diverged_runs(), "warnings": self.warnings}
 
 
 def run_table(factors: Sequence[Factor], design: np.ndarray, outcomes: Sequence[RunOutcome | None],
@@ -218,15 +255,21 @@ def tune(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path, *, worker
                       predicted_sn=predicted, predicted_sae=taguchi.predicted_response_smaller(predicted),
                       confirmation=confirmation,
                       confirmation_sae=None if confirmation is None else response(confirmation, steps),
-                      interrupted_by=stopped_by)
+                      interrupted_by=stopped_by, scenario=scenario.name, controller=scenario.controller)
 
 
-def write_tune(result: TuneResult, folder: Path, identity: Mapping[str, Any] | None = None) -> None:
-    """tune_runs.csv, main_effects.png and tune.json (the record, last; ``identity`` goes into
-    it), committed at once (:func:`orchestrator.report.output.staged`)."""
+def write_tune(result: TuneResult, folder: Path, identity: Mapping[str, Any] | None = None,
+               fmt: str = "png") -> None:
+    """tune_runs.csv, the main-effects plot (``main_effects.<fmt>``: mean S/N over the gain
+    values of each factor) and tune.json (the record, last; ``identity`` goes into it),
+    committed at once (:func:`orchestrator.report.output.staged`)."""
     with staged(folder, record="tune.json") as stage:
         write_rows_csv(stage.path("tune_runs.csv"), result.table())
-        taguchi.main_effects_plot(result.analysis, stage.path("main_effects.png"))
+        taguchi.main_effects_plot(result.analysis, stage.path(f"main_effects.{fmt}"),
+                                  level_values={f.name: f.levels for f in result.factors},
+                                  level_label={f.name: ", ".join(f.parameters) for f in result.factors},
+                                  title=f"Main effects: {result.scenario}, {result.controller.upper()} "
+                                        f"({result.array}, response total SAE)")
         stage.write_record({**(identity or {}), **result.to_dict()})
 
 
