@@ -140,6 +140,9 @@ SCENARIOS = {
     "controller-unknown": '[scenario]\ncontroller = "lqr"',
     "section-unknown": "[junk]\na = 1",
 }
+# a scenario file needs a [scenario] table: give one to those that test another section
+SCENARIOS = {case: doc if doc.startswith("[scenario]") else '[scenario]\nname = "bad"\n' + doc
+             for case, doc in SCENARIOS.items()}
 #: Scenario files naming a vehicle parameter file that is not an ordinary file.
 VEHICLE_KINDS = ["fifo", "dev-zero", "binary", "folder", "missing"]
 
@@ -177,7 +180,7 @@ def test_every_bad_scenario_value_names_the_key_and_the_limit(tmp_path, fmu_dir)
     _refused(_cli("run", path), contains="scenario.seed = 4294967296: must be at most 2147483647")
     path.write_text(SCENARIOS["gain-negative"])
     _refused(_cli("run", path, "--fmus", fmu_dir, "--out", tmp_path / "out"),
-             contains="controller (MBC): MBC K_P[x] = -1.0", nothing=tmp_path / "out")
+             contains="controller (MBC): MBC K_P[x] = -1:", nothing=tmp_path / "out")
 
 
 # --------------------------------------------------------------------------- levels, vehicle and design files
@@ -522,7 +525,7 @@ def test_a_rerun_that_fails_at_t0_leaves_no_plots_of_the_old_run(tmp_path, scena
     before = _digests(out)
     assert "errors.png" in before
     bad = scenario_file(2.0, name="out", extra='[controller_parameters.mbc]\n"K_P.x" = -1.0\n')
-    _refused(_cli("run", bad, "--fmus", fmu_dir, "--out", out, "--quiet"), contains="K_P[x] = -1.0")
+    _refused(_cli("run", bad, "--fmus", fmu_dir, "--out", out, "--quiet"), contains="K_P[x] = -1:")
     assert _digests(out) == before
     proc = _cli("run", scenario_file(2.0), "--fmus", fmu_dir, "--out", out, "--quiet", "--decimate", "1000")
     _clean(proc)

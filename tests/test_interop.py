@@ -83,15 +83,15 @@ def case(request, fmu_dir, tmp_path_factory) -> Case:
 
 def _assert_equal_to_ours(case: Case, recorded: np.ndarray, first_row: int) -> None:
     """recorded: one row per communication point from ``first_row`` on, one column per output."""
-    names = [v.name for _, v in case.outputs]
-    assert list(case.ours.names[1:]) == names  # the master records exactly these outputs
+    names = [f"{component}.{v.name}" for component, v in case.outputs]
+    assert list(case.ours.names[1:]) == names  # the master records exactly these outputs, instance.variable
     assert recorded.shape == (case.steps + 1 - first_row, len(names))
     ours = case.ours.data[first_row:, 1:]
     difference = np.abs(recorded - ours)
     worst = int(np.argmax(difference))
     row, col = divmod(worst, len(names))
     assert difference.flat[worst] <= TOLERANCE, (
-        f"{case.name}: {case.outputs[col][0]}.{names[col]} at t = {(row + first_row) * case.system.step_size:g} s: "
+        f"{case.name}: {names[col]} at t = {(row + first_row) * case.system.step_size:g} s: "
         f"host {recorded[row, col]!r}, ours {ours[row, col]!r}")
 
 
@@ -210,7 +210,7 @@ def test_auv_cosim_run_of_the_ssp_equals_our_jacobi_run(case, tmp_path):
     assert proc.returncode == 0, proc.stderr
     table = np.genfromtxt(tmp_path / "out" / "results.csv", delimiter=",", names=True, deletechars="")
     assert list(table.dtype.names) == list(case.ours.names)
-    recorded = np.column_stack([table[v.name] for _, v in case.outputs])
+    recorded = np.column_stack([table[f"{component}.{v.name}"] for component, v in case.outputs])
     _assert_equal_to_ours(case, recorded, first_row=0)
 
 

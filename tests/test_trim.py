@@ -97,3 +97,17 @@ def test_in_the_fig13_current_remus_can_only_fly_nose_down_and_sinking(remus_mod
     assert down.within_limits and w_down > 0.5  # nose down 20 deg it can fly, sinking 0.58 m/s
     np.testing.assert_allclose(steady_forces(remus_model, down.command, down.attitude,
                                              np.array([1.5, 0.0, w_down]) - v_c), 0.0, atol=1e-6)
+
+
+def test_the_main_job_notes_a_trim_only_where_it_says_something():
+    from orchestrator.inputs.scenario import load_scenario
+    from orchestrator.report.authority import scenario_trim, trim_matters, trim_sentence
+    still = scenario_trim(load_scenario("fig4"))
+    assert not trim_matters(still)  # still water, neutral buoyancy: every trim is zero
+    beam = scenario_trim(load_scenario("table2"))
+    assert trim_matters(beam) and "within the limits" in trim_sentence(beam)
+    yaw = float(trim_sentence(beam).split("yaw ")[1].split(" deg")[0])
+    assert yaw == pytest.approx(math.degrees(beam["attitude"][2]), abs=0.05) and abs(yaw) > 10.0  # the crab angle
+    remus = scenario_trim(load_scenario("fig13"))
+    assert trim_matters(remus) and "beyond the limits" in trim_sentence(remus)
+    assert "stern -25.2 deg" in trim_sentence(remus) and "-0.0" not in trim_sentence(still)

@@ -24,6 +24,8 @@ from .metrics import evaluation_window
 
 #: Largest surface angle the trim search may use to find the needed deflection (rad).
 SEARCH_BOUND = math.radians(60.0)
+#: Smallest trim deflection that :func:`trim_matters` reports in still water (rad).
+TRIM_NOTE_MIN_DEFLECTION = math.radians(0.05)
 #: Time between the sampled instants of the window (s).
 SAMPLE_EVERY_S = 2.0
 
@@ -90,9 +92,15 @@ def trim_verdict(trim: Mapping[str, object]) -> str:
 
 def trim_sentence(trim: Mapping[str, object]) -> str:
     """One line of what :func:`scenario_trim` found (degrees at this edge)."""
-    deg = 180.0 / math.pi
-    verdict = trim_verdict(trim)
+    def deg(angle: object) -> str:
+        return f"{math.degrees(float(angle)):.1f}".replace("-0.0", "0.0")
     return (f"holding a straight path at {trim['path_speed']:g} m/s in the mean current needs stern "
-            f"{deg * trim['stern']:.1f} deg and rudder {deg * trim['rudder']:.1f} deg (limit "
-            f"{deg * trim['surface_limit']:.1f} deg) at pitch {deg * trim['attitude'][1]:.1f} deg: {verdict}")
+            f"{deg(trim['stern'])} deg and rudder {deg(trim['rudder'])} deg (limit {deg(trim['surface_limit'])} deg), "
+            f"pitch {deg(trim['attitude'][1])} deg and yaw {deg(trim['attitude'][2])} deg: {trim_verdict(trim)}")
 
+
+def trim_matters(trim: Mapping[str, object]) -> bool:
+    """Whether the trim says anything about a run: a current to hold against, or a surface
+    deflection needed (in still water at neutral buoyancy every controller's trim is zero)."""
+    return (any(abs(float(c)) > 0.0 for c in trim["current"]) or not trim["within_limits"]
+            or max(abs(float(trim["stern"])), abs(float(trim["rudder"]))) >= TRIM_NOTE_MIN_DEFLECTION)

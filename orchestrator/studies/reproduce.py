@@ -35,7 +35,7 @@ from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario, ScenarioError, load_scenario
 from ..report.metrics import format_table
 from ..report.output import claim, write_file
-from ..report.authority import scenario_trim, trim_sentence
+from ..report.authority import scenario_trim, trim_matters, trim_sentence
 from ..report.plots import plot_roll_locus
 from ..report.results import write_comparison, write_run
 from .sweep import BatchInterrupted, RunOutcome, RunSpec, run_batch
@@ -242,7 +242,9 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
             continue
         for name in present:  # could any controller hold the path there? (a steady trim)
             if any(s.get("within_limits") is False for scen, _, s in rows if scen == name):
-                notes.append(f"- {name}: {trim_sentence(scenario_trim(bases[name]))} (`auv-cosim trim {name}`)")
+                trim = scenario_trim(bases[name])
+                if trim_matters(trim):
+                    notes.append(f"- {name}: {trim_sentence(trim)} (`auv-cosim trim {name}`)")
         text += [f"## {table.title}", "", _scenario_table(rows), ""]
         text += notes + ([""] if notes else []) + ([table.note, ""] if table.note else [])
         for name in present:
@@ -341,7 +343,7 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
     wall = time.perf_counter() - start
     size = _folder_size(out)
     footer = (f"{counter.done} of {len(runs)} runs ({len(jobs) - len(runs)} identical runs not repeated) in "
-              f"{_clock(wall)} (wall) on {where}; CSV files hold every {decimate}. step. Disk use of the "
+              f"{_clock(wall)} (wall) on {where}; CSV files keep one step in {decimate}. Disk use of the "
               f"results: {size / 1e6:.1f} MB.")
     readme = write_readme(out, tables, bases, jobs, summaries, fmt, roll_figures, footer)
     state = "done" if stopped_by is None else f"interrupted by {signals.describe(stopped_by)}"

@@ -91,7 +91,7 @@ class BatchInterrupted(Exception):
 
 def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | None = None,
               progress: Callable[[int, int], None] | None = None, quiet: bool = False,
-              task: Callable[[Any], RunOutcome] = execute,
+              task: Callable[[Any], RunOutcome] | None = None,
               on_result: Callable[[int, RunOutcome], None] | None = None) -> list[RunOutcome]:
     """Run the specs and return their outcomes in the order of ``specs``.
 
@@ -106,6 +106,7 @@ def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | No
     from ..engine import signals
     from ..engine.build import build_all
     from .cluster import ClusterError, batch_client
+    task = execute if task is None else task
     for fmu_dir in {s.fmu_dir for s in specs}:
         build_all(Path(fmu_dir))
     total = len(specs)
