@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from models.errors import ModelError
+from models.errors import ModelError, number_text
 from models.parameters import load_vehicle, vehicle_names
 from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
@@ -600,6 +600,21 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------------- list
 
+#: Units whose values ``list`` also shows in degrees.
+ANGLE_UNITS = ("rad", "rad/s", "rad/s2")
+
+
+def _start_text(kind: str, start: object) -> str:
+    """A start value as the listing shows it: a Real with the digits of a message (the JSON
+    listing keeps the model description's exact text)."""
+    if kind == "Real":
+        try:
+            return number_text(float(start))
+        except (TypeError, ValueError):
+            pass
+    return str(start)
+
+
 def _list_parameters(fmu_dir: Path, names: Sequence[str]) -> dict[str, list[dict]]:
     """Each FMU's parameters from its model description: name, type, unit, start, description."""
     from fmpy import read_model_description
@@ -655,7 +670,10 @@ def cmd_list(args: argparse.Namespace) -> int:
                 width = max(len(p["name"]) for p in params)
                 for p in params:
                     unit = f" [{p['unit']}]" if p["unit"] else ""
-                    print(f"  {p['name']:{width}s}  {p['type']:7s} start {p['start']}{unit}  {p['description']}")
+                    start = _start_text(p["type"], p["start"])
+                    if p["unit"] in ANGLE_UNITS and start != str(p["start"]):  # not round in rad: an angle set in deg
+                        unit += f" ({number_text(math.degrees(float(p['start'])))} {p['unit'].replace('rad', 'deg')})"
+                    print(f"  {p['name']:{width}s}  {p['type']:7s} start {start}{unit}  {p['description']}")
             continue
         print(f"{section}:")
         width = max(len(n) for n in entries)

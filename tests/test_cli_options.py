@@ -52,6 +52,10 @@ def test_list_shows_the_catalogue_and_each_fmus_parameters(fmu_dir, capsys):
     assert not any(p["name"] == "eta.x" for p in params["Vehicle"])          # outputs are not parameters
     assert main(["list", "parameters", "Autopilot", "--fmus", str(fmu_dir)]) == 2
     assert "unknown FMU 'Autopilot'" in capsys.readouterr().err
+    assert main(["list", "parameters", "Guidance", "--fmus", str(fmu_dir)]) == 0
+    text = capsys.readouterr().out
+    assert "lateral.max_estimate" in text and "start 0.610865238198 [rad] (35 deg)" in text  # no float noise
+    assert "filter.rate_max" in text and "(3 deg/s)" in text and "start 0.5 [rad/s] " in text
 
 
 def test_stop_time_and_start_values_reach_the_fmus(fmu_dir, short, tmp_path, capsys):
