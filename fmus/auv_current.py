@@ -1,4 +1,4 @@
-"""OceanCurrent FMU: current velocity and white disturbances (models.current, SPEC 4)."""
+"""OceanCurrent FMU: current velocity and white disturbances (models.current, design §4)."""
 from __future__ import annotations
 
 

@@ -1,4 +1,4 @@
-"""Vehicle FMU: the 6-DOF plant (models.plant) with its actuators (SPEC 2, 3)."""
+"""Vehicle FMU: the 6-DOF plant (models.plant) with its actuators (design §2, §3)."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""What the three controller FMUs share: the interface and the controller's model (SPEC 2, 6).
+"""What the three controller FMUs share: the interface and the controller's model (design §2, §6).
 
 The three have identical inputs and outputs, so swapping one for another is a change of
 one FMU file. The controller's own model of the vehicle (the plant's parameter set by

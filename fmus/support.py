@@ -1,5 +1,5 @@
 """What every FMU of the project shares: variable declarations with units, storage,
-error handling, FMU state and a conformant modelDescription (SPEC 2).
+error handling, FMU state and a conformant modelDescription (design §2).
 
 A slave declares its variables as :class:`Var` tuples (``PARAMETERS``, ``INPUTS``,
 ``OUTPUTS``) and implements four hooks that call ``models``:
@@ -58,6 +58,7 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 # the folder it came from (the first FMU's extracted resources) may be removed later.
 from models import (actuators, control, current, dynamics, errors, guidance,  # noqa: F401
                     integrator, kernels, kinematics, parameters, plant, roll, trajectory)
+from models.errors import number_text
 
 #: Unit definitions: name -> (SI base-unit exponents, display unit, factor to display).
 UNITS: dict[str, tuple[dict[str, int], str | None, float]] = {
@@ -211,7 +212,8 @@ def parameter_set_values(params: Any, role: str) -> dict[str, Any]:
 def unset_parameter_set_values(params: Any, role: str, given: dict[str, Any]) -> list[str]:
     """Parameters left at their (flat-fish) start value where the set ``params`` differs."""
     start = SET_STARTS[role]
-    return [f"{name} = {given[name]!r} is its start value, but parameter set '{params.name}' has {value!r}"
+    return [f"{name} = {number_text(given[name])} is its start value, but parameter set '{params.name}' has "
+            f"{number_text(value)}"
             for name, value in parameter_set_values(params, role).items() if _same(given[name], start[name])]
 
 
@@ -418,7 +420,7 @@ class AuvSlave(Fmi2Slave):
             return None  # the cheap test first; a sum that overflows falls through to the test of each
         for var, value in zip(self.INPUTS, inputs):
             if not math.isfinite(value):
-                return f"input {var.name} = {float(value)!r} [{var.unit}] is not finite"
+                return f"input {var.name} = {number_text(value)} [{var.unit}] is not finite"
         return None
 
     # ------------------------------------------------------------------ FMI
@@ -444,7 +446,7 @@ class AuvSlave(Fmi2Slave):
             for var in self.PARAMETERS:
                 value = self._real[self._by_name[var.name]] if var.type == "Real" else None
                 if value is not None and not math.isfinite(value):
-                    raise ValueError(f"parameter {var.name} = {float(value)!r}: must be finite")
+                    raise ValueError(f"parameter {var.name} = {number_text(value)}: must be finite")
             self.configure(self.parameters())
             inputs = self._real[self._in].copy()
             problem = self._check_inputs(inputs)
@@ -499,7 +501,7 @@ class AuvSlave(Fmi2Slave):
             if not math.isfinite(float(sum(outputs) if isinstance(outputs, list) else outputs.sum())):
                 bad = next((k for k, v in enumerate(outputs) if not math.isfinite(v)), None)
                 if bad is not None:
-                    raise ValueError(f"output {self.OUTPUTS[bad].name} became {float(outputs[bad])!r}")
+                    raise ValueError(f"output {self.OUTPUTS[bad].name} became {number_text(outputs[bad])}")
             self._real[self._out] = outputs
             return True
         except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call

@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, number_text
 
 #: The guidance laws of a plane.
 GUIDANCE_LAWS = ("none", "los", "ilos", "alos")
@@ -95,13 +95,13 @@ def _real(owner: str, name: str, value: object, *, positive: bool = False, nonne
         raise ParameterError(f"{owner}.{name} = {value!r}: must be a real number")
     v = float(value)
     if not math.isfinite(v):
-        raise ParameterError(f"{owner}.{name} = {v!r}: must be finite")
+        raise ParameterError(f"{owner}.{name} = {number_text(v)}: must be finite")
     if positive and not v > 0.0:
-        raise ParameterError(f"{owner}.{name} = {v!r}: must be positive")
+        raise ParameterError(f"{owner}.{name} = {number_text(v)}: must be positive")
     if nonnegative and v < 0.0:
-        raise ParameterError(f"{owner}.{name} = {v!r}: must not be negative")
+        raise ParameterError(f"{owner}.{name} = {number_text(v)}: must not be negative")
     if below is not None and not v < below:
-        raise ParameterError(f"{owner}.{name} = {v!r}: must be below {below!r}")
+        raise ParameterError(f"{owner}.{name} = {number_text(v)}: must be below {number_text(below)}")
     return v
 
 

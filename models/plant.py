@@ -3,7 +3,7 @@
 State ``x = [eta (6), nu (6), a (3)]`` (SI): earth-fixed position and Euler angles,
 body velocities, actuator states [T, delta_s, delta_r]. Over one step of length h the
 command, the earth-frame current and the disturbance force are held constant
-(zero-order hold) and the state advances by one RK4 step (SPEC 3).
+(zero-order hold) and the state advances by one RK4 step (design §3).
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 
 from .actuators import actuator_rate, is_ideal, saturate
 from .dynamics import VehicleModel
-from .errors import NonFiniteError
+from .errors import NonFiniteError, number_text
 from .integrator import rk4_step
 from .kinematics import Rzyx, Tzyx, check_pitch, rotation_rows
 
@@ -40,7 +40,7 @@ def check_finite(what: str, values: np.ndarray) -> None:
     values = np.asarray(values, dtype=float)
     if not np.all(np.isfinite(values)):
         bad = int(np.flatnonzero(~np.isfinite(values))[0])
-        raise NonFiniteError(f"{what}[{bad}] = {float(values[bad])!r}: must be finite")
+        raise NonFiniteError(f"{what}[{bad}] = {number_text(values[bad])}: must be finite")
 
 
 def derivative(model: VehicleModel, x: np.ndarray, c_sat: np.ndarray,

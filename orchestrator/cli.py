@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from models.errors import ModelError
+from models.errors import ModelError, number_text
 from models.parameters import load_vehicle, vehicle_names
 from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
@@ -34,12 +34,15 @@ from .engine.system import SystemError_
 from .engine import signals
 from .report.output import WriteError
 from .studies.taguchi import TaguchiError
+from .inputs.overrides import StartValueError
+from .report.plots import PlotError
 
-#: Speeds of the roll analysis, the paper's Fig. 3 range (m/s).
 EXIT_USAGE = 2
 #: ``validate``: the artefact was read and has problems (2: it cannot be read at all).
 EXIT_PROBLEMS = 1
 DEFAULT_FMUS = str(Path("build") / "fmus")
+#: Exit code when the reader of the output went away (128 + SIGPIPE), as a shell reports it.
+EXIT_BROKEN_PIPE = 141
 
 
 class CliError(ValueError):
@@ -61,7 +64,7 @@ def cmd_roll(args: argparse.Namespace) -> int:
         from .report.plots import plot_roll_locus
         plot_roll_locus(locus, Path(args.plot), title=f"Roll zero dynamics ({report['vehicle']})")
     if args.json:
-        print(json.dumps(report, indent=1))
+        print(json.dumps({**report, "verdict": _roll_verdict(locus)}, indent=1))
         return 0
     def fmt(A):
         return "\n".join("  [" + ", ".join(f"{v:9.4f}" for v in row) + "]" for row in A)
@@ -72,8 +75,22 @@ def cmd_roll(args: argparse.Namespace) -> int:
     for item in locus:
         vals = "   ".join(f"{v.real:+.4f}{v.imag:+.4f}j" for v in item.values)
         print(f"   {item.U:5.2f}     {vals:40s}  {item.verdict}")
-    print("stable (no eigenvalue in the right half-plane):", "yes" if report["stable"] else "no")
+    print("verdict:", _roll_verdict(locus))
     return 0
+
+
+def _roll_verdict(locus) -> str:
+    """One verdict over the speeds: unstable, marginally or asymptotically stable, or where each holds."""
+    def speeds(verdict: str) -> str:
+        U = [item.U for item in locus if item.verdict == verdict]
+        return f"U = {U[0]:g} m/s" if len(U) == 1 else f"U = {U[0]:g} to {U[-1]:g} m/s"
+    found = list(dict.fromkeys(item.verdict for item in locus))
+    if "unstable" in found:
+        return f"unstable (an eigenvalue in the right half-plane at {speeds('unstable')})"
+    if len(found) == 1:
+        detail = " (eigenvalues on the imaginary axis)" if found[0] == "marginally stable" else ""
+        return f"{found[0]} at every speed{detail}"
+    return "; ".join(f"{v} at {speeds(v)}" for v in found)
 
 
 # --------------------------------------------------------------------------- taguchi
@@ -84,7 +101,7 @@ def cmd_taguchi_analyze(args: argparse.Namespace) -> int:
     analysis = taguchi.analyze_csv(args.csv, goal=args.goal, target=args.target,
                                    response=args.response)
     if args.plot:
-        taguchi.main_effects_plot(analysis, Path(args.plot))
+        taguchi.main_effects_plot(analysis, Path(args.plot), title=f"Main effects: {Path(args.csv).name}")
     if args.json:
         print(json.dumps(analysis.to_dict(), indent=1))
         return 0
@@ -131,6 +148,8 @@ def cmd_host_env(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- run, compare
 
 EXIT_RUN_FAILED = 1
+#: Stop time of an .ssp run whose DefaultExperiment gives none (s): the paper's paths last 200 s.
+SSP_STOP_TIME = 200.0
 
 
 def _controllers(text: str) -> list[str]:
@@ -144,31 +163,81 @@ def _controllers(text: str) -> list[str]:
     return names
 
 
-def _claim_run(scenario, args, folder: Path) -> None:
-    """Check the scenario's parameter values in-process and claim the run's folder, before
-    anything runs (bad input: exit 2, nothing created)."""
+def _default_folder(name: str, coupling: str) -> Path:
+    """results/<name>, with the coupling when it is not the default (Gauss-Seidel)."""
+    return Path("results") / (name if coupling == "gauss-seidel" else f"{name}-{coupling}")
+
+
+def _whole_steps(duration: float, step_size: float) -> int:
+    """The number of communication steps in ``duration`` (s); refused unless whole."""
+    steps = round(duration / step_size)
+    if steps < 1 or abs(steps * step_size - duration) > 1e-9:
+        raise CliError(f"--stop-time {duration:g}: must be a whole number of {step_size:g} s steps")
+    return steps
+
+
+def _with_stop_time(scenario, stop_time: float | None):
+    """The scenario ending at ``stop_time`` (s) instead of its own duration."""
+    if stop_time is None:
+        return scenario
+    import dataclasses
+    _whole_steps(stop_time, scenario.system().step_size)
+    return dataclasses.replace(scenario, duration=stop_time)
+
+
+def _failure_line(label: str, failure, folder: Path) -> str:
+    """The one line that says why a run stopped (a signal, or a component's failure)."""
+    if failure.component == "master" and failure.message.startswith("interrupted by"):
+        return f"auv-cosim: {label}: {failure.message} at t = {failure.time:g} s; results up to then in {folder}"
+    prefix = f"{failure.component}: "
+    message = failure.message[len(prefix):] if failure.message.startswith(prefix) else failure.message
+    return f"auv-cosim: {label}: {failure.component} failed at t = {failure.time:.2f} s: {message} " \
+           f"(results up to then in {folder})"
+
+
+def _claim_run(scenario, args, folder: Path, system=None) -> None:
+    """Check the parameter values of the scenario's system (or ``system``) in-process and
+    claim the run's folder, before anything runs (bad input: exit 2, nothing created)."""
     from .engine.preflight import check_system
     from .report.output import claim
-    check_system(scenario.system())
+    check_system(scenario.system() if system is None else system)
     claim(folder, record="summary.json", force=args.force,
           identity={"scenario": scenario.name, "controller": scenario.controller, "coupling": args.coupling})
 
 
-def _run_one(scenario, args, folder: Path) -> tuple[dict, object]:
+def _run_one(scenario, args, folder: Path) -> tuple[dict, object, object]:
+    """Run a scenario with the command line's start values and write its folder; returns
+    the summary, the result and the system that ran."""
+    from .engine.build import build_all
     from .engine.runner import run_scenario
+    from .inputs.overrides import apply_start_values
     from .report.results import Progress, write_run
-    _claim_run(scenario, args, folder)
+    build_all(Path(args.fmus))
+    system, start_values = apply_start_values(scenario.system(), Path(args.fmus), args.start_value or [])
+    _claim_run(scenario, args, folder, system)
     bar = Progress(f"{scenario.name} {scenario.controller}", enabled=not args.quiet)
     try:
         result = run_scenario(scenario, fmu_dir=Path(args.fmus), coupling=args.coupling,
-                              record_every=args.decimate, progress=bar)
+                              record_every=args.decimate, progress=bar, system=system)
     finally:
         bar.close()
-    summary = write_run(folder, scenario, result)
+    summary = write_run(folder, scenario, result, fmt=args.format, system=system,
+                        extra={"start_values": start_values} if start_values else None)
     if result.failure is not None:
-        print(f"auv-cosim: {scenario.name} with {scenario.controller}: {result.failure} "
-              f"(results up to then in {folder})", file=sys.stderr)
-    return summary, result
+        print(_failure_line(f"{scenario.name} with {scenario.controller}", result.failure, folder), file=sys.stderr)
+    return summary, result, system
+
+
+def _ssp_info(name: str, path: Path, system):
+    """The run's name (the SSD's system structure name) and its controller (the FMU of the
+    ``controller`` component)."""
+    from .engine.system import CONTROLLER, SystemError_ as _NoComponent
+    from .report.results import RunInfo
+    try:
+        controller = system.component(CONTROLLER).fmu.lower()
+    except _NoComponent:
+        controller = ""
+    return RunInfo(name or path.stem, controller, f"from {path.name}")
 
 
 def _run_ssp(args: argparse.Namespace) -> int:
@@ -177,57 +246,57 @@ def _run_ssp(args: argparse.Namespace) -> int:
     from .engine.master import CoSimulation
     from .engine.preflight import configured_slave
     from .inputs.bounds import safe_name
+    from .inputs.overrides import apply_start_values
     from .interop.ssp_read import read_ssp_file
-    from .report.metrics import format_table, summarize
-    from .report.output import claim, staged
-    from .report.results import Progress
+    from .report.metrics import format_table
+    from .report.output import claim
+    from .report.results import Progress, write_run
     if args.controller:
         raise CliError("--controller does not apply to an .ssp file: its components are fixed")
     path = Path(args.scenario)
-    folder = Path(args.out) if args.out else Path("results") / safe_name(path.stem)
+    folder = Path(args.out) if args.out else _default_folder(safe_name(path.stem), args.coupling)
     with tempfile.TemporaryDirectory(prefix="auv_ssp_") as tmp:
         ssp = read_ssp_file(path, Path(tmp))
+        info = _ssp_info(ssp.name, path, ssp.system)
+        steps = ssp.steps if args.stop_time is None else _whole_steps(args.stop_time - ssp.start_time,
+                                                                        ssp.system.step_size)
+        system, start_values = apply_start_values(ssp.system, ssp.fmu_dir, args.start_value or [])
         ours = source_hash()
-        for comp in ssp.system.components:  # FMUs of this very build: their values checked in-process
+        for comp in system.components:  # FMUs of this very build: their values checked in-process
             if built_hash(ssp.fmu_dir / f"{comp.fmu}.fmu") == ours:
                 configured_slave(comp)
-        with signals.deferred(), CoSimulation(ssp.system, ssp.fmu_dir, coupling=args.coupling) as sim:
+        with signals.deferred(), CoSimulation(system, ssp.fmu_dir, coupling=args.coupling) as sim:
             # the FMUs load (a broken one is refused) before the folder is claimed
             claim(folder, record="summary.json", force=args.force,
                   identity={"ssp": str(path), "coupling": args.coupling})
             bar = Progress(path.stem, enabled=not args.quiet)
             try:
-                result = sim.run(ssp.steps, record_every=args.decimate, progress=bar, start_time=ssp.start_time)
+                result = sim.run(steps, record_every=args.decimate, progress=bar, start_time=ssp.start_time)
             finally:
                 bar.close()
-    summary = {"ssp": str(path), "coupling": result.coupling, "steps": result.steps_done, "wall_s": result.wall_s,
-               "start_time_s": ssp.start_time, "failure": None if result.failure is None else str(result.failure),
-               "interrupted": result.interrupted_by is not None}
-    if result.series.rows and "ref.x" in result.series.index:
-        summary.update(summarize(result.series))
-    with staged(folder, record="summary.json") as stage:
-        result.series.write_csv(stage.path("results.csv"))
-        result.series.write_units(stage.path("units.json"))
-        stage.write_record(summary)
+    extra = {"ssp": str(path), "start_time_s": ssp.start_time,
+             **({"start_values": start_values} if start_values else {})}
+    summary = write_run(folder, info, result, fmt=args.format, system=system, extra=extra)
     if args.json:
         print(json.dumps(summary, indent=1))
-    elif not args.quiet and "metrics" in summary:
-        print(format_table({path.stem: summary}))
+    elif not args.quiet:
+        if "metrics" in summary:
+            print(format_table({(info.controller or path.stem).upper(): summary}))
+        print(f"results in {folder}")
     if result.failure is not None:
-        print(f"auv-cosim: {path.name}: {result.failure} (results up to then in {folder})", file=sys.stderr)
-        return _exit_code(result)
-    return 0
+        print(_failure_line(path.name, result.failure, folder), file=sys.stderr)
+    return _exit_code(result)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .inputs.scenario import load_scenario
     if str(args.scenario).endswith(".ssp"):
         return _run_ssp(args)
-    scenario = load_scenario(args.scenario)
+    scenario = _with_stop_time(load_scenario(args.scenario), args.stop_time)
     if args.controller:
         scenario = scenario.with_controller(args.controller)
-    folder = Path(args.out) if args.out else Path("results") / f"{scenario.name}-{scenario.controller}"
-    summary, result = _run_one(scenario, args, folder)
+    folder = Path(args.out) if args.out else _default_folder(f"{scenario.name}-{scenario.controller}", args.coupling)
+    summary, result, _ = _run_one(scenario, args, folder)
     if args.json:
         print(json.dumps(summary, indent=1))
     elif not args.quiet:
@@ -247,23 +316,22 @@ def _exit_code(result) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from .report.results import write_comparison
     from .inputs.scenario import load_scenario
-    base = load_scenario(args.scenario)
+    base = _with_stop_time(load_scenario(args.scenario), args.stop_time)
     from .report.output import claim
-    folder = Path(args.out) if args.out else Path("results") / f"{base.name}-compare"
+    folder = Path(args.out) if args.out else _default_folder(f"{base.name}-compare", args.coupling)
     names = _controllers(args.controllers)
     claim(folder)
     for name in names:  # every run's parameters and folder before the first run
         _claim_run(base.with_controller(name), args, folder / name)
-    summaries, series, failed, code = {}, {}, False, 0
+    summaries, series, code, system = {}, {}, 0, None
     for name in names:
         scenario = base.with_controller(name)
-        summary, result = _run_one(scenario, args, folder / name)
+        summary, result, system = _run_one(scenario, args, folder / name)
         summaries[name], series[name] = summary, result.series
-        failed |= result.failure is not None
         code = max(code, _exit_code(result))
         if result.interrupted_by is not None:
             break
-    text = write_comparison(folder, base, series, summaries)
+    text = write_comparison(folder, base, series, summaries, fmt=args.format, system=system)
     if args.json:
         print(json.dumps({"scenario": base.name, "runs": list(summaries.values())}, indent=1))
     elif not args.quiet:
@@ -347,8 +415,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
         write_tune_interrupted(folder, factors, exc.outcomes, scenario.steps(), signals.name(exc.signum), identity)
         print("auv-cosim: no Taguchi analysis: it needs every run of the array", file=sys.stderr)
         return _interrupted_batch("tune", exc, folder)
-    write_tune(result, folder, identity)
+    write_tune(result, folder, identity, fmt=args.format)
     report = result.to_dict()
+    if not args.quiet:
+        for warning in result.warnings:
+            print(f"auv-cosim: warning: {warning}", file=sys.stderr)
     if args.json:
         print(json.dumps(report, indent=1))
     elif not args.quiet:
@@ -361,9 +432,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
         print("best levels: " + ", ".join(f"{n} = {result.best_values[n]:g} (level {result.analysis.best_levels[n]})"
                                           for n in names))
         best = report["best_array_run"]
+        doubtful = " (not meaningful, see the warnings)" if any("prediction" in w for w in result.warnings) else ""
         confirmation = ("interrupted, no result" if result.confirmation_sae is None
                         else f"SAE {result.confirmation_sae:.1f}")
-        print(f"confirmation run: {confirmation}; additive prediction {result.predicted_sae:.1f}; "
+        print(f"confirmation run: {confirmation}; additive prediction {result.predicted_sae:.4g}{doubtful}; "
               f"best array run {best['run']}: SAE {best['sae']:.1f}")
         if report["confirmation_worse_than_best_run"]:
             print(f"the confirmation is worse than array run {best['run']} (interactions): its levels are "
@@ -376,25 +448,15 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep_rows(specs, outcomes) -> list[dict]:
-    rows = []
-    for spec, o in zip(specs, outcomes):
-        if o is None:  # not run: the sweep was interrupted
-            continue
-        s = o.summary or {}
-        cm = s.get("window_metrics") or {}
-        rows.append({"run": spec.label, "total_sae": s.get("total_sae"), "within_limits": s.get("within_limits"),
-                     **{f"window_max_{d}": (cm.get(d) or {}).get("max_abs") for d in ("x", "y", "z", "phi", "theta", "psi")},
-                     "wall_s": o.wall_s, "error": o.error or ""})
-    return rows
-
-
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .inputs.scenario import load_scenario
     from .report.output import staged, write_rows_csv
-    from .studies.sweep import BatchInterrupted, parse_vary, print_progress, run_batch, sweep_specs
+    from .report.plots import plot_sweep
+    from .studies.sweep import (BatchInterrupted, parse_vary, print_progress, run_batch, statistics, sweep_rows,
+                                sweep_specs)
     base = load_scenario(args.scenario)
-    specs = sweep_specs(base, parse_vary(args.vary or []), args.seeds, Path(args.fmus))
+    vary = parse_vary(args.vary or [])
+    specs = sweep_specs(base, vary, args.seeds, Path(args.fmus))
     folder = Path(args.out) if args.out else Path("results") / f"{base.name}-sweep"
     _check_batch(specs, folder, "sweep.json", {"scenario": base.name}, args.force)
     progress = None if args.quiet else print_progress(f"sweep {base.name}")
@@ -403,23 +465,33 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         outcomes = run_batch(specs, progress=progress, quiet=args.quiet, **_workers(args))
     except BatchInterrupted as exc:
         outcomes, interrupted = exc.outcomes, exc
-    rows = _sweep_rows(specs, outcomes)
-    record = {"scenario": base.name, "interrupted": interrupted is not None, "runs_done": len(rows),
-              "runs_total": len(specs), "runs": rows}
+    finished = [(s, o) for s, o in zip(specs, outcomes) if o is not None]  # None: not run (interrupted)
+    factors = [key for key, _ in vary]
+    rows = sweep_rows([s for s, _ in finished], [o for _, o in finished])
+    stats = statistics(rows, factors)
+    report = {"scenario": base.name, "factors": factors, "seeds": args.seeds, "interrupted": interrupted is not None,
+              "runs_done": len(rows), "runs_total": len(specs), "runs": rows, "statistics": stats}
     with staged(folder, record="sweep.json") as stage:
         if rows:
             write_rows_csv(stage.path("sweep.csv"), rows)
-        stage.write_record(record)
+            write_rows_csv(stage.path("sweep_stats.csv"), stats)
+        if any(r["total_sae_mean"] is not None for r in stats):
+            plot_sweep(stats, factors, stage.path(f"sweep.{args.format}"),
+                       title=f"Sweep of {base.name}: total SAE over {args.seeds} seed{'s' if args.seeds > 1 else ''} "
+                             "per combination")
+        stage.write_record(report)
     if interrupted is not None:
         return _interrupted_batch("sweep", interrupted, folder)
     failed = [r for r in rows if r["error"]]
     if args.json:
-        print(json.dumps({"scenario": base.name, "runs": rows}, indent=1))
+        print(json.dumps(report, indent=1))
     elif not args.quiet:
-        for r in rows:
-            status = f"FAILED: {r['error']}" if r["error"] else (
-                f"total SAE {r['total_sae']:.1f}, within Table 2: {'yes' if r['within_limits'] else 'no'}")
-            print(f"{r['run']}: {status}")
+        head = [*factors, "runs", "failed", "diverged", "within_limits"]
+        print(" ".join(f"{h:>13s}" for h in head) + "   total SAE: mean       std       min       max")
+        for r in stats:
+            cells = [f"{str(r[h]):>13s}" for h in factors] + [f"{r[h]:13d}" for h in head[len(factors):]]
+            numbers = [r[f"total_sae_{k}"] for k in ("mean", "std", "min", "max")]
+            print(" ".join(cells) + "   " + " ".join("         -" if v is None else f"{v:10.4g}" for v in numbers))
         print(f"results in {folder}")
     for r in failed:
         print(f"auv-cosim: sweep run {r['run']} failed: {r['error']}", file=sys.stderr)
@@ -462,7 +534,7 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     progress = None if args.quiet else print_progress(f"envelope {paper.name} {paper.controller}")
     cells = envelope(configs, Path(args.fmus), speeds=speeds, directions=directions, alpha_deg=args.alpha_deg,
                      progress=progress, **_workers(args))
-    doc = write_envelope(cells, folder, scenario=f"{paper.name} ({paper.controller.upper()})")
+    doc = write_envelope(cells, folder, scenario=f"{paper.name} ({paper.controller.upper()})", fmt=args.format)
     if args.json:
         print(json.dumps(doc, indent=1))
     elif not args.quiet:
@@ -470,22 +542,18 @@ def cmd_envelope(args: argparse.Namespace) -> int:
             up_to = doc["within_up_to_m_s"][name]
             print(f"{name} ({scenario.name}): within Table 2 in every direction up to "
                   + ("no tested speed" if up_to is None else f"{up_to:g} m/s"))
-        print(f"results in {folder} (cells within {POSITION_LIMIT:g} m and 5 deg are dotted in envelope.png)")
+        print(f"results in {folder} (cells within {POSITION_LIMIT:g} m and 5 deg are dotted in envelope.{args.format})")
     return 0
 
 
 def cmd_trim(args: argparse.Namespace) -> int:
     import numpy as np
-    from models.current import CurrentParameters
-    from models.trajectory import get_trajectory
     from .engine.runner import inprocess_setup
     from .inputs.scenario import load_scenario
-    from .report.authority import path_trim
+    from .report.authority import scenario_trim, trim_verdict
     scenario = load_scenario(args.scenario)
-    speed = get_trajectory(scenario.trajectory).speed.U_max
-    current = CurrentParameters(**{**scenario.current, "seed": scenario.seed}).mean_velocity
-    report = {"scenario": scenario.name, "vehicle": scenario.vehicle, "path_speed": speed,
-              **path_trim(inprocess_setup(scenario).plant, np.array([speed, 0.0, 0.0]), current)}
+    report = scenario_trim(scenario)
+    speed, current = report["path_speed"], np.array(report["current"])
     if args.json:
         print(json.dumps(report, indent=1))
         return 0
@@ -495,9 +563,8 @@ def cmd_trim(args: argparse.Namespace) -> int:
           f"current, relative velocity (" + ", ".join(f"{v:.3f}" for v in report["relative_velocity"]) + ") m/s")
     print(f"  needs thrust {report['thrust']:.1f} N, stern {deg * report['stern']:.2f} deg, rudder "
           f"{deg * report['rudder']:.2f} deg at roll {phi:.2f}, pitch {theta:.2f}, yaw {psi:.2f} deg")
-    verdict = "within the limits" if report["within_limits"] else (
-        "beyond the limits: no controller can hold this flight" if report["solved"] else "no steady flight found")
-    print(f"  limits: surfaces {deg * report['surface_limit']:.1f} deg, thrust {report['thrust_limit']:g} N; {verdict}")
+    print(f"  limits: surfaces {deg * report['surface_limit']:.1f} deg, thrust {report['thrust_limit']:g} N; "
+          f"{trim_verdict(report)}")
     if args.pitch_deg:
         from models.trim import steady_trim_at_pitch
         from .report.authority import SEARCH_BOUND
@@ -528,7 +595,92 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .studies.reproduce import reproduce
-    return reproduce(Path(args.out), fmu_dir=Path(args.fmus), quiet=args.quiet)
+    return reproduce(Path(args.out), fmu_dir=Path(args.fmus), quiet=args.quiet, workers=args.workers,
+                     scheduler=args.scheduler, only=args.only, decimate=args.decimate, fmt=args.format)
+
+
+# --------------------------------------------------------------------------- list
+
+#: Units whose values ``list`` also shows in degrees.
+ANGLE_UNITS = ("rad", "rad/s", "rad/s2")
+
+
+def _start_text(kind: str, start: object) -> str:
+    """A start value as the listing shows it: a Real with the digits of a message (the JSON
+    listing keeps the model description's exact text)."""
+    if kind == "Real":
+        try:
+            return number_text(float(start))
+        except (TypeError, ValueError):
+            pass
+    return str(start)
+
+
+def _list_parameters(fmu_dir: Path, names: Sequence[str]) -> dict[str, list[dict]]:
+    """Each FMU's parameters from its model description: name, type, unit, start, description."""
+    from fmpy import read_model_description
+    from .engine.build import FMUS, build_all
+    known = [spec.name for spec in FMUS]
+    for name in names:
+        if name not in known:
+            raise CliError(f"unknown FMU {name!r} (FMUs: {', '.join(known)})")
+    build_all(fmu_dir)
+    out = {}
+    for name in names or known:
+        md = read_model_description(str(fmu_dir / f"{name}.fmu"), validate=False)
+        out[name] = [{"name": v.name, "type": v.type,
+                      "unit": v.unit or (v.declaredType.unit if v.declaredType is not None else None) or "",
+                      "start": v.start, "description": v.description or ""}
+                     for v in md.modelVariables if v.causality == "parameter"]
+    return out
+
+
+def _vehicle_line(p) -> str:
+    return (f"L = {p.L:g} m, m = {p.m:g} kg, thrust up to {p.actuators.thrust_max:g} N, "
+            f"fins up to {math.degrees(p.actuators.surface_max):g} deg")
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from models.control import CONTROLLERS
+    from models.trajectory import TRAJECTORIES, get_trajectory
+    from .engine.system import CONTROLLER_FMUS
+    from .inputs.scenario import load_scenario, scenario_names
+    what = args.what
+    catalogue: dict[str, object] = {}
+    if what in ("all", "scenarios"):
+        catalogue["scenarios"] = {n: load_scenario(n).description for n in scenario_names()}
+    if what in ("all", "vehicles"):
+        catalogue["vehicles"] = {n: _vehicle_line(load_vehicle(n)) for n in vehicle_names()}
+    if what in ("all", "trajectories"):
+        speeds = {n: get_trajectory(n).speed for n in TRAJECTORIES}
+        catalogue["trajectories"] = {n: f"{v.duration:g} s, cruise {v.U_max:g} m/s after a {v.T_ramp:g} s ramp "
+                                        "(docs/trajectories.md)" for n, v in speeds.items()}
+    if what in ("all", "controllers"):
+        catalogue["controllers"] = {n: f"{CONTROLLER_FMUS[n]} FMU" for n in CONTROLLERS}
+    if what == "parameters":
+        catalogue["parameters"] = _list_parameters(Path(args.fmus), args.fmu)
+    elif args.fmu:
+        raise CliError("FMU names go with: auv-cosim list parameters [FMU ...]")
+    if args.json:
+        print(json.dumps(catalogue, indent=1))
+        return 0
+    for section, entries in catalogue.items():
+        if section == "parameters":
+            for fmu, params in entries.items():
+                print(f"{fmu} parameters (set with -p COMPONENT.NAME=VALUE, SI units):")
+                width = max(len(p["name"]) for p in params)
+                for p in params:
+                    unit = f" [{p['unit']}]" if p["unit"] else ""
+                    start = _start_text(p["type"], p["start"])
+                    if p["unit"] in ANGLE_UNITS and start != str(p["start"]):  # not round in rad: an angle set in deg
+                        unit += f" ({number_text(math.degrees(float(p['start'])))} {p['unit'].replace('rad', 'deg')})"
+                    print(f"  {p['name']:{width}s}  {p['type']:7s} start {start}{unit}  {p['description']}")
+            continue
+        print(f"{section}:")
+        width = max(len(n) for n in entries)
+        for name, text in entries.items():
+            print(f"  {name:{width}s}  {text}")
+    return 0
 
 
 # --------------------------------------------------------------------------- parser
@@ -550,29 +702,73 @@ _positive_int = _int_at_least(1, "must be at least 1")
 _nonnegative_int = _int_at_least(0, "must not be negative")
 
 
+def _seconds(text: str) -> float:
+    """An argparse type: a positive, finite time in seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text} must be a positive number of seconds")
+    return value
+
+
+def _version_text() -> str:
+    """auv-cosim's version and those of the FMI layers it runs on."""
+    from importlib.metadata import PackageNotFoundError, version
+    def of(package: str) -> str:
+        try:
+            return version(package)
+        except PackageNotFoundError:
+            return "not installed"
+    return (f"auv-cosim {of('auv-cosim')} (fmpy {of('fmpy')}, PythonFMU {of('pythonfmu')}, "
+            f"Python {sys.version.split()[0]})")
+
+
+def _format_option(p: argparse.ArgumentParser) -> None:
+    from .report.plots import FORMATS
+    p.add_argument("--format", choices=FORMATS, default="png", help="file format of the figures (default: png)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="auv-cosim",
         description="Tracking control of an under-actuated AUV (Santhakumar & Asokan) "
                     "as FMI co-simulation components.")
+    parser.add_argument("--version", action="version", version=_version_text())
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    fmus_default = str(Path("build") / "fmus")
 
     def run_options(p: argparse.ArgumentParser) -> None:
         p.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
-        p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed "
+        p.add_argument("--fmus", default=DEFAULT_FMUS, help="folder of the FMUs, built if needed "
                        "(default: build/fmus)")
         p.add_argument("--decimate", type=_positive_int, default=1, metavar="K",
                        help="record every K-th communication step (default: 1)")
         p.add_argument("--json", action="store_true", help="print the summary as JSON")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
         p.add_argument("--force", action="store_true", help="overwrite the results of another run in --out")
+        p.add_argument("--stop-time", type=_seconds, metavar="SECONDS",
+                       help="simulate to this time instead of the scenario's duration")
+        p.add_argument("-p", "--start-value", action="append", metavar="COMPONENT.NAME=VALUE",
+                       help="set an FMU parameter, e.g. -p controller.K_P.x=10 (typed as the FMU variable, SI "
+                            "units; repeatable; the parameters: auv-cosim list parameters)")
+        _format_option(p)
 
+    from .studies.reproduce import DEFAULT_DECIMATE
     p = sub.add_parser("reproduce", help="build the FMUs and run the paper's scenarios: results, tables, plots")
     p.add_argument("--out", default="results", help="output folder (default: results)")
-    p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs (default: build/fmus)")
+    p.add_argument("--fmus", default=DEFAULT_FMUS, help="folder of the FMUs (default: build/fmus)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--workers", type=_nonnegative_int, metavar="N",
+                       help="worker processes of a local Dask cluster (default: all cores; 0: serial, no Dask)")
+    group.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--only", nargs="+", metavar="NAME", help="run only these scenarios of the main job")
+    p.add_argument("--decimate", type=_positive_int, default=DEFAULT_DECIMATE, metavar="K",
+                   help=f"write every K-th step to the CSV files (default: {DEFAULT_DECIMATE}, i.e. 0.1 s; "
+                        "the summaries and tables always use every step)")
+    _format_option(p)
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("run", help="run one scenario through the FMU co-simulation")
@@ -588,7 +784,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ssp", metavar="FILE.ssp", help="write an SSP archive (SystemStructure.ssd and the FMUs)")
     p.add_argument("--osp", metavar="DIR", help="write OspSystemStructure.xml, the FMUs and their OSP model "
                    "descriptions to DIR")
-    p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed")
+    p.add_argument("--fmus", default=DEFAULT_FMUS, help="folder of the FMUs, built if needed")
     p.set_defaults(func=cmd_export)
 
     def batch_options(p: argparse.ArgumentParser) -> None:
@@ -596,11 +792,12 @@ def build_parser() -> argparse.ArgumentParser:
         group.add_argument("--workers", type=_nonnegative_int, default=2,
                            help="worker processes of a local Dask cluster (0: serial, no Dask; default 2)")
         group.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
-        p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed")
+        p.add_argument("--fmus", default=DEFAULT_FMUS, help="folder of the FMUs, built if needed")
         p.add_argument("--out", help="output folder")
         p.add_argument("--json", action="store_true", help="print the result as JSON")
         p.add_argument("--quiet", action="store_true", help="no progress, no table")
         p.add_argument("--force", action="store_true", help="overwrite the results of another study in --out")
+        _format_option(p)
 
     p = sub.add_parser("tune", help="Taguchi robust tuning of a controller's gains by co-simulation")
     p.add_argument("scenario", help="a shipped scenario name or a TOML file")
@@ -650,7 +847,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-long-run", action="store_true", help="skip the 2-hour mission memory check")
     p.add_argument("--no-sweep", action="store_true", help="skip the serial and parallel L25 sweep")
     p.add_argument("--no-libcosim", action="store_true", help="skip the run in OSP libcosim")
-    p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs, built if needed")
+    p.add_argument("--fmus", default=DEFAULT_FMUS, help="folder of the FMUs, built if needed")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_bench)
@@ -668,6 +865,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="only print the FMU paths")
     p.set_defaults(func=cmd_build)
 
+    p = sub.add_parser("list", help="what there is: scenarios, vehicles, trajectories, controllers, and each "
+                       "FMU's parameters (units, start values, descriptions)")
+    p.add_argument("what", nargs="?", default="all",
+                   choices=("all", "scenarios", "vehicles", "trajectories", "controllers", "parameters"))
+    p.add_argument("fmu", nargs="*", metavar="FMU", help="with parameters: only these FMUs (e.g. MBC Vehicle)")
+    p.add_argument("--fmus", default=DEFAULT_FMUS, help="folder of the FMUs, built if needed (default: build/fmus)")
+    p.add_argument("--json", action="store_true", help="print as JSON")
+    p.set_defaults(func=cmd_list)
+
     p = sub.add_parser("validate", help="check an FMU, a folder of FMUs, an OSP folder or an .ssp; exit code 1 "
                        "on any problem, 2 if PATH cannot be read as one of these")
     p.add_argument("path", nargs="?", default=DEFAULT_FMUS, metavar="PATH",
@@ -675,7 +881,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("host-env", help="the environment a non-Python FMI host needs for the FMUs, as shell lines")
-    p.add_argument("--fmus", default=fmus_default, help="folder of the FMUs (default: build/fmus)")
+    p.add_argument("--fmus", default=DEFAULT_FMUS, help="folder of the FMUs (default: build/fmus)")
     p.add_argument("--shell", choices=("sh", "csh", "fish"), default="sh", help="syntax of the lines (default: sh)")
     p.set_defaults(func=cmd_host_env)
 
@@ -685,7 +891,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--paper-values", action="store_true",
                    help="use the paper's buoyancy B = 14391.27 N (5 kg positive) as in its eq. 27")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--plot", metavar="FILE", help="write the eigenvalue locus (PNG or SVG)")
+    p.add_argument("--plot", metavar="FILE", help="write the eigenvalue locus (.png, .svg or .pdf)")
     p.set_defaults(func=cmd_roll)
 
     p = sub.add_parser("taguchi", help="Taguchi robust design (paper Annexure A.2)")
@@ -696,7 +902,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--target", type=float, help="target value S of nominal-is-best")
     a.add_argument("--response", help="response column (default: the last column)")
     a.add_argument("--json", action="store_true", help="print the result as JSON")
-    a.add_argument("--plot", metavar="FILE", help="write the main-effects plot (PNG or SVG)")
+    a.add_argument("--plot", metavar="FILE", help="write the main-effects plot (.png, .svg or .pdf)")
     a.set_defaults(func=cmd_taguchi_analyze)
     return parser
 
@@ -708,7 +914,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError,
-            ExportError, SweepError, TuneError, OutputError, HostEnvError) as exc:
+            ExportError, SweepError, TuneError, OutputError, HostEnvError, StartValueError, PlotError) as exc:
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except WriteError as exc:
@@ -719,6 +925,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"auv-cosim: interrupted by {signals.describe(exc.signum)} after {done} of {len(exc.outcomes)} runs; "
               "nothing written", file=sys.stderr)
         return signals.exit_code(exc.signum)
+    except BrokenPipeError:  # the reader went away (| head): stop quietly
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"auv-cosim: error: {where}{exc.strerror or exc}", file=sys.stderr)
@@ -750,8 +959,20 @@ def entry() -> None:
         from .report.output import release_all
         release_all()
         cleanup_extracted()
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            _silence_stdout()
+            code = code or EXIT_BROKEN_PIPE
         signals.flush_streams()
     os._exit(code)
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that nothing more is written to a closed pipe."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 if __name__ == "__main__":  # pragma: no cover

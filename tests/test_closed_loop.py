@@ -1,4 +1,4 @@
-"""The in-process closed loop on the paper's Fig. 4 trajectory (SPEC 6-7)."""
+"""The in-process closed loop on the paper's Fig. 4 trajectory (design §6-7)."""
 import math
 
 import numpy as np
@@ -88,7 +88,7 @@ def test_bad_duration_is_refused(model):
                       duration=1.005)
     with pytest.raises(ParameterError, match="not a whole number"):
         run(setup)
-    with pytest.raises(ParameterError, match="duration = -1.0"):
+    with pytest.raises(ParameterError, match="duration = -1:"):
         run(LoopSetup(plant=model, controller=MBC(model=model), trajectory=get_trajectory("fig4"),
                       duration=-1.0))
 

@@ -1,4 +1,4 @@
-"""The FMUs, built with PythonFMU into a temp folder and driven through fmpy (SPEC 2).
+"""The FMUs, built with PythonFMU into a temp folder and driven through fmpy (design §2).
 
 Integration tier: real FMUs, fmpy's FMU2Slave, model-description validation on.
 Each FMU is compared with the same ``models`` calls made in-process.
@@ -15,7 +15,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 
 from models import current, plant
-from models.control import MBC, PID, SMC, CommandMapping
+from models.control import MBC, PID, SMC
 from models.current import CurrentParameters
 from models.dynamics import VehicleModel
 from models.trajectory import get_trajectory, reference
@@ -328,18 +328,18 @@ def test_state_restore_and_repeat_is_bit_identical(drive, fmu, params, inputs, s
     ("MBC", {"K_D.theta": 0.05}, "lambda_min(K_D) = 0.05 must exceed epsilon"),
     ("MBC", {"K_P.x": float("nan")}, "parameter K_P.x = nan: must be finite"),
     ("MBC", {"form": "exact"}, "MBC form = 'exact'"),
-    ("Vehicle", {"actuators.thrust_max": -5.0}, "actuators.thrust_max = -5.0"),
+    ("Vehicle", {"actuators.thrust_max": -5.0}, "actuators.thrust_max = -5:"),
     ("Vehicle", {"vehicle": "submarine"}, "unknown vehicle 'submarine'"),
     ("Vehicle", {"buoyancy_excess_mass": float("inf")}, "buoyancy_excess_mass = inf"),
-    ("OceanCurrent", {"V_c": -1.0}, "current.V_c = -1.0"),
+    ("OceanCurrent", {"V_c": -1.0}, "current.V_c = -1:"),
     ("OceanCurrent", {"seed": -4}, "current.seed = -4"),
     ("Reference", {"trajectory": "circle"}, "unknown trajectory 'circle'"),
     ("Guidance", {"lateral.law": "pure"}, "guidance.lateral.law = 'pure'"),
-    ("Guidance", {"vertical.lookahead": -2.0}, "guidance.vertical.lookahead = -2.0"),
-    ("Guidance", {"filter.rate_max": 0.0}, "guidance.filter.rate_max = 0.0"),
-    ("PID", {"K_P.psi": 0.0}, "PID K_P[psi] = 0.0"),
-    ("SMC", {"phi": 0.0}, "SMC phi = 0.0"),
-    ("SMC", {"mapping.speed_floor": -1.0}, "mapping.speed_floor = -1.0"),
+    ("Guidance", {"vertical.lookahead": -2.0}, "guidance.vertical.lookahead = -2:"),
+    ("Guidance", {"filter.rate_max": 0.0}, "guidance.filter.rate_max = 0:"),
+    ("PID", {"K_P.psi": 0.0}, "PID K_P[psi] = 0:"),
+    ("SMC", {"phi": 0.0}, "SMC phi = 0:"),
+    ("SMC", {"mapping.speed_floor": -1.0}, "mapping.speed_floor = -1:"),
 ])
 def test_bad_parameter_is_refused_with_a_message_naming_it(drive, fmu_dir, fmu, params, message):
     d = drive(fmu, parameters=params)

@@ -1,4 +1,4 @@
-"""Scenario files: the shipped cases and the refusal of bad ones (SPEC 7)."""
+"""Scenario files: the shipped cases and the refusal of bad ones (design §7)."""
 import math
 
 import pytest
@@ -79,7 +79,7 @@ def test_swapping_the_controller_changes_only_the_controller_component():
 
 
 @pytest.mark.parametrize("doc, message", [
-    ({"scenario": {"duration": -5.0}}, r"scenario.duration = -5.0: must be positive"),
+    ({"scenario": {"duration": -5.0}}, r"scenario.duration = -5: must be positive"),
     ({"scenario": {"duration": "long"}}, r"scenario.duration = 'long': must be a number"),
     ({"scenario": {"duration": 1.005}}, r"whole number of 0.01 s steps"),
     ({"scenario": {"controller": "lqr"}}, r"scenario.controller = 'lqr': unknown controller"),
@@ -88,20 +88,20 @@ def test_swapping_the_controller_changes_only_the_controller_component():
     ({"scenario": {"seed": -1}}, r"scenario.seed = -1"),
     ({"scenario": {"speed": 3}}, r"scenario.speed: unknown key"),
     ({"currents": {}}, r"\[currents\]: unknown section"),
-    ({"current": {"V_c": -1.0}}, r"current.V_c = -1.0: must be at least 0"),
+    ({"current": {"V_c": -1.0}}, r"current.V_c = -1: must be at least 0"),
     ({"current": {"alpha": 30}}, r"current.alpha: unknown key .*alpha_deg"),
     ({"current": {"V_c": float("nan")}}, r"current.V_c = nan: must be finite"),
-    ({"initial": {"theta_deg": 95.0}}, r"initial.theta_deg = 95.0: must stay below 89 deg"),
+    ({"initial": {"theta_deg": 95.0}}, r"initial.theta_deg = 95: must stay below 89 deg"),
     ({"guidance": {"enabled": True}}, r"guidance.enabled: unknown key"),
     ({"guidance": {"law": "pure"}}, r"guidance.law = 'pure': unknown \(known: none, los, ilos, alos\)"),
-    ({"guidance": {"lookahead": 0}}, r"guidance.lookahead = 0.0: must be positive"),
-    ({"guidance": {"lateral": {"sigma": -1}}}, r"guidance.lateral.sigma = -1.0: must be at least 0"),
+    ({"guidance": {"lookahead": 0}}, r"guidance.lookahead = 0: must be positive"),
+    ({"guidance": {"lateral": {"sigma": -1}}}, r"guidance.lateral.sigma = -1: must be at least 0"),
     ({"guidance": {"vertical": {"speed": 1}}}, r"guidance.vertical.speed: unknown key"),
-    ({"guidance": {"rate_max_deg": 0}}, r"guidance.rate_max_deg = 0.0: must be positive"),
+    ({"guidance": {"rate_max_deg": 0}}, r"guidance.rate_max_deg = 0: must be positive"),
     ({"initial": {"drift": 1}}, r"initial.drift = 1: must be true or false"),
     ({"scenario": {"current_aware": "yes"}}, r"scenario.current_aware = 'yes': must be true or false"),
-    ({"evaluation": {"from_s": -3}}, r"evaluation.from_s = -3.0: must be at least 0"),
-    ({"current": {"ramp_time": -1}}, r"current.ramp_time = -1.0: must be at least 0"),
+    ({"evaluation": {"from_s": -3}}, r"evaluation.from_s = -3: must be at least 0"),
+    ({"current": {"ramp_time": -1}}, r"current.ramp_time = -1: must be at least 0"),
     ({"vehicle_parameters": {"actuators.surface_max": {"value": 25, "unit": "grad"}}}, r"unit 'grad' not understood"),
     ({"controller_parameters": {"lqr": {}}}, r"controller_parameters.lqr: unknown key"),
 ])

@@ -15,7 +15,7 @@ import math
 from typing import Sequence
 
 from ..dynamics import VehicleModel, _coriolis, _mv6
-from ..errors import NonFiniteError
+from ..errors import NonFiniteError, number_text
 from ..kinematics import COS_THETA_MIN, check_pitch
 
 #: Bound of :meth:`PlantKernel.outputs`' eta_dot against the reference, in units in the last
@@ -31,7 +31,7 @@ def _check_finite(what: str, values: Sequence[float]) -> None:
         return  # the cheap test first; a sum that overflows falls through to the check of each
     for i, v in enumerate(values):
         if not math.isfinite(v):
-            raise NonFiniteError(f"{what}[{i}] = {float(v)!r}: must be finite")
+            raise NonFiniteError(f"{what}[{i}] = {number_text(v)}: must be finite")
 
 
 class PlantKernel:

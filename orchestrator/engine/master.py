@@ -1,4 +1,4 @@
-"""The co-simulation master on fmpy (SPEC 7): loads the system's FMUs, initialises them
+"""The co-simulation master on fmpy (design §7): loads the system's FMUs, initialises them
 and steps them at a fixed communication step.
 
 Timing. t_n = n h from the step index. After ``doStep(t_n, h)`` an output is the value
@@ -38,6 +38,8 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+
+from models.errors import number_text
 
 from . import signals
 from .inprocess import Failure
@@ -211,7 +213,7 @@ class Instance:
                         raise TypeError
                     s.setString([var.value_reference], [value])
             except TypeError:
-                raise MasterError(f"{self.name}: parameter {name} = {value!r} is not a {var.type}") from None
+                raise MasterError(f"{self.name}: parameter {name} = {number_text(value)} is not a {var.type}") from None
 
     @staticmethod
     def _check(status: int, function: str) -> None:
@@ -320,7 +322,7 @@ class CoSimulation:
         for inst in self.instances:
             self.offsets[inst.name] = offset
             offset += len(inst.outputs)
-            self.signals += [Signal(v.name, v.unit) for v in inst.outputs]
+            self.signals += [Signal(v.name, v.unit, inst.name) for v in inst.outputs]
         self.Y = np.zeros(offset)
         for inst in self.instances:
             inst.bind_outputs(self.Y, self.offsets[inst.name])
@@ -433,7 +435,7 @@ class CoSimulation:
                 if len(bad):
                     sig = self.signals[int(bad[0]) + 1]
                     owner = next(i.name for i in reversed(self.instances) if self.offsets[i.name] <= bad[0])
-                    failure = Failure(owner, t0 + (n + 1) * h, f"output {sig.name} = {self.Y[bad[0]]!r}")
+                    failure = Failure(owner, t0 + (n + 1) * h, f"output {sig.name} = {number_text(self.Y[bad[0]])}")
                     break
                 done = n + 1
                 if done % record_every == 0:

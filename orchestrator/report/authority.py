@@ -12,6 +12,7 @@ be kept there by any control law with these actuators.
 from __future__ import annotations
 
 import math
+from typing import Mapping
 
 import numpy as np
 
@@ -23,6 +24,8 @@ from .metrics import evaluation_window
 
 #: Largest surface angle the trim search may use to find the needed deflection (rad).
 SEARCH_BOUND = math.radians(60.0)
+#: Smallest trim deflection that :func:`trim_matters` reports in still water (rad).
+TRIM_NOTE_MIN_DEFLECTION = math.radians(0.05)
 #: Time between the sampled instants of the window (s).
 SAMPLE_EVERY_S = 2.0
 
@@ -66,3 +69,38 @@ def path_trim(model: VehicleModel, path_velocity: np.ndarray, current: np.ndarra
             "stern": float(trim.command[1]), "rudder": float(trim.command[2]),
             "attitude": trim.attitude.tolist(), "solved": trim.solved, "within_limits": trim.within_limits,
             "surface_limit": model.params.actuators.surface_max, "thrust_limit": model.params.actuators.thrust_max}
+
+
+def scenario_trim(scenario) -> dict[str, object]:
+    """:func:`path_trim` of a scenario: its vehicle holding a straight path at the
+    trajectory's cruise speed (m/s) in the scenario's mean current, with the scenario's
+    vehicle parameters. JSON-ready, with the scenario's name, vehicle and path speed."""
+    from models.current import CurrentParameters
+    from models.trajectory import get_trajectory
+    from ..engine.runner import inprocess_setup
+    speed = get_trajectory(scenario.trajectory).speed.U_max
+    current = CurrentParameters(**{**scenario.current, "seed": scenario.seed}).mean_velocity
+    return {"scenario": scenario.name, "vehicle": scenario.vehicle, "path_speed": speed,
+            "current": [float(c) for c in current], **path_trim(inprocess_setup(scenario).plant, np.array([speed, 0.0, 0.0]), current)}
+
+
+def trim_verdict(trim: Mapping[str, object]) -> str:
+    """Whether the trim of :func:`path_trim` is within the limits, in words."""
+    return ("within the limits" if trim["within_limits"] else
+            "beyond the limits: no controller can hold this flight" if trim["solved"] else "no steady flight found")
+
+
+def trim_sentence(trim: Mapping[str, object]) -> str:
+    """One line of what :func:`scenario_trim` found (degrees at this edge)."""
+    def deg(angle: object) -> str:
+        return f"{math.degrees(float(angle)):.1f}".replace("-0.0", "0.0")
+    return (f"holding a straight path at {trim['path_speed']:g} m/s in the mean current needs stern "
+            f"{deg(trim['stern'])} deg and rudder {deg(trim['rudder'])} deg (limit {deg(trim['surface_limit'])} deg), "
+            f"pitch {deg(trim['attitude'][1])} deg and yaw {deg(trim['attitude'][2])} deg: {trim_verdict(trim)}")
+
+
+def trim_matters(trim: Mapping[str, object]) -> bool:
+    """Whether the trim says anything about a run: a current to hold against, or a surface
+    deflection needed (in still water at neutral buoyancy every controller's trim is zero)."""
+    return (any(abs(float(c)) > 0.0 for c in trim["current"]) or not trim["within_limits"]
+            or max(abs(float(trim["stern"])), abs(float(trim["rudder"]))) >= TRIM_NOTE_MIN_DEFLECTION)

@@ -1,4 +1,4 @@
-"""Tracking errors and metrics of a recorded run (SPEC 7).
+"""Tracking errors and metrics of a recorded run (design §7).
 
 Errors per DOF at every communication point, SI units (m, rad):
 ``x, y, z``: path point minus position (the paper's surge, sway, heave errors);

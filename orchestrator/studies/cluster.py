@@ -170,6 +170,9 @@ def _local_client(n: int, scratch: str, quiet: bool) -> Iterator[object]:
     from distributed import Client, LocalCluster
     env = {"DASK_LOGGING__DISTRIBUTED": "critical" if quiet else "error",
            "DASK_LOGGING__TORNADO": "critical", "DASK_LOGGING__ASYNCIO": "critical",
+           # the workers' statistical profiler samples every thread's stack every 10 ms: CPU
+           # the runs need (about 8 % of a batch of runs, measured)
+           "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False",
            "TMPDIR": scratch}  # what the workers extract goes with the scratch folder
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)  # read by the worker processes when they start

@@ -1,4 +1,4 @@
-"""Batches of independent runs on Dask distributed (SPEC 9): tuning arrays and sweeps.
+"""Batches of independent runs on Dask distributed (design §9): tuning arrays and sweeps.
 
 Each run is one task that loads its own FMU instances in a worker process (every FMU
 holds the GIL, so the workers are processes, one thread each). A local cluster is
@@ -17,12 +17,17 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from models.errors import number_text
 
 from ..inputs import bounds
 from ..inputs.scenario import Scenario
+from ..report.metrics import DOFS
 
-#: Task retries when a worker dies (SPEC 9).
+#: Task retries when a worker dies (design §9).
 RETRIES = 2
 #: Most runs of one sweep (-).
 MAX_RUNS = 10_000
@@ -42,6 +47,7 @@ class RunSpec:
     scenario: Scenario
     fmu_dir: str
     coupling: str = "gauss-seidel"
+    factors: tuple[tuple[str, Any], ...] = ()   #: the varied keys and their values in this run
 
 
 @dataclass(frozen=True)
@@ -84,17 +90,23 @@ class BatchInterrupted(Exception):
 
 
 def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | None = None,
-              progress: Callable[[int, int], None] | None = None, quiet: bool = False) -> list[RunOutcome]:
+              progress: Callable[[int, int], None] | None = None, quiet: bool = False,
+              task: Callable[[Any], RunOutcome] | None = None,
+              on_result: Callable[[int, RunOutcome], None] | None = None) -> list[RunOutcome]:
     """Run the specs and return their outcomes in the order of ``specs``.
 
     ``workers=0`` runs serially in this process (no Dask); otherwise a local cluster with
     ``workers`` worker processes is started (at most one per core), or the cluster at
-    ``scheduler`` is used (:mod:`orchestrator.studies.cluster`). SIGINT, SIGTERM or SIGHUP
-    stop the whole batch: :class:`BatchInterrupted` carries the finished runs.
+    ``scheduler`` is used (:mod:`orchestrator.studies.cluster`). ``task`` runs one spec (a
+    module-level function, so that Dask can send it; default :func:`execute`);
+    ``on_result(k, outcome)`` is called as each run ``specs[k]`` ends, in the order they
+    end. SIGINT, SIGTERM or SIGHUP stop the whole batch: :class:`BatchInterrupted` carries
+    the finished runs (they have gone to ``on_result`` too).
     """
     from ..engine import signals
     from ..engine.build import build_all
     from .cluster import ClusterError, batch_client
+    task = execute if task is None else task
     for fmu_dir in {s.fmu_dir for s in specs}:
         build_all(Path(fmu_dir))
     total = len(specs)
@@ -102,10 +114,12 @@ def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | No
     if scheduler is None and workers == 0:
         with signals.deferred() as received:
             for k, spec in enumerate(specs):
-                outcome = execute(spec)
+                outcome = task(spec)
                 if received:  # the run was cut short: not a result
                     raise BatchInterrupted(outcomes, received[0])
                 outcomes[k] = outcome
+                if on_result:
+                    on_result(k, outcome)
                 if progress:
                     progress(k + 1, total)
         return outcomes
@@ -113,7 +127,7 @@ def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | No
         with signals.deferred() as received, batch_client(workers, scheduler, quiet=quiet) as client:
             if received:  # while the cluster started
                 raise BatchInterrupted(outcomes, received[0])
-            futures = client.map(execute, specs, pure=False, retries=RETRIES)
+            futures = client.map(task, specs, pure=False, retries=RETRIES)
             index = {f.key: k for k, f in enumerate(futures)}
             pending, done = set(futures), 0
             while pending:
@@ -128,6 +142,8 @@ def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | No
                     except Exception as exc:  # noqa: BLE001 - e.g. the worker died more than RETRIES times
                         outcomes[k] = RunOutcome(specs[k].label, None, f"task failed: {type(exc).__name__}: {exc}",
                                                  0.0)
+                    if on_result:
+                        on_result(k, outcomes[k])
                     done += 1
                     if progress:
                         progress(done, total)
@@ -175,7 +191,7 @@ def vary_scenario(base: Scenario, key: str, value: Any) -> Scenario:
     if key == "seed":
         problem = bounds.seed_problem(value)
         if problem:
-            raise SweepError(f"seed = {value!r}: {problem}")
+            raise SweepError(f"seed = {number_text(value)}: {problem}")
         return dataclasses.replace(base, seed=value)
     if key == "controller":
         return base.with_controller(str(value))
@@ -190,12 +206,12 @@ def vary_scenario(base: Scenario, key: str, value: Any) -> Scenario:
         if field is None:
             raise SweepError(f"--vary {key!r}: unknown current key")
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise SweepError(f"--vary {key}={value!r}: must be a finite number")
+            raise SweepError(f"--vary {key}={number_text(value)}: must be a finite number")
         limits = bounds.CURRENT[name]
         if value < limits.get("minimum", -math.inf) or value > limits["maximum"] or (
                 limits.get("positive") and value <= 0):
-            raise SweepError(f"--vary {key}={value!r}: must be between {limits.get('minimum', 0.0):g} and "
-                             f"{limits['maximum']:g}")
+            raise SweepError(f"--vary {key}={number_text(value)}: must be between {limits.get('minimum', 0.0):g} "
+                             f"and {limits['maximum']:g}")
         return dataclasses.replace(base, current={**base.current, field: float(value) * factor})
     if section == "vehicle":
         return base.with_parameters(vehicle_parameters={name: value})
@@ -227,14 +243,61 @@ def sweep_specs(base: Scenario, vary: list[tuple[str, list[Any]]], seeds: int, f
             label = ",".join(f"{k}={v}" for k, v in zip(keys, combo)) or base.name
             if seeds > 1:
                 label += f",seed={run.seed}"
-            specs.append(RunSpec(label, run, str(fmu_dir), coupling))
+            specs.append(RunSpec(label, run, str(fmu_dir), coupling, tuple(zip(keys, combo))))
     return specs
+
+
+#: Per-run results of a sweep that get statistics over the runs of a combination
+#: (total SAE in m + rad; maxima of |error| over the evaluation window in m or rad).
+SWEEP_METRICS = ("total_sae",) + tuple(f"window_max_{d}" for d in DOFS)
+
+
+def sweep_rows(specs: Sequence[RunSpec], outcomes: Sequence[RunOutcome]) -> list[dict[str, Any]]:
+    """One row per run: a column per varied key, the seed, the metrics, whether it
+    stayed within Table 2 and whether it diverged, its wall time and error."""
+    rows = []
+    for spec, o in zip(specs, outcomes):
+        s = o.summary or {}
+        wm = s.get("window_metrics") or {}
+        row: dict[str, Any] = {"run": spec.label, **dict(spec.factors)}
+        row.setdefault("seed", spec.scenario.seed)
+        row.update({"total_sae": s.get("total_sae"), "within_limits": s.get("within_limits"),
+                    "diverged": s.get("diverged"),
+                    **{f"window_max_{d}": (wm.get(d) or {}).get("max_abs") for d in DOFS},
+                    "wall_s": o.wall_s, "error": o.error or ""})
+        rows.append(row)
+    return rows
+
+
+def statistics(rows: Sequence[Mapping[str, Any]], factors: Sequence[str]) -> list[dict[str, Any]]:
+    """Per combination of the factors' values (in the order first met): the number of
+    runs, of failed, diverged and within-Table-2 runs, and the mean, standard deviation
+    (sample, n - 1; None under two runs), minimum and maximum of each of
+    :data:`SWEEP_METRICS` over the runs that gave a value."""
+    groups: dict[tuple, list[Mapping[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault(tuple(row[f] for f in factors), []).append(row)
+    table = []
+    for values, members in groups.items():
+        entry: dict[str, Any] = dict(zip(factors, values))
+        entry.update({"runs": len(members), "failed": sum(bool(r["error"]) for r in members),
+                      "diverged": sum(bool(r["diverged"]) for r in members),
+                      "within_limits": sum(bool(r["within_limits"]) for r in members)})
+        for metric in SWEEP_METRICS:
+            v = np.array([r[metric] for r in members if r[metric] is not None], dtype=float)
+            entry.update({f"{metric}_mean": float(v.mean()) if v.size else None,
+                          f"{metric}_std": float(v.std(ddof=1)) if v.size > 1 else None,
+                          f"{metric}_min": float(v.min()) if v.size else None,
+                          f"{metric}_max": float(v.max()) if v.size else None})
+        table.append(entry)
+    return table
 
 
 def print_progress(label: str) -> Callable[[int, int], None]:
     """A progress callback printing 'label: k/n runs' on stderr."""
     def report(done: int, total: int) -> None:
-        end = "\n" if done == total else ""
-        sys.stderr.write(f"\r{label}: {done}/{total} runs done{end}")
+        tty = sys.stderr.isatty()  # a terminal gets one line that counts up, a file a line per run
+        end = "\n" if done == total or not tty else ""
+        sys.stderr.write(f"{chr(13) if tty else ''}{label}: {done}/{total} runs done{end}")
         sys.stderr.flush()
     return report
