@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import ClassVar, Sequence
 
 import numpy as np
 
@@ -102,7 +102,7 @@ def effective_speed(u: float, mapping: CommandMapping, *, signed: bool = False) 
     return math.sqrt(max(u * abs(u), mapping.speed_floor ** 2))
 
 
-def _solve3(A: list[list[float]], b: list[float]) -> list[float] | None:
+def _solve3(A: Sequence[Sequence[float]], b: Sequence[float]) -> list[float] | None:
     """Solve a 3x3 system by Cramer's rule in plain floats; None if it is singular."""
     (a, b1, c), (d, e, f), (g, h, i) = A
     co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
@@ -147,14 +147,9 @@ def solve_command(p0: list[float], rows: list[list[float]], target: list[float],
     (``rows[i] = [a_s, a_r, b_s, b_r, c_s, c_r]``) and saturate at the actuator limits
     ``act``; returns (f_raw, f, saturated) as lists. ``u`` names the speed in errors.
     """
-    a = [row[0:2] for row in rows]
-    b = [row[2:4] for row in rows]
-    c = [row[4:6] for row in rows]
     t0, t1, t2 = target
     (p00, p10, p20) = p0
-    (a00, a01), (a10, a11), (a20, a21) = a
-    (b00, b01), (b10, b11), (b20, b21) = b
-    (c00, c01), (c10, c11), (c20, c21) = c
+    (a00, a01, b00, b01, c00, c01), (a10, a11, b10, b11, c10, c11), (a20, a21, b20, b21, c20, c21) = rows
 
     def residual(T: float, d0: float, d1: float) -> tuple[float, float, float]:
         q0, q1 = d0 * abs(d0), d1 * abs(d1)
@@ -178,9 +173,13 @@ def solve_command(p0: list[float], rows: list[list[float]], target: list[float],
         raise ControlError(f"the actuated input matrix P B is singular at u = {u!r} m/s")
     T, d0, d1 = start
     guess = []
-    for col, d in ((0, d0), (1, d1)):
-        row = max(range(3), key=lambda i: abs(a[i][col]))
-        lin, quad = a[row][col], b[row][col]
+    for d, lins, quads in ((d0, (a00, a10, a20), (b00, b10, b20)), (d1, (a01, a11, a21), (b01, b11, b21))):
+        row = 0  # the row where the surface acts most (the first of equals)
+        if abs(lins[1]) > abs(lins[row]):
+            row = 1
+        if abs(lins[2]) > abs(lins[row]):
+            row = 2
+        lin, quad = lins[row], quads[row]
         if quad != 0.0 and lin * quad > 0.0:
             demand = abs(lin * d)
             d = math.copysign((-abs(lin) + math.sqrt(lin * lin + 4.0 * abs(quad) * demand)) / (2.0 * abs(quad)), d)
@@ -188,7 +187,7 @@ def solve_command(p0: list[float], rows: list[list[float]], target: list[float],
     d0, d1 = guess
     tol = mapping.tolerance
     for _ in range(mapping.max_iterations):
-        step = _solve3(jacobian(d0, d1), list(residual(T, d0, d1)))
+        step = _solve3(jacobian(d0, d1), residual(T, d0, d1))
         if step is None:
             raise ControlError(f"the actuated input matrix P B is singular at u = {u!r} m/s")
         T, d0, d1 = T - step[0], d0 - step[1], d1 - step[2]

@@ -56,8 +56,14 @@ def _compare(old: Path, new: Path) -> int:
             print(f"{a.parent.name}: {x.shape[0]} rows against {y.shape[0]}")
             continue
         diff = np.abs(x - y).max(axis=0)
+        same_bits = (x.view(np.int64) == y.view(np.int64)).all(axis=0)
+        changed = [n for n, same in zip(head, same_bits) if not same]
         worst = sorted(((d, n) for d, n in zip(diff, head) if d > 0), reverse=True)[:4]
-        print(f"{a.parent.name}: differs; largest |difference|: " + ", ".join(f"{n} {d:.3g}" for d, n in worst))
+        states = [k for k, n in enumerate(head) if n.split(".")[-2:-1] and n.split(".")[-2] in ("eta", "nu")]
+        print(f"{a.parent.name}: {len(changed)} of {len(head)} columns differ ({', '.join(changed[:6])}"
+              f"{', ...' if len(changed) > 6 else ''}); largest |difference|: "
+              + ", ".join(f"{n} {d:.3g}" for d, n in worst)
+              + f"; eta and nu: {max(diff[k] for k in states):.3g}")
     return 1 if differ else 0
 
 
