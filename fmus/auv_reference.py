@@ -1,10 +1,9 @@
 """Reference FMU: the trajectory as a function of time (models.trajectory)."""
 from __future__ import annotations
 
-import numpy as np
 
 from fmus.support import AuvSlave, Var, actuated_reference, vector
-from models.trajectory import TRAJECTORIES, get_trajectory, reference
+from models.trajectory import TRAJECTORIES, get_trajectory, reference_floats
 
 class Reference(AuvSlave):
     """Desired path point and the path's own reference of the actuated states (x_d and the
@@ -16,6 +15,7 @@ class Reference(AuvSlave):
         Var("trajectory", "parameter", f"shipped trajectory: {', '.join(TRAJECTORIES)}", "fig4", type="String"),
     )
     INPUTS = ()
+    FLOAT_INPUTS = True
     OUTPUTS = (actuated_reference("path_ref", "output", "the path's reference of the actuated states")
                + vector("path", ("x", "y", "z"), "output", "m", "desired 3-D path point"))
 
@@ -28,8 +28,7 @@ class Reference(AuvSlave):
         self._start_time = float(start_time)
 
     def _outputs(self, t):
-        r = reference(self.traj, t)
-        return np.concatenate((r.eta_d, r.eta_d_dot, r.eta_d_ddot, r.path))
+        return reference_floats(self.traj, t)
 
     def initial_outputs(self, inputs):
         self.configure(self.parameters())

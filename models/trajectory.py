@@ -45,6 +45,7 @@ __all__ = [
     "path_axis",
     "path_axis_array",
     "reference",
+    "reference_floats",
     "reference_arrays",
     "fig4_trajectory",
     "complex_trajectory",
@@ -390,6 +391,12 @@ def reference(traj: Trajectory, t: float) -> ActuatedReference:
     theta_d = atan(g) with g = -dz_d/dx, psi_d = atan(g) with g = dy_d/dx;
     angle_dot = angle' xdot_d, angle_ddot = angle'' xdot_d^2 + angle' xddot_d.
     """
+    r = reference_floats(traj, t)
+    return ActuatedReference(eta_d=r[0:3], eta_d_dot=r[3:6], eta_d_ddot=r[6:9], path=r[9:12])
+
+
+def reference_floats(traj: Trajectory, t: float) -> list[float]:
+    """:func:`reference` as 12 floats: eta_d, eta_d_dot, eta_d_ddot, path (the FMU's outputs)."""
     t = float(t)
     if not math.isfinite(t):
         raise ParameterError(f"reference: time t must be finite, got {t!r}")
@@ -399,11 +406,7 @@ def reference(traj: Trajectory, t: float) -> ActuatedReference:
     th, th1, th2 = _tangent_angle(0.0 - z1, 0.0 - z2, 0.0 - z3)  # g = -z'
     ps, ps1, ps2 = _tangent_angle(y1, y2, y3)
     xd2 = xd * xd
-    return ActuatedReference(
-        eta_d=(x, th, ps),
-        eta_d_dot=(xd, th1 * xd, ps1 * xd),
-        eta_d_ddot=(xdd, th2 * xd2 + th1 * xdd, ps2 * xd2 + ps1 * xdd),
-        path=(x, y, z))
+    return [x, th, ps, xd, th1 * xd, ps1 * xd, xdd, th2 * xd2 + th1 * xdd, ps2 * xd2 + ps1 * xdd, x, y, z]
 
 
 def reference_arrays(traj: Trajectory, t: np.ndarray) -> dict[str, np.ndarray]:
