@@ -4,6 +4,7 @@ Modules: ``parameters`` (vehicle data files), ``kinematics`` (J(eta), eq. 3-5),
 ``dynamics`` (6-DOF model, eq. 1-2, 6-8), ``actuators``, ``integrator`` (RK4),
 ``plant`` (the vehicle integrated over a step), ``current`` (eq. 30-31, disturbances),
 ``trajectory`` (reference paths), ``guidance`` (LOS guidance and its reference filter),
-``control`` (MBC, PID, SMC: eq. 13, 28, 29) and ``roll`` (zero dynamics, eq. 24-27).
-Nothing here imports FMI.
+``control`` (MBC, PID, SMC: eq. 13, 28, 29), ``roll`` (zero dynamics, eq. 24-27) and
+``kernels`` (the per-step computations in plain Python floats, checked against the matrix
+forms above). Nothing here imports FMI.
 """

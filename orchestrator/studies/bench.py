@@ -306,7 +306,7 @@ def part_costs_us(setup: Any, repeat: int) -> dict[str, float]:
     from models import current, kernels, plant
     from models.control import MBC, PID, SMC
     from models.guidance import Guidance, PathReference, PlaneGuidance
-    from models.trajectory import reference
+    from models.trajectory import reference, reference_floats
     model, traj = setup.plant, setup.trajectory
     x = plant.initial_state(np.array([30.0, 0.5, 0.2, 0.01, 0.05, 0.1]),
                             np.array([1.5, 0.02, 0.01, 0.005, 0.01, 0.01]), np.array([120.0, 0.1, -0.1]))
@@ -328,12 +328,20 @@ def part_costs_us(setup: Any, repeat: int) -> dict[str, float]:
         kernel = kernels.controller_kernel(law)
         if not isinstance(kernel, kernels.ReferenceLaw):
             costs[f"{cls.name} (kernel)"] = per_call_us(lambda: kernel.command(xl[:6], xl[6:12], *r, state), repeat)
-    costs["reference"] = per_call_us(lambda: reference(traj, 50.0), repeat)
+    costs["reference (models)"] = per_call_us(lambda: reference(traj, 50.0), repeat)
+    costs["reference (floats)"] = per_call_us(lambda: reference_floats(traj, 50.0), repeat)
     costs["guidance (ALOS)"] = per_call_us(lambda: (alos.evaluate(g_state, path, x[:6]),
                                                    alos.advance(g_state, g_out, H)), repeat)
     rng = current.make_generator(setup.current)
     dev = current.initial_deviation()
-    costs["current"] = per_call_us(lambda: current.sample(setup.current, dev, rng, H), repeat)
+    costs["current (models)"] = per_call_us(lambda: current.sample(setup.current, dev, rng, H), repeat)
+    ocean, dev_k = kernels.CurrentKernel(setup.current), dev.tolist()
+
+    def current_kernel_step() -> None:
+        draws = ocean.draw(rng)
+        ocean.environment(dev_k, draws)
+        ocean.advance(dev_k, draws, H)
+    costs["current (kernel)"] = per_call_us(current_kernel_step, repeat)
     return costs
 
 
