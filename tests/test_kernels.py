@@ -14,6 +14,7 @@ from models import plant
 from models.control import MBC
 from models.kernels import COMMAND_RTOL, ETA_DOT_ULPS, MBCKernel, PlantKernel, ReferenceLaw, controller_kernel
 from models.kernels.mbc import KernelOutput
+from models.kinematics import J
 from orchestrator.engine.inprocess import SIGNALS, run
 from orchestrator.engine.runner import inprocess_setup
 from orchestrator.inputs.scenario import load_scenario
@@ -99,7 +100,6 @@ def test_eta_dot_output_is_within_its_ulp_bound(runs, name):
     kernel = PlantKernel(setup.plant)
     for n in range(0, len(data), 7):
         ref = plant.outputs_eta_dot(x[n])
-        from models.kinematics import J
         terms = np.abs(J(x[n, :6]) * x[n, 6:12]).sum(axis=1)
         assert (np.abs(np.array(kernel.eta_dot(x[n].tolist())) - ref) <= ETA_DOT_ULPS * np.spacing(terms)).all()
         assert (_bits(eta_dot[n]) == _bits(kernel.eta_dot(x[n].tolist()))).all()  # the run records the kernel's
@@ -187,7 +187,8 @@ def test_current_kernel_with_gauss_markov_variation_and_ramp_is_the_reference_to
     draws_ref, draws_k = current.draw(rng_ref), kernel.draw(rng_k)
     for n in range(3000):
         env = current.environment(p, dev_ref, draws_ref, n * 0.01)
-        assert (_bits(np.concatenate((env.v_c_e, env.tau_d))) == _bits(kernel.environment(dev_k, draws_k, n * 0.01))).all()
+        expected = np.concatenate((env.v_c_e, env.tau_d))
+        assert (_bits(expected) == _bits(kernel.environment(dev_k, draws_k, n * 0.01))).all()
         dev_ref, dev_k = current.advance(p, dev_ref, draws_ref, 0.01), kernel.advance(dev_k, draws_k, 0.01)
         assert (_bits(dev_ref) == _bits(dev_k)).all()
         draws_ref, draws_k = current.draw(rng_ref), kernel.draw(rng_k)

@@ -71,9 +71,9 @@ def _matvec(rows: Sequence[Sequence[float]], x: Sequence[float]) -> list[float]:
 class MBCKernel:
     """:class:`models.control.MBC` (and its model) in floats; ``command`` as the law's."""
 
-    __slots__ = ("law", "_M", "_M_C", "_M_C_rows", "_M_RB", "_M_A_C", "_M_A", "_M_inv", "_M_A_lin", "_lin", "_quad", "_prod",
-                 "_restoring", "_arm", "_C_all", "_C_forces", "_C_moments", "_K_P", "_K_D", "_omega_n", "_form", "_desired", "_scaling",
-                 "_mapping", "_act", "_floor_q")
+    __slots__ = ("law", "_M", "_M_C", "_M_C_rows", "_M_RB", "_M_A_C", "_M_inv", "_M_A_lin", "_lin", "_quad",
+                 "_prod", "_restoring", "_arm", "_C_all", "_C_forces", "_C_moments", "_K_P", "_K_D", "_omega_n",
+                 "_form", "_desired", "_scaling", "_mapping", "_act")
 
     def __init__(self, law: MBC) -> None:
         from .plant import PlantKernel
@@ -84,7 +84,6 @@ class MBCKernel:
         self._M_inv = _rows6(k.M_inv)
         self._M_C, self._M_RB, self._M_A_C = k.M_C, k.M_RB, k.M_A_C
         self._M_C_rows = _rows6(k.M_C)
-        self._M_A = _rows6(tuple(float(v) for v in np.asarray(model.M_A).ravel()))
         self._M_A_lin = k.M_A_lin
         self._lin = tuple(tuple((j, c) for i_, j, c in k.linear if i_ == i) for i in range(6))
         self._quad = tuple(tuple((j, c) for i_, j, c in k.quadratic if i_ == i) for i in range(6))

@@ -481,9 +481,10 @@ def format_report(b: dict) -> str:
         lines.append("(d) libcosim, same FMUs:       " + ("not measured (libcosimpy missing)" if lib is None else
                      f"{lib['us_per_step']:.1f} us/step CPU; libcosim / ours {lib['ratio']:.2f}"))
     if "sweep_runs" in b:
+        same = "identical" if b["sweep_parallel_equals_serial"] else "DIFFERENT"
         lines.append(f"(e) L25 array ({b['sweep_runs']} runs of {b['sweep_seconds_per_run']:g} s): serial "
                      f"{b['sweep_serial_s']:.1f} s, 2 workers {b['sweep_parallel_s']:.1f} s (wall), speed-up "
-                     f"{b['sweep_speedup']:.2f} (results {'identical' if b['sweep_parallel_equals_serial'] else 'DIFFERENT'})")
+                     f"{b['sweep_speedup']:.2f} (results {same})")
     lines.append("(f) per call (us CPU): " + ", ".join(f"{k} {v:.1f}" for k, v in b["per_call_us"].items()))
     lines.append(f"(g) peak RSS of this process {b['peak_rss_mb']:.0f} MB")
     if "rss_2h_mb" in b:
