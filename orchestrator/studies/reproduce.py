@@ -30,7 +30,7 @@ from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
 from ..engine import signals
 from ..engine.build import build_all
-from ..engine.runner import run_scenario
+from ..engine.master import run_system
 from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario, ScenarioError, load_scenario
 from ..report.metrics import format_table
@@ -107,7 +107,9 @@ def run_and_write(spec: ReproduceRun) -> ReproduceOutcome:
     or in this process. Never raises: an error comes back in the outcome."""
     start = time.perf_counter()
     try:
-        result = run_scenario(spec.scenario, fmu_dir=Path(spec.fmu_dir), coupling=spec.coupling)
+        # the FMUs were built by the client (a worker runs them from its cache, never builds)
+        result = run_system(spec.scenario.system(), Path(spec.fmu_dir), spec.scenario.steps(),
+                            coupling=spec.coupling)
         summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate)
         series = result.series.every(max(1, math.ceil(result.series.rows / COMPARISON_POINTS)))
         error = None if result.failure is None else str(result.failure)

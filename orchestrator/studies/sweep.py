@@ -2,8 +2,10 @@
 
 Each run is one task that loads its own FMU instances in a worker process (every FMU
 holds the GIL, so the workers are processes, one thread each). A local cluster is
-started by default; ``scheduler`` connects to an existing one instead (the FMU folder
-must then be reachable from the workers at the same path). A task never raises: a
+started by default; ``scheduler`` connects to an existing one instead. The FMUs go to the
+workers with the work (:mod:`orchestrator.studies.fmu_cache`): a worker needs neither the
+client's FMU folder nor a shared file system. One :class:`BatchPool` keeps one cluster
+for all the batches of a command. A task never raises: a
 failed run comes back as an outcome with its error, and the others' results are kept;
 Dask retries a task whose worker died. Runs are deterministic, so a batch gives the
 same results serially (``workers=0``) and on any cluster.
@@ -15,7 +17,9 @@ import math
 import sys
 import time
 import traceback
+from contextlib import ExitStack
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
@@ -89,69 +93,169 @@ class BatchInterrupted(Exception):
         self.outcomes, self.signum = outcomes, signum
 
 
+class BatchPool:
+    """Where the batches of one command run: in this process one after the other
+    (``workers=0`` and no ``scheduler``), or on one Dask cluster for all of them.
+
+    The cluster (:mod:`orchestrator.studies.cluster`: a local cluster of ``workers``
+    processes, or the one at ``scheduler``) is started or connected at the first batch
+    and kept until :meth:`close`, so that its fixed cost (start, the workers' imports and
+    FMU extraction, close) is paid once per command: its workers stay the same processes
+    from batch to batch and keep what they prepared. The FMUs travel to the workers
+    (:mod:`orchestrator.studies.fmu_cache`), each content once per worker; a task never
+    reads the client's FMU folder. From the first batch on a cluster until :meth:`close`,
+    SIGINT, SIGTERM and SIGHUP are only recorded: the batch running then, or the next one,
+    stops with :class:`BatchInterrupted`; one that arrives after the last batch is raised
+    by :meth:`close` (:func:`orchestrator.engine.signals.pending_or_raise`).
+    """
+
+    def __init__(self, workers: int = 2, scheduler: str | None = None, *, quiet: bool = False) -> None:
+        self.workers, self.scheduler, self.quiet = workers, scheduler, quiet
+        self._stack: ExitStack | None = None
+        self._client: Any = None
+        self._received: list[int] = []
+        self._consumed = False
+        self._shipped: set[str] = set()
+        #: Wall time spent starting or connecting the cluster (s; 0 while none is open).
+        self.opened_s = 0.0
+
+    @property
+    def serial(self) -> bool:
+        """True: the batches run in this process."""
+        return self.scheduler is None and self.workers == 0
+
+    def __enter__(self) -> "BatchPool":
+        return self
+
+    def __exit__(self, kind: object, exc: object, tb: object) -> None:
+        self.close(raise_pending=kind is None)
+
+    def close(self, *, raise_pending: bool = True) -> None:
+        """Close the cluster (if one is open); a signal no batch has reported is raised
+        now (``raise_pending``)."""
+        stack, self._stack, self._client = self._stack, None, None
+        if stack is None:
+            return
+        from ..engine import signals
+        stack.close()
+        if raise_pending and not self._consumed:
+            signals.pending_or_raise()
+
+    def _interrupted(self, outcomes: list[RunOutcome | None]) -> BatchInterrupted:
+        self._consumed = True
+        return BatchInterrupted(outcomes, self._received[0])
+
+    def _open(self) -> Any:
+        from ..engine import signals
+        from .cluster import ClusterError, batch_client
+        if self._client is not None:
+            return self._client
+        start = time.perf_counter()
+        stack = ExitStack()
+        try:
+            self._received = stack.enter_context(signals.deferred())
+            self._client = stack.enter_context(batch_client(self.workers, self.scheduler, quiet=self.quiet))
+        except ClusterError as exc:
+            stack.close()
+            raise SweepError(str(exc)) from None
+        except BaseException:
+            stack.close()
+            raise
+        self._stack = stack
+        self.opened_s = time.perf_counter() - start
+        return self._client
+
+    def _ship(self, client: Any, specs: Sequence[RunSpec]) -> dict[str, Any]:
+        """The FMUs of the specs sent to the workers; the manifest of each client folder."""
+        from . import fmu_cache
+        manifests = {}
+        for fmu_dir, names in fmu_cache.needed_fmus(specs).items():
+            blobs = fmu_cache.read_fmus(Path(fmu_dir), names)
+            try:
+                fmu_cache.ship(client, blobs, self._shipped)
+            except (OSError, TimeoutError) as exc:
+                raise SweepError(f"sending the FMUs of {fmu_dir} to the Dask workers failed: {exc}") from None
+            manifests[fmu_dir] = fmu_cache.manifest(blobs)
+        return manifests
+
+    def run(self, specs: Sequence[RunSpec], *, progress: Callable[[int, int], None] | None = None,
+            task: Callable[[Any], RunOutcome] | None = None,
+            on_result: Callable[[int, RunOutcome], None] | None = None) -> list[RunOutcome]:
+        """Run the specs and return their outcomes in the order of ``specs``.
+
+        ``task`` runs one spec (a module-level function, so that Dask can send it; None:
+        :func:`execute`); ``on_result(k, outcome)`` is called as each run ``specs[k]``
+        ends, in the order they end. A signal stops the whole batch:
+        :class:`BatchInterrupted` carries the finished runs (they have gone to
+        ``on_result`` too).
+        """
+        from ..engine import signals
+        from ..engine.build import build_all
+        task = execute if task is None else task
+        for fmu_dir in {s.fmu_dir for s in specs}:
+            build_all(Path(fmu_dir))
+        total = len(specs)
+        outcomes: list[RunOutcome | None] = [None] * total
+        if self.serial:
+            with signals.deferred() as received:
+                for k, spec in enumerate(specs):
+                    outcome = task(spec)
+                    if received:  # the run was cut short: not a result
+                        raise BatchInterrupted(outcomes, received[0])
+                    outcomes[k] = outcome
+                    if on_result:
+                        on_result(k, outcome)
+                    if progress:
+                        progress(k + 1, total)
+            return outcomes
+        client = self._open()
+        if self._received:  # while the cluster started, or since the last batch
+            raise self._interrupted(outcomes)
+        from .fmu_cache import run_from_cache
+        manifests = self._ship(client, specs)
+        futures = client.map(partial(run_from_cache, task), specs, [manifests[s.fmu_dir] for s in specs],
+                             pure=False, retries=RETRIES)
+        index = {f.key: k for k, f in enumerate(futures)}
+        pending, done = set(futures), 0
+        while pending:
+            finished = {f for f in pending if f.done()}
+            pending -= finished
+            if not finished:
+                time.sleep(_POLL_S)  # signals are looked at between two polls
+            for future in finished:
+                k = index[future.key]
+                try:
+                    outcomes[k] = future.result()
+                except Exception as exc:  # noqa: BLE001 - e.g. the worker died more than RETRIES times
+                    outcomes[k] = RunOutcome(specs[k].label, None, f"task failed: {type(exc).__name__}: {exc}",
+                                             0.0)
+                if on_result:
+                    on_result(k, outcomes[k])
+                done += 1
+                if progress:
+                    progress(done, total)
+            if self._received:
+                client.cancel(list(pending))
+                raise self._interrupted(outcomes)
+        return outcomes
+
+
 def run_batch(specs: Sequence[RunSpec], *, workers: int = 2, scheduler: str | None = None,
               progress: Callable[[int, int], None] | None = None, quiet: bool = False,
-              task: Callable[[Any], RunOutcome] = execute,
-              on_result: Callable[[int, RunOutcome], None] | None = None) -> list[RunOutcome]:
-    """Run the specs and return their outcomes in the order of ``specs``.
+              task: Callable[[Any], RunOutcome] | None = None,
+              on_result: Callable[[int, RunOutcome], None] | None = None,
+              pool: BatchPool | None = None) -> list[RunOutcome]:
+    """Run the specs as one batch and return their outcomes in the order of ``specs``.
 
-    ``workers=0`` runs serially in this process (no Dask); otherwise a local cluster with
-    ``workers`` worker processes is started (at most one per core), or the cluster at
-    ``scheduler`` is used (:mod:`orchestrator.studies.cluster`). ``task`` runs one spec (a
-    module-level function, so that Dask can send it; default :func:`execute`);
-    ``on_result(k, outcome)`` is called as each run ``specs[k]`` ends, in the order they
-    end. SIGINT, SIGTERM or SIGHUP stop the whole batch: :class:`BatchInterrupted` carries
-    the finished runs (they have gone to ``on_result`` too).
+    On ``pool`` (see :class:`BatchPool`, which documents ``task``, ``on_result`` and the
+    signals), or, without one, on a pool of its own for this batch: serially in this
+    process with ``workers=0``, otherwise on a local cluster of ``workers`` worker
+    processes (at most one per core) or the cluster at ``scheduler``.
     """
-    from ..engine import signals
-    from ..engine.build import build_all
-    from .cluster import ClusterError, batch_client
-    for fmu_dir in {s.fmu_dir for s in specs}:
-        build_all(Path(fmu_dir))
-    total = len(specs)
-    outcomes: list[RunOutcome | None] = [None] * total
-    if scheduler is None and workers == 0:
-        with signals.deferred() as received:
-            for k, spec in enumerate(specs):
-                outcome = task(spec)
-                if received:  # the run was cut short: not a result
-                    raise BatchInterrupted(outcomes, received[0])
-                outcomes[k] = outcome
-                if on_result:
-                    on_result(k, outcome)
-                if progress:
-                    progress(k + 1, total)
-        return outcomes
-    try:
-        with signals.deferred() as received, batch_client(workers, scheduler, quiet=quiet) as client:
-            if received:  # while the cluster started
-                raise BatchInterrupted(outcomes, received[0])
-            futures = client.map(task, specs, pure=False, retries=RETRIES)
-            index = {f.key: k for k, f in enumerate(futures)}
-            pending, done = set(futures), 0
-            while pending:
-                finished = {f for f in pending if f.done()}
-                pending -= finished
-                if not finished:
-                    time.sleep(_POLL_S)  # signals are looked at between two polls
-                for future in finished:
-                    k = index[future.key]
-                    try:
-                        outcomes[k] = future.result()
-                    except Exception as exc:  # noqa: BLE001 - e.g. the worker died more than RETRIES times
-                        outcomes[k] = RunOutcome(specs[k].label, None, f"task failed: {type(exc).__name__}: {exc}",
-                                                 0.0)
-                    if on_result:
-                        on_result(k, outcomes[k])
-                    done += 1
-                    if progress:
-                        progress(done, total)
-                if received:
-                    client.cancel(list(pending))
-                    raise BatchInterrupted(outcomes, received[0])
-    except ClusterError as exc:
-        raise SweepError(str(exc)) from None
-    return outcomes
+    if pool is not None:
+        return pool.run(specs, progress=progress, task=task, on_result=on_result)
+    with BatchPool(workers, scheduler, quiet=quiet) as own:
+        return own.run(specs, progress=progress, task=task, on_result=on_result)
 
 
 # --------------------------------------------------------------------------- sweeps

@@ -25,7 +25,7 @@ from ..inputs.bounds import MAX_PARAMETER_MAGNITUDE
 from ..inputs.files import InputFileError, read_toml_file
 from ..inputs.scenario import Scenario, ScenarioError
 from ..report.output import staged, write_rows_csv
-from .sweep import BatchInterrupted, RunOutcome, RunSpec, run_batch
+from .sweep import BatchInterrupted, BatchPool, RunOutcome, RunSpec
 
 
 ACTUATED = ("x", "theta", "psi")
@@ -224,14 +224,22 @@ def tune_specs(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path) -> 
 def tune(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path, *, workers: int = 2,
          scheduler: str | None = None, progress: Callable[[int, int], None] | None = None,
          quiet: bool = False) -> TuneResult:
-    """Run the orthogonal array of the factors, analyse it, and confirm the best levels.
+    """Run the orthogonal array of the factors, analyse it, and confirm the best levels;
+    the array and the confirmation run on one cluster (:class:`~orchestrator.studies.
+    sweep.BatchPool`).
 
     A signal during the array raises :class:`BatchInterrupted` (with the finished runs); a
-    signal during the confirmation leaves ``confirmation`` None."""
+    signal during the confirmation, or between the two, leaves ``confirmation`` None."""
+    with BatchPool(workers, scheduler, quiet=quiet) as pool:
+        return _tune(scenario, factors, fmu_dir, pool, progress)
+
+
+def _tune(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path, pool: BatchPool,
+          progress: Callable[[int, int], None] | None) -> TuneResult:
     specs = tune_specs(scenario, factors, fmu_dir)
     array = choose_array(factors)
     design = taguchi.design(array, len(factors))
-    outcomes = run_batch(specs, workers=workers, scheduler=scheduler, progress=progress, quiet=quiet)
+    outcomes = pool.run(specs, progress=progress)
     steps = scenario.steps()
     responses = [response(o, steps) for o in outcomes]
     finite = [r for r in responses if math.isfinite(r)]
@@ -244,8 +252,8 @@ def tune(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path, *, worker
     best_values = {f.name: f.levels[lv - 1] for f, lv in zip(factors, best_levels)}
     predicted = taguchi.predicted_sn(analysis)
     try:
-        confirmation = run_batch([RunSpec("confirmation", _with_levels(scenario, factors, best_levels),
-                                          str(fmu_dir))], workers=0)[0]
+        confirmation = pool.run([RunSpec("confirmation", _with_levels(scenario, factors, best_levels),
+                                         str(fmu_dir))])[0]
     except BatchInterrupted as exc:  # the array's analysis stands; no confirmation is reported
         confirmation, stopped_by = None, exc.signum
     else:

@@ -1,0 +1,65 @@
+"""The fixed cost of a batch on a local Dask cluster: wall time of batches of tiny runs.
+
+A batch of ``--runs`` runs of ``--duration`` simulated seconds (10 steps by default: the
+runs themselves take milliseconds) is timed ``--batches`` times, once with a cluster per
+batch (``run_batch`` on its own) and once with one cluster for all batches (a
+``BatchPool``, where the project has it). Usage::
+
+    python tools/batch_cost.py --fmus build/fmus [--workers 2] [--batches 5]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import time
+from pathlib import Path
+
+from orchestrator.engine.build import build_all
+from orchestrator.inputs.scenario import parse_scenario
+from orchestrator.studies import sweep
+from orchestrator.studies.sweep import RunSpec, run_batch
+
+
+def specs(fmu_dir: Path, runs: int, duration_s: float) -> list[RunSpec]:
+    base = parse_scenario({"scenario": {"name": "tiny", "duration": duration_s}}, origin="tiny.toml")
+    return [RunSpec(f"seed {k}", dataclasses.replace(base, seed=k), str(fmu_dir)) for k in range(runs)]
+
+
+def timed(call) -> float:
+    start = time.perf_counter()
+    call()
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fmus", default="build/fmus")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--runs", type=int, default=2)
+    parser.add_argument("--batches", type=int, default=5)
+    parser.add_argument("--duration", type=float, default=0.1, help="simulated seconds per run")
+    args = parser.parse_args()
+    fmu_dir = Path(args.fmus)
+    build_all(fmu_dir)
+    batch = specs(fmu_dir, args.runs, args.duration)
+    serial = min(timed(lambda: run_batch(batch, workers=0)) for _ in range(3))
+    print(f"serial batch of {args.runs} runs: {serial:.3f} s")
+    alone = [timed(lambda: run_batch(batch, workers=args.workers, quiet=True)) for _ in range(args.batches)]
+    print(f"a cluster per batch ({args.workers} workers): " + ", ".join(f"{t:.2f}" for t in alone)
+          + f" s; median {statistics.median(alone):.2f} s per batch")
+    pool_class = getattr(sweep, "BatchPool", None)
+    if pool_class is None:
+        return
+    shared = []
+    with pool_class(workers=args.workers, quiet=True) as pool:
+        for _ in range(args.batches):
+            shared.append(timed(lambda: pool.run(batch)))
+        opened = pool.opened_s
+    close = timed(lambda: None)
+    print(f"one cluster for {args.batches} batches: opening {opened:.2f} s; batches " + ", ".join(f"{t:.3f}" for t in shared)
+          + f" s; after the first, median {statistics.median(shared[1:]):.3f} s per batch")
+
+
+if __name__ == "__main__":
+    main()
