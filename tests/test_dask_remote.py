@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.inputs.scenario import load_scenario
+from orchestrator.engine.build import FMUS
 
 #: The preload of the workers: the client's folder is out of reach (see the docstring).
 DENY = '''
@@ -46,16 +46,38 @@ sys.addaudithook(_hook)
 STARTUP_S = 90.0
 
 
-def _stop(proc: subprocess.Popen) -> None:
-    """SIGTERM to the process group the test started (a worker's nanny and its worker),
-    SIGKILL if it has not ended within 20 s."""
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGTERM)
+def _living_members(pgid: int) -> list[int]:
+    """The processes of a process group that have not ended (zombies do not count)."""
+    members = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
-            proc.wait(timeout=20)
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # it ended meanwhile
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            members.append(int(stat.parent.name))
+    return members
+
+
+def _stop(proc: subprocess.Popen) -> bool:
+    """SIGTERM to a process the test started (``dask worker`` then closes its worker
+    process itself); SIGKILL to its process group if it has not ended within 30 s or a
+    process of its group is still there 10 s later; True if it ended cleanly."""
+    clean = True
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
         except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=20)
+            clean = False
+    deadline = time.monotonic() + 10.0  # e.g. multiprocessing's resource tracker ends on its own
+    while _living_members(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    if _living_members(proc.pid):
+        os.killpg(proc.pid, signal.SIGKILL)
+        clean = False
+    proc.wait(timeout=30)
+    return clean
 
 
 @pytest.fixture
@@ -94,9 +116,10 @@ def remote_cluster(tmp_path):
             client.wait_for_workers(2, timeout=STARTUP_S)
         yield address, remote, client_fmus
     finally:
-        for proc in reversed(procs):
-            _stop(proc)
-    assert all(p.poll() is not None for p in procs)
+        clean = [_stop(proc) for proc in reversed(procs)]
+    assert all(clean)  # every process ended on SIGTERM, and left none behind
+    assert not list((remote / "tmp").glob("auv_*"))  # the workers removed the FMUs they extracted
+    assert not list(remote.glob("local-*/*/worker-*"))  # and Dask their local directories (the caches)
 
 
 def _sweep(*args, cwd):
@@ -135,9 +158,8 @@ def test_a_sweep_on_remote_workers_that_cannot_see_the_client_fmus(remote_cluste
     assert len({r["total_sae"] for r in rows}) == 4  # the seeds matter: the comparison is not of constants
     assert not (remote / "denied.log").exists()
 
-    # each worker holds the FMUs the system uses, under the SHA-256 of the client's bytes
-    used = {c.fmu for c in load_scenario(str(scen)).system().components}
-    expected = {hashlib.sha256((client_fmus / f"{name}.fmu").read_bytes()).hexdigest() for name in used}
+    # each worker holds the FMUs of the build, under the SHA-256 of the client's bytes
+    expected = {hashlib.sha256((client_fmus / f"{spec.name}.fmu").read_bytes()).hexdigest() for spec in FMUS}
     for k in (1, 2):
         held = {p.stem for p in (remote / f"local-{k}").rglob(f"{fmu_cache.CACHE_FOLDER}/objects/*.fmu")}
         assert held == expected, k

@@ -26,8 +26,22 @@ def test_paper_factors_pick_the_paper_arrays():
         choose_array([Factor("a", ("K_P.x",), (1.0, 2.0))] * 2)
 
 
-def test_tuning_on_a_local_cluster_equals_the_serial_tuning(short, fmu_dir):
+def test_tuning_on_a_local_cluster_equals_the_serial_tuning(short, fmu_dir, monkeypatch):
+    from contextlib import contextmanager
+    from orchestrator.studies import cluster
+    real, clients, batches = cluster.batch_client, [], []
+
+    @contextmanager
+    def counting(*args, **kwargs):  # the cluster a tuning opens, and the batches sent to it
+        with real(*args, **kwargs) as client:
+            clients.append(client)
+            real_map = client.map
+            client.map = lambda *a, **k: batches.append(len(a[1])) or real_map(*a, **k)
+            yield client
+
+    monkeypatch.setattr(cluster, "batch_client", counting)
     parallel = tune(short, PAPER_FACTORS["pid"], fmu_dir, workers=2)
+    assert len(clients) == 1 and batches == [9, 1]  # the array and the confirmation on one cluster
     serial = tune(short, PAPER_FACTORS["pid"], fmu_dir, workers=0)
     assert parallel.table() == serial.table()
     assert len(parallel.table()) == 9 and all(not row["failure"] for row in parallel.table())
@@ -47,6 +61,36 @@ def test_a_sweep_with_a_refused_parameter_keeps_the_other_runs(short, fmu_dir):
     assert not bad.ok and "actuators.thrust_max = -5:" in bad.error
     assert outcomes[0].ok and outcomes[2].ok
     assert outcomes[0].summary["total_sae"] != outcomes[2].summary["total_sae"]
+
+
+def test_one_pool_keeps_its_workers_and_what_they_prepared_across_batches(short, fmu_dir):
+    """Two batches on one BatchPool: the same worker processes, the FMUs received and
+    extracted once per worker, the results of a serial batch; a signal between two
+    batches stops the next one with no result."""
+    import os
+    import signal
+    from orchestrator.engine import master
+    from orchestrator.studies import fmu_cache
+    from orchestrator.studies.sweep import BatchInterrupted, BatchPool
+    specs = sweep_specs(short.with_parameters(current={"force_amplitude": 20.0}), parse_vary(["seed=1,2,3"]), 1,
+                        fmu_dir)
+    serial = run_batch(specs, workers=0)
+    with BatchPool(2, quiet=True) as pool:
+        first = pool.run(specs)
+        client = pool._client
+        pids, extracted = client.run(os.getpid), client.run(lambda: len(master._EXTRACTED))
+        second = pool.run(specs[::-1])[::-1]
+        assert client.run(os.getpid) == pids
+        assert client.run(lambda: len(master._EXTRACTED)) == extracted
+        assert all(sorted(r) == sorted(set(r)) and len(r) == len(fmu_cache.shipped_names())
+                   for r in client.run(fmu_cache.received).values())
+        os.kill(os.getpid(), signal.SIGINT)
+        with pytest.raises(BatchInterrupted) as stopped:
+            pool.run(specs)
+        assert stopped.value.signum == signal.SIGINT and stopped.value.outcomes == [None] * 3
+    for outcomes in (first, second):
+        assert [o.summary["total_sae"] for o in outcomes] == [o.summary["total_sae"] for o in serial]
+        assert [o.summary["metrics"] for o in outcomes] == [o.summary["metrics"] for o in serial]
 
 
 def test_sweep_seeds_and_factorial(short, tmp_path):

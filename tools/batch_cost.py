@@ -52,14 +52,13 @@ def main() -> None:
     if pool_class is None:
         return
     shared = []
-    with pool_class(workers=args.workers, quiet=True) as pool:
-        for _ in range(args.batches):
-            shared.append(timed(lambda: pool.run(batch)))
-        opened = pool.opened_s
-    close = timed(lambda: None)
-    print(f"one cluster for {args.batches} batches: opening {opened:.2f} s; batches " + ", ".join(f"{t:.3f}" for t in shared)
-          + f" s; after the first, median {statistics.median(shared[1:]):.3f} s per batch")
-
+    pool = pool_class(workers=args.workers, quiet=True)
+    for _ in range(args.batches):
+        shared.append(timed(lambda: pool.run(batch)))
+    close = timed(pool.close)
+    print(f"one cluster for {args.batches} batches: the first {shared[0]:.2f} s (of which starting the cluster "
+          f"{pool.opened_s:.2f} s), then " + ", ".join(f"{t:.3f}" for t in shared[1:])
+          + f" s (median {statistics.median(shared[1:]):.3f} s); closing {close:.2f} s")
 
 if __name__ == "__main__":
     main()

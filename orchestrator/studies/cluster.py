@@ -10,8 +10,9 @@ scheduler by address, set up so that nothing about it ends in a traceback or a h
   handshake for ever): the handshake is tried first under a hard timeout.
 * A local cluster gets at most one worker per core this process may use (each run holds
   a core; more workers only add processes and memory); a larger ``--workers`` is capped
-  with a warning. Its scratch folder, which is also the workers' temporary folder (the
-  FMUs they extract), is removed afterwards, also when workers were killed.
+  with a warning. Its scratch folder, which is also the workers' temporary folder and
+  local directory (the FMUs they receive and extract), is removed afterwards, also when
+  workers were killed.
 * With ``quiet``, the cluster's and the workers' log output (connection errors while
   workers shut down) is kept off the terminal.
 * The workers ignore SIGINT and SIGHUP: a Ctrl-C in the terminal reaches the whole

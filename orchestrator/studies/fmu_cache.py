@@ -2,9 +2,9 @@
 stay there in a cache addressed by content; a task names the FMUs it needs by SHA-256,
 never by a path of the client.
 
-* Client side, :func:`manifest` reads the FMUs of a batch from the client's folder and
-  names each by the SHA-256 of its bytes; :func:`ship` registers one
-  :class:`FmuShipment` worker plugin per FMU content with the scheduler, named by the
+* Client side, :func:`manifest` names the FMUs read from the client's folder (every
+  FMU of the build, :func:`shipped_names`) by the SHA-256 of their bytes; :func:`ship`
+  registers one :class:`FmuShipment` worker plugin per FMU content with the scheduler, named by the
   digest and idempotent: the scheduler sends it to every worker there is and to every
   worker that joins later (a restarted one too), once, and a second command with the same
   FMUs sends nothing to the workers again.
@@ -15,7 +15,9 @@ never by a path of the client.
   folder in place of the client's. The folder's path does not change between tasks, so
   what a worker extracted from it stays in use for the life of the worker.
 
-The cache goes with the worker's local directory (Dask removes it when the worker ends).
+The cache goes with the worker's local directory (Dask removes it when the worker ends);
+the folders the worker extracted the FMUs to are removed when it closes (the plugin's
+teardown).
 """
 from __future__ import annotations
 
@@ -74,6 +76,12 @@ class FmuShipment(WorkerPlugin):
         store(cache_root(worker.local_directory), self.digest, self.data)
         _RECEIVED.append(self.digest)
         self.data = b""  # on disk now: the worker keeps no second copy in memory
+
+    def teardown(self, worker: Any) -> None:
+        """The worker closes: the folders its FMUs were extracted to go too (the cache
+        goes with the worker's local directory)."""
+        from ..engine.master import cleanup_extracted
+        cleanup_extracted()
 
 
 def ship(client: Any, blobs: dict[str, bytes], shipped: set[str]) -> None:
@@ -147,13 +155,18 @@ def received() -> list[str]:
     return list(_RECEIVED)
 
 
-def needed_fmus(specs: Sequence[Any]) -> dict[str, set[str]]:
-    """The FMU model names each client folder of the specs provides to their systems."""
-    out: dict[str, set[str]] = {}
-    for spec in specs:
-        out.setdefault(spec.fmu_dir, set()).update(c.fmu for c in spec.scenario.system().components)
-    return out
+def client_folders(specs: Sequence[Any]) -> list[str]:
+    """The client's FMU folders of the specs, each once, in the order first met."""
+    return list(dict.fromkeys(spec.fmu_dir for spec in specs))
+
+
+def shipped_names() -> list[str]:
+    """The FMUs a batch sends: every FMU of the build (:data:`orchestrator.engine.build.FMUS`),
+    so that the content sent does not depend on the batch (each goes to a worker once)."""
+    from ..engine.build import FMUS
+    return [spec.name for spec in FMUS]
 
 
 __all__ = ["Manifest", "FmuShipment", "FmuCacheError", "digest_of", "read_fmus", "manifest", "ship", "cache_root",
-           "store", "folder_of", "run_from_cache", "received", "needed_fmus"]
+           "store", "folder_of", "run_from_cache", "received", "client_folders",
+           "shipped_names"]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import queue
 import sys
 import time
 import traceback
@@ -35,7 +36,7 @@ from ..report.metrics import DOFS
 RETRIES = 2
 #: Most runs of one sweep (-).
 MAX_RUNS = 10_000
-#: Interval at which a batch on Dask looks for finished runs and signals (s).
+#: Longest wait of a batch on Dask for a run to end before it looks at the signals again (s).
 _POLL_S = 0.1
 
 
@@ -169,8 +170,8 @@ class BatchPool:
         """The FMUs of the specs sent to the workers; the manifest of each client folder."""
         from . import fmu_cache
         manifests = {}
-        for fmu_dir, names in fmu_cache.needed_fmus(specs).items():
-            blobs = fmu_cache.read_fmus(Path(fmu_dir), names)
+        for fmu_dir in fmu_cache.client_folders(specs):
+            blobs = fmu_cache.read_fmus(Path(fmu_dir), fmu_cache.shipped_names())
             try:
                 fmu_cache.ship(client, blobs, self._shipped)
             except (OSError, TimeoutError) as exc:
@@ -216,13 +217,17 @@ class BatchPool:
         futures = client.map(partial(run_from_cache, task), specs, [manifests[s.fmu_dir] for s in specs],
                              pure=False, retries=RETRIES)
         index = {f.key: k for k, f in enumerate(futures)}
-        pending, done = set(futures), 0
+        ended: queue.Queue = queue.Queue()
+        for future in futures:
+            future.add_done_callback(ended.put)
+        pending = set(futures)
         while pending:
-            finished = {f for f in pending if f.done()}
-            pending -= finished
-            if not finished:
-                time.sleep(_POLL_S)  # signals are looked at between two polls
-            for future in finished:
+            try:  # back at once when a run ends, or after _POLL_S: signals are looked at in between
+                future = ended.get(timeout=_POLL_S)
+            except queue.Empty:
+                future = None
+            if future is not None and future in pending:
+                pending.discard(future)
                 k = index[future.key]
                 try:
                     outcomes[k] = future.result()
@@ -231,9 +236,8 @@ class BatchPool:
                                              0.0)
                 if on_result:
                     on_result(k, outcomes[k])
-                done += 1
                 if progress:
-                    progress(done, total)
+                    progress(total - len(pending), total)
             if self._received:
                 client.cancel(list(pending))
                 raise self._interrupted(outcomes)
