@@ -172,3 +172,38 @@ def test_a_sweep_on_remote_workers_that_cannot_see_the_client_fmus(remote_cluste
         received = client.run(fmu_cache.received)
     assert len(received) == 2
     assert all(sorted(digests) == sorted(expected) for digests in received.values()), received
+
+
+# --------------------------------------------------------------------------- the cache of a worker
+
+def test_the_cache_keeps_each_content_once_and_refuses_wrong_bytes(tmp_path):
+    from orchestrator.studies import fmu_cache
+    root = tmp_path / "cache"
+    a, b = b"first FMU", b"second FMU"
+    path = fmu_cache.store(root, fmu_cache.digest_of(a), a)
+    assert path.name == f"{fmu_cache.digest_of(a)}.fmu" and path.read_bytes() == a
+    assert fmu_cache.store(root, fmu_cache.digest_of(a), a) == path  # there already
+    with pytest.raises(fmu_cache.FmuCacheError, match="do not match their SHA-256"):
+        fmu_cache.store(root, fmu_cache.digest_of(a), b)
+    fmus = (("Alpha", fmu_cache.digest_of(a)), ("Beta", fmu_cache.digest_of(b)))
+    with pytest.raises(fmu_cache.FmuCacheError, match=f"FMU Beta \\(SHA-256 {fmu_cache.digest_of(b)}\\) is not in"):
+        fmu_cache.folder_of(root, fmus)
+    fmu_cache.store(root, fmu_cache.digest_of(b), b)
+    folder = fmu_cache.folder_of(root, fmus)
+    assert (folder / "Alpha.fmu").read_bytes() == a and (folder / "Beta.fmu").read_bytes() == b
+    assert fmu_cache.folder_of(root, fmus) == folder  # made once: the same path for every task
+    assert fmu_cache.folder_of(root, fmus[:1]) != folder
+    assert sorted(p.name for p in (root / "objects").iterdir()) == sorted(f"{d}.fmu" for _, d in fmus)
+
+
+def test_fmus_the_workers_cannot_take_are_one_error_naming_the_folder(fmu_dir):
+    from orchestrator.studies.sweep import BatchPool, RunSpec, SweepError
+
+    class Refusing:  # a cluster whose workers cannot unpickle the plugin (no auv-cosim there)
+        def register_plugin(self, plugin, name):
+            raise ModuleNotFoundError("No module named 'orchestrator'")
+
+    spec = RunSpec("one", object(), str(fmu_dir))
+    with pytest.raises(SweepError, match=f"sending the FMUs of {fmu_dir} to the Dask workers failed: "
+                                         "ModuleNotFoundError: No module named 'orchestrator'"):
+        BatchPool(2)._ship(Refusing(), [spec])

@@ -174,8 +174,10 @@ class BatchPool:
             blobs = fmu_cache.read_fmus(Path(fmu_dir), fmu_cache.shipped_names())
             try:
                 fmu_cache.ship(client, blobs, self._shipped)
-            except (OSError, TimeoutError) as exc:
-                raise SweepError(f"sending the FMUs of {fmu_dir} to the Dask workers failed: {exc}") from None
+            except Exception as exc:  # noqa: BLE001 - a worker's error comes back as whatever it raised
+                raise SweepError(f"sending the FMUs of {fmu_dir} to the Dask workers failed: "
+                                 f"{type(exc).__name__}: {exc} (the workers need the client's auv-cosim, "
+                                 "Python and platform)") from None
             manifests[fmu_dir] = fmu_cache.manifest(blobs)
         return manifests
 
