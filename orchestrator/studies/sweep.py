@@ -106,8 +106,9 @@ class BatchPool:
     (:mod:`orchestrator.studies.fmu_cache`), each content once per worker; a task never
     reads the client's FMU folder. From the first batch on a cluster until :meth:`close`,
     SIGINT, SIGTERM and SIGHUP are only recorded: the batch running then, or the next one,
-    stops with :class:`BatchInterrupted`; one that arrives after the last batch is raised
-    by :meth:`close` (:func:`orchestrator.engine.signals.pending_or_raise`).
+    stops with :class:`BatchInterrupted`; one that arrives after the last batch stays
+    recorded (the command line's front end then exits with 128 + its number after the
+    command has written its results).
     """
 
     def __init__(self, workers: int = 2, scheduler: str | None = None, *, quiet: bool = False) -> None:
@@ -115,9 +116,8 @@ class BatchPool:
         self._stack: ExitStack | None = None
         self._client: Any = None
         self._received: list[int] = []
-        self._consumed = False
         self._shipped: set[str] = set()
-        #: Wall time spent starting or connecting the cluster (s; 0 while none is open).
+        #: Wall time the cluster took to start or connect (s; 0 until one is opened).
         self.opened_s = 0.0
 
     @property
@@ -128,23 +128,14 @@ class BatchPool:
     def __enter__(self) -> "BatchPool":
         return self
 
-    def __exit__(self, kind: object, exc: object, tb: object) -> None:
-        self.close(raise_pending=kind is None)
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
-    def close(self, *, raise_pending: bool = True) -> None:
-        """Close the cluster (if one is open); a signal no batch has reported is raised
-        now (``raise_pending``)."""
+    def close(self) -> None:
+        """Close the cluster, if one is open."""
         stack, self._stack, self._client = self._stack, None, None
-        if stack is None:
-            return
-        from ..engine import signals
-        stack.close()
-        if raise_pending and not self._consumed:
-            signals.pending_or_raise()
-
-    def _interrupted(self, outcomes: list[RunOutcome | None]) -> BatchInterrupted:
-        self._consumed = True
-        return BatchInterrupted(outcomes, self._received[0])
+        if stack is not None:
+            stack.close()
 
     def _open(self) -> Any:
         from ..engine import signals
@@ -213,7 +204,7 @@ class BatchPool:
             return outcomes
         client = self._open()
         if self._received:  # while the cluster started, or since the last batch
-            raise self._interrupted(outcomes)
+            raise BatchInterrupted(outcomes, self._received[0])
         from .fmu_cache import run_from_cache
         manifests = self._ship(client, specs)
         futures = client.map(partial(run_from_cache, task), specs, [manifests[s.fmu_dir] for s in specs],
@@ -242,7 +233,7 @@ class BatchPool:
                     progress(total - len(pending), total)
             if self._received:
                 client.cancel(list(pending))
-                raise self._interrupted(outcomes)
+                raise BatchInterrupted(outcomes, self._received[0])
         return outcomes
 
 
