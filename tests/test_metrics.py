@@ -81,3 +81,15 @@ def test_no_window_gives_nulls_not_zeros():
     assert summary["within_limits"] is False
     assert all(v is None for v in summary["settling_time_s"].values())
     assert summary["units"]["angle"] == "rad"
+
+
+def test_the_table_reports_when_every_judged_error_has_settled():
+    from orchestrator.report.metrics import format_table, settled_by
+    base = {"window_metrics": {d: {"max_abs": 0.1} for d in ("x", "y", "z", "phi", "theta", "psi")},
+            "total_sae": 1.0, "within_limits": True, "diverged": False}
+    settled = {**base, "settling_time_s": {"x": 0.0, "y": 18.7, "z": 3.0, "phi": None, "theta": 6.6, "psi": 15.0}}
+    assert settled_by(settled) == 18.7  # roll is not judged: its None does not count
+    never = {**base, "settling_time_s": {**settled["settling_time_s"], "psi": None}}
+    assert settled_by(never) is None
+    head, _, first, second = format_table({"A": settled, "B": never}).splitlines()
+    assert "settled (s)" in head and "| 18.7 | yes |" in first and "| not settled | yes |" in second

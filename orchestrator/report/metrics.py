@@ -161,11 +161,21 @@ def summarize(series: TimeSeries, from_s: float | None = None) -> dict[str, obje
     }
 
 
+def settled_by(summary: Mapping[str, object]) -> float | None:
+    """The time (s) from which every judged error (x, y, z, theta, psi) stays within its
+    Table 2 limit to the end of the window: the largest of their settling times; None
+    if one of them never settles."""
+    settling = summary.get("settling_time_s") or {}
+    times = [settling.get(d) for d in JUDGED_DOFS]
+    return None if any(s is None for s in times) else float(max(times))
+
+
 def format_table(summaries: Mapping[str, Mapping[str, object]]) -> str:
-    """A Markdown table of the window's max |error| and total SAE per run (deg for angles)."""
+    """A Markdown table of the window's max |error|, total SAE, the time by which every
+    judged error has settled within its limit, and the verdict per run (deg for angles)."""
     head = ("| run | max abs x (m) | y (m) | z (m) | phi (deg) | theta (deg) | psi (deg) "
-            "| total SAE | within Table 2 |")
-    lines = [head, "|" + "---|" * 9]
+            "| total SAE | settled (s) | within Table 2 |")
+    lines = [head, "|" + "---|" * 10]
     for name, s in summaries.items():
         wm = s["window_metrics"]
         if wm["x"] is None:
@@ -173,6 +183,8 @@ def format_table(summaries: Mapping[str, Mapping[str, object]]) -> str:
         else:
             cells = [f"{wm[d]['max_abs']:.3f}" for d in ("x", "y", "z")]
             cells += [f"{math.degrees(wm[d]['max_abs']):.2f}" for d in ("phi", "theta", "psi")]
+        settled = settled_by(s)
         verdict = "yes" if s["within_limits"] else ("no (diverged)" if s.get("diverged") else "no")
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {s['total_sae']:.1f} | {verdict} |")
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {s['total_sae']:.1f} | "
+                     + ("not settled" if settled is None else f"{settled:.1f}") + f" | {verdict} |")
     return "\n".join(lines)

@@ -145,7 +145,8 @@ def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSerie
         "" if scenario.evaluate_from is None else f" from t = {scenario.evaluate_from:g} s")
     text = (f"# {scenario.name}: {scenario.description}\n\nMaximum |error| over {window}; within Table 2: "
             f"x, y, z within 2 m and theta, psi within 5 deg there (roll is not actuated); total SAE = "
-            f"SAE_x + SAE_theta + SAE_psi over the whole run (m, rad).\n\n"
+            f"SAE_x + SAE_theta + SAE_psi over the whole run (m, rad); settled: the time from which x, y, z, theta "
+            f"and psi all stay within those limits to the end of the window.\n\n"
             + table + "\n" + ("\n" + "\n".join(failures) + "\n" if failures else ""))
     with staged(folder) as stage:
         stage.write_text("comparison.md", text)

@@ -217,7 +217,8 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
     text = ["# Results of `auv-cosim reproduce`", "",
             "Maximum |error| over each run's evaluation window (the cruise part, reference speed >= 1 m/s, "
             "from the scenario's `evaluation.from_s` where it has one; in `summary.json` as `window`), m and "
-            "deg; total SAE = SAE_x + SAE_theta + SAE_psi over every 0.01 s step (m, rad). A run marked "
+            "deg; total SAE = SAE_x + SAE_theta + SAE_psi over every 0.01 s step (m, rad); settled: the time from "
+            "which x, y, z, theta and psi all stay within their Table 2 limits to the end of the window. A run marked "
             "\"= NAME\" has the same system as that run (the scenario changes nothing for its controller) and "
             "was not run again.",
             ""]
