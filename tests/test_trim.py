@@ -111,3 +111,25 @@ def test_the_main_job_notes_a_trim_only_where_it_says_something():
     remus = scenario_trim(load_scenario("fig13"))
     assert trim_matters(remus) and "beyond the limits" in trim_sentence(remus)
     assert "stern -25.2 deg" in trim_sentence(remus) and "-0.0" not in trim_sentence(still)
+
+
+def _inprocess_result(name: str, duration: float):
+    import dataclasses
+    from orchestrator.engine.inprocess import run
+    from orchestrator.engine.master import MasterResult
+    from orchestrator.engine.runner import inprocess_setup
+    from orchestrator.inputs.scenario import load_scenario
+    scenario = dataclasses.replace(load_scenario(name), duration=duration)
+    loop = run(inprocess_setup(scenario))
+    return scenario, MasterResult(loop.series, loop.steps, loop.steps_done, loop.wall_s, "gauss-seidel", loop.failure)
+
+
+def test_the_main_job_bounds_the_authority_of_runs_that_leave_the_limits_in_a_current():
+    from orchestrator.report.authority import authority_sentence, run_authority
+    scenario, result = _inprocess_result("fig13_guided", 70.0)  # window 60-70 s: the fins cannot hold it
+    bound = run_authority(scenario, result)
+    assert bound is not None and bound["samples"] == 6 and bound["beyond_limit_percent"] > 0.0
+    assert bound["stern_needed"][0] < -bound["surface_limit"]
+    assert "beyond the limit at" in authority_sentence(bound) and "of 6 instants" in authority_sentence(bound)
+    scenario, result = _inprocess_result("fig4_guided", 70.0)
+    assert run_authority(scenario, result) is None  # within the limits: nothing to bound

@@ -104,3 +104,27 @@ def trim_matters(trim: Mapping[str, object]) -> bool:
     deflection needed (in still water at neutral buoyancy every controller's trim is zero)."""
     return (any(abs(float(c)) > 0.0 for c in trim["current"]) or not trim["within_limits"]
             or max(abs(float(trim["stern"])), abs(float(trim["rudder"]))) >= TRIM_NOTE_MIN_DEFLECTION)
+
+
+def run_authority(scenario, result) -> dict[str, object] | None:
+    """:func:`authority_bound` over a run that left the Table 2 limits where a current or a
+    trim deflection is involved (:func:`trim_matters`); None for any other run."""
+    from ..engine.runner import inprocess_setup
+    from .results import summary_of
+    if result.series.rows < 2 or summary_of(scenario, result).get("within_limits") is not False:
+        return None
+    if not trim_matters(scenario_trim(scenario)):
+        return None
+    return authority_bound(result.series, inprocess_setup(scenario).plant, scenario.evaluate_from)
+
+
+def authority_sentence(bound: Mapping[str, object]) -> str:
+    """One line of what :func:`authority_bound` found (degrees at this edge)."""
+    def deg(pair: object) -> str:
+        low, high = (f"{math.degrees(float(a)):.1f}".replace("-0.0", "0.0") for a in pair)
+        return f"{low} to {high}"
+    return (f"a steady flight at the relative velocities of the run needs the stern at {deg(bound['stern_needed'])} "
+            f"deg and the rudder at {deg(bound['rudder_needed'])} deg (limit "
+            f"{math.degrees(float(bound['surface_limit'])):.1f} deg): beyond the limit at "
+            f"{float(bound['beyond_limit_percent']):.0f} % of {bound['samples']} instants of the window")
+

@@ -35,7 +35,8 @@ from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario, ScenarioError, load_scenario
 from ..report.metrics import format_table
 from ..report.output import claim, write_file
-from ..report.authority import scenario_trim, trim_matters, trim_sentence
+from ..report.authority import (authority_sentence, run_authority, scenario_trim, trim_matters,
+                                trim_sentence)
 from ..report.plots import plot_roll_locus
 from ..report.results import write_comparison, write_run
 from .sweep import BatchInterrupted, RunOutcome, RunSpec, run_batch
@@ -108,7 +109,9 @@ def run_and_write(spec: ReproduceRun) -> ReproduceOutcome:
     start = time.perf_counter()
     try:
         result = run_scenario(spec.scenario, fmu_dir=Path(spec.fmu_dir), coupling=spec.coupling)
-        summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate)
+        authority = run_authority(spec.scenario, result)  # could any controller have held that flight?
+        summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate,
+                            extra=None if authority is None else {"authority": authority})
         series = result.series.every(max(1, math.ceil(result.series.rows / COMPARISON_POINTS)))
         error = None if result.failure is None else str(result.failure)
         return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start, series)
@@ -246,6 +249,8 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
                 trim = scenario_trim(bases[name])
                 if trim_matters(trim):
                     notes.append(f"- {name}: {trim_sentence(trim)} (`auv-cosim trim {name}`)")
+            notes += [f"- {name} {label}: {authority_sentence(s['authority'])}"
+                      for scen, label, s in rows if scen == name and s.get("authority")]
         text += [f"## {table.title}", "", _scenario_table(rows), ""]
         text += notes + ([""] if notes else []) + ([table.note, ""] if table.note else [])
         for name in present:
