@@ -97,3 +97,39 @@ def test_in_the_fig13_current_remus_can_only_fly_nose_down_and_sinking(remus_mod
     assert down.within_limits and w_down > 0.5  # nose down 20 deg it can fly, sinking 0.58 m/s
     np.testing.assert_allclose(steady_forces(remus_model, down.command, down.attitude,
                                              np.array([1.5, 0.0, w_down]) - v_c), 0.0, atol=1e-6)
+
+
+def test_the_main_job_notes_a_trim_only_where_it_says_something():
+    from orchestrator.inputs.scenario import load_scenario
+    from orchestrator.report.authority import scenario_trim, trim_matters, trim_sentence
+    still = scenario_trim(load_scenario("fig4"))
+    assert not trim_matters(still)  # still water, neutral buoyancy: every trim is zero
+    beam = scenario_trim(load_scenario("table2"))
+    assert trim_matters(beam) and "within the limits" in trim_sentence(beam)
+    yaw = float(trim_sentence(beam).split("yaw ")[1].split(" deg")[0])
+    assert yaw == pytest.approx(math.degrees(beam["attitude"][2]), abs=0.05) and abs(yaw) > 10.0  # the crab angle
+    remus = scenario_trim(load_scenario("fig13"))
+    assert trim_matters(remus) and "beyond the limits" in trim_sentence(remus)
+    assert "stern -25.2 deg" in trim_sentence(remus) and "-0.0" not in trim_sentence(still)
+
+
+def _inprocess_result(name: str, duration: float):
+    import dataclasses
+    from orchestrator.engine.inprocess import run
+    from orchestrator.engine.master import MasterResult
+    from orchestrator.engine.runner import inprocess_setup
+    from orchestrator.inputs.scenario import load_scenario
+    scenario = dataclasses.replace(load_scenario(name), duration=duration)
+    loop = run(inprocess_setup(scenario))
+    return scenario, MasterResult(loop.series, loop.steps, loop.steps_done, loop.wall_s, "gauss-seidel", loop.failure)
+
+
+def test_the_main_job_bounds_the_authority_of_runs_that_leave_the_limits_in_a_current():
+    from orchestrator.report.authority import authority_sentence, run_authority
+    scenario, result = _inprocess_result("fig13_guided", 70.0)  # window 60-70 s: the fins cannot hold it
+    bound = run_authority(scenario, result)
+    assert bound is not None and bound["samples"] == 6 and bound["beyond_limit_percent"] > 0.0
+    assert bound["stern_needed"][0] < -bound["surface_limit"]
+    assert "beyond the limit at" in authority_sentence(bound) and "of 6 instants" in authority_sentence(bound)
+    scenario, result = _inprocess_result("fig4_guided", 70.0)
+    assert run_authority(scenario, result) is None  # within the limits: nothing to bound

@@ -35,7 +35,8 @@ from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario, ScenarioError, load_scenario
 from ..report.metrics import format_table
 from ..report.output import claim, write_file
-from ..report.authority import scenario_trim, trim_sentence
+from ..report.authority import (authority_sentence, run_authority, scenario_trim, trim_matters,
+                                trim_sentence)
 from ..report.plots import plot_roll_locus
 from ..report.results import write_comparison, write_run
 from .sweep import BatchInterrupted, RunOutcome, RunSpec, run_batch
@@ -110,7 +111,9 @@ def run_and_write(spec: ReproduceRun) -> ReproduceOutcome:
         # the FMUs were built by the client (a worker runs them from its cache, never builds)
         result = run_system(spec.scenario.system(), Path(spec.fmu_dir), spec.scenario.steps(),
                             coupling=spec.coupling)
-        summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate)
+        authority = run_authority(spec.scenario, result)  # could any controller have held that flight?
+        summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate,
+                            extra=None if authority is None else {"authority": authority})
         series = result.series.every(max(1, math.ceil(result.series.rows / COMPARISON_POINTS)))
         error = None if result.failure is None else str(result.failure)
         return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start, series)
@@ -219,7 +222,8 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
     text = ["# Results of `auv-cosim reproduce`", "",
             "Maximum |error| over each run's evaluation window (the cruise part, reference speed >= 1 m/s, "
             "from the scenario's `evaluation.from_s` where it has one; in `summary.json` as `window`), m and "
-            "deg; total SAE = SAE_x + SAE_theta + SAE_psi over every 0.01 s step (m, rad). A run marked "
+            "deg; total SAE = SAE_x + SAE_theta + SAE_psi over every 0.01 s step (m, rad); settled: the time from "
+            "which x, y, z, theta and psi all stay within their Table 2 limits to the end of the window. A run marked "
             "\"= NAME\" has the same system as that run (the scenario changes nothing for its controller) and "
             "was not run again.",
             ""]
@@ -244,7 +248,11 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
             continue
         for name in present:  # could any controller hold the path there? (a steady trim)
             if any(s.get("within_limits") is False for scen, _, s in rows if scen == name):
-                notes.append(f"- {name}: {trim_sentence(scenario_trim(bases[name]))} (`auv-cosim trim {name}`)")
+                trim = scenario_trim(bases[name])
+                if trim_matters(trim):
+                    notes.append(f"- {name}: {trim_sentence(trim)} (`auv-cosim trim {name}`)")
+            notes += [f"- {name} {label}: {authority_sentence(s['authority'])}"
+                      for scen, label, s in rows if scen == name and s.get("authority")]
         text += [f"## {table.title}", "", _scenario_table(rows), ""]
         text += notes + ([""] if notes else []) + ([table.note, ""] if table.note else [])
         for name in present:
@@ -343,7 +351,7 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
     wall = time.perf_counter() - start
     size = _folder_size(out)
     footer = (f"{counter.done} of {len(runs)} runs ({len(jobs) - len(runs)} identical runs not repeated) in "
-              f"{_clock(wall)} (wall) on {where}; CSV files hold every {decimate}. step. Disk use of the "
+              f"{_clock(wall)} (wall) on {where}; CSV files keep one step in {decimate}. Disk use of the "
               f"results: {size / 1e6:.1f} MB.")
     readme = write_readme(out, tables, bases, jobs, summaries, fmt, roll_figures, footer)
     state = "done" if stopped_by is None else f"interrupted by {signals.describe(stopped_by)}"
