@@ -1,9 +1,10 @@
 """The fixed cost of a batch on a local Dask cluster: wall time of batches of tiny runs.
 
-A batch of ``--runs`` runs of ``--duration`` simulated seconds (10 steps by default: the
-runs themselves take milliseconds) is timed ``--batches`` times, once with a cluster per
+A batch of ``--runs`` runs of ``--duration`` simulated seconds (10 steps by default: a run
+takes about 0.1 s here, mostly loading its FMUs) is timed ``--batches`` times, once with a cluster per
 batch (``run_batch`` on its own) and once with one cluster for all batches (a
-``BatchPool``, where the project has it). Usage::
+``BatchPool``; code from before it has only the first, run it with ``PYTHONPATH`` set to
+such a checkout to compare). Usage::
 
     python tools/batch_cost.py --fmus build/fmus [--workers 2] [--batches 5]
 """
@@ -40,6 +41,8 @@ def main() -> None:
     parser.add_argument("--batches", type=int, default=5)
     parser.add_argument("--duration", type=float, default=0.1, help="simulated seconds per run")
     args = parser.parse_args()
+    if args.batches < 2 or args.runs < 1 or args.workers < 1:
+        parser.error("needs --batches >= 2, --runs >= 1 and --workers >= 1")
     fmu_dir = Path(args.fmus)
     build_all(fmu_dir)
     batch = specs(fmu_dir, args.runs, args.duration)
@@ -53,12 +56,15 @@ def main() -> None:
         return
     shared = []
     pool = pool_class(workers=args.workers, quiet=True)
-    for _ in range(args.batches):
-        shared.append(timed(lambda: pool.run(batch)))
-    close = timed(pool.close)
+    try:
+        for _ in range(args.batches):
+            shared.append(timed(lambda: pool.run(batch)))
+    finally:
+        close = timed(pool.close)
     print(f"one cluster for {args.batches} batches: the first {shared[0]:.2f} s (of which starting the cluster "
           f"{pool.opened_s:.2f} s), then " + ", ".join(f"{t:.3f}" for t in shared[1:])
           + f" s (median {statistics.median(shared[1:]):.3f} s); closing {close:.2f} s")
+
 
 if __name__ == "__main__":
     main()
