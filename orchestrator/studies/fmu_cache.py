@@ -37,7 +37,7 @@ Manifest = tuple[tuple[str, str], ...]
 CACHE_FOLDER = "auv-cosim-fmus"
 #: Prefix of the plugins' names (the digest follows).
 PLUGIN_PREFIX = "auv-cosim-fmu-"
-#: Digests this process received as a worker (each once), in order.
+#: Digests this process received as a worker, in order (one twice: it was sent twice).
 _RECEIVED: list[str] = []
 
 
@@ -85,10 +85,12 @@ class FmuShipment(WorkerPlugin):
 
 
 def ship(client: Any, blobs: dict[str, bytes], shipped: set[str]) -> None:
-    """Register a :class:`FmuShipment` for each FMU content not in ``shipped`` (added to it)."""
+    """Register a :class:`FmuShipment` with the scheduler of ``client`` for each FMU content
+    not in ``shipped`` (the digests registered before by this caller; added to it)."""
     for name, digest in manifest(blobs):
         if digest not in shipped:
-            client.register_plugin(FmuShipment(digest, blobs[name]), name=PLUGIN_PREFIX + digest)
+            plugin = FmuShipment(digest, blobs[name])
+            client.register_plugin(plugin, name=plugin.name)
             shipped.add(digest)
 
 
