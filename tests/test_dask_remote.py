@@ -164,10 +164,14 @@ def test_a_sweep_on_remote_workers_that_cannot_see_the_client_fmus(remote_cluste
         held = {p.stem for p in (remote / f"local-{k}").rglob(f"{fmu_cache.CACHE_FOLDER}/objects/*.fmu")}
         assert held == expected, k
 
-    # a second command with the same FMUs: nothing is sent to the workers again
+    # a second command with the same FMUs: nothing is sent to the workers again, and a cache
+    # that a cleaner emptied meanwhile is written again from the bytes the workers hold
+    for cache in remote.rglob(fmu_cache.CACHE_FOLDER):
+        shutil.rmtree(cache)
     again = _sweep(*common, "--scheduler", address, "--out", client_dir / "remote-again", cwd=client_dir)
     assert again.returncode == 0, again.stderr
     assert _rows(client_dir / "remote-again") == rows
+    assert {p.stem for p in remote.rglob(f"{fmu_cache.CACHE_FOLDER}/objects/*.fmu")} == expected
     with Client(address, timeout="30s") as client:
         received = client.run(fmu_cache.received)
     assert len(received) == 2
@@ -194,6 +198,13 @@ def test_the_cache_keeps_each_content_once_and_refuses_wrong_bytes(tmp_path):
     assert fmu_cache.folder_of(root, fmus) == folder  # made once: the same path for every task
     assert fmu_cache.folder_of(root, fmus[:1]) != folder
     assert sorted(p.name for p in (root / "objects").iterdir()) == sorted(f"{d}.fmu" for _, d in fmus)
+    # a cleaner removed files: the set is made again, the missing content stored from what recover gives
+    (folder / "Alpha.fmu").unlink()
+    (root / "objects" / f"{fmu_cache.digest_of(b)}.fmu").unlink()
+    with pytest.raises(fmu_cache.FmuCacheError, match="FMU Beta"):
+        fmu_cache.folder_of(root, fmus, recover=lambda digest: None)
+    assert fmu_cache.folder_of(root, fmus, recover={fmu_cache.digest_of(b): b}.get) == folder
+    assert (folder / "Alpha.fmu").read_bytes() == a and (folder / "Beta.fmu").read_bytes() == b
 
 
 def test_fmus_the_workers_cannot_take_are_one_error_naming_the_folder(fmu_dir):

@@ -4,8 +4,8 @@ never by a path of the client.
 
 * Client side, :func:`manifest` names the FMUs read from the client's folder (every
   FMU of the build, :func:`shipped_names`) by the SHA-256 of their bytes; :func:`ship`
-  registers one :class:`FmuShipment` worker plugin per FMU content with the scheduler, named by the
-  digest and idempotent: the scheduler sends it to every worker there is and to every
+  registers one :class:`FmuShipment` worker plugin per FMU content with the scheduler,
+  named by the digest and idempotent: the scheduler sends it to every worker there is and to every
   worker that joins later (a restarted one too), once, and a second command with the same
   FMUs sends nothing to the workers again.
 * Worker side, the plugin writes the bytes (checked against their digest) to
@@ -13,7 +13,9 @@ never by a path of the client.
   :func:`run_from_cache` puts the FMUs of a task under their names in a folder of that
   cache (hard links, or copies where links are not possible) and runs the task with that
   folder in place of the client's. The folder's path does not change between tasks, so
-  what a worker extracted from it stays in use for the life of the worker.
+  what a worker extracted from it stays in use for the life of the worker. The plugin
+  keeps the bytes in the worker's memory too: a cache file that vanishes (a cleaner of
+  the temporary folder) is written again from them.
 
 The cache goes with the worker's local directory (Dask removes it when the worker ends);
 the folders the worker extracted the FMUs to are removed when it closes (the plugin's
@@ -73,9 +75,10 @@ class FmuShipment(WorkerPlugin):
         return PLUGIN_PREFIX + self.digest
 
     def setup(self, worker: Any) -> None:
+        # the worker keeps the bytes too (in this plugin): a file that vanishes from the
+        # cache is written again from them (:func:`run_from_cache`)
         store(cache_root(worker.local_directory), self.digest, self.data)
         _RECEIVED.append(self.digest)
-        self.data = b""  # on disk now: the worker keeps no second copy in memory
 
     def teardown(self, worker: Any) -> None:
         """The worker closes: the folders its FMUs were extracted to go too (the cache
@@ -119,14 +122,19 @@ def store(root: Path, digest: str, data: bytes) -> Path:
     return target
 
 
-def folder_of(root: Path, fmus: Manifest) -> Path:
-    """A folder of ``root`` that holds the FMUs of ``fmus`` under their names, made once."""
+def folder_of(root: Path, fmus: Manifest, recover: Callable[[str], bytes | None] | None = None) -> Path:
+    """A folder of ``root`` that holds the FMUs of ``fmus`` under their names, made once
+    (again if a file of it vanished, e.g. to a cleaner of the temporary folder); an FMU
+    missing from the cache is stored again from ``recover(digest)`` where that gives it."""
     folder = root / "sets" / digest_of(repr(fmus).encode())[:32]
-    if folder.is_dir():
+    if all((folder / f"{name}.fmu").is_file() for name, _ in fmus):
         return folder
     for name, digest in fmus:
         if not (root / "objects" / f"{digest}.fmu").is_file():
-            raise FmuCacheError(f"FMU {name} (SHA-256 {digest}) is not in this worker's cache {root}")
+            data = recover(digest) if recover is not None else None
+            if not data:
+                raise FmuCacheError(f"FMU {name} (SHA-256 {digest}) is not in this worker's cache {root}")
+            store(root, digest, data)
     folder.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=".part-"))
     try:
@@ -136,6 +144,7 @@ def folder_of(root: Path, fmus: Manifest) -> Path:
                 os.link(source, target)
             except OSError:  # a file system without hard links
                 shutil.copyfile(source, target)
+        shutil.rmtree(folder, ignore_errors=True)  # an incomplete one
         os.replace(staging, folder)
     except OSError:
         shutil.rmtree(staging, ignore_errors=True)
@@ -146,9 +155,15 @@ def folder_of(root: Path, fmus: Manifest) -> Path:
 
 def run_from_cache(task: Callable[[Any], Any], spec: Any, fmus: Manifest) -> Any:
     """Run ``task(spec)`` in a Dask worker with the spec's ``fmu_dir`` replaced by the
-    folder of this worker's cache that holds ``fmus``."""
+    folder of this worker's cache that holds ``fmus`` (an FMU that vanished from the
+    cache is stored again from the plugin that brought it)."""
     from distributed import get_worker
-    folder = folder_of(cache_root(get_worker().local_directory), fmus)
+    worker = get_worker()
+
+    def recover(digest: str) -> bytes | None:
+        return getattr(worker.plugins.get(PLUGIN_PREFIX + digest), "data", None)
+
+    folder = folder_of(cache_root(worker.local_directory), fmus, recover)
     return task(dataclasses.replace(spec, fmu_dir=str(folder)))
 
 
