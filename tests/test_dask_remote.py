@@ -164,7 +164,8 @@ def test_a_sweep_on_remote_workers_that_cannot_see_the_client_fmus(remote_cluste
         held = {p.stem for p in (remote / f"local-{k}").rglob(f"{fmu_cache.CACHE_FOLDER}/objects/*.fmu")}
         assert held == expected, k
 
-    # a second command with the same FMUs: nothing is sent to the workers again, and a cache
+    # a second command with the same FMUs: nothing is sent to the workers again (nor by the
+    # tuning below), and a cache
     # that a cleaner emptied meanwhile is written again from the bytes the workers hold
     for cache in remote.rglob(fmu_cache.CACHE_FOLDER):
         shutil.rmtree(cache)
@@ -172,6 +173,17 @@ def test_a_sweep_on_remote_workers_that_cannot_see_the_client_fmus(remote_cluste
     assert again.returncode == 0, again.stderr
     assert _rows(client_dir / "remote-again") == rows
     assert {p.stem for p in remote.rglob(f"{fmu_cache.CACHE_FOLDER}/objects/*.fmu")} == expected
+    # tune: the array and its confirmation on the same workers, equal to a serial tuning
+    tuned = {}
+    for how, option in (("remote", ["--scheduler", address]), ("serial", ["--workers", "0"])):
+        proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "tune", str(scen), "--controller", "pid",
+                               *option, "--fmus", str(client_fmus), "--out", str(client_dir / f"tune-{how}"),
+                               "--json"], cwd=client_dir, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        tuned[how] = json.loads(proc.stdout)
+    assert tuned["remote"]["runs"] == tuned["serial"]["runs"] and len(tuned["remote"]["runs"]) == 9
+    assert tuned["remote"]["confirmation_sae"] == tuned["serial"]["confirmation_sae"] is not None
+
     with Client(address, timeout="30s") as client:
         received = client.run(fmu_cache.received)
     assert len(received) == 2
