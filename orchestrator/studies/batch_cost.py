@@ -6,7 +6,7 @@ batch (``run_batch`` on its own) and once with one cluster for all batches (a
 ``BatchPool``; code from before it has only the first, run it with ``PYTHONPATH`` set to
 such a checkout to compare). Usage::
 
-    python tools/batch_cost.py --fmus build/fmus [--workers 2] [--batches 5]
+    python -m orchestrator.studies.batch_cost --fmus build/fmus [--workers 2] [--batches 5]
 """
 from __future__ import annotations
 
