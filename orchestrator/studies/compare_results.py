@@ -1,8 +1,8 @@
 """Run every shipped scenario with every controller through the FMUs of one source tree
 and compare the results.csv files with those of another run of this script, value by value.
 
-    python scripts/compare_results.py run OUT [--scenarios a,b] [--controllers mbc,pid,smc]
-    python scripts/compare_results.py compare OLD NEW
+    python -m orchestrator.studies.compare_results run OUT [--scenarios a,b] [--controllers mbc,pid,smc]
+    python -m orchestrator.studies.compare_results compare OLD NEW
 
 ``run`` uses the project importable from the working directory (run it from the source
 tree to measure, e.g. with PYTHONPATH=. from an exported older commit); each run's folder
