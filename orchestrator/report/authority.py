@@ -84,6 +84,11 @@ def scenario_trim(scenario) -> dict[str, object]:
             "current": [float(c) for c in current], **path_trim(inprocess_setup(scenario).plant, np.array([speed, 0.0, 0.0]), current)}
 
 
+def _degrees_text(angle: object) -> str:
+    """An angle (rad) in degrees to 0.1, without a negative zero."""
+    return f"{math.degrees(float(angle)):.1f}".replace("-0.0", "0.0")
+
+
 def trim_verdict(trim: Mapping[str, object]) -> str:
     """Whether the trim of :func:`path_trim` is within the limits, in words."""
     return ("within the limits" if trim["within_limits"] else
@@ -92,8 +97,7 @@ def trim_verdict(trim: Mapping[str, object]) -> str:
 
 def trim_sentence(trim: Mapping[str, object]) -> str:
     """One line of what :func:`scenario_trim` found (degrees at this edge)."""
-    def deg(angle: object) -> str:
-        return f"{math.degrees(float(angle)):.1f}".replace("-0.0", "0.0")
+    deg = _degrees_text
     return (f"holding a straight path at {trim['path_speed']:g} m/s in the mean current needs stern "
             f"{deg(trim['stern'])} deg and rudder {deg(trim['rudder'])} deg (limit {deg(trim['surface_limit'])} deg), "
             f"pitch {deg(trim['attitude'][1])} deg and yaw {deg(trim['attitude'][2])} deg: {trim_verdict(trim)}")
@@ -121,8 +125,8 @@ def run_authority(scenario, result) -> dict[str, object] | None:
 def authority_sentence(bound: Mapping[str, object]) -> str:
     """One line of what :func:`authority_bound` found (degrees at this edge)."""
     def deg(pair: object) -> str:
-        low, high = (f"{math.degrees(float(a)):.1f}".replace("-0.0", "0.0") for a in pair)
-        return f"{low} to {high}"
+        low, high = pair
+        return f"{_degrees_text(low)} to {_degrees_text(high)}"
     return (f"a steady flight at the relative velocities of the run needs the stern at {deg(bound['stern_needed'])} "
             f"deg and the rudder at {deg(bound['rudder_needed'])} deg (limit "
             f"{math.degrees(float(bound['surface_limit'])):.1f} deg): beyond the limit at "
