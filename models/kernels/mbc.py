@@ -17,7 +17,8 @@ The order of the floating-point operations differs from the reference's matrix p
 reference to rounding, not to the bit: the tests bound the difference on the states of
 real runs by :data:`COMMAND_RTOL` relative to the command's limits. ``bandwidth_scaling``
 (a saturation remedy that is off by default) is evaluated by the reference's
-:func:`models.control._bandwidth_scale` on arrays made from the kernel's floats.
+:func:`models.control._bandwidth_scale` on arrays made from the kernel's floats. The
+force-to-command mapping is the controllers' shared :class:`models.kernels.mapping.CommandMap`.
 """
 from __future__ import annotations
 
@@ -26,9 +27,10 @@ from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
-from ..control import MBC, _bandwidth_scale, effective_speed, solve_command
+from ..control import MBC, _bandwidth_scale
 from ..dynamics import _coriolis
 from ..kinematics import check_pitch, ssa
+from .mapping import CommandMap
 
 #: Bound of the kernel's command against the reference's on the states of real runs,
 #: relative to the actuator limit of each channel (-). Sums are taken in another order,
@@ -72,8 +74,8 @@ class MBCKernel:
     """:class:`models.control.MBC` (and its model) in floats; ``command`` as the law's."""
 
     __slots__ = ("law", "_M", "_M_C", "_M_C_rows", "_M_RB", "_M_A_C", "_M_inv", "_M_A_lin", "_lin", "_quad",
-                 "_prod", "_restoring", "_arm", "_C_all", "_C_forces", "_C_moments", "_K_P", "_K_D", "_omega_n",
-                 "_form", "_desired", "_scaling", "_mapping", "_act")
+                 "_prod", "_restoring", "_K_P", "_K_D", "_omega_n",
+                 "_form", "_desired", "_scaling", "_mapping", "_map")
 
     def __init__(self, law: MBC) -> None:
         from .plant import PlantKernel
@@ -89,10 +91,6 @@ class MBCKernel:
         self._quad = tuple(tuple((j, c) for i_, j, c in k.quadratic if i_ == i) for i in range(6))
         self._prod = tuple(tuple((a, b, c) for i_, a, b, c in k.products if i_ == i) for i in range(6))
         self._restoring = PlantKernel(model)._restoring
-        self._arm = k.thrust_roll_arm
-        self._C_all = tuple(tuple(float(v) for v in row) for row in np.asarray(model.C_all))
-        self._C_forces = tuple(tuple(self._C_all[i][j] for i in range(3)) for j in range(6))  # columns, rows X..Z
-        self._C_moments = tuple(tuple(self._C_all[i][j] for i in range(3, 6)) for j in range(6))  # rows K..N
         self._K_P = tuple(float(v) for v in law.gains.K_P)
         self._K_D = tuple(float(v) for v in law.gains.K_D)
         self._omega_n = np.sqrt(np.asarray(law.gains.K_P, dtype=float))
@@ -100,7 +98,7 @@ class MBCKernel:
         self._desired = law.damping_velocity == "desired"
         self._scaling = law.bandwidth_scaling
         self._mapping = law.mapping
-        self._act = model.params.actuators
+        self._map = CommandMap(model, law.mapping)
 
     def initial_state(self) -> Any:
         return self.law.initial_state()
@@ -234,7 +232,10 @@ class MBCKernel:
                                      omega_n=self._omega_n).tolist()
             fb = [alpha[i] * d[i] + alpha[i] * alpha[i] * pp[i] for i in range(3)]
             target = [base[i] + G[i][0] * fb[0] + G[i][1] * fb[1] + G[i][2] * fb[2] for i in range(3)]
-        f_raw, f, saturated = self._to_command(P, target, nu_r[0], relative)
+        if self._form == "full":
+            f_raw, f, saturated = self._map.command(P, target, nu_r[0], relative)
+        else:
+            f_raw, f, saturated = self._map.command_rows(r0, t1, t2, target, nu_r[0], relative)
         return KernelOutput(f=f, f_raw=f_raw, saturated=saturated, target=target, e=e, e_dot=e_dot)
 
     def _coriolis_matrix_times(self, nu_r: Sequence[float], w: Sequence[float]) -> list[float]:
@@ -259,22 +260,6 @@ class MBCKernel:
         ncd = _cross(omega, nu_c)  # nu_c_dot = -omega x nu_c: M_A nu_c_dot = -M_A[:, :3] (omega x nu_c)
         return [c_rb[i] + c_a[i] + dn[i] + g[i] + (m0 * ncd[0] + m1 * ncd[1] + m2 * ncd[2])
                 for i, (m0, m1, m2) in enumerate(self._M_A_lin)]
-
-    def _to_command(self, P, target, u, relative):
-        """:func:`models.control.force_to_command` with P tau(f) in floats."""
-        u_eff = effective_speed(u, self._mapping, signed=relative)
-        qq = u_eff * abs(u_eff)
-        arm = self._arm
-        p0 = [row[0] + arm * row[3] for row in P]
-        if self._form == "full":
-            C = self._C_all
-            rows = [[qq * (row[0] * C[0][j] + row[1] * C[1][j] + row[2] * C[2][j] + row[3] * C[3][j]
-                           + row[4] * C[4][j] + row[5] * C[5][j]) for j in range(6)] for row in P]
-        else:  # P's first row acts on the forces only, the others on the moments only
-            r0, r1, r2 = P[0][:3], P[1][3:], P[2][3:]
-            rows = [[qq * _dot3(r0, col) for col in self._C_forces], [qq * _dot3(r1, col) for col in self._C_moments],
-                    [qq * _dot3(r2, col) for col in self._C_moments]]
-        return solve_command(p0, rows, target, u, self._mapping, self._act)
 
 
 __all__ = ["COMMAND_RTOL", "KernelOutput", "MBCKernel"]
