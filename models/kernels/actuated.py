@@ -1,0 +1,201 @@
+"""What the model-based laws (the MBC, eq. 13, and the SMC, eq. 29) evaluate of the vehicle
+model at the measured state, in plain floats: the kinematics, the tracking errors and the
+earth-frame terms of the actuated rows (eq. 6-7, 11).
+
+The reference forms the 6x6 matrices of :func:`models.dynamics.earth_frame_terms` and takes
+their actuated rows; here only what those rows need is evaluated, as products of vectors:
+
+* ``P = S_a J^-T`` has the rows [R_0, 0], [0, t_1] and [0, t_2] (t_k: column k + 1 of T^-1),
+  so ``M_eta^a = P M P^T`` from the columns ``M P^T`` and ``g_eta^a = P g``;
+* ``(C_eta + D_eta)^a v = P (C + D - M J^-1 J_dot) J^-1 w`` for the velocity w whose
+  actuated part is v (its other part zero in the paper's form, the measured one in the
+  ``rows`` form), evaluated from the right; J^-1 J_dot on the linear block is
+  R^T R S(omega) = S(omega).
+
+:class:`Frame` holds the model's constants, bound once; :meth:`Frame.measure` gives the
+kinematics of one measurement and :meth:`Frame.rows_terms` the actuated rows' terms. Every
+function returns tuples of floats; nothing is kept between calls.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ..dynamics import VehicleModel
+from ..kinematics import check_pitch
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi  #: the period of ssa (rad)
+
+#: What :meth:`Frame.measure` returns, by position.
+Measured = tuple
+
+
+def _rows6(m: Sequence[float]) -> tuple[tuple[float, ...], ...]:
+    return tuple(tuple(m[6 * i:6 * i + 6]) for i in range(6))
+
+
+class Frame:
+    """The controller model's constants for the actuated rows' terms (see the module docstring)."""
+
+    __slots__ = ("M", "M_C", "M_RB", "M_A_C", "M_inv", "M_A_lin", "damping", "restoring")
+
+    def __init__(self, model: VehicleModel) -> None:
+        from .plant import PlantKernel
+        k = model.kernel
+        self.M = _rows6(tuple(float(v) for v in np.asarray(model.M).ravel()))
+        self.M_inv = _rows6(k.M_inv)
+        self.M_C = _rows6(k.M_C)
+        self.M_RB, self.M_A_C = _rows6(k.M_RB), _rows6(k.M_A_C)
+        self.M_A_lin = k.M_A_lin
+        #: per force row: (linear (j, c), quadratic (j, c), products (a, b, c)) of D(nu_r), as the reference's
+        self.damping = tuple((tuple((j, c) for i_, j, c in k.linear if i_ == i),
+                              tuple((j, c) for i_, j, c in k.quadratic if i_ == i),
+                              tuple((a, b, c) for i_, a, b, c in k.products if i_ == i)) for i in range(6))
+        self.restoring = PlantKernel(model)._restoring
+
+    # ------------------------------------------------------------------ kinematics and errors
+    @staticmethod
+    def measure(eta: Sequence[float], nu: Sequence[float], eta_d: Sequence[float], eta_d_dot: Sequence[float],
+                v_c: Sequence[float] | None) -> Measured:
+        """The kinematics of a measurement (:class:`models.control.Measurement`) and the errors
+        (:func:`models.control.tracking_errors`): returns
+
+        (cphi, sphi, cth, sth, tth, sec, R, eta_dot, nu_r, v_r, e, e_dot)
+
+        with R the 3x3 rotation (rows), eta_dot = J nu, nu_r and v_r the water-relative
+        velocities (nu and eta_dot without a current measurement), e and e_dot the errors of
+        [x, theta, psi]."""
+        theta, psi = eta[4], eta[5]
+        phi = eta[3]
+        u, v, w, p, q, r = nu
+        cth = check_pitch(theta)
+        cphi, sphi, sth = math.cos(phi), math.sin(phi), math.sin(theta)
+        cpsi, spsi = math.cos(psi), math.sin(psi)
+        R0 = (cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth)
+        R1 = (spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi)
+        R2 = (-sth, cth * sphi, cth * cphi)
+        tth, sec = sth / cth, 1.0 / cth
+        T21, T22 = sphi * sec, cphi * sec
+        eta_dot = (R0[0] * u + R0[1] * v + R0[2] * w, R1[0] * u + R1[1] * v + R1[2] * w,
+                   R2[0] * u + R2[1] * v + R2[2] * w,
+                   p + sphi * tth * q + cphi * tth * r, cphi * q + -sphi * r, T21 * q + T22 * r)
+        if v_c is None:
+            nu_r, v_r = tuple(nu), eta_dot
+        else:
+            cx, cy, cz = v_c
+            nu_r = (u - (R0[0] * cx + R1[0] * cy + R2[0] * cz), v - (R0[1] * cx + R1[1] * cy + R2[1] * cz),
+                    w - (R0[2] * cx + R1[2] * cy + R2[2] * cz), p, q, r)  # nu - R^T v_c
+            v_r = (eta_dot[0] - cx, eta_dot[1] - cy, eta_dot[2] - cz, eta_dot[3], eta_dot[4], eta_dot[5])
+        e = (eta_d[0] - eta[0], _PI - (_PI - (eta_d[1] - theta)) % _TWO_PI, _PI - (_PI - (eta_d[2] - psi)) % _TWO_PI)
+        e_dot = (eta_d_dot[0] - eta_dot[0], eta_d_dot[1] - eta_dot[4], eta_d_dot[2] - eta_dot[5])
+        return cphi, sphi, cth, sth, tth, sec, (R0, R1, R2), eta_dot, nu_r, v_r, e, e_dot
+
+    @staticmethod
+    def t_dot(cphi: float, sphi: float, sth: float, tth: float, sec: float, p: float, q: float, r: float
+              ) -> tuple[float, float, float, float, float, float]:
+        """The non-zero entries (0,1), (0,2), (1,1), (1,2), (2,1), (2,2) of T_dot
+        (:func:`models.kinematics.jacobians`)."""
+        phi_dot = p + (sphi * q + cphi * r) * tth
+        theta_dot = cphi * q - sphi * r
+        sec2 = sec * sec
+        return (cphi * tth * phi_dot + sphi * sec2 * theta_dot, -sphi * tth * phi_dot + cphi * sec2 * theta_dot,
+                -sphi * phi_dot, -cphi * phi_dot,
+                cphi * sec * phi_dot + sphi * sth * sec2 * theta_dot, -sphi * sec * phi_dot + cphi * sth * sec2 * theta_dot)
+
+    def restoring_force(self, cphi: float, sphi: float, cth: float, sth: float) -> tuple[float, ...]:
+        """g(eta) (:meth:`models.dynamics.VehicleModel.restoring_force`)."""
+        wb, n_wb, n_y, z_, x_, n_x, y_ = self.restoring
+        return (wb * sth, n_wb * cth * sphi, n_wb * cth * cphi, n_y * cth * cphi + z_ * cth * sphi,
+                z_ * sth + x_ * cth * cphi, n_x * cth * sphi - y_ * sth)
+
+    # ------------------------------------------------------------------ model terms
+    def damping_times(self, nu_r: Sequence[float], w: Sequence[float]) -> list[float]:
+        """D(nu_r) w (:meth:`models.dynamics.VehicleModel.damping_matrix` times w)."""
+        U = math.sqrt(nu_r[0] * nu_r[0] + nu_r[1] * nu_r[1] + nu_r[2] * nu_r[2])
+        out = []
+        for lin, quad, prod in self.damping:
+            acc = 0.0
+            for j, c in lin:
+                acc -= U * c * w[j]
+            for j, c in quad:
+                acc -= c * abs(nu_r[j]) * w[j]
+            for a, b, c in prod:
+                acc -= c * nu_r[a] * w[b]
+            out.append(acc)
+        return out
+
+    def coriolis_times(self, nu_r: Sequence[float], w: Sequence[float]) -> tuple[float, ...]:
+        """m2c(M_C, nu_r) w = [w2 x a, w1 x a + w2 x b] with (a, b) = M_C nu_r."""
+        n0, n1, n2, n3, n4, n5 = nu_r
+        A, B, C, D, E, F = self.M_C
+        a0 = A[0] * n0 + A[1] * n1 + A[2] * n2 + A[3] * n3 + A[4] * n4 + A[5] * n5
+        a1 = B[0] * n0 + B[1] * n1 + B[2] * n2 + B[3] * n3 + B[4] * n4 + B[5] * n5
+        a2 = C[0] * n0 + C[1] * n1 + C[2] * n2 + C[3] * n3 + C[4] * n4 + C[5] * n5
+        b0 = D[0] * n0 + D[1] * n1 + D[2] * n2 + D[3] * n3 + D[4] * n4 + D[5] * n5
+        b1 = E[0] * n0 + E[1] * n1 + E[2] * n2 + E[3] * n3 + E[4] * n4 + E[5] * n5
+        b2 = F[0] * n0 + F[1] * n1 + F[2] * n2 + F[3] * n3 + F[4] * n4 + F[5] * n5
+        x, y, z, k, m, n = w
+        return (m * a2 - n * a1, n * a0 - k * a2, k * a1 - m * a0,
+                (y * a2 - z * a1) + (m * b2 - n * b1), (z * a0 - x * a2) + (n * b0 - k * b2),
+                (x * a1 - y * a0) + (k * b1 - m * b0))
+
+    def rows_terms(self, m: Measured, td: Sequence[float], vel: Sequence[float], rows: bool):
+        """The actuated rows' terms for P = S_a J^-T: returns (t1, t2, G, py) with P's rows
+        [R_0, 0], [0, t1], [0, t2], G = M_eta^a (rows) and py = (C_eta + D_eta)^a vel (the
+        full actuated rows with the measured non-actuated velocities if ``rows``, the actuated
+        block otherwise)."""
+        cphi, sphi, cth, sth, _, _, (R0, R1, R2), _, nu_r, v_r, _, _ = m
+        r00, r01, r02 = R0
+        t1 = (0.0, cphi, -sphi)
+        t2 = (-sth, cth * sphi, cth * cphi)
+        t11, t12 = cphi, -sphi
+        t20, t21, t22 = t2
+        # M P^T: the columns m0, m1, m2 (P's rows are zero in half their entries)
+        M0, M1, M2, M3, M4, M5 = self.M
+        m0 = (M0[0] * r00 + M0[1] * r01 + M0[2] * r02, M1[0] * r00 + M1[1] * r01 + M1[2] * r02,
+              M2[0] * r00 + M2[1] * r01 + M2[2] * r02, M3[0] * r00 + M3[1] * r01 + M3[2] * r02,
+              M4[0] * r00 + M4[1] * r01 + M4[2] * r02, M5[0] * r00 + M5[1] * r01 + M5[2] * r02)
+        m1 = (M0[3] * 0.0 + M0[4] * t11 + M0[5] * t12, M1[3] * 0.0 + M1[4] * t11 + M1[5] * t12,
+              M2[3] * 0.0 + M2[4] * t11 + M2[5] * t12, M3[3] * 0.0 + M3[4] * t11 + M3[5] * t12,
+              M4[3] * 0.0 + M4[4] * t11 + M4[5] * t12, M5[3] * 0.0 + M5[4] * t11 + M5[5] * t12)
+        m2 = (M0[3] * t20 + M0[4] * t21 + M0[5] * t22, M1[3] * t20 + M1[4] * t21 + M1[5] * t22,
+              M2[3] * t20 + M2[4] * t21 + M2[5] * t22, M3[3] * t20 + M3[4] * t21 + M3[5] * t22,
+              M4[3] * t20 + M4[4] * t21 + M4[5] * t22, M5[3] * t20 + M5[4] * t21 + M5[5] * t22)
+        G = ((r00 * m0[0] + r01 * m0[1] + r02 * m0[2], r00 * m1[0] + r01 * m1[1] + r02 * m1[2],
+              r00 * m2[0] + r01 * m2[1] + r02 * m2[2]),
+             (0.0 * m0[3] + t11 * m0[4] + t12 * m0[5], 0.0 * m1[3] + t11 * m1[4] + t12 * m1[5],
+              0.0 * m2[3] + t11 * m2[4] + t12 * m2[5]),
+             (t20 * m0[3] + t21 * m0[4] + t22 * m0[5], t20 * m1[3] + t21 * m1[4] + t22 * m1[5],
+              t20 * m2[3] + t21 * m2[4] + t22 * m2[5]))
+        # the earth-frame velocity the coupling multiplies, and w = J^-1 of it
+        if rows:
+            ev0, ev1, ev2, ev3, ev4, ev5 = vel[0], v_r[1], v_r[2], v_r[3], vel[1], vel[2]
+        else:
+            ev0, ev1, ev2, ev3, ev4, ev5 = vel[0], 0.0, 0.0, 0.0, vel[1], vel[2]
+        wl0 = r00 * ev0 + R1[0] * ev1 + R2[0] * ev2
+        wl1 = r01 * ev0 + R1[1] * ev1 + R2[1] * ev2
+        wl2 = r02 * ev0 + R1[2] * ev1 + R2[2] * ev2
+        wa0 = 1.0 * ev3 + 0.0 * ev4 + t20 * ev5
+        wa1 = 0.0 * ev3 + t11 * ev4 + t21 * ev5
+        wa2 = 0.0 * ev3 + t12 * ev4 + t22 * ev5
+        wfull = (wl0, wl1, wl2, wa0, wa1, wa2)
+        # (C + D) w - M J^-1 J_dot w
+        cw = self.coriolis_times(nu_r, wfull)
+        dw = self.damping_times(nu_r, wfull)
+        p, q, r = nu_r[3], nu_r[4], nu_r[5]
+        z0, z1, z2 = q * wl2 - r * wl1, r * wl0 - p * wl2, p * wl1 - q * wl0  # J^-1 J_dot, linear block: omega x w
+        td01, td02, td11, td12, td21, td22 = td
+        d0, d1, d2 = td01 * wa1 + td02 * wa2, td11 * wa1 + td12 * wa2, td21 * wa1 + td22 * wa2
+        z3, z4, z5 = 1.0 * d0 + 0.0 * d1 + t20 * d2, 0.0 * d0 + t11 * d1 + t21 * d2, 0.0 * d0 + t12 * d1 + t22 * d2
+        y0, y1, y2, y3, y4, y5 = cw[0] + dw[0], cw[1] + dw[1], cw[2] + dw[2], cw[3] + dw[3], cw[4] + dw[4], cw[5] + dw[5]
+        # P y - P M z, with P M = (M P^T)^T (M is symmetric): the columns m0, m1, m2 again
+        py = (r00 * y0 + r01 * y1 + r02 * y2
+              - (m0[0] * z0 + m0[1] * z1 + m0[2] * z2 + m0[3] * z3 + m0[4] * z4 + m0[5] * z5),
+              0.0 * y3 + t11 * y4 + t12 * y5
+              - (m1[0] * z0 + m1[1] * z1 + m1[2] * z2 + m1[3] * z3 + m1[4] * z4 + m1[5] * z5),
+              t20 * y3 + t21 * y4 + t22 * y5
+              - (m2[0] * z0 + m2[1] * z1 + m2[2] * z2 + m2[3] * z3 + m2[4] * z4 + m2[5] * z5))
+        return t1, t2, G, py
