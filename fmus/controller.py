@@ -99,10 +99,10 @@ class ControllerSlave(AuvSlave):
 
     def initial_outputs(self, inputs):
         self.configure(self.parameters())
-        return self._evaluate(inputs, self.law.initial_state())[1]
+        return self._evaluate(inputs, self.kernel.initial_state())[1]
 
     def start(self, inputs):
-        self.state = self.law.initial_state()
+        self.state = self.kernel.initial_state()
         self.out, y = self._evaluate(inputs, self.state)
         return y
 
@@ -113,7 +113,7 @@ class ControllerSlave(AuvSlave):
 
     def get_state(self):
         o = self.out
-        return {"state": self.state.tolist(),
+        return {"state": [float(v) for v in self.state],
                 "out": {**{k: [float(v) for v in getattr(o, k)] for k in ("f", "f_raw", "target", "e", "e_dot")},
                         "saturated": [bool(v) for v in o.saturated]}}
 
@@ -125,7 +125,7 @@ class ControllerSlave(AuvSlave):
             raise ValueError("state entry 'out' is not a table")
         fields = {k: state_array(o, k, (len(CMD),)) for k in ("f", "f_raw", "target", "e", "e_dot")}
         saturated = state_array(o, "saturated", (len(CMD),), bool)
-        self.state = state_vector
+        self.state = tuple(state_vector.tolist())
         self.out = ControlOutput(saturated=saturated, **fields)
 
 

@@ -141,18 +141,24 @@ def test_mbc_kernel_agrees_with_the_reference_within_its_bound_in_every_form(run
         assert worst <= COMMAND_RTOL, (form, velocity, scaling, aware, worst)
 
 
-def test_the_loop_and_the_fmus_use_the_mbc_kernel_and_the_reference_elsewhere(model):
+def test_the_loop_and_the_fmus_use_the_kernels_and_the_reference_for_a_law_without_one(model):
     from models.control import PID, SMC
-    assert isinstance(controller_kernel(MBC(model=model)), MBCKernel)
-    for law in (PID(model=model), SMC(model=model)):
-        k = controller_kernel(law)
-        assert isinstance(k, ReferenceLaw)
-        args = ([1.0, 2.0, 3.0, 0.01, 0.02, 0.5], [1.5, 0.1, 0.0, 0.01, 0.0, 0.02], [1.2, 0.0, 0.4],
-                [1.5, 0.0, 0.0], [0.0, 0.0, 0.0])
-        state = law.initial_state()
-        a, b = k.command(*args, state), law.command(*[np.array(v) for v in args], state)
-        assert (_bits(a.f) == _bits(b.f)).all()
-        assert (_bits(k.advance(state, a, 0.01)) == _bits(law.advance(state, b, 0.01))).all()
+    from models.kernels import PIDKernel, SMCKernel
+
+    @dataclasses.dataclass(frozen=True, eq=False)
+    class Custom(PID):  # a law of its own: no kernel
+        pass
+    for law, kind in ((MBC(model=model), MBCKernel), (PID(model=model), PIDKernel), (SMC(model=model), SMCKernel)):
+        assert isinstance(controller_kernel(law), kind)
+    law = Custom(model=model)
+    k = controller_kernel(law)
+    assert isinstance(k, ReferenceLaw)
+    args = ([1.0, 2.0, 3.0, 0.01, 0.02, 0.5], [1.5, 0.1, 0.0, 0.01, 0.0, 0.02], [1.2, 0.0, 0.4],
+            [1.5, 0.0, 0.0], [0.0, 0.0, 0.0])
+    state = law.initial_state()
+    a, b = k.command(*args, state), law.command(*[np.array(v) for v in args], state)
+    assert (_bits(a.f) == _bits(b.f)).all()
+    assert (_bits(k.advance(state, a, 0.01)) == _bits(law.advance(state, b, 0.01))).all()
 
 
 def test_kernel_output_has_the_fields_of_the_reference_output():

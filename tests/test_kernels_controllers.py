@@ -10,18 +10,11 @@ import pytest
 
 from models.control import MBC, PID, SMC, CommandMapping, ControlError, solve_command
 from models.dynamics import VehicleModel
-from models.kernels import COMMAND_RTOL
+from models.kernels import COMMAND_RTOL, MBCKernel, PIDKernel, SMCKernel, controller_kernel
 from models.kernels.mapping import CommandMap
 from models.parameters import load_vehicle
-from orchestrator.engine.inprocess import SIGNALS, run
-from orchestrator.engine.runner import inprocess_setup
-from orchestrator.inputs.scenario import load_scenario
-
-#: The runs whose states the kernels are checked on (the first 100 s of each).
-SCENARIOS = ("fig4", "fig10", "fig11", "fig13", "table2", "fig4_guided", "fig13_guided")
-DURATION = 100.0
-_COL = {s.name: k for k, s in enumerate(SIGNALS)}
-
+from test_kernels import SCENARIOS, runs  # noqa: F401 (the fixture: in-process runs of the scenarios, 100 s each)
+from test_kernels import _mbc_inputs as _inputs
 
 def _bits(values):
     """The IEEE bit patterns (so that -0.0 and 0.0 differ)."""
@@ -100,3 +93,72 @@ def test_mapping_refuses_what_the_reference_refuses_with_its_message(model):
         with pytest.raises(ControlError) as got:
             kernel.solve(*p0, *rows, target, 1.5)
         assert str(got.value) == str(ref.value)
+
+
+# --------------------------------------------------------------------------- PID and SMC
+
+def _laws(model, mapping):
+    """Every form of the PID and the SMC, the paper's gains and others (a large K_I, a thin
+    boundary layer that the sliding variable leaves)."""
+    from models.control import PIDGains, SMCGains
+    yield PID(model=model, mapping=mapping)
+    yield PID(model=model, mapping=mapping, gains=PIDGains(K_P=(40.0, 60.0, 30.0), K_I=(5.0, 2.0, 3.0),
+                                                           K_D=(80.0, 20.0, 50.0)))
+    for form in ("rows", "paper"):
+        yield SMC(model=model, mapping=mapping, form=form)
+        yield SMC(model=model, mapping=mapping, form=form, gains=SMCGains(lam=0.8, phi=0.05, K_s=(60.0, 30.0, 90.0),
+                                                                          K=(5.0, 8.0, 12.0)))
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_pid_and_smc_kernels_agree_with_the_reference_within_the_bound(runs, name):
+    setup, data = runs[name]
+    eta, nu, ref, v_c = _inputs(data)
+    model = setup.controller.model
+    act = model.params.actuators
+    limits = np.array([act.thrust_max, act.surface_max, act.surface_max])
+    for law in _laws(model, setup.controller.mapping):
+        kernel = PIDKernel(law) if isinstance(law, PID) else SMCKernel(law)
+        for aware in (False, True):
+            worst = 0.0
+            z_ref, z_k = law.initial_state(), kernel.initial_state()
+            for n in range(0, len(data), 41):
+                current = v_c[n] if aware else None
+                r = law.command(eta[n], nu[n], ref[0][n], ref[1][n], ref[2][n], z_ref, current)
+                k = kernel.command(eta[n].tolist(), nu[n].tolist(), ref[0][n].tolist(), ref[1][n].tolist(),
+                                   ref[2][n].tolist(), z_k, None if current is None else current.tolist())
+                worst = max(worst, float((np.abs(np.array(k.f) - r.f) / limits).max()))
+                at_limit = np.abs(np.abs(r.f_raw) - limits) <= COMMAND_RTOL * limits
+                assert ((np.array(k.saturated) == r.saturated) | at_limit).all()
+                assert (_bits(k.e) == _bits(r.e)).all()  # the errors: the same operations
+                np.testing.assert_allclose(k.e_dot, r.e_dot, rtol=0, atol=1e-12)
+                # the integral: the reference's Euler step on the kernel's own errors, bit for bit
+                z_next = kernel.advance(z_k, k, 0.41)
+                mine = dataclasses.replace(r, e=np.array(k.e))
+                assert (_bits(z_next) == _bits(law.advance(np.array(z_k, dtype=float), mine, 0.41))).all()
+                z_ref, z_k = law.advance(z_ref, r, 0.41), z_next
+            assert worst <= COMMAND_RTOL, (law, aware, worst)
+
+
+def test_pid_kernel_integral_enters_the_command_as_the_references(model):
+    law = PID(model=model)
+    kernel = PIDKernel(law)
+    args = ([1.0, 2.0, 3.0, 0.01, 0.02, 0.5], [1.5, 0.1, 0.0, 0.01, 0.0, 0.02], [1.2, 0.0, 0.4], [1.5, 0.0, 0.0],
+            [0.0, 0.0, 0.0])
+    for z in ((0.0, 0.0, 0.0), (50.0, -3.0, 4.0), (-2000.0, 100.0, -900.0)):
+        k = kernel.command(*args, z)
+        r = law.command(*[np.array(v) for v in args], np.array(z))
+        assert (_bits(k.target) == _bits(r.target)).all()
+        assert (_bits(k.f) == _bits(r.f)).all()
+    assert kernel.command(*args).target == kernel.command(*args, kernel.initial_state()).target
+
+
+def test_every_controller_kernel_is_dispatched_and_refuses_the_pitch_limit(model):
+    for law, kind in ((MBC(model=model), MBCKernel), (PID(model=model), PIDKernel), (SMC(model=model), SMCKernel),
+                      (SMC(model=model, form="paper"), SMCKernel)):
+        kernel = controller_kernel(law)
+        assert type(kernel) is kind and kernel.law is law
+        with pytest.raises(ValueError, match="pitch theta"):
+            kernel.command([0.0, 0.0, 0.0, 0.0, math.radians(89.5), 0.0], [1.0] + [0.0] * 5, [0.0] * 3, [0.0] * 3,
+                           [0.0] * 3, kernel.initial_state())
+    assert isinstance(controller_kernel(dataclasses.replace(PID(model=model))), PIDKernel)

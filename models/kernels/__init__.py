@@ -4,10 +4,12 @@ per law. The Vehicle and controller FMUs and the in-process loop all step throug
 so that co-simulation and in-process runs stay identical.
 
 ``plant``: the plant's derivative, RK4 step and outputs (bit-identical to
-:func:`models.plant.step`); ``mbc``: the model-based controller, every form (to rounding,
-see :data:`models.kernels.mbc.COMMAND_RTOL`); ``current``: the current and the white
-disturbances (bit-identical to :mod:`models.current`). Laws without a kernel run their reference
-through :class:`ReferenceLaw`, which has the kernels' interface.
+:func:`models.plant.step`); ``mbc``, ``pid``, ``smc``: the three control laws, every form
+(to rounding, see :data:`models.kernels.mbc.COMMAND_RTOL`), on the shared ``actuated``
+(the earth-frame terms of the actuated rows) and ``mapping`` (the force-to-command mapping,
+bit-identical to :func:`models.control.solve_command`); ``current``: the current and the
+white disturbances (bit-identical to :mod:`models.current`). A law without a kernel runs
+its reference through :class:`ReferenceLaw`, which has the kernels' interface.
 """
 from __future__ import annotations
 
@@ -15,10 +17,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..control import MBC, TrackingController
+from ..control import MBC, PID, SMC, TrackingController
 from .current import CurrentKernel
 from .mbc import COMMAND_RTOL, KernelOutput, MBCKernel
+from .pid import PIDKernel
 from .plant import ETA_DOT_ULPS, PlantKernel
+from .smc import SMCKernel
 
 
 def _array(values: Sequence[float] | None) -> np.ndarray | None:
@@ -47,10 +51,15 @@ class ReferenceLaw:
                                 state, _array(v_c))
 
 
-def controller_kernel(law: TrackingController) -> MBCKernel | ReferenceLaw:
+#: The kernel of each control law.
+_KERNELS: tuple[tuple[type[TrackingController], type], ...] = ((MBC, MBCKernel), (PID, PIDKernel), (SMC, SMCKernel))
+
+
+def controller_kernel(law: TrackingController) -> MBCKernel | PIDKernel | SMCKernel | ReferenceLaw:
     """The kernel of a control law (its reference behind the same interface where it has none)."""
-    if isinstance(law, MBC):
-        return MBCKernel(law)
+    for cls, kernel in _KERNELS:
+        if type(law) is cls:
+            return kernel(law)
     return ReferenceLaw(law)
 
 
@@ -59,5 +68,5 @@ def floats(values: Any) -> list[float]:
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
 
-__all__ = ["COMMAND_RTOL", "ETA_DOT_ULPS", "CurrentKernel", "KernelOutput", "MBCKernel", "PlantKernel", "ReferenceLaw",
-           "controller_kernel", "floats"]
+__all__ = ["COMMAND_RTOL", "ETA_DOT_ULPS", "CurrentKernel", "KernelOutput", "MBCKernel", "PIDKernel", "PlantKernel",
+           "ReferenceLaw", "SMCKernel", "controller_kernel", "floats"]

@@ -19,7 +19,7 @@ function returns tuples of floats; nothing is kept between calls.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -35,6 +35,20 @@ Measured = tuple
 
 def _rows6(m: Sequence[float]) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(m[6 * i:6 * i + 6]) for i in range(6))
+
+
+class Memoryless:
+    """The state interface of a law without state (the MBC, the SMC)."""
+
+    __slots__ = ()
+
+    def initial_state(self) -> tuple[()]:
+        """No state."""
+        return ()
+
+    def advance(self, state: Any, output: Any, h: float) -> Any:
+        """The state after a step: unchanged."""
+        return state
 
 
 class Frame:

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..control import MBC, _bandwidth_scale
 from ..dynamics import _coriolis
-from .actuated import Frame
+from .actuated import Frame, Memoryless
 from .mapping import CommandMap
 
 #: Bound of the kernel's command against the reference's on the states of real runs,
@@ -43,7 +43,7 @@ class KernelOutput(NamedTuple):
     e_dot: list[float]
 
 
-class MBCKernel:
+class MBCKernel(Memoryless):
     """:class:`models.control.MBC` (and its model) in floats; ``command`` as the law's."""
 
     __slots__ = ("law", "_frame", "_M_C", "_M_RB", "_M_A_C", "_K_P", "_K_D", "_omega_n", "_full", "_rows",
@@ -64,12 +64,6 @@ class MBCKernel:
         self._scaling = law.bandwidth_scaling
         self._mapping = law.mapping
         self._map = CommandMap(model, law.mapping)
-
-    def initial_state(self) -> Any:
-        return self.law.initial_state()
-
-    def advance(self, state: Any, output: Any, h: float) -> Any:
-        return state  # memoryless
 
     def command(self, eta: Sequence[float], nu: Sequence[float], eta_d: Sequence[float],
                 eta_d_dot: Sequence[float], eta_d_ddot: Sequence[float], state: Any = None,
