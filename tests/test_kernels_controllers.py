@@ -162,3 +162,42 @@ def test_every_controller_kernel_is_dispatched_and_refuses_the_pitch_limit(model
             kernel.command([0.0, 0.0, 0.0, 0.0, math.radians(89.5), 0.0], [1.0] + [0.0] * 5, [0.0] * 3, [0.0] * 3,
                            [0.0] * 3, kernel.initial_state())
     assert isinstance(controller_kernel(dataclasses.replace(PID(model=model))), PIDKernel)
+
+
+# --------------------------------------------------------------------------- MBC bandwidth scaling
+
+@pytest.mark.parametrize("name", ("fig10", "fig13", "fig4_guided", "fig13_guided"))
+def test_bandwidth_scale_in_floats_is_the_reference_to_the_bit_where_p_tau_has_one_term(runs, name):
+    """The paper's and the rows forms: each axis' authority P_i tau has one non-zero term, so
+    the scale is the reference's to the bit; the full form (dense P rows): to rounding."""
+    from models.control import Measurement, _bandwidth_scale
+    from models.dynamics import earth_frame_terms
+    from models.kernels.mbc import BandwidthScale
+    setup, data = runs[name]
+    eta, nu, ref, v_c = _inputs(data)
+    model, mapping = setup.controller.model, setup.controller.mapping
+    K_P, K_D = np.array(MBC(model=model).gains.K_P), np.array(MBC(model=model).gains.K_D)
+    scale = BandwidthScale(model, CommandMap(model, mapping), K_P.tolist())
+    scaled = 0
+    for n in range(0, len(data), 53):
+        for current in (None, v_c[n]):
+            m = Measurement.of(eta[n], nu[n], current)
+            e = np.array([ref[0][n][0] - eta[n][0], ref[0][n][1] - eta[n][4], ref[0][n][2] - eta[n][5]])
+            e_dot = ref[1][n] - m.eta_dot[[0, 4, 5]]
+            terms = earth_frame_terms(model, m.eta, m.nu_r, m.kin)
+            JMinv = m.kin[0] @ model.M_inv
+            for full, P, G in ((False, terms.J_inv.T[[0, 4, 5]], terms.M_eta[np.ix_([0, 4, 5], [0, 4, 5])]),
+                               (True, JMinv[[0, 4, 5]], np.eye(3))):
+                for gain in (1.0, 20.0, 400.0):  # the run's feedback and larger ones, that the scaling cuts
+                    d, p = gain * K_D * e_dot, gain * K_P * e
+                    target = G @ ref[2][n] + G @ (d + p)
+                    expected = _bandwidth_scale(model, P, G, target, d, p, m.surge_speed, mapping,
+                                                relative=current is not None, omega_n=np.sqrt(K_P))
+                    got = scale.alpha(P.tolist(), G.tolist(), target.tolist(), d.tolist(), p.tolist(), m.surge_speed,
+                                      current is not None)
+                    scaled += bool((expected < 1.0).any())
+                    if full:
+                        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15)
+                    else:
+                        assert (_bits(got) == _bits(expected)).all(), (n, gain, got, expected)
+    assert scaled > 200, scaled  # the scaling acted

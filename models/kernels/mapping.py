@@ -97,7 +97,7 @@ class CommandMap:
         act = model.params.actuators
         self._t_max, self._s_max = act.thrust_max, act.surface_max
 
-    def _pressure(self, u: float, relative: bool) -> float:
+    def pressure(self, u: float, relative: bool) -> float:
         """q = u_eff |u_eff| at :func:`models.control.effective_speed` of u."""
         if relative:
             x = u * u
@@ -111,7 +111,7 @@ class CommandMap:
                      relative: bool) -> Command:
         """The mapping for ``P = [[r0, 0], [0, t1], [0, t2]]`` (``S_a J^-T``: r0 the first row
         of R, t1 and t2 the second and third columns of T^-1); returns (f_raw, f, saturated)."""
-        qq = self._pressure(u, relative)
+        qq = self.pressure(u, relative)
         a0, a1, a2 = r0
         b0, b1, b2 = t1
         c0, c1, c2 = t2
@@ -133,7 +133,7 @@ class CommandMap:
 
     def command(self, P: Sequence[Sequence[float]], target: Vector3, u: float, relative: bool) -> Command:
         """The mapping for a full 3x6 P (rows of six floats); returns (f_raw, f, saturated)."""
-        qq = self._pressure(u, relative)
+        qq = self.pressure(u, relative)
         arm, C = self._arm, self._C
         P0, P1, P2 = P
         return self.solve(P0[0] + arm * P0[3], P1[0] + arm * P1[3], P2[0] + arm * P2[3],

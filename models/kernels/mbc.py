@@ -10,18 +10,18 @@ The order of the floating-point operations differs from the reference's matrix p
 (which BLAS may also evaluate with fused multiply-adds), so the command agrees with the
 reference to rounding, not to the bit: the tests bound the difference on the states of
 real runs by :data:`COMMAND_RTOL` relative to the command's limits. ``bandwidth_scaling``
-(a saturation remedy that is off by default) is evaluated by the reference's
-:func:`models.control._bandwidth_scale` on arrays made from the kernel's floats. The
-force-to-command mapping is the controllers' shared :class:`models.kernels.mapping.CommandMap`.
+(a saturation remedy that is off by default) is :class:`BandwidthScale`, the reference's
+:func:`models.control._bandwidth_scale` in floats (bit-identical in the paper's and the
+``rows`` forms, to rounding in ``full``). The force-to-command mapping is the controllers'
+shared :class:`models.kernels.mapping.CommandMap`.
 """
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple, Sequence
 
-import numpy as np
-
-from ..control import MBC, _bandwidth_scale
-from ..dynamics import _coriolis
+from ..control import _AUTHORITY_MARGIN, MBC, surface_frequency_limit
+from ..dynamics import VehicleModel, _coriolis
 from .actuated import Frame, Memoryless
 from .mapping import CommandMap
 
@@ -43,11 +43,98 @@ class KernelOutput(NamedTuple):
     e_dot: list[float]
 
 
+class BandwidthScale:
+    """:func:`models.control._bandwidth_scale` (the MBC's ``bandwidth_scaling``) in floats.
+
+    The authority of each axis' own actuator at full deflection either way, P_i tau(+-f_i),
+    is q times a constant vector of the model plus the thrust part, both bound here once;
+    the rest (the bounds of the demand, the roots of p a^2 + d a = bound, the surfaces' rate
+    limit) is the reference's scalar code in its order. Only the products P_i tau are
+    summed in another order than the reference's BLAS dot products; where P_i tau has one
+    non-zero term (the paper's and the ``rows`` forms of both shipped vehicles) that order
+    cannot matter.
+    """
+
+    __slots__ = ("_map", "_ends", "_scale", "_omega_n", "_w_max")
+
+    def __init__(self, model: VehicleModel, command_map: CommandMap, K_P: Sequence[float]) -> None:
+        act = model.params.actuators
+        C_lin, C_odd, C_even = model.C_lin.tolist(), model.C_odd.tolist(), model.C_even.tolist()
+        axis = model.thrust_axis.tolist()
+        ends = []
+        for i, limit in enumerate((act.thrust_max, act.surface_max, act.surface_max)):
+            pair = []
+            for f_i in (limit, -limit):  # control_force(u, f) = q (C_lin d + C_odd d|d| + C_even d^2) + f_0 axis
+                f = [0.0, 0.0, 0.0]
+                f[i] = f_i
+                if f_i < 0.0:
+                    f = [-0.0 if v == 0.0 else v for v in f]  # -full: the reference negates the zeros too
+                d0, d1 = f[1], f[2]
+                lin = [row[0] * d0 + row[1] * d1 for row in C_lin]
+                odd = [row[0] * (d0 * abs(d0)) + row[1] * (d1 * abs(d1)) for row in C_odd]
+                even = [row[0] * (d0 * d0) + row[1] * (d1 * d1) for row in C_even]
+                pair.append((tuple(lin[k] + odd[k] + even[k] for k in range(6)),
+                             tuple(f[0] * axis[k] for k in range(6))))
+            ends.append(tuple(pair))
+        self._map = command_map
+        self._ends = tuple(ends)
+        self._scale = 1.0 - _AUTHORITY_MARGIN  # land inside the limits despite rounding
+        self._omega_n = tuple(math.sqrt(float(k)) for k in K_P)
+        self._w_max = surface_frequency_limit(model)
+
+    def alpha(self, P: Sequence[Sequence[float]], G: Sequence[Sequence[float]], target: Sequence[float],
+              d: Sequence[float], p: Sequence[float], u: float, relative: bool) -> list[float]:
+        """Per axis, the largest alpha in [0, 1] that keeps the demand within the authority of
+        the axis' own actuator and, for the surfaces, within their rate limit."""
+        q = self._map.pressure(u, relative)
+        scale = self._scale
+        alpha = [1.0, 1.0, 1.0]
+        for i in range(3):
+            (c0, c1, c2, c3, c4, c5), (h0, h1, h2, h3, h4, h5) = self._ends[i][0]
+            (n0, n1, n2, n3, n4, n5), (k0, k1, k2, k3, k4, k5) = self._ends[i][1]
+            P0, P1, P2, P3, P4, P5 = P[i]
+            e_plus = (P0 * (q * c0 + h0) + P1 * (q * c1 + h1) + P2 * (q * c2 + h2) + P3 * (q * c3 + h3)
+                      + P4 * (q * c4 + h4) + P5 * (q * c5 + h5))
+            e_minus = (P0 * (q * n0 + k0) + P1 * (q * n1 + k1) + P2 * (q * n2 + k2) + P3 * (q * n3 + k3)
+                       + P4 * (q * n4 + k4) + P5 * (q * n5 + k5))
+            lo, hi = (e_minus, e_plus) if e_minus < e_plus else (e_plus, e_minus)  # sorted()
+            lo, hi = scale * lo, scale * hi
+            g = G[i][i]
+            di, pi = d[i], p[i]
+            rest = target[i] - g * (di + pi)  # the demand without the axis' own feedback
+            low, high = (lo - rest) / g, (hi - rest) / g
+            if not low <= di + pi <= high:
+                if not low <= 0.0 <= high:
+                    continue  # the rest of the demand alone exceeds the authority: no scaling helps
+                best = None
+                for bound in (low, high):  # p a^2 + d a - bound = 0
+                    if abs(pi) > 1e-300:
+                        disc = di * di + 4.0 * pi * bound
+                        if disc >= 0.0:
+                            sq = math.sqrt(disc)
+                            for root in ((-di + sq) / (2.0 * pi), (-di - sq) / (2.0 * pi)):
+                                if 0.0 < root <= 1.0 and (best is None or root < best):
+                                    best = root
+                    elif di != 0.0:
+                        root = bound / di
+                        if 0.0 < root <= 1.0 and (best is None or root < best):
+                            best = root
+                alpha[i] = 0.0 if best is None else best
+            if i > 0 and alpha[i] > 0.0:
+                a = alpha[i]
+                share = abs(g * (a * di + a * a * pi)) / (0.5 * (hi - lo))
+                rho = share if share < 1.0 else 1.0
+                w = self._omega_n[i]
+                if a * w * rho > self._w_max:
+                    alpha[i] = self._w_max / (w * rho)
+        return alpha
+
+
 class MBCKernel(Memoryless):
     """:class:`models.control.MBC` (and its model) in floats; ``command`` as the law's."""
 
-    __slots__ = ("law", "_frame", "_M_C", "_M_RB", "_M_A_C", "_K_P", "_K_D", "_omega_n", "_full", "_rows",
-                 "_desired", "_scaling", "_mapping", "_map")
+    __slots__ = ("law", "_frame", "_M_C", "_M_RB", "_M_A_C", "_K_P", "_K_D", "_full", "_rows",
+                 "_desired", "_scaling", "_map")
 
     def __init__(self, law: MBC) -> None:
         model = law.model
@@ -57,13 +144,11 @@ class MBCKernel(Memoryless):
         self._M_C, self._M_RB, self._M_A_C = k.M_C, k.M_RB, k.M_A_C  # flat, for _coriolis
         self._K_P = tuple(float(v) for v in law.gains.K_P)
         self._K_D = tuple(float(v) for v in law.gains.K_D)
-        self._omega_n = np.sqrt(np.asarray(law.gains.K_P, dtype=float))
         self._full = law.form == "full"
         self._rows = law.form == "rows"
         self._desired = law.damping_velocity == "desired"
-        self._scaling = law.bandwidth_scaling
-        self._mapping = law.mapping
         self._map = CommandMap(model, law.mapping)
+        self._scaling = BandwidthScale(model, self._map, self._K_P) if law.bandwidth_scaling else None
 
     def command(self, eta: Sequence[float], nu: Sequence[float], eta_d: Sequence[float],
                 eta_d_dot: Sequence[float], eta_d_ddot: Sequence[float], state: Any = None,
@@ -106,10 +191,9 @@ class MBCKernel(Memoryless):
         f0, f1, f2 = d0 + p0, d1 + p1, d2 + p2
         target = [base[i] + G[i][0] * f0 + G[i][1] * f1 + G[i][2] * f2 for i in range(3)]
         relative = v_c is not None
-        if self._scaling:
-            alpha = _bandwidth_scale(self.law.model, np.array(P if self._full else self._rows_P(R[0], t1, t2)),
-                                     np.array(G), np.array(target), np.array([d0, d1, d2]), np.array([p0, p1, p2]),
-                                     nu_r[0], self._mapping, relative=relative, omega_n=self._omega_n).tolist()
+        if self._scaling is not None:
+            alpha = self._scaling.alpha(P if self._full else self._rows_P(R[0], t1, t2), G, target, (d0, d1, d2),
+                                        (p0, p1, p2), nu_r[0], relative)
             f0 = alpha[0] * d0 + alpha[0] * alpha[0] * p0
             f1 = alpha[1] * d1 + alpha[1] * alpha[1] * p1
             f2 = alpha[2] * d2 + alpha[2] * alpha[2] * p2
