@@ -54,7 +54,7 @@ class Memoryless:
 class Frame:
     """The controller model's constants for the actuated rows' terms (see the module docstring)."""
 
-    __slots__ = ("M", "M_C", "M_RB", "M_A_C", "M_inv", "M_A_lin", "damping", "restoring")
+    __slots__ = ("M", "M_C", "M_RB", "M_A_C", "M_inv", "M_A_lin", "linear", "quadratic", "products", "restoring")
 
     def __init__(self, model: VehicleModel) -> None:
         from .plant import PlantKernel
@@ -64,10 +64,8 @@ class Frame:
         self.M_C = _rows6(k.M_C)
         self.M_RB, self.M_A_C = _rows6(k.M_RB), _rows6(k.M_A_C)
         self.M_A_lin = k.M_A_lin
-        #: per force row: (linear (j, c), quadratic (j, c), products (a, b, c)) of D(nu_r), as the reference's
-        self.damping = tuple((tuple((j, c) for i_, j, c in k.linear if i_ == i),
-                              tuple((j, c) for i_, j, c in k.quadratic if i_ == i),
-                              tuple((a, b, c) for i_, a, b, c in k.products if i_ == i)) for i in range(6))
+        #: the non-zero terms of D(nu_r): linear (i, j, D_L[i, j]), quadratic (i, j, D_Q[i, j]), products (i, a, b, F_ab)
+        self.linear, self.quadratic, self.products = k.linear, k.quadratic, k.products
         self.restoring = PlantKernel(model)._restoring
 
     # ------------------------------------------------------------------ kinematics and errors
@@ -127,19 +125,18 @@ class Frame:
 
     # ------------------------------------------------------------------ model terms
     def damping_times(self, nu_r: Sequence[float], w: Sequence[float]) -> list[float]:
-        """D(nu_r) w (:meth:`models.dynamics.VehicleModel.damping_matrix` times w)."""
-        U = math.sqrt(nu_r[0] * nu_r[0] + nu_r[1] * nu_r[1] + nu_r[2] * nu_r[2])
-        out = []
-        for lin, quad, prod in self.damping:
-            acc = 0.0
-            for j, c in lin:
-                acc -= U * c * w[j]
-            for j, c in quad:
-                acc -= c * abs(nu_r[j]) * w[j]
-            for a, b, c in prod:
-                acc -= c * nu_r[a] * w[b]
-            out.append(acc)
-        return out
+        """D(nu_r) w (:meth:`models.dynamics.VehicleModel.damping_matrix` times w): per row, the
+        linear, then the quadratic, then the product terms subtracted from 0.0, as the reference."""
+        n0, n1, n2 = nu_r[0], nu_r[1], nu_r[2]
+        U = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        acc = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        for i, j, c in self.linear:
+            acc[i] -= U * c * w[j]
+        for i, j, c in self.quadratic:
+            acc[i] -= c * abs(nu_r[j]) * w[j]
+        for i, a, b, c in self.products:
+            acc[i] -= c * nu_r[a] * w[b]
+        return acc
 
     def coriolis_times(self, nu_r: Sequence[float], w: Sequence[float]) -> tuple[float, ...]:
         """m2c(M_C, nu_r) w = [w2 x a, w1 x a + w2 x b] with (a, b) = M_C nu_r."""

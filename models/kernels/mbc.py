@@ -30,6 +30,8 @@ from .mapping import CommandMap
 #: and the mapping's Newton iteration and the saturation amplify differences of rounding.
 COMMAND_RTOL = 1e-9
 
+_IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))  #: G of the full form
+
 
 class KernelOutput(NamedTuple):
     """One evaluation of a control law in floats (the fields of
@@ -166,18 +168,27 @@ class MBCKernel(Memoryless):
         a0, a1, a2 = eta_d_ddot
         if self._full:
             R0 = R[0]
-            Mi0, Mi1, Mi2, _, Mi4, Mi5 = frame.M_inv
+            r00, r01, r02 = R0
+            (x0, x1, x2, x3, x4, x5), (y0, y1, y2, y3, y4, y5), (z0, z1, z2, z3, z4, z5), _, \
+                (k0, k1, k2, k3, k4, k5), (l0, l1, l2, l3, l4, l5) = frame.M_inv
             T21, T22 = sphi * sec, cphi * sec
-            P = ([R0[0] * x + R0[1] * y + R0[2] * z for x, y, z in zip(Mi0, Mi1, Mi2)],
-                 [cphi * x - sphi * y for x, y in zip(Mi4, Mi5)],
-                 [T21 * x + T22 * y for x, y in zip(Mi4, Mi5)])
-            G = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+            P = ((r00 * x0 + r01 * y0 + r02 * z0, r00 * x1 + r01 * y1 + r02 * z1, r00 * x2 + r01 * y2 + r02 * z2,
+                  r00 * x3 + r01 * y3 + r02 * z3, r00 * x4 + r01 * y4 + r02 * z4, r00 * x5 + r01 * y5 + r02 * z5),
+                 (cphi * k0 - sphi * l0, cphi * k1 - sphi * l1, cphi * k2 - sphi * l2, cphi * k3 - sphi * l3,
+                  cphi * k4 - sphi * l4, cphi * k5 - sphi * l5),
+                 (T21 * k0 + T22 * l0, T21 * k1 + T22 * l1, T21 * k2 + T22 * l2, T21 * k3 + T22 * l3,
+                  T21 * k4 + T22 * l4, T21 * k5 + T22 * l5))  # (J M^-1)^a
             n = self._full_inverse_terms(nu, nu_r, v_c is not None, g)
             u, v, w = nu[0], nu[1], nu[2]
             wv0, wv1, wv2 = q * w - r * v, r * u - p * w, p * v - q * u  # (J_dot nu)^a: R S(omega) v, T_dot omega
             jd = (R0[0] * wv0 + R0[1] * wv1 + R0[2] * wv2, td[2] * q + td[3] * r, td[4] * q + td[5] * r)
-            base = [eta_d_ddot[i] - jd[i] + (P[i][0] * n[0] + P[i][1] * n[1] + P[i][2] * n[2] + P[i][3] * n[3]
-                                             + P[i][4] * n[4] + P[i][5] * n[5]) for i in range(3)]
+            n0, n1, n2, n3, n4, n5 = n
+            A, B, C = P
+            base = (a0 - jd[0] + (A[0] * n0 + A[1] * n1 + A[2] * n2 + A[3] * n3 + A[4] * n4 + A[5] * n5),
+                    a1 - jd[1] + (B[0] * n0 + B[1] * n1 + B[2] * n2 + B[3] * n3 + B[4] * n4 + B[5] * n5),
+                    a2 - jd[2] + (C[0] * n0 + C[1] * n1 + C[2] * n2 + C[3] * n3 + C[4] * n4 + C[5] * n5))
+            G = _IDENTITY
+            (G00, G01, G02), (G10, G11, G12), (G20, G21, G22) = G
         else:
             if self._desired:
                 vel = eta_d_dot if v_c is None else (eta_d_dot[0] - v_c[0], eta_d_dot[1], eta_d_dot[2])
@@ -187,9 +198,12 @@ class MBCKernel(Memoryless):
             r00, r01, r02 = R[0]
             pg = (r00 * g[0] + r01 * g[1] + r02 * g[2], t1[0] * g[3] + t1[1] * g[4] + t1[2] * g[5],
                   t2[0] * g[3] + t2[1] * g[4] + t2[2] * g[5])
-            base = [G[i][0] * a0 + G[i][1] * a1 + G[i][2] * a2 + py[i] + pg[i] for i in range(3)]
+            (G00, G01, G02), (G10, G11, G12), (G20, G21, G22) = G
+            base = (G00 * a0 + G01 * a1 + G02 * a2 + py[0] + pg[0], G10 * a0 + G11 * a1 + G12 * a2 + py[1] + pg[1],
+                    G20 * a0 + G21 * a1 + G22 * a2 + py[2] + pg[2])
         f0, f1, f2 = d0 + p0, d1 + p1, d2 + p2
-        target = [base[i] + G[i][0] * f0 + G[i][1] * f1 + G[i][2] * f2 for i in range(3)]
+        target = [base[0] + G00 * f0 + G01 * f1 + G02 * f2, base[1] + G10 * f0 + G11 * f1 + G12 * f2,
+                  base[2] + G20 * f0 + G21 * f1 + G22 * f2]
         relative = v_c is not None
         if self._scaling is not None:
             alpha = self._scaling.alpha(P if self._full else self._rows_P(R[0], t1, t2), G, target, (d0, d1, d2),
@@ -197,7 +211,8 @@ class MBCKernel(Memoryless):
             f0 = alpha[0] * d0 + alpha[0] * alpha[0] * p0
             f1 = alpha[1] * d1 + alpha[1] * alpha[1] * p1
             f2 = alpha[2] * d2 + alpha[2] * alpha[2] * p2
-            target = [base[i] + G[i][0] * f0 + G[i][1] * f1 + G[i][2] * f2 for i in range(3)]
+            target = [base[0] + G00 * f0 + G01 * f1 + G02 * f2, base[1] + G10 * f0 + G11 * f1 + G12 * f2,
+                      base[2] + G20 * f0 + G21 * f1 + G22 * f2]
         if self._full:
             f_raw, f, saturated = self._map.command(P, target, nu_r[0], relative)
         else:
