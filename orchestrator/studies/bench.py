@@ -328,6 +328,8 @@ def part_costs_us(setup: Any, repeat: int) -> dict[str, float]:
         kernel = kernels.controller_kernel(law)
         if not isinstance(kernel, kernels.ReferenceLaw):
             costs[f"{cls.name} (kernel)"] = per_call_us(lambda: kernel.command(xl[:6], xl[6:12], *r, state), repeat)
+    guided = kernels.controller_kernel(MBC(model=model, form="full", bandwidth_scaling=True))  # the recommended MBC
+    costs["mbc full+scaling (kernel)"] = per_call_us(lambda: guided.command(xl[:6], xl[6:12], *r, ()), repeat)
     costs["reference (models)"] = per_call_us(lambda: reference(traj, 50.0), repeat)
     costs["reference (floats)"] = per_call_us(lambda: reference_floats(traj, 50.0), repeat)
     costs["guidance (ALOS)"] = per_call_us(lambda: (alos.evaluate(g_state, path, x[:6]),
