@@ -31,21 +31,21 @@ def _solve3(a: float, b: float, c: float, d: float, e: float, f: float, g: float
     rule, None where the system is singular."""
     co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * co0 + b * co1 + c * co2
-    m0 = abs(a)  # max(|a|, |b|, |c|) as the built-in takes it (the first of equals, NaN kept)
-    if abs(b) > m0:
-        m0 = abs(b)
-    if abs(c) > m0:
-        m0 = abs(c)
-    m1 = abs(d)
-    if abs(e) > m1:
-        m1 = abs(e)
-    if abs(f) > m1:
-        m1 = abs(f)
-    m2 = abs(g)
-    if abs(h) > m2:
-        m2 = abs(h)
-    if abs(i) > m2:
-        m2 = abs(i)
+    m0, x, y = abs(a), abs(b), abs(c)  # max(|a|, |b|, |c|) as the built-in takes it (the first of equals, NaN kept)
+    if x > m0:
+        m0 = x
+    if y > m0:
+        m0 = y
+    m1, x, y = abs(d), abs(e), abs(f)
+    if x > m1:
+        m1 = x
+    if y > m1:
+        m1 = y
+    m2, x, y = abs(g), abs(h), abs(i)
+    if x > m2:
+        m2 = x
+    if y > m2:
+        m2 = y
     if not abs(det) > 1e-14 * (m0 * m1 * m2):
         return None
     return ((r0 * co0 + b * (f * r2 - r1 * i) + c * (r1 * h - e * r2)) / det,

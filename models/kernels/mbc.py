@@ -35,14 +35,14 @@ _IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))  #: G of the ful
 
 class KernelOutput(NamedTuple):
     """One evaluation of a control law in floats (the fields of
-    :class:`models.control.ControlOutput`, as lists)."""
+    :class:`models.control.ControlOutput`, as sequences of three)."""
 
-    f: list[float]
-    f_raw: list[float]
-    saturated: list[bool]
-    target: list[float]
-    e: list[float]
-    e_dot: list[float]
+    f: Sequence[float]
+    f_raw: Sequence[float]
+    saturated: Sequence[bool]
+    target: Sequence[float]
+    e: Sequence[float]
+    e_dot: Sequence[float]
 
 
 class BandwidthScale:
@@ -217,7 +217,7 @@ class MBCKernel(Memoryless):
             f_raw, f, saturated = self._map.command(P, target, nu_r[0], relative)
         else:
             f_raw, f, saturated = self._map.command_rows(R[0], t1, t2, target, nu_r[0], relative)
-        return KernelOutput(f=f, f_raw=f_raw, saturated=saturated, target=target, e=list(e), e_dot=list(e_dot))
+        return KernelOutput(f, f_raw, saturated, target, e, e_dot)
 
     @staticmethod
     def _rows_P(r0, t1, t2) -> list[list[float]]:

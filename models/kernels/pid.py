@@ -68,7 +68,7 @@ class PIDKernel:
                   kp[2] * e[2] + kd[2] * e_dot[2] + ki[2] * z[2]]
         f_raw, f, saturated = self._map.command_rows(r0, (0.0, cphi, -sphi), (-sth, cth * sphi, cth * cphi), target,
                                                      u, v_c is not None)
-        return KernelOutput(f=f, f_raw=f_raw, saturated=saturated, target=target, e=e, e_dot=e_dot)
+        return KernelOutput(f, f_raw, saturated, target, e, e_dot)
 
 
 __all__ = ["PIDKernel"]

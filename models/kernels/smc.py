@@ -63,7 +63,7 @@ class SMCKernel(Memoryless):
                   G10 * a0 + G11 * a1 + G12 * a2 + py[1] + Ks[1] * s1 + K[1] * min(max(s1 / phi, -1.0), 1.0),
                   G20 * a0 + G21 * a1 + G22 * a2 + py[2] + Ks[2] * s2 + K[2] * min(max(s2 / phi, -1.0), 1.0)]
         f_raw, f, saturated = self._map.command_rows(R[0], t1, t2, target, nu_r[0], v_c is not None)
-        return KernelOutput(f=f, f_raw=f_raw, saturated=saturated, target=target, e=list(e), e_dot=list(e_dot))
+        return KernelOutput(f, f_raw, saturated, target, e, e_dot)
 
 
 __all__ = ["SMCKernel"]
