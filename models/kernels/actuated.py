@@ -13,8 +13,10 @@ their actuated rows; here only what those rows need is evaluated, as products of
   R^T R S(omega) = S(omega).
 
 :class:`Frame` holds the model's constants, bound once; :meth:`Frame.measure` gives the
-kinematics of one measurement and :meth:`Frame.rows_terms` the actuated rows' terms. Every
-function returns tuples of floats; nothing is kept between calls.
+kinematics of one measurement and :meth:`Frame.rows_terms` the actuated rows' terms. They
+return tuples (or lists) of floats; nothing is kept between calls. Products by the exact
+zeros and ones of P and T^-1 are kept where they are written out, so that the signs of
+zero results are those of the full sums.
 """
 from __future__ import annotations
 
@@ -54,7 +56,7 @@ class Memoryless:
 class Frame:
     """The controller model's constants for the actuated rows' terms (see the module docstring)."""
 
-    __slots__ = ("M", "M_C", "M_RB", "M_A_C", "M_inv", "M_A_lin", "linear", "quadratic", "products", "restoring")
+    __slots__ = ("M", "M_C", "M_inv", "M_A_lin", "linear", "quadratic", "products", "restoring")
 
     def __init__(self, model: VehicleModel) -> None:
         from .plant import PlantKernel
@@ -62,7 +64,6 @@ class Frame:
         self.M = _rows6(tuple(float(v) for v in np.asarray(model.M).ravel()))
         self.M_inv = _rows6(k.M_inv)
         self.M_C = _rows6(k.M_C)
-        self.M_RB, self.M_A_C = _rows6(k.M_RB), _rows6(k.M_A_C)
         self.M_A_lin = k.M_A_lin
         #: the non-zero terms of D(nu_r): linear (i, j, D_L[i, j]), quadratic (i, j, D_Q[i, j]), products (i, a, b, F_ab)
         self.linear, self.quadratic, self.products = k.linear, k.quadratic, k.products

@@ -223,13 +223,14 @@ class MBCKernel(Memoryless):
     def _rows_P(r0, t1, t2) -> list[list[float]]:
         return [[r0[0], r0[1], r0[2], 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, *t1], [0.0, 0.0, 0.0, *t2]]
 
-    def _full_inverse_terms(self, nu, nu_r, current: bool, g) -> list[float]:
+    def _full_inverse_terms(self, nu, nu_r, current: bool, g) -> tuple[float, ...]:
         """n(eta, nu) of models.control._full_inverse_terms: M nu_dot = tau - n."""
         frame = self._frame
         if not current:
             c = _coriolis(self._M_C, *nu)
             dn = frame.damping_times(nu, nu)
-            return [c[i] + dn[i] + g[i] for i in range(6)]
+            return (c[0] + dn[0] + g[0], c[1] + dn[1] + g[1], c[2] + dn[2] + g[2], c[3] + dn[3] + g[3],
+                    c[4] + dn[4] + g[4], c[5] + dn[5] + g[5])
         c_rb = _coriolis(self._M_RB, *nu)
         c_a = _coriolis(self._M_A_C, *nu_r)
         dn = frame.damping_times(nu_r, nu_r)
@@ -237,8 +238,13 @@ class MBCKernel(Memoryless):
         nc0, nc1, nc2 = nu[0] - nu_r[0], nu[1] - nu_r[1], nu[2] - nu_r[2]
         # nu_c_dot = -omega x nu_c: M_A nu_c_dot = -M_A[:, :3] (omega x nu_c)
         x0, x1, x2 = q * nc2 - r * nc1, r * nc0 - p * nc2, p * nc1 - q * nc0
-        return [c_rb[i] + c_a[i] + dn[i] + g[i] + (m0 * x0 + m1 * x1 + m2 * x2)
-                for i, (m0, m1, m2) in enumerate(frame.M_A_lin)]
+        A0, A1, A2, A3, A4, A5 = frame.M_A_lin
+        return (c_rb[0] + c_a[0] + dn[0] + g[0] + (A0[0] * x0 + A0[1] * x1 + A0[2] * x2),
+                c_rb[1] + c_a[1] + dn[1] + g[1] + (A1[0] * x0 + A1[1] * x1 + A1[2] * x2),
+                c_rb[2] + c_a[2] + dn[2] + g[2] + (A2[0] * x0 + A2[1] * x1 + A2[2] * x2),
+                c_rb[3] + c_a[3] + dn[3] + g[3] + (A3[0] * x0 + A3[1] * x1 + A3[2] * x2),
+                c_rb[4] + c_a[4] + dn[4] + g[4] + (A4[0] * x0 + A4[1] * x1 + A4[2] * x2),
+                c_rb[5] + c_a[5] + dn[5] + g[5] + (A5[0] * x0 + A5[1] * x1 + A5[2] * x2))
 
 
 __all__ = ["COMMAND_RTOL", "KernelOutput", "MBCKernel"]
