@@ -4,6 +4,7 @@ current measurement, both vehicles) within their stated bound on the states of r
 and the dispatch of every law to its kernel."""
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -14,11 +15,8 @@ from models.kernels import COMMAND_RTOL, MBCKernel, PIDKernel, SMCKernel, contro
 from models.kernels.mapping import CommandMap
 from models.parameters import load_vehicle
 from test_kernels import SCENARIOS, runs  # noqa: F401 (the fixture: in-process runs of the scenarios, 100 s each)
+from test_kernels import _bits
 from test_kernels import _mbc_inputs as _inputs
-
-def _bits(values):
-    """The IEEE bit patterns (so that -0.0 and 0.0 differ)."""
-    return np.asarray(values, dtype=float).view(np.int64)
 
 
 @pytest.fixture(scope="module", params=("flatfish", "remus100"))
@@ -49,7 +47,7 @@ def test_mapping_solve_is_the_reference_to_the_bit(vehicle_model, recompute):
         try:
             ref = solve_command(p0, rows, target, u, mapping, vehicle_model.params.actuators)
         except ControlError as exc:
-            with pytest.raises(ControlError, match=f"^{__import__('re').escape(str(exc))}$"):
+            with pytest.raises(ControlError, match=f"^{re.escape(str(exc))}$"):
                 kernel.solve(*p0, *rows, target, u)
             continue
         got = kernel.solve(*p0, *rows, target, u)
