@@ -326,8 +326,9 @@ def part_costs_us(setup: Any, repeat: int) -> dict[str, float]:
         costs[f"{cls.name} (models)"] = per_call_us(
             lambda: law.command(x[:6], x[6:12], ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot, state), repeat)
         kernel = kernels.controller_kernel(law)
-        if not isinstance(kernel, kernels.ReferenceLaw):
-            costs[f"{cls.name} (kernel)"] = per_call_us(lambda: kernel.command(xl[:6], xl[6:12], *r, state), repeat)
+        if not isinstance(kernel, kernels.ReferenceLaw):  # with its own state (floats, as the FMUs step it)
+            costs[f"{cls.name} (kernel)"] = per_call_us(
+                lambda: kernel.command(xl[:6], xl[6:12], *r, kernel.initial_state()), repeat)
     guided = kernels.controller_kernel(MBC(model=model, form="full", bandwidth_scaling=True))  # the recommended MBC
     costs["mbc full+scaling (kernel)"] = per_call_us(lambda: guided.command(xl[:6], xl[6:12], *r, ()), repeat)
     costs["reference (models)"] = per_call_us(lambda: reference(traj, 50.0), repeat)
