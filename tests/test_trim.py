@@ -133,3 +133,23 @@ def test_the_main_job_bounds_the_authority_of_runs_that_leave_the_limits_in_a_cu
     assert "beyond the limit at" in authority_sentence(bound) and "of 6 instants" in authority_sentence(bound)
     scenario, result = _inprocess_result("fig4_guided", 70.0)
     assert run_authority(scenario, result) is None  # within the limits: nothing to bound
+
+
+def test_a_run_that_leaves_the_limits_carries_its_trim_and_the_main_job_reuses_it(tmp_path, monkeypatch):
+    from orchestrator.inputs.scenario import load_scenario
+    from orchestrator.report.authority import run_trim, scenario_trim
+    from orchestrator.report.results import summary_of
+    from orchestrator.studies import reproduce
+    scenario, result = _inprocess_result("fig13_guided", 70.0)
+    summary = summary_of(scenario, result)
+    trim = run_trim(scenario, result, summary)
+    assert trim == scenario_trim(scenario) and trim["within_limits"] is False
+    assert run_trim(*_inprocess_result("fig4_guided", 70.0)) is None  # within the limits: no trim solved
+    # the README's note comes from the run's trim: the client solves nothing again
+    monkeypatch.setattr(reproduce, "scenario_trim", lambda s: pytest.fail("the trim was solved again"))
+    table = reproduce.Table("t", ("fig13_guided",))
+    jobs, bases = reproduce.plan(["fig13_guided"], tmp_path, tmp_path, decimate=10, fmt="png",
+                                 load=lambda name: load_scenario(name))
+    summaries = {(j.scenario, j.controller): {**summary, "trim": trim} for j in jobs}
+    text = reproduce.write_readme(tmp_path, [table], bases, jobs, summaries, "png", [], "").read_text()
+    assert "stern -25.2 deg" in text and "no controller can hold this flight" in text

@@ -69,7 +69,10 @@ def test_one_pool_keeps_its_workers_and_what_they_prepared_across_batches(short,
     batches stops the next one with no result."""
     import os
     import signal
+
+    import dask
     from orchestrator.engine import master
+    from orchestrator.studies import cluster
     from orchestrator.studies import fmu_cache
     from orchestrator.studies.sweep import BatchInterrupted, BatchPool
     specs = sweep_specs(short.with_parameters(current={"force_amplitude": 20.0}), parse_vary(["seed=1,2,3"]), 1,
@@ -79,6 +82,8 @@ def test_one_pool_keeps_its_workers_and_what_they_prepared_across_batches(short,
         first = pool.run(specs)
         client = pool._client
         pids, extracted = client.run(os.getpid), client.run(lambda: len(master._EXTRACTED))
+        timers = client.run(lambda: [dask.config.get(key) for key in cluster.BATCH_CONFIG])
+        assert all(t == list(cluster.BATCH_CONFIG.values()) for t in timers.values()) and len(timers) == 2
         second = pool.run(specs[::-1])[::-1]
         assert client.run(os.getpid) == pids
         assert client.run(lambda: len(master._EXTRACTED)) == extracted

@@ -110,14 +110,25 @@ def trim_matters(trim: Mapping[str, object]) -> bool:
             or max(abs(float(trim["stern"])), abs(float(trim["rudder"]))) >= TRIM_NOTE_MIN_DEFLECTION)
 
 
-def run_authority(scenario, result) -> dict[str, object] | None:
-    """:func:`authority_bound` over a run that left the Table 2 limits where a current or a
-    trim deflection is involved (:func:`trim_matters`); None for any other run."""
-    from ..engine.runner import inprocess_setup
+def run_trim(scenario, result, summary: Mapping[str, object] | None = None) -> dict[str, object] | None:
+    """:func:`scenario_trim` of a run that left the Table 2 limits (``summary``: its summary,
+    computed if not given); None for a run within the limits."""
     from .results import summary_of
-    if result.series.rows < 2 or summary_of(scenario, result).get("within_limits") is not False:
+    if result.series.rows < 2:
         return None
-    if not trim_matters(scenario_trim(scenario)):
+    if (summary if summary is not None else summary_of(scenario, result)).get("within_limits") is not False:
+        return None
+    return scenario_trim(scenario)
+
+
+def run_authority(scenario, result, summary: Mapping[str, object] | None = None,
+                  trim: Mapping[str, object] | None = None) -> dict[str, object] | None:
+    """:func:`authority_bound` over a run that left the Table 2 limits where a current or a
+    trim deflection is involved (:func:`trim_matters`); None for any other run. ``summary``
+    and ``trim`` (:func:`run_trim`) are computed where not given."""
+    from ..engine.runner import inprocess_setup
+    trim = run_trim(scenario, result, summary) if trim is None else trim
+    if trim is None or not trim_matters(trim):
         return None
     return authority_bound(result.series, inprocess_setup(scenario).plant, scenario.evaluate_from)
 

@@ -114,15 +114,15 @@ class Progress:
 
 def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, *, plots: bool = True,
               fmt: str = "png", system: SystemDescription | None = None, csv_every: int = 1,
-              extra: Mapping[str, object] | None = None) -> dict:
-    """Write CSV (every ``csv_every``-th row), units, summary (computed from every
-    recorded row, with ``extra`` entries added) and the figures of one run in ``fmt``,
+              extra: Mapping[str, object] | None = None, summary: Mapping[str, object] | None = None) -> dict:
+    """Write CSV (every ``csv_every``-th row), units, summary (``summary``, or computed from
+    every recorded row; with ``extra`` entries added) and the figures of one run in ``fmt``,
     committed at once, the summary last (:func:`orchestrator.report.output.staged`);
     returns the summary. ``system`` (default: the scenario's) gives the actuator limits."""
     with staged(folder, record="summary.json") as stage:
         result.series.write_csv(stage.path("results.csv"), every=csv_every)
         result.series.write_units(stage.path("units.json"))
-        summary = {**summary_of(scenario, result), **(extra or {})}
+        summary = {**(summary_of(scenario, result) if summary is None else summary), **(extra or {})}
         if plots and result.series.rows > 1 and has_tracking_signals(result.series):
             label = scenario.controller.upper()
             if system is None and isinstance(scenario, Scenario):

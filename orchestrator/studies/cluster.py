@@ -38,6 +38,16 @@ _ADDRESS = re.compile(r"(?:(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*)://)?(?P<host>\[[0
                       r":(?P<port>[0-9]{1,5})")
 _SCHEMES = {"tls": "needs TLS certificates, which this command does not configure; use tcp://host:port",
             "inproc": "is only reachable inside the process that created it; use tcp://host:port"}
+#: Dask settings of a batch's client, scheduler and local workers (the workers get the
+#: client's configuration from their nannies, which overrides their environment). The
+#: workers' statistical profiler samples every thread's stack every 10 ms; the event loop of
+#: every worker and of the scheduler wakes every 20 ms (its "tick" watchdog) and the memory
+#: monitor every 100 ms; each wake takes the GIL from the run: about 10,000 thread switches
+#: in a 7 s run, 0.3 s of system time and 5-10 % more CPU than the same run in a plain
+#: process (measured on a fig4 run); with these settings about 500 switches and the plain
+#: process's CPU time.
+BATCH_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                "distributed.worker.memory.monitor-interval": "1s", "distributed.admin.system-monitor.interval": "2s"}
 #: Loggers of the cluster that print while workers come and go.
 _NOISY = ("distributed", "tornado", "asyncio", "bokeh")
 
@@ -143,7 +153,7 @@ def batch_client(workers: int, scheduler: str | None, *, quiet: bool = False,
     """A Dask client on a local cluster of ``workers`` processes, or on ``scheduler``."""
     import dask
     with _quiet_logs(quiet), tempfile.TemporaryDirectory(prefix="auv_dask_") as scratch, \
-            dask.config.set({"temporary-directory": scratch}), ExitStack() as stack:
+            dask.config.set({"temporary-directory": scratch, **BATCH_CONFIG}), ExitStack() as stack:
         if scheduler is not None:
             client = stack.enter_context(_remote_client(scheduler, warn))
         else:
@@ -171,9 +181,6 @@ def _local_client(n: int, scratch: str, quiet: bool) -> Iterator[object]:
     from distributed import Client, LocalCluster
     env = {"DASK_LOGGING__DISTRIBUTED": "critical" if quiet else "error",
            "DASK_LOGGING__TORNADO": "critical", "DASK_LOGGING__ASYNCIO": "critical",
-           # the workers' statistical profiler samples every thread's stack every 10 ms: CPU
-           # the runs need (about 8 % of a batch of runs, measured)
-           "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False",
            "TMPDIR": scratch}  # what the workers extract goes with the scratch folder
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)  # read by the worker processes when they start

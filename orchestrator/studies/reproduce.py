@@ -35,10 +35,10 @@ from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario, ScenarioError, load_scenario
 from ..report.metrics import format_table
 from ..report.output import claim, write_file
-from ..report.authority import (authority_sentence, run_authority, scenario_trim, trim_matters,
+from ..report.authority import (authority_sentence, run_authority, run_trim, scenario_trim, trim_matters,
                                 trim_sentence)
 from ..report.plots import plot_roll_locus
-from ..report.results import write_comparison, write_run
+from ..report.results import summary_of, write_comparison, write_run
 from .sweep import BatchInterrupted, RunOutcome, RunSpec, run_batch
 
 
@@ -111,9 +111,12 @@ def run_and_write(spec: ReproduceRun) -> ReproduceOutcome:
         # the FMUs were built by the client (a worker runs them from its cache, never builds)
         result = run_system(spec.scenario.system(), Path(spec.fmu_dir), spec.scenario.steps(),
                             coupling=spec.coupling)
-        authority = run_authority(spec.scenario, result)  # could any controller have held that flight?
+        summary = summary_of(spec.scenario, result)
+        trim = run_trim(spec.scenario, result, summary)  # could any controller hold the path, its flight?
+        authority = None if trim is None else run_authority(spec.scenario, result, summary, trim)
+        extra = {key: value for key, value in (("trim", trim), ("authority", authority)) if value is not None}
         summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate,
-                            extra=None if authority is None else {"authority": authority})
+                            summary=summary, extra=extra)
         series = result.series.every(max(1, math.ceil(result.series.rows / COMPARISON_POINTS)))
         error = None if result.failure is None else str(result.failure)
         return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start, series)
@@ -248,7 +251,8 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
             continue
         for name in present:  # could any controller hold the path there? (a steady trim)
             if any(s.get("within_limits") is False for scen, _, s in rows if scen == name):
-                trim = scenario_trim(bases[name])
+                trim = next((s["trim"] for scen, _, s in rows if scen == name and s.get("trim")), None) \
+                    or scenario_trim(bases[name])  # the runs' workers solved it
                 if trim_matters(trim):
                     notes.append(f"- {name}: {trim_sentence(trim)} (`auv-cosim trim {name}`)")
             notes += [f"- {name} {label}: {authority_sentence(s['authority'])}"
