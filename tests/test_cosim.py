@@ -129,3 +129,22 @@ def test_a_connection_with_mismatched_units_is_refused(fmu_dir):
     bad = SystemDescription(comps, (Connection("vehicle", "eta.theta", "controller", "eta.x"),))
     with pytest.raises(SystemError_, match=r"\[rad\] -> controller.eta.x \[m\]: units differ"):
         CoSimulation(bad, fmu_dir)
+
+
+def test_a_model_description_is_read_once_per_version_of_the_file(fmu_dir, tmp_path, monkeypatch):
+    import os
+    import shutil
+    from orchestrator.engine import master
+    fmu = tmp_path / "Vehicle.fmu"
+    shutil.copyfile(fmu_dir / "Vehicle.fmu", fmu)
+    reads = []
+    real = master._read_description
+    monkeypatch.setattr(master, "_read_description", lambda f, v: reads.append(f) or real(f, v))
+    md, first = master.read_variables(fmu)
+    first.pop("eta.x")  # the caller's copy
+    md_again, second = master.read_variables(fmu)
+    assert len(reads) == 1 and md_again is md and "eta.x" in second and second["eta.x"].causality == "output"
+    info = os.stat(fmu)
+    os.utime(fmu, ns=(info.st_atime_ns, info.st_mtime_ns + 1))  # another version of the file
+    master.read_variables(fmu)
+    assert len(reads) == 2

@@ -49,6 +49,7 @@ from .timeseries import Signal, TimeSeries
 COUPLINGS = ("gauss-seidel", "jacobi")
 _STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 _EXTRACTED: dict[tuple[Path, int, int], Path] = {}  # (FMU file, mtime ns, size) -> extracted folder
+_DESCRIPTIONS: dict[tuple[Path, int, int, bool], tuple] = {}  # (FMU file, mtime ns, size, validated) -> read
 _LOADED_LIBRARIES: dict[int, object] = {}  # FMU libraries stay loaded for the life of the process
 _TEMP_DIRS: list[tempfile.TemporaryDirectory] = []
 
@@ -76,11 +77,22 @@ class VariableInfo:
 
 
 def read_variables(fmu: Path, *, validate: bool = True) -> tuple[object, dict[str, VariableInfo]]:
-    """The model description of an FMU and its variables by name."""
-    from fmpy import read_model_description
+    """The model description of an FMU and its variables by name (a new dict each call; the
+    model description is read and validated once per version of the file and process:
+    validating the seven FMUs of a system takes about a second, as long as a short run)."""
     fmu = Path(fmu)
     if not fmu.is_file():
         raise MasterError(f"FMU {str(fmu)!r} not found")
+    info = os.stat(fmu)
+    key = (fmu.resolve(), info.st_mtime_ns, info.st_size, validate)
+    if key not in _DESCRIPTIONS:
+        _DESCRIPTIONS[key] = _read_description(fmu, validate)
+    md, variables = _DESCRIPTIONS[key]
+    return md, dict(variables)
+
+
+def _read_description(fmu: Path, validate: bool) -> tuple[object, dict[str, VariableInfo]]:
+    from fmpy import read_model_description
     try:
         md = read_model_description(str(fmu), validate=validate)
     except Exception as exc:  # noqa: BLE001 - fmpy raises plain exceptions on bad files
