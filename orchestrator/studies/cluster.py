@@ -152,6 +152,7 @@ def batch_client(workers: int, scheduler: str | None, *, quiet: bool = False,
                  warn: Callable[[str], None] | None = _warn) -> Iterator[object]:
     """A Dask client on a local cluster of ``workers`` processes, or on ``scheduler``."""
     import dask
+    import distributed  # noqa: F401 - its defaults first: leaving the settings' context must not drop them
     with _quiet_logs(quiet), tempfile.TemporaryDirectory(prefix="auv_dask_") as scratch, \
             dask.config.set({"temporary-directory": scratch, **BATCH_CONFIG}), ExitStack() as stack:
         if scheduler is not None:
