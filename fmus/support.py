@@ -42,6 +42,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import numbers
 from dataclasses import dataclass
 from operator import attrgetter
 from pathlib import Path
@@ -296,7 +297,9 @@ class AuvSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self._decl = self.PARAMETERS + self.INPUTS + self.OUTPUTS
         self._by_name = {v.name: i for i, v in enumerate(self._decl)}
-        self._real = np.zeros(len(self._decl))
+        #: Every variable's Real value by value reference (0.0 for the other types), a list
+        #: of floats: for the 10-30 values of one call, slices of a list are cheaper than numpy.
+        self._real: list[float] = [0.0] * len(self._decl)
         self._other: dict[int, Any] = {}
         for vr, var in enumerate(self._decl):
             if var.type == "Real":
@@ -307,13 +310,21 @@ class AuvSlave(Fmi2Slave):
         n_par, n_in = len(self.PARAMETERS), len(self.INPUTS)
         self._in = slice(n_par, n_par + n_in)
         self._out = slice(n_par + n_in, len(self._decl))
+        self._n_out = len(self.OUTPUTS)
         self._init_mode = False
         self._started = False
         self._terminated = False
         self._failed: str | None = None
         self._last_step, self._nominal = None, None
-        self._index: dict[tuple[int, ...], np.ndarray | slice] = {}  # fmi2GetReal
+        #: The step size whose checks passed in the current state (see :meth:`_steps_checked`).
+        self._checked_step: float | None = None
+        self._index: dict[tuple[int, ...], slice | tuple[int, ...]] = {}  # fmi2GetReal
         self._set_index: tuple[dict, dict] = ({}, {})  # fmi2SetReal before / after initialisation
+        #: The last value-reference tuple of each call and its index, by identity (a tuple
+        #: cannot change; the project's FMI binary passes the same tuple while the host
+        #: passes the same array): fmi2GetReal, fmi2SetReal before / after initialisation.
+        self._get_last: tuple[Any, Any] = (None, None)
+        self._set_last: list[tuple[Any, Any]] = [(None, None), (None, None)]
         #: PythonFMU's binary turns an exception into a crash of the host: refusals are logged
         self._refusals_raise = REFUSALS_RAISE and carried_binary(self.resources) != STOCK_BINARY
 
@@ -412,16 +423,34 @@ class AuvSlave(Fmi2Slave):
     def fail(self, message: str) -> None:
         """Log an error and refuse every later step."""
         self._failed = message
+        self._checked_step = None
         self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
 
     def _check_inputs(self, inputs: Sequence[float]) -> str | None:
-        """Why the inputs cannot be used (the first non-finite one), or None."""
-        if math.isfinite(sum(inputs)):
-            return None  # the cheap test first; a sum that overflows falls through to the test of each
+        """Why the inputs cannot be used (the first non-finite or non-numeric one), or None."""
+        try:
+            if math.isfinite(sum(inputs)):
+                return None  # the cheap test first; a sum that overflows falls through to the test of each
+        except TypeError:
+            pass
         for var, value in zip(self.INPUTS, inputs):
+            if not isinstance(value, numbers.Real):
+                return f"input {var.name} = {value!r} is not a number"
             if not math.isfinite(value):
                 return f"input {var.name} = {number_text(value)} [{var.unit}] is not finite"
         return None
+
+    def _output_list(self, outputs: Any) -> list[float]:
+        """The outputs a hook returned (a list, or an array) as a list of their number."""
+        if not isinstance(outputs, list):
+            outputs = np.asarray(outputs, dtype=float).tolist()
+        if len(outputs) != len(self.OUTPUTS):
+            raise ValueError(f"{len(outputs)} outputs computed for {len(self.OUTPUTS)} output variables")
+        return outputs
+
+    def _input_array(self) -> np.ndarray:
+        """The inputs as a new array (what the Initialization Mode hooks receive)."""
+        return np.array(self._real[self._in], dtype=float)
 
     # ------------------------------------------------------------------ FMI
     def _refuse(self, message: str, result: Any = None) -> Any:
@@ -442,17 +471,18 @@ class AuvSlave(Fmi2Slave):
         if not self._init_mode:
             return self._refuse("fmi2ExitInitializationMode: the instance is not in Initialization Mode")
         self._init_mode = False
+        self._checked_step = None
         try:
             for var in self.PARAMETERS:
                 value = self._real[self._by_name[var.name]] if var.type == "Real" else None
                 if value is not None and not math.isfinite(value):
                     raise ValueError(f"parameter {var.name} = {number_text(value)}: must be finite")
             self.configure(self.parameters())
-            inputs = self._real[self._in].copy()
-            problem = self._check_inputs(inputs)
+            inputs = self._input_array()
+            problem = self._check_inputs(inputs.tolist())
             if problem:
                 raise ValueError(problem)
-            self._real[self._out] = self.start(inputs)
+            self._real[self._out] = self._output_list(self.start(inputs))
             self._started = True
         except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call unannounced
             if self._refusals_raise:
@@ -462,6 +492,7 @@ class AuvSlave(Fmi2Slave):
 
     def terminate(self) -> None:
         self._terminated = True
+        self._checked_step = None
 
     def step_refusal(self, h: float) -> str | None:
         """Why a step of ``h`` (positive, finite) is refused, or None (a hook for subclasses)."""
@@ -479,26 +510,40 @@ class AuvSlave(Fmi2Slave):
         return self.step_refusal(step_size)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if self._failed is not None:
-            self.log(f"{self.instance_name}: refusing to step after an earlier error: {self._failed}",
-                     Fmi2Status.error)
-            return False
-        if not (self._started and step_size > 0.0 and math.isfinite(step_size) and math.isfinite(current_time)
-                and not self._terminated) or step_size != self._last_step:
+        # The checks of the instance's state and of the step size are made once per state
+        # and step size: every change of state (initialisation, failure, termination, a
+        # restored FMU state) forgets the checked step size. The time is checked every call.
+        if step_size != self._checked_step or not math.isfinite(current_time):
+            if self._failed is not None:
+                self.log(f"{self.instance_name}: refusing to step after an earlier error: {self._failed}",
+                         Fmi2Status.error)
+                return False
             problem = self._step_refusal(current_time, step_size)
             if problem:
                 return self._refuse(f"fmi2DoStep(t = {current_time!r} s, h = {step_size!r} s): {problem}", False)
-        try:
-            values = self._real[self._in].tolist()
-            problem = self._check_inputs(values)
-            if problem:
-                self.fail(f"t = {current_time:.6g} s: {problem}")
-                return False
             if step_size != self._last_step:
                 self._last_step, self._nominal = step_size, nominal_step(0.0, step_size)[0]
-            h, t_next = self._nominal, snap_time(current_time + step_size, self._nominal)
+            self._checked_step = step_size
+        try:
+            values = self._real[self._in]
+            try:
+                finite = math.isfinite(sum(values))  # the cheap test first (see _check_inputs)
+            except TypeError:
+                finite = False
+            if not finite:
+                problem = self._check_inputs(values)
+                if problem:
+                    self.fail(f"t = {current_time:.6g} s: {problem}")
+                    return False
+            h = self._nominal
+            t_next = current_time + step_size  # snap_time, written out (once per step of every FMU)
+            n = round(t_next / h)
+            if abs(n * h - t_next) <= GRID_TOLERANCE * h:
+                t_next = n * h
             outputs = self.step(t_next, h, values if self.FLOAT_INPUTS else np.array(values))
-            if not math.isfinite(float(sum(outputs) if isinstance(outputs, list) else outputs.sum())):
+            if type(outputs) is not list or len(outputs) != self._n_out:
+                outputs = self._output_list(outputs)
+            if not math.isfinite(sum(outputs)):  # one test of the sum; a sum that overflows looks at each
                 bad = next((k for k, v in enumerate(outputs) if not math.isfinite(v)), None)
                 if bad is not None:
                     raise ValueError(f"output {self.OUTPUTS[bad].name} became {number_text(outputs[bad])}")
@@ -525,39 +570,60 @@ class AuvSlave(Fmi2Slave):
                         "before fmi2ExitInitializationMode")
         return None
 
-    def _where(self, call: str, vrs: Sequence[int], cache: dict, setting: bool) -> np.ndarray | slice | None:
-        """The index of checked Real value references, cached (hosts ask for the same lists
-        every step; a contiguous run becomes a slice); None after a logged refusal."""
-        key = tuple(vrs)
+    def _where(self, call: str, vrs: Sequence[int], cache: dict, setting: bool) -> slice | tuple[int, ...] | None:
+        """The index of checked Real value references: a slice for a contiguous run, else a
+        tuple of ints; cached by the tuple of the references (hosts ask for the same lists
+        every step); None after a logged refusal."""
+        key = vrs if type(vrs) is tuple else tuple(vrs)
         where = cache.get(key)
         if where is None:
             problem = self._vr_refusal(call, key, "Real", setting)
             if problem:
                 return self._refuse(problem)
-            contiguous = key and key == tuple(range(key[0], key[0] + len(key)))
-            where = slice(key[0], key[0] + len(key)) if contiguous else np.array(key, dtype=int)
+            first = int(key[0]) if key else 0
+            contiguous = key == tuple(range(first, first + len(key)))
+            where = slice(first, first + len(key)) if contiguous else tuple(int(vr) for vr in key)
             cache[key] = where
         return where
 
-    def get_real(self, vrs: list[int]) -> list[float]:
-        where = self._where("fmi2GetReal", vrs, self._index, False)
-        if where is None:
-            return [0.0] * len(vrs)  # refused and logged (PythonFMU's binary)
+    def get_real(self, vrs: Sequence[int]) -> list[float]:
+        if vrs is self._get_last[0]:  # the same tuple as the last call: checked then
+            where = self._get_last[1]
+        else:
+            where = self._where("fmi2GetReal", vrs, self._index, False)
+            if where is None:
+                return [0.0] * len(vrs)  # refused and logged (PythonFMU's binary)
+            if type(vrs) is tuple:
+                self._get_last = (vrs, where)
         if self._init_mode:
             try:
-                self._real[self._out] = self.initial_outputs(self._real[self._in].copy())
+                self._real[self._out] = self._output_list(self.initial_outputs(self._input_array()))
             except Exception as exc:  # noqa: BLE001
                 self.log(f"{self.instance_name}: initial outputs not available yet: {exc}",
                          Fmi2Status.warning)
-        return self._real[where].tolist()
+        real = self._real
+        if type(where) is slice:
+            return real[where]
+        return [real[vr] for vr in where]
 
-    def set_real(self, vrs: list[int], values: list[float]) -> None:
-        where = self._where("fmi2SetReal", vrs, self._set_index[self._started], True)
-        if where is None:
-            return None
+    def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
+        last = self._set_last[self._started]
+        if vrs is last[0]:  # the same tuple as the last call in this state: checked then
+            where = last[1]
+        else:
+            where = self._where("fmi2SetReal", vrs, self._set_index[self._started], True)
+            if where is None:
+                return None
+            if type(vrs) is tuple:
+                self._set_last[self._started] = (vrs, where)
         if len(values) != len(vrs):
             return self._refuse(f"fmi2SetReal: {len(values)} values for {len(vrs)} value references")
-        self._real[where] = values
+        real = self._real
+        if type(where) is slice:
+            real[where] = values  # the lengths are equal: the list keeps its size
+        else:
+            for vr, value in zip(where, values):
+                real[vr] = value
         return None
 
     def _get_other(self, call: str, vrs: list[int], kind: str) -> list[Any]:
@@ -603,7 +669,7 @@ class AuvSlave(Fmi2Slave):
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict[str, Any]:
         try:
-            return {"real": self._real.tolist(),
+            return {"real": [float(v) for v in self._real],
                     "other": {str(k): v for k, v in self._other.items()},
                     "started": self._started, "failed": self._failed, "init_mode": self._init_mode,
                     "internal": self.get_state() if self._started else {}}
@@ -639,7 +705,8 @@ class AuvSlave(Fmi2Slave):
         return None
 
     def _apply_state(self, state: dict[str, Any]) -> None:
-        self._real[:] = state["real"]
+        self._real[:] = [float(v) for v in state["real"]]
+        self._checked_step = None
         self._other = {int(k): v for k, v in state["other"].items()}
         self._started = state["started"]
         self._failed = state["failed"]

@@ -4,7 +4,10 @@
  * The FMU's slave is a Python class with the pythonfmu.Fmi2Slave interface (do_step,
  * get_real, set_real, ..., enter_initialization_mode, _get_fmu_state, ... and the list
  * log_queue of messages). This library implements the FMI 2.0 C functions (written from
- * the FMI 2.0 standard against its headers) and calls that class.
+ * the FMI 2.0 standard against its headers) and calls that class. get_real and set_real
+ * receive the value references as a tuple of ints, the same tuple object while the host
+ * passes the same references as in the previous call of that function (the other
+ * get_XXX/set_XXX receive lists).
  *
  * The interpreter
  *   In a Python host (fmpy, libcosimpy, ecospy, Dask workers) the process' interpreter is
@@ -461,6 +464,18 @@ typedef struct Message {
 
 typedef struct StateCopy StateCopy;
 
+/* The value references of the last fmi2GetReal or fmi2SetReal call and the Python tuple made
+ * of them: while the host passes the same references, the slave gets the same tuple again
+ * (immutable, so the slave may remember what it checked by the tuple's identity) and no
+ * Python object is made for them. */
+typedef struct {
+    fmi2ValueReference *vr;           /* a copy of the references (NULL: empty) */
+    size_t nvr;
+    PyObject *tuple;                  /* a reference owned here */
+} VrCache;
+
+enum { CACHE_GET_REAL, CACHE_SET_REAL, N_VR_CACHES };
+
 typedef struct Instance {
     unsigned magic;
     struct Instance *next;            /* registry */
@@ -482,6 +497,7 @@ typedef struct Instance {
     size_t n_pending, cap_pending;
     StateCopy *states;                /* FMU states of this instance */
     int interrupted;                  /* a KeyboardInterrupt to raise again for the host */
+    VrCache vr_cache[N_VR_CACHES];    /* the last references of fmi2GetReal, fmi2SetReal */
 } Instance;
 
 struct StateCopy {
@@ -838,6 +854,48 @@ static PyObject *vr_list(const fmi2ValueReference vr[], size_t nvr) {
     return list;
 }
 
+/* The references as a tuple (a new reference), the cached one if they are the same as last
+ * time in this cache; NULL if memory is short. Must hold the GIL. */
+static PyObject *vr_tuple(VrCache *cache, const fmi2ValueReference vr[], size_t nvr) {
+    PyObject *tuple;
+    fmi2ValueReference *copy;
+    if (cache->tuple && cache->nvr == nvr && memcmp(cache->vr, vr, nvr * sizeof *vr) == 0) {
+        P.Py_IncRef(cache->tuple);
+        return cache->tuple;
+    }
+    tuple = P.PyTuple_New((Py_ssize_t)nvr);
+    for (size_t i = 0; tuple && i < nvr; ++i) {
+        PyObject *v = P.PyLong_FromUnsignedLong(vr[i]);
+        if (!v || P.PyTuple_SetItem(tuple, (Py_ssize_t)i, v) != 0) {
+            P.Py_DecRef(tuple);
+            tuple = NULL;
+        }
+    }
+    if (!tuple) return NULL;
+    copy = malloc(nvr * sizeof *vr);
+    if (copy) {  /* without memory for the copy the tuple is simply not cached */
+        memcpy(copy, vr, nvr * sizeof *vr);
+        free(cache->vr);
+        if (cache->tuple) P.Py_DecRef(cache->tuple);
+        cache->vr = copy;
+        cache->nvr = nvr;
+        P.Py_IncRef(tuple);
+        cache->tuple = tuple;
+    }
+    return tuple;
+}
+
+/* Drop the cached tuples (with the GIL) and the copies of the references. */
+static void clear_vr_caches(Instance *c, int with_python) {
+    for (int k = 0; k < N_VR_CACHES; ++k) {
+        if (c->vr_cache[k].tuple && with_python) P.Py_DecRef(c->vr_cache[k].tuple);
+        free(c->vr_cache[k].vr);
+        c->vr_cache[k].vr = NULL;
+        c->vr_cache[k].nvr = 0;
+        c->vr_cache[k].tuple = NULL;
+    }
+}
+
 static void describe_vrs(char *out, size_t size, const char *call, const fmi2ValueReference vr[], size_t nvr) {
     int n = snprintf(out, size, "%s(vr=[", call);
     for (size_t i = 0; i < nvr && n > 0 && (size_t)n < size - 16; ++i)
@@ -1055,13 +1113,16 @@ static void free_states(Instance *c);
 void fmi2FreeInstance(fmi2Component comp) {
     Instance *c = live_instance(comp, "fmi2FreeInstance");
     if (!c || !remove_instance(c)) return;
-    if (python_alive() && (c->slave || c->states)) {
+    if (python_alive() && (c->slave || c->states || c->vr_cache[CACHE_GET_REAL].tuple
+                           || c->vr_cache[CACHE_SET_REAL].tuple)) {
         PyGILState_STATE gil = P.PyGILState_Ensure();
         free_states(c);
+        clear_vr_caches(c, 1);
         if (c->slave) P.Py_DecRef(c->slave);
         c->slave = NULL;
         P.PyGILState_Release(gil);
     }
+    clear_vr_caches(c, 0);  /* the copies; the tuples stay with a Python that is shutting down */
     free_instance_memory(c);
     bury(c);
 }
@@ -1222,7 +1283,7 @@ static fmi2Status get_values(fmi2Component comp, ValueType type, const fmi2Value
         clear_strings(c);
         c->strings = calloc(nvr, sizeof *c->strings);
     }
-    PyObject *items[] = {vr_list(vr, nvr)};
+    PyObject *items[] = {type == T_REAL ? vr_tuple(&c->vr_cache[CACHE_GET_REAL], vr, nvr) : vr_list(vr, nvr)};
     PyObject *result = call_slave(c, type == T_REAL ? name_get_real : NULL, GET_METHOD[type], 1, items, &ci,
                                   &outcome);
     if (result) {
@@ -1298,7 +1359,8 @@ static fmi2Status set_values(fmi2Component comp, ValueType type, const fmi2Value
         }
     }
     if (outcome == CALL_OK) {
-        PyObject *items[] = {vr_list(vr, nvr), list};
+        PyObject *items[] = {type == T_REAL ? vr_tuple(&c->vr_cache[CACHE_SET_REAL], vr, nvr) : vr_list(vr, nvr),
+                             list};
         PyObject *r = call_slave(c, type == T_REAL ? name_set_real : NULL, SET_METHOD[type], 2, items, &ci,
                                  &outcome);
         if (r) P.Py_DecRef(r);

@@ -231,9 +231,6 @@ class Instance:
                     "fmi2GetReal")
         return self.out_view
 
-    def do_step(self, t: float, h: float) -> None:
-        self._check(self._c_do_step(self.slave.component, t, h, 1), "fmi2DoStep")
-
     def last_error(self) -> str:
         for status, text in reversed(self.messages):
             if status in ("error", "fatal", "discard"):
@@ -362,14 +359,14 @@ class CoSimulation:
 
     def _step(self, t: float, h: float) -> None:
         """One communication step of every instance (the C functions called directly, the
-        inputs gathered from Y into the instances' buffers, the outputs written into Y)."""
-        Y, take = self.Y, np.take
+        inputs gathered from Y into the instances' buffers, the outputs written into Y;
+        nothing allocated)."""
+        take, plan = self.Y.take, self._plan
         if self.coupling == "gauss-seidel":
-            for inst, c_set, c_do, c_get, comp, in_vr, n_in, in_val, in_view, gather, out_vr, n_out, out_val \
-                    in self._plan:
+            for inst, c_set, c_do, c_get, comp, in_vr, n_in, in_val, in_view, gather, out_vr, n_out, out_val in plan:
                 self._current = inst
                 if n_in:
-                    take(Y, gather, out=in_view, mode="clip")  # valid indices: no bounds buffer
+                    take(gather, out=in_view, mode="clip")  # valid indices: no bounds buffer
                     if (status := c_set(comp, in_vr, n_in, in_val)) > _WARNING:
                         _raise("fmi2SetReal", status)
                 if (status := c_do(comp, t, h, 1)) > _WARNING:
@@ -377,15 +374,20 @@ class CoSimulation:
                 if (status := c_get(comp, out_vr, n_out, out_val)) > _WARNING:
                     _raise("fmi2GetReal", status)
         else:
-            for inst in self.instances:  # every input from the outputs of t_n first
+            for inst, c_set, _, _, comp, in_vr, n_in, in_val, in_view, gather, _, _, _ in plan:
+                self._current = inst  # every input from the outputs of t_n first
+                if n_in:
+                    take(gather, out=in_view, mode="clip")
+                    if (status := c_set(comp, in_vr, n_in, in_val)) > _WARNING:
+                        _raise("fmi2SetReal", status)
+            for inst, _, c_do, _, comp, *_ in plan:
                 self._current = inst
-                inst.set_inputs(Y[inst.gather])
-            for inst in self.instances:
+                if (status := c_do(comp, t, h, 1)) > _WARNING:
+                    _raise("fmi2DoStep", status)
+            for inst, _, _, c_get, comp, _, _, _, _, _, out_vr, n_out, out_val in plan:
                 self._current = inst
-                inst.do_step(t, h)
-            for inst in self.instances:
-                self._current = inst
-                inst.get_outputs()
+                if (status := c_get(comp, out_vr, n_out, out_val)) > _WARNING:
+                    _raise("fmi2GetReal", status)
 
     def run(self, steps: int, *, record_every: int = 1,
             progress: Callable[[int, int], None] | None = None, progress_every: int = 500,
@@ -418,6 +420,9 @@ class CoSimulation:
         except FMICallException as exc:
             failure = self._failure_from(None, t0, exc)
         if failure is None:
+            # Y . 0 is finite exactly when every output is (nan * 0 and inf * 0 are nan; a
+            # finite product is 0 and cannot overflow): one call, cheaper than a sum
+            finite_test, zeros = self.Y.dot, np.zeros_like(self.Y)
             row[0], row[1:] = t0, self.Y
             series.append(row)
             if received:  # a signal while the FMUs were loaded or initialised
@@ -431,7 +436,7 @@ class CoSimulation:
                     if "KeyboardInterrupt" in failure.message:  # a signal arrived inside an FMU
                         failure = _interrupted(received or [signals.SIGNALS[0]], t)
                     break
-                bad = () if math.isfinite(self.Y.sum()) else np.flatnonzero(~np.isfinite(self.Y))
+                bad = () if math.isfinite(finite_test(zeros)) else np.flatnonzero(~np.isfinite(self.Y))
                 if len(bad):
                     sig = self.signals[int(bad[0]) + 1]
                     owner = next(i.name for i in reversed(self.instances) if self.offsets[i.name] <= bad[0])
