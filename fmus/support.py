@@ -316,7 +316,7 @@ class AuvSlave(Fmi2Slave):
         self._terminated = False
         self._failed: str | None = None
         self._last_step, self._nominal = None, None
-        #: The step size whose checks passed in the current state (see :meth:`_steps_checked`).
+        #: The step size whose checks passed in the current state (see :meth:`do_step`).
         self._checked_step: float | None = None
         self._index: dict[tuple[int, ...], slice | tuple[int, ...]] = {}  # fmi2GetReal
         self._set_index: tuple[dict, dict] = ({}, {})  # fmi2SetReal before / after initialisation
@@ -441,7 +441,8 @@ class AuvSlave(Fmi2Slave):
         return None
 
     def _output_list(self, outputs: Any) -> list[float]:
-        """The outputs a hook returned (a list, or an array) as a list of their number."""
+        """The outputs a hook returned (a list, or an array) as a list, refused unless it has
+        one value per output variable."""
         if not isinstance(outputs, list):
             outputs = np.asarray(outputs, dtype=float).tolist()
         if len(outputs) != len(self.OUTPUTS):

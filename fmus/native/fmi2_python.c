@@ -476,6 +476,9 @@ typedef struct {
 
 enum { CACHE_GET_REAL, CACHE_SET_REAL, N_VR_CACHES };
 
+/* The methods of every step, looked up once per slave object (see call_slave). */
+enum { BOUND_DO_STEP, BOUND_GET_REAL, BOUND_SET_REAL, N_BOUND };
+
 typedef struct Instance {
     unsigned magic;
     struct Instance *next;            /* registry */
@@ -498,6 +501,7 @@ typedef struct Instance {
     StateCopy *states;                /* FMU states of this instance */
     int interrupted;                  /* a KeyboardInterrupt to raise again for the host */
     VrCache vr_cache[N_VR_CACHES];    /* the last references of fmi2GetReal, fmi2SetReal */
+    PyObject *bound[N_BOUND];         /* the slave's do_step, get_real, set_real (owned; NULL: not yet) */
 } Instance;
 
 struct StateCopy {
@@ -833,7 +837,19 @@ static PyObject *call_slave(Instance *c, PyObject *method_name, const char *meth
         P.Py_DecRef(args);
         return NULL;
     }
-    bound = method_name ? P.PyObject_GetAttr(c->slave, method_name) : P.PyObject_GetAttrString(c->slave, method);
+    PyObject **slot = method_name == name_do_step ? &c->bound[BOUND_DO_STEP]
+                      : method_name == name_get_real ? &c->bound[BOUND_GET_REAL]
+                      : method_name == name_set_real ? &c->bound[BOUND_SET_REAL] : NULL;
+    if (slot && *slot) {
+        bound = *slot;
+        P.Py_IncRef(bound);
+    } else {
+        bound = method_name ? P.PyObject_GetAttr(c->slave, method_name) : P.PyObject_GetAttrString(c->slave, method);
+        if (bound && slot) {
+            P.Py_IncRef(bound);
+            *slot = bound;
+        }
+    }
     if (bound) result = P.PyObject_CallObject(bound, args);
     if (!result) *outcome = python_error(c, ci);
     if (bound) P.Py_DecRef(bound);
@@ -883,6 +899,14 @@ static PyObject *vr_tuple(VrCache *cache, const fmi2ValueReference vr[], size_t 
         cache->tuple = tuple;
     }
     return tuple;
+}
+
+/* Drop the methods looked up on the slave (with the GIL), before the slave object changes. */
+static void forget_bound(Instance *c) {
+    for (int k = 0; k < N_BOUND; ++k) {
+        if (c->bound[k]) P.Py_DecRef(c->bound[k]);
+        c->bound[k] = NULL;
+    }
 }
 
 /* Drop the cached tuples (with the GIL) and the copies of the references. */
@@ -1118,6 +1142,7 @@ void fmi2FreeInstance(fmi2Component comp) {
         PyGILState_STATE gil = P.PyGILState_Ensure();
         free_states(c);
         clear_vr_caches(c, 1);
+        forget_bound(c);
         if (c->slave) P.Py_DecRef(c->slave);
         c->slave = NULL;
         P.PyGILState_Release(gil);
@@ -1193,6 +1218,7 @@ fmi2Status fmi2Reset(fmi2Component comp) {
     if (!c || !allowed(c, ST_ANY, "fmi2Reset")) return fmi2Error;
     if (!enter_python(c, "fmi2Reset", &pc)) return fmi2Error;
     free_states(c);
+    forget_bound(c);
     if (c->slave) P.Py_DecRef(c->slave);
     c->slave = create_slave(c, &outcome);
     drain_log(c);

@@ -320,7 +320,9 @@ class CoSimulation:
             self.offsets[inst.name] = offset
             offset += len(inst.outputs)
             self.signals += [Signal(v.name, v.unit, inst.name) for v in inst.outputs]
-        self.Y = np.zeros(offset)
+        # the row of the time series: the time, then Y (the outputs are written straight into it)
+        self._row = np.zeros(1 + offset)
+        self.Y = self._row[1:]
         for inst in self.instances:
             inst.bind_outputs(self.Y, self.offsets[inst.name])
         index = {}
@@ -401,7 +403,7 @@ class CoSimulation:
         """
         h = self.system.step_size
         series = TimeSeries(self.signals, steps // record_every + 1)
-        row = np.empty(len(self.signals))
+        row = self._row  # [time, Y]
         start = time.perf_counter()
         with signals.deferred() as received:
             failure, done = self._run_steps(steps, h, record_every, series, row, progress, progress_every,
@@ -423,7 +425,7 @@ class CoSimulation:
             # Y . 0 is finite exactly when every output is (nan * 0 and inf * 0 are nan; a
             # finite product is 0 and cannot overflow): one call, cheaper than a sum
             finite_test, zeros = self.Y.dot, np.zeros_like(self.Y)
-            row[0], row[1:] = t0, self.Y
+            row[0] = t0
             series.append(row)
             if received:  # a signal while the FMUs were loaded or initialised
                 return _interrupted(received, t0), 0
@@ -445,7 +447,6 @@ class CoSimulation:
                 done = n + 1
                 if done % record_every == 0:
                     row[0] = t0 + done * h
-                    row[1:] = self.Y
                     series.append(row)
                 if progress is not None and done % progress_every == 0:
                     progress(done, steps)

@@ -235,13 +235,13 @@ def build_floor_fmus(fmu_dir: Path, out: Path, names: Sequence[str] | None = Non
 
 # --------------------------------------------------------------------------- the wrapper
 
-def _step_calls(slave: Any, inputs_vr: list[int], outputs_vr: list[int], t: float) -> None:
+def _step_calls(slave: Any, inputs_vr: Sequence[int], outputs_vr: Sequence[int], t: float) -> None:
     slave.set_real(inputs_vr, [0.0] * len(inputs_vr))
     slave.do_step(t, H)
     slave.get_real(outputs_vr)
 
 
-def _step_calls_us(slave: Any, inputs_vr: list[int], outputs_vr: list[int], repeat: int) -> float:
+def _step_calls_us(slave: Any, inputs_vr: Sequence[int], outputs_vr: Sequence[int], repeat: int) -> float:
     """CPU us of one step's calls on ``slave``, the least of ``repeat`` batches."""
     def batch() -> float:
         start = time.process_time()
@@ -252,17 +252,18 @@ def _step_calls_us(slave: Any, inputs_vr: list[int], outputs_vr: list[int], repe
     return min(batch() for _ in range(repeat))
 
 
-def wrapper_pairs(system: Any, fmu_dir: Path) -> list[tuple[Any, Any, list[int], list[int]]]:
+def wrapper_pairs(system: Any, fmu_dir: Path) -> list[tuple[Any, Any, tuple[int, ...], tuple[int, ...]]]:
     """Per component of the system: (its slave class, started in-process with its ``step``
     hook replaced by returning the outputs of the start, the do-nothing slave of the same
-    shape, the input and the output value references)."""
+    shape, the input and the output value references, each one tuple for every call as
+    the FMUs' binary passes them)."""
     from ..engine.preflight import configured_slaves
     pairs = []
     for slave in configured_slaves(system).values():
         name = type(slave).__name__
         n_par, n_in = len(slave.PARAMETERS), len(slave.INPUTS)
-        inputs_vr = list(range(n_par, n_par + n_in))
-        outputs_vr = list(range(n_par + n_in, n_par + n_in + len(slave.OUTPUTS)))
+        inputs_vr = tuple(range(n_par, n_par + n_in))
+        outputs_vr = tuple(range(n_par + n_in, n_par + n_in + len(slave.OUTPUTS)))
         slave.enter_initialization_mode()
         slave.exit_initialization_mode()
         if not slave._started:
