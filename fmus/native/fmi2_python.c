@@ -4,7 +4,10 @@
  * The FMU's slave is a Python class with the pythonfmu.Fmi2Slave interface (do_step,
  * get_real, set_real, ..., enter_initialization_mode, _get_fmu_state, ... and the list
  * log_queue of messages). This library implements the FMI 2.0 C functions (written from
- * the FMI 2.0 standard against its headers) and calls that class.
+ * the FMI 2.0 standard against its headers) and calls that class. get_real and set_real
+ * receive the value references as a tuple of ints, the same tuple object while the host
+ * passes the same references as in the previous call of that function (the other
+ * get_XXX/set_XXX receive lists).
  *
  * The interpreter
  *   In a Python host (fmpy, libcosimpy, ecospy, Dask workers) the process' interpreter is
@@ -461,6 +464,21 @@ typedef struct Message {
 
 typedef struct StateCopy StateCopy;
 
+/* The value references of the last fmi2GetReal or fmi2SetReal call and the Python tuple made
+ * of them: while the host passes the same references, the slave gets the same tuple again
+ * (immutable, so the slave may remember what it checked by the tuple's identity) and no
+ * Python object is made for them. */
+typedef struct {
+    fmi2ValueReference *vr;           /* a copy of the references (NULL: empty) */
+    size_t nvr;
+    PyObject *tuple;                  /* a reference owned here */
+} VrCache;
+
+enum { CACHE_GET_REAL, CACHE_SET_REAL, N_VR_CACHES };
+
+/* The methods of every step, looked up once per slave object (see call_slave). */
+enum { BOUND_DO_STEP, BOUND_GET_REAL, BOUND_SET_REAL, N_BOUND };
+
 typedef struct Instance {
     unsigned magic;
     struct Instance *next;            /* registry */
@@ -482,6 +500,8 @@ typedef struct Instance {
     size_t n_pending, cap_pending;
     StateCopy *states;                /* FMU states of this instance */
     int interrupted;                  /* a KeyboardInterrupt to raise again for the host */
+    VrCache vr_cache[N_VR_CACHES];    /* the last references of fmi2GetReal, fmi2SetReal */
+    PyObject *bound[N_BOUND];         /* the slave's do_step, get_real, set_real (owned; NULL: not yet) */
 } Instance;
 
 struct StateCopy {
@@ -817,7 +837,19 @@ static PyObject *call_slave(Instance *c, PyObject *method_name, const char *meth
         P.Py_DecRef(args);
         return NULL;
     }
-    bound = method_name ? P.PyObject_GetAttr(c->slave, method_name) : P.PyObject_GetAttrString(c->slave, method);
+    PyObject **slot = method_name == name_do_step ? &c->bound[BOUND_DO_STEP]
+                      : method_name == name_get_real ? &c->bound[BOUND_GET_REAL]
+                      : method_name == name_set_real ? &c->bound[BOUND_SET_REAL] : NULL;
+    if (slot && *slot) {
+        bound = *slot;
+        P.Py_IncRef(bound);
+    } else {
+        bound = method_name ? P.PyObject_GetAttr(c->slave, method_name) : P.PyObject_GetAttrString(c->slave, method);
+        if (bound && slot) {
+            P.Py_IncRef(bound);
+            *slot = bound;
+        }
+    }
     if (bound) result = P.PyObject_CallObject(bound, args);
     if (!result) *outcome = python_error(c, ci);
     if (bound) P.Py_DecRef(bound);
@@ -836,6 +868,56 @@ static PyObject *vr_list(const fmi2ValueReference vr[], size_t nvr) {
         }
     }
     return list;
+}
+
+/* The references as a tuple (a new reference), the cached one if they are the same as last
+ * time in this cache; NULL if memory is short. Must hold the GIL. */
+static PyObject *vr_tuple(VrCache *cache, const fmi2ValueReference vr[], size_t nvr) {
+    PyObject *tuple;
+    fmi2ValueReference *copy;
+    if (cache->tuple && cache->nvr == nvr && memcmp(cache->vr, vr, nvr * sizeof *vr) == 0) {
+        P.Py_IncRef(cache->tuple);
+        return cache->tuple;
+    }
+    tuple = P.PyTuple_New((Py_ssize_t)nvr);
+    for (size_t i = 0; tuple && i < nvr; ++i) {
+        PyObject *v = P.PyLong_FromUnsignedLong(vr[i]);
+        if (!v || P.PyTuple_SetItem(tuple, (Py_ssize_t)i, v) != 0) {
+            P.Py_DecRef(tuple);
+            tuple = NULL;
+        }
+    }
+    if (!tuple) return NULL;
+    copy = malloc(nvr * sizeof *vr);
+    if (copy) {  /* without memory for the copy the tuple is simply not cached */
+        memcpy(copy, vr, nvr * sizeof *vr);
+        free(cache->vr);
+        if (cache->tuple) P.Py_DecRef(cache->tuple);
+        cache->vr = copy;
+        cache->nvr = nvr;
+        P.Py_IncRef(tuple);
+        cache->tuple = tuple;
+    }
+    return tuple;
+}
+
+/* Drop the methods looked up on the slave (with the GIL), before the slave object changes. */
+static void forget_bound(Instance *c) {
+    for (int k = 0; k < N_BOUND; ++k) {
+        if (c->bound[k]) P.Py_DecRef(c->bound[k]);
+        c->bound[k] = NULL;
+    }
+}
+
+/* Drop the cached tuples (with the GIL) and the copies of the references. */
+static void clear_vr_caches(Instance *c, int with_python) {
+    for (int k = 0; k < N_VR_CACHES; ++k) {
+        if (c->vr_cache[k].tuple && with_python) P.Py_DecRef(c->vr_cache[k].tuple);
+        free(c->vr_cache[k].vr);
+        c->vr_cache[k].vr = NULL;
+        c->vr_cache[k].nvr = 0;
+        c->vr_cache[k].tuple = NULL;
+    }
 }
 
 static void describe_vrs(char *out, size_t size, const char *call, const fmi2ValueReference vr[], size_t nvr) {
@@ -1055,13 +1137,17 @@ static void free_states(Instance *c);
 void fmi2FreeInstance(fmi2Component comp) {
     Instance *c = live_instance(comp, "fmi2FreeInstance");
     if (!c || !remove_instance(c)) return;
-    if (python_alive() && (c->slave || c->states)) {
+    if (python_alive() && (c->slave || c->states || c->vr_cache[CACHE_GET_REAL].tuple
+                           || c->vr_cache[CACHE_SET_REAL].tuple)) {
         PyGILState_STATE gil = P.PyGILState_Ensure();
         free_states(c);
+        clear_vr_caches(c, 1);
+        forget_bound(c);
         if (c->slave) P.Py_DecRef(c->slave);
         c->slave = NULL;
         P.PyGILState_Release(gil);
     }
+    clear_vr_caches(c, 0);  /* the copies; the tuples stay with a Python that is shutting down */
     free_instance_memory(c);
     bury(c);
 }
@@ -1132,6 +1218,7 @@ fmi2Status fmi2Reset(fmi2Component comp) {
     if (!c || !allowed(c, ST_ANY, "fmi2Reset")) return fmi2Error;
     if (!enter_python(c, "fmi2Reset", &pc)) return fmi2Error;
     free_states(c);
+    forget_bound(c);
     if (c->slave) P.Py_DecRef(c->slave);
     c->slave = create_slave(c, &outcome);
     drain_log(c);
@@ -1222,7 +1309,7 @@ static fmi2Status get_values(fmi2Component comp, ValueType type, const fmi2Value
         clear_strings(c);
         c->strings = calloc(nvr, sizeof *c->strings);
     }
-    PyObject *items[] = {vr_list(vr, nvr)};
+    PyObject *items[] = {type == T_REAL ? vr_tuple(&c->vr_cache[CACHE_GET_REAL], vr, nvr) : vr_list(vr, nvr)};
     PyObject *result = call_slave(c, type == T_REAL ? name_get_real : NULL, GET_METHOD[type], 1, items, &ci,
                                   &outcome);
     if (result) {
@@ -1298,7 +1385,8 @@ static fmi2Status set_values(fmi2Component comp, ValueType type, const fmi2Value
         }
     }
     if (outcome == CALL_OK) {
-        PyObject *items[] = {vr_list(vr, nvr), list};
+        PyObject *items[] = {type == T_REAL ? vr_tuple(&c->vr_cache[CACHE_SET_REAL], vr, nvr) : vr_list(vr, nvr),
+                             list};
         PyObject *r = call_slave(c, type == T_REAL ? name_set_real : NULL, SET_METHOD[type], 2, items, &ci,
                                  &outcome);
         if (r) P.Py_DecRef(r);
