@@ -3,8 +3,13 @@ and the Vehicle's outputs, without numpy in the per-step path.
 
 The state is a list of 15 floats ``[eta (6), nu (6), a (3)]`` as in :mod:`models.plant`.
 Every operation is the reference's, in the reference's order, so that a step gives the
-same bits as :func:`models.plant.step` (checked on the states of real runs by the tests);
-the only exception is :meth:`PlantKernel.outputs`' ``eta_dot = J(eta) nu``, whose
+same bits as :func:`models.plant.step` (checked on the states of real runs by the tests).
+A model of a shipped structure steps through a written-out form of the same step
+(:mod:`models.kernels.plant_forms`, written by :mod:`models.kernels.plant_codegen`: the
+loops unrolled, the products of +0.0 coefficients left out without changing a bit); any
+other model, and any step in which a form meets an infinity or a refusal, goes through
+:meth:`PlantKernel.derivative` and its RK4 step, the reference's operations one by one.
+The only exception is :meth:`PlantKernel.outputs`' ``eta_dot = J(eta) nu``, whose
 reference is a numpy matrix product (BLAS, which may fuse multiply-adds): it differs from
 the reference by at most :data:`ETA_DOT_ULPS` units in the last place of the sum of the
 magnitudes of each row's terms. ``eta_dot`` is an output only; no state depends on it.
@@ -12,7 +17,7 @@ magnitudes of each row's terms. ``eta_dot`` is an output only; no state depends 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Callable, Sequence
 
 from ..dynamics import VehicleModel, _coriolis, _mv6
 from ..errors import NonFiniteError, number_text
@@ -23,6 +28,67 @@ from ..kinematics import COS_THETA_MIN, check_pitch
 #: 2 u sum_k |J_ik nu_k| (u = 2^-53) of the exact value.
 ETA_DOT_ULPS = 4.0
 STATE_SIZE = 15
+#: The coefficients whose products a written-out form may leave out where they are +0.0.
+DROPPABLE = frozenset(("M_inv", "M_C", "M_RB", "M_A_C", "M_A_lin", "surfaces"))
+
+
+def is_positive_zero(value: float) -> bool:
+    """True for +0.0 only (a product with -0.0 keeps its place: its sign is not that of 0.0 * x)."""
+    return value == 0.0 and math.copysign(1.0, value) > 0.0
+
+
+def restoring_coefficients(model: VehicleModel) -> tuple[float, ...]:
+    """The coefficients of g(eta) (N, N m), each formed as in ``VehicleModel._restoring``:
+    (W - B, -(W - B), -(y_G W - y_B B), z_G W - z_B B, x_G W - x_B B, -(x_G W - x_B B), y_G W - y_B B)."""
+    p = model.params
+    W, B = p.W, p.B
+    xg, yg, zg = p.r_G
+    xb, yb, zb = p.r_B
+    return (W - B, -(W - B), -(yg * W - yb * B), zg * W - zb * B, xg * W - xb * B, -(xg * W - xb * B),
+            yg * W - yb * B)
+
+
+def coefficients(model: VehicleModel) -> dict[str, tuple[float, ...]]:
+    """Every coefficient the plant step reads, by group, flat: the 6x6 matrices row-major,
+    ``M_A_lin`` 6x3, one value per damping term, six per control-surface row, g(eta)'s seven,
+    the thrust roll arm, the actuators' (thrust lag, surface lag, surface rate limit)."""
+    k = model.kernel
+    act = model.params.actuators
+    return {"M_inv": k.M_inv, "M_C": k.M_C, "M_RB": k.M_RB, "M_A_C": k.M_A_C,
+            "M_A_lin": tuple(v for row in k.M_A_lin for v in row),
+            "linear": tuple(c for _, _, c in k.linear), "quadratic": tuple(c for _, _, c in k.quadratic),
+            "products": tuple(c for *_, c in k.products),
+            "surfaces": tuple(v for _, *row in k.surfaces for v in row),
+            "restoring": restoring_coefficients(model), "arm": (k.thrust_roll_arm,),
+            "actuators": (act.thrust_time_constant, act.surface_time_constant, act.surface_rate_max)}
+
+
+def structure(model: VehicleModel) -> tuple[tuple[tuple[int, ...], ...], ...]:
+    """What a written-out form fixes: the (row, column) of each linear and quadratic damping
+    term and the (row, a, b) of each product term in the reference's order, and the rows with
+    control-surface terms."""
+    k = model.kernel
+    return (tuple((i, j) for i, j, _ in k.linear), tuple((i, j) for i, j, _ in k.quadratic),
+            tuple((i, a, b) for i, a, b, _ in k.products), tuple(i for i, *_ in k.surfaces))
+
+
+def written_form(model: VehicleModel) -> tuple[str, Callable[..., list[float]], tuple[float, ...]] | None:
+    """The form of :mod:`models.kernels.plant_forms` that fits the model and leaves out the
+    most products: (name, step, its coefficients), or None (the model steps through
+    :meth:`PlantKernel.derivative`)."""
+    from .plant_forms import FORMS
+    table, shape = coefficients(model), structure(model)
+    fits = []
+    for n, (name, form_structure, dropped, kept, step) in enumerate(FORMS):
+        if form_structure != shape:
+            continue
+        left_out = [table[key][i] for key, indices in dropped for i in indices]
+        if all(is_positive_zero(v) for v in left_out):
+            fits.append((len(left_out), -n, name, step, kept))
+    if not fits:
+        return None
+    _, _, name, step, kept = max(fits)  # the fitting form that leaves out the most products
+    return name, step, tuple(table[key][i] for key, indices in kept for i in indices)
 
 
 def _check_finite(what: str, values: Sequence[float]) -> None:
@@ -38,7 +104,8 @@ class PlantKernel:
     """One plant (a :class:`~models.dynamics.VehicleModel`) stepped in plain floats."""
 
     __slots__ = ("model", "_M_inv", "_M_C", "_M_RB", "_M_A_C", "_M_A_lin", "_rows", "_arm", "_surfaces",
-                 "_restoring", "_limits", "_tau_thrust", "_tau_surface", "_rate_max", "_ideal")
+                 "_restoring", "_limits", "_tau_thrust", "_tau_surface", "_rate_max", "_ideal", "_any_ideal",
+                 "form", "_form_step", "_form_coefficients")
 
     def __init__(self, model: VehicleModel) -> None:
         k = model.kernel
@@ -51,19 +118,19 @@ class PlantKernel:
                             tuple((a, b, c) for i_, a, b, c in k.products if i_ == i)) for i in range(6))
         self._arm = k.thrust_roll_arm
         self._surfaces = k.surfaces
-        p = model.params
-        W, B = p.W, p.B
-        xg, yg, zg = p.r_G
-        xb, yb, zb = p.r_B
-        # the reference's restoring-force coefficients (VehicleModel._restoring), each formed as there
-        self._restoring = (W - B, -(W - B), -(yg * W - yb * B), zg * W - zb * B, xg * W - xb * B,
-                           -(xg * W - xb * B), yg * W - yb * B)
-        act = p.actuators
+        self._restoring = restoring_coefficients(model)
+        act = model.params.actuators
         self._limits = (act.thrust_max, act.surface_max, act.surface_max)
         self._tau_thrust, self._tau_surface = act.thrust_time_constant, act.surface_time_constant
         self._rate_max = act.surface_rate_max
         self._ideal = (act.thrust_time_constant == 0.0, act.surface_time_constant == 0.0,
                        act.surface_time_constant == 0.0)
+        self._any_ideal = any(self._ideal)
+        found = written_form(model)
+        #: the name of the written-out form the step runs (:mod:`models.kernels.plant_forms`), or None
+        self.form = None if found is None else found[0]
+        self._form_step = None if found is None else found[1]
+        self._form_coefficients = None if found is None else found[2]
 
     # ------------------------------------------------------------------ derivative
     def derivative(self, x: Sequence[float], c_sat: Sequence[float], current: Sequence[float] | None,
@@ -150,10 +217,29 @@ class PlantKernel:
             _check_finite("disturbance", tau_d)
         t_max, s_max = self._limits[0], self._limits[1]
         c_sat = [min(max(cmd[0], -t_max), t_max), min(max(cmd[1], -s_max), s_max), min(max(cmd[2], -s_max), s_max)]
-        x0 = list(x)
-        for i, ideal in enumerate(self._ideal):
-            if ideal:
-                x0[12 + i] = c_sat[i]
+        x0 = x
+        if self._any_ideal:
+            x0 = list(x)
+            for i, ideal in enumerate(self._ideal):
+                if ideal:
+                    x0[12 + i] = c_sat[i]
+        x1 = None
+        if self._form_step is not None:
+            try:
+                x1 = self._form_step(self._form_coefficients, x0, c_sat[0], c_sat[1], c_sat[2], h, v_c_e, tau_d)
+            except ValueError:  # a pitch beyond its limit, or the trigonometry of a stage gone infinite
+                x1 = None
+        if x1 is None or not math.isfinite(sum(x1)):
+            # the general path: the reference's operations (where the form met an infinity, the
+            # reference may hold 0.0 * inf = nan), its refusals and their messages
+            x1 = self._rk4(x0, c_sat, h, v_c_e, tau_d)
+            if not math.isfinite(sum(x1)) and not all(math.isfinite(value) for value in x1):
+                raise NonFiniteError("vehicle state diverged (non-finite after the integration step)")
+        return x1
+
+    def _rk4(self, x0: Sequence[float], c_sat: Sequence[float], h: float, v_c_e: Sequence[float] | None,
+             tau_d: Sequence[float] | None) -> list[float]:
+        """The RK4 step over :meth:`derivative` (the general path)."""
         f = self.derivative
         half = 0.5 * h
         k1 = f(x0, c_sat, v_c_e, tau_d)
@@ -161,10 +247,7 @@ class PlantKernel:
         k3 = f([a + half * b for a, b in zip(x0, k2)], c_sat, v_c_e, tau_d)
         k4 = f([a + h * b for a, b in zip(x0, k3)], c_sat, v_c_e, tau_d)
         sixth = h / 6.0
-        x1 = [a + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x0, k1, k2, k3, k4)]
-        if not math.isfinite(sum(x1)) and not all(math.isfinite(value) for value in x1):
-            raise NonFiniteError("vehicle state diverged (non-finite after the integration step)")
-        return x1
+        return [a + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x0, k1, k2, k3, k4)]
 
     # ------------------------------------------------------------------ outputs
     @staticmethod
