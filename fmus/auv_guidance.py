@@ -1,14 +1,19 @@
 """Guidance FMU: line-of-sight path following and its reference filter (models.guidance)."""
 from __future__ import annotations
 
-import numpy as np
-
 from fmus.support import ETA, ETA_UNITS, AuvSlave, Var, actuated_reference, state_array, vector
-from models.guidance import GUIDANCE_LAWS, Guidance as GuidanceLaw, PathReference, PlaneGuidance, ReferenceFilter
+from models.guidance import GUIDANCE_LAWS, Guidance as GuidanceLaw, PlaneGuidance, ReferenceFilter
+from models.kernels import floats
+from models.kernels.guidance import GuidanceKernel
 
 _PLANE = PlaneGuidance()
 _FILTER = ReferenceFilter()
 _LAW = GuidanceLaw()
+
+
+def _split(inputs: list[float]) -> tuple[list[float], list[float], list[float]]:
+    """The inputs as (eta, the path reference of 12 floats, the current)."""
+    return inputs[0:6], inputs[6:18], inputs[18:21]
 
 
 def _plane_parameters(plane: str, angle: str) -> tuple[Var, ...]:
@@ -35,6 +40,7 @@ class Guidance(AuvSlave):
     description = ("Line-of-sight guidance (LOS, ILOS, ALOS) of pitch and yaw from the cross- and "
                    "vertical-track errors, with a rate- and acceleration-limited reference filter")
     INITIAL_DEPENDS_ON_INPUTS = True
+    FLOAT_INPUTS = True
     PARAMETERS = (_plane_parameters("lateral", "yaw psi") + _plane_parameters("vertical", "pitch theta") + (
         Var("filter.omega", "parameter", "natural frequency of the correction filter", _FILTER.omega, "rad/s"),
         Var("filter.zeta", "parameter", "relative damping of the correction filter", _FILTER.zeta),
@@ -68,42 +74,31 @@ class Guidance(AuvSlave):
                                                       accel_max=float(p["filter.accel_max"])),
                                current_feedforward=bool(p["current_feedforward"]),
                                feedforward_min_speed=float(p["feedforward_min_speed"]))
-
-    @staticmethod
-    def _split(inputs):
-        path = PathReference(point=inputs[15:18], eta_d=inputs[6:9], eta_d_dot=inputs[9:12],
-                             eta_d_ddot=inputs[12:15])
-        return inputs[0:6], path, inputs[18:21]
-
-    def _evaluate(self, state, eta, path, v_c):
-        out = self.law.evaluate(state, path, eta, v_c)
-        return out, np.concatenate((out.eta_d, out.eta_d_dot, out.eta_d_ddot, out.errors, out.corrections))
+        self.kernel = GuidanceKernel(self.law)
 
     def initial_outputs(self, inputs):
         self.configure(self.parameters())
-        eta, path, v_c = self._split(inputs)
-        return self._evaluate(self.law.initial_state(path, eta, v_c), eta, path, v_c)[1]
+        eta, path, v_c = _split(floats(inputs))
+        return self.kernel.evaluate(self.kernel.initial_state(eta, path, v_c), eta, path, v_c)
 
     def start(self, inputs):
-        eta, path, v_c = self._split(inputs)
-        self.state = self.law.initial_state(path, eta, v_c)
-        self.out, y = self._evaluate(self.state, eta, path, v_c)
-        return y
+        eta, path, v_c = _split(floats(inputs))
+        self.state = self.kernel.initial_state(eta, path, v_c)
+        self.out = self.kernel.evaluate(self.state, eta, path, v_c)
+        return self.out
 
     def step(self, t_next, h, inputs):
-        self.state = self.law.advance(self.state, self.out, h)
-        self.out, y = self._evaluate(self.state, *self._split(inputs))
-        return y
+        kernel = self.kernel
+        self.state = kernel.advance(self.state, self.out, h)
+        self.out = kernel.evaluate(self.state, *_split(inputs))
+        return self.out
 
     def get_state(self):
-        o = self.out
-        return {"state": self.state.tolist(), "errors": list(o.errors), "corrections": list(o.corrections)}
+        return {"state": list(self.state), "errors": self.out[9:12], "corrections": self.out[12:14]}
 
     def set_state(self, state):
-        from models.guidance import STATE_SIZE, GuidanceOutput
+        from models.guidance import STATE_SIZE
         vector_state = state_array(state, "state", (STATE_SIZE,))
         errors, corrections = state_array(state, "errors", (3,)), state_array(state, "corrections", (2,))
-        zeros = np.zeros(3)
-        self.state = vector_state
-        self.out = GuidanceOutput(eta_d=zeros, eta_d_dot=zeros, eta_d_ddot=zeros,
-                                  errors=tuple(errors.tolist()), corrections=tuple(corrections.tolist()))
+        self.state = vector_state.tolist()
+        self.out = [0.0] * 9 + errors.tolist() + corrections.tolist()  # advance reads the errors and corrections

@@ -36,12 +36,13 @@ import numpy as np
 
 from models import plant
 from models.kernels import CurrentKernel, PlantKernel, controller_kernel, floats
+from models.kernels.guidance import GuidanceKernel
 from models.control import TrackingController
 from models.current import CurrentParameters, initial_deviation, make_generator
 from models.dynamics import VehicleModel
 from models.errors import ModelError, ParameterError, number_text
-from models.guidance import Guidance, PathReference
-from models.trajectory import Trajectory, reference
+from models.guidance import Guidance
+from models.trajectory import Trajectory, reference_floats
 
 from .timeseries import Signal, TimeSeries
 
@@ -137,11 +138,6 @@ class LoopResult:
 COUPLINGS = ("gauss-seidel", "jacobi")
 
 
-def _path(traj: Trajectory, t: float) -> PathReference:
-    r = reference(traj, t)
-    return PathReference(point=r.path, eta_d=r.eta_d, eta_d_dot=r.eta_d_dot, eta_d_ddot=r.eta_d_ddot)
-
-
 def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int = 1,
         progress: Callable[[int, int], None] | None = None, progress_every: int = 500) -> LoopResult:
     """Run the closed loop; a failing component ends the run and is reported, not raised.
@@ -158,6 +154,7 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
     gauss_seidel = coupling == "gauss-seidel"
     model, ctrl, traj, guid = setup.plant, setup.controller, setup.trajectory, setup.guidance
     vehicle, law = PlantKernel(model), controller_kernel(ctrl)  # what the FMUs step with
+    guide = GuidanceKernel(guid)
     ocean = CurrentKernel(setup.current)
     x = plant.initial_state(np.asarray(setup.eta0, dtype=float), np.asarray(setup.nu0, dtype=float)).tolist()
     p_env = setup.current
@@ -171,22 +168,14 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
         row[0] = t
         row[1:22] = vehicle.outputs(x)
         row[22:31] = env
-        row[31:34] = path.eta_d
-        row[34:37] = path.eta_d_dot
-        row[37:40] = path.eta_d_ddot
-        row[40:43] = path.point
-        row[43:46] = ref.eta_d
-        row[46:49] = ref.eta_d_dot
-        row[49:52] = ref.eta_d_ddot
-        row[52:55] = ref.errors
-        row[55:57] = ref.corrections
+        row[31:43] = path  # [eta_d, eta_d_dot, eta_d_ddot, p_d]
+        row[43:57] = ref  # [eta_d, eta_d_dot, eta_d_ddot, errors, corrections]
         row[57:60] = out.f
         row[60:63] = out.saturated
         series.append(row)
 
     def command(xm, r, e, z):
-        return law.command(xm[0:6], xm[6:12], floats(r.eta_d), floats(r.eta_d_dot), floats(r.eta_d_ddot), z,
-                           e[0:3] if setup.current_aware else None)
+        return law.command(xm[0:6], xm[6:12], r[0:3], r[3:6], r[6:9], z, e[0:3] if setup.current_aware else None)
 
     start = time.perf_counter()
     stage = "OceanCurrent"
@@ -195,10 +184,10 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
         draws = ocean.draw(rng)
         env = ocean.environment(deviation, draws, 0.0)  # [v_c_e (3), tau_d (6)]
         stage = "Reference"
-        path = _path(traj, 0.0)
+        path = reference_floats(traj, 0.0)
         stage = "Guidance"
-        g = guid.initial_state(path, np.array(x[0:6]), np.array(env[0:3]))
-        ref = guid.evaluate(g, path, np.array(x[0:6]), np.array(env[0:3]))
+        g = guide.initial_state(x[0:6], path, env[0:3])
+        ref = guide.evaluate(g, x[0:6], path, env[0:3])
         stage = ctrl.name.upper()
         z = law.initial_state()
         out = command(x, ref, env, z)
@@ -216,11 +205,11 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
                 draws = ocean.draw(rng)
                 env_next = ocean.environment(deviation, draws, t_next)
                 stage = "Reference"
-                path_next = _path(traj, t_next)
+                path_next = reference_floats(traj, t_next)
                 measured, path_seen, env_seen = (x_next, path_next, env_next) if gauss_seidel else (x, path, env)
                 stage = "Guidance"
-                g = guid.advance(g, ref, h)
-                ref_next = guid.evaluate(g, path_seen, np.array(measured[0:6]), np.array(env_seen[0:3]))
+                g = guide.advance(g, ref, h)
+                ref_next = guide.evaluate(g, measured[0:6], path_seen, env_seen[0:3])
                 stage = ctrl.name.upper()
                 z = law.advance(z, out, h)
                 out = command(measured, ref_next if gauss_seidel else ref, env_seen, z)

@@ -1,0 +1,157 @@
+"""The line-of-sight guidance (:mod:`models.guidance`) in plain floats: every law (none, los,
+ilos, alos), the crab-angle feedforward and the reference filter, with the reference's
+operations in the reference's order (bit-identical, tested on the states of real runs).
+
+The path reference is one sequence of 12 floats, ``[eta_d (3), eta_d_dot (3), eta_d_ddot (3),
+p_d (3)]`` (the Reference FMU's outputs, :func:`models.trajectory.reference_floats`); an
+evaluation is one list of 14 floats, ``[eta_d (3), eta_d_dot (3), eta_d_ddot (3), errors
+(x_e, y_e, z_e), corrections (theta, psi)]`` (the Guidance FMU's outputs); the state is the
+8 floats of :data:`models.guidance.STATE_SIZE` in the reference's layout.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from ..guidance import Guidance, PlaneGuidance
+
+#: Layout of an evaluation (:meth:`GuidanceKernel.evaluate`).
+OUTPUT_SIZE = 14
+_ERRORS = slice(9, 12)
+_CORRECTIONS = slice(12, 14)
+
+
+def track_errors(dx: float, dy: float, dz: float, theta_p: float, psi_p: float) -> tuple[float, float, float]:
+    """:func:`models.guidance.track_errors` of the offset (dx, dy, dz) = p - p_d (m)."""
+    cpsi, spsi = math.cos(psi_p), math.sin(psi_p)
+    cth, sth = math.cos(theta_p), math.sin(theta_p)
+    a = cpsi * dx + spsi * dy
+    return cth * a - sth * dz, -spsi * dx + cpsi * dy, sth * a + cth * dz
+
+
+class _Plane:
+    """One :class:`~models.guidance.PlaneGuidance` in floats."""
+
+    __slots__ = ("law", "lookahead", "sigma", "gamma", "max_estimate", "max_correction")
+
+    def __init__(self, plane: PlaneGuidance) -> None:
+        self.law = plane.law
+        self.lookahead, self.sigma, self.gamma = plane.lookahead, plane.sigma, plane.gamma
+        self.max_estimate, self.max_correction = plane.max_estimate, plane.max_correction
+
+    def correction(self, e: float, integral: float, sign: float, offset: float) -> float:
+        """:meth:`PlaneGuidance.correction`."""
+        law = self.law
+        if law == "none":
+            return 0.0
+        if law == "ilos":
+            c = math.atan((e + self.sigma * integral) / self.lookahead)
+        else:
+            c = math.atan(e / self.lookahead)
+            if law == "alos":
+                c += integral
+        c = sign * c + offset
+        return min(max(c, -self.max_correction), self.max_correction)
+
+    def integral_rate(self, e: float, integral: float) -> float:
+        """:meth:`PlaneGuidance.integral_rate`."""
+        law = self.law
+        if law == "ilos":
+            s = e + self.sigma * integral
+            return self.lookahead * e / (s * s + self.lookahead * self.lookahead)
+        if law == "alos":
+            rate = self.gamma * self.lookahead * e / math.sqrt(self.lookahead * self.lookahead + e * e)
+            if abs(integral) >= self.max_estimate and integral * rate > 0.0:
+                return 0.0
+            return rate
+        return 0.0
+
+
+class GuidanceKernel:
+    """One :class:`~models.guidance.Guidance` in floats: states and evaluations as lists."""
+
+    __slots__ = ("law", "_lateral", "_vertical", "_filter", "_feedforward", "_min_speed", "_active",
+                 "_vertical_on", "_lateral_on")
+
+    def __init__(self, law: Guidance) -> None:
+        self.law = law
+        self._lateral, self._vertical = _Plane(law.lateral), _Plane(law.vertical)
+        f = law.filter
+        self._filter = (f.omega, 2.0 * f.zeta + 1.0, f.rate_max, f.accel_max)
+        self._feedforward, self._min_speed = law.current_feedforward, law.feedforward_min_speed
+        self._active = law.active
+        self._vertical_on, self._lateral_on = law.vertical.law != "none", law.lateral.law != "none"
+
+    def _crab(self, path: Sequence[float], v_c: Sequence[float] | None) -> tuple[float, float]:
+        """:meth:`Guidance.crab_feedforward`: the (pitch, yaw) offsets (rad)."""
+        if not self._feedforward or v_c is None:
+            return 0.0, 0.0
+        theta_p, psi_p = path[1], path[2]
+        c_a, c_x, c_v = track_errors(v_c[0] - 0.0, v_c[1] - 0.0, v_c[2] - 0.0, theta_p, psi_p)
+        u_p = path[3] * math.sqrt(1.0 + math.tan(psi_p) ** 2 + math.tan(theta_p) ** 2)
+        u_a = max(u_p - c_a, self._min_speed)
+        return math.atan2(c_v, math.hypot(u_a, c_x)), math.atan2(-c_x, u_a)
+
+    def _raw(self, int_h: float, int_v: float, y_e: float, z_e: float,
+             feedforward: tuple[float, float]) -> tuple[float, float]:
+        """The (theta, psi) corrections before the filter (``Guidance._raw``)."""
+        return (self._vertical.correction(z_e, int_v, 1.0, feedforward[0]),
+                self._lateral.correction(y_e, int_h, -1.0, feedforward[1]))
+
+    @staticmethod
+    def _errors(eta: Sequence[float], path: Sequence[float]) -> tuple[float, float, float]:
+        return track_errors(eta[0] - path[9], eta[1] - path[10], eta[2] - path[11], path[1], path[2])
+
+    def initial_state(self, eta: Sequence[float], path: Sequence[float], v_c: Sequence[float] | None = None
+                      ) -> list[float]:
+        """:meth:`Guidance.initial_state`: integrals zero, each filter at rest at its correction."""
+        _, y_e, z_e = self._errors(eta, path)
+        c_theta, c_psi = self._raw(0.0, 0.0, y_e, z_e, self._crab(path, v_c))
+        return [0.0, 0.0, c_psi, 0.0, 0.0, c_theta, 0.0, 0.0]
+
+    def evaluate(self, state: Sequence[float], eta: Sequence[float], path: Sequence[float],
+                 v_c: Sequence[float] | None = None) -> list[float]:
+        """:meth:`Guidance.evaluate` as the 14 floats of an evaluation (see the module docstring)."""
+        x_e, y_e, z_e = self._errors(eta, path)
+        c_theta, c_psi = self._raw(state[0], state[1], y_e, z_e, self._crab(path, v_c))
+        out = list(path[0:9])
+        if self._active:
+            if self._vertical_on:
+                out[1] += state[5]
+                out[4] += state[6]
+                out[7] += state[7]
+            if self._lateral_on:
+                out[2] += state[2]
+                out[5] += state[3]
+                out[8] += state[4]
+        out += (x_e, y_e, z_e, c_theta, c_psi)
+        return out
+
+    def _filter_step(self, x: float, v: float, a: float, r: float, h: float) -> tuple[float, float, float]:
+        """:meth:`ReferenceFilter.step`."""
+        w, k, rate_max, accel_max = self._filter
+        jerk = w * w * w * (r - x) - k * w * w * v - k * w * a
+        x_next = x + h * v
+        v_next = v + h * a
+        a_next = min(max(a + h * jerk, -accel_max), accel_max)
+        if abs(v_next) >= rate_max:
+            v_next = math.copysign(rate_max, v_next)
+            if a_next * v_next > 0.0:
+                a_next = 0.0
+        return x_next, v_next, a_next
+
+    def advance(self, state: Sequence[float], out: Sequence[float], h: float) -> list[float]:
+        """:meth:`Guidance.advance`: the state one step of length h later, from the errors and
+        corrections of the evaluation ``out`` at the start of the step; a new list."""
+        if not self._active:
+            return list(state)
+        _, y_e, z_e = out[_ERRORS]
+        c_theta, c_psi = out[_CORRECTIONS]
+        int_h, int_v = state[0], state[1]
+        return [int_h + h * self._lateral.integral_rate(y_e, int_h),
+                int_v + h * self._vertical.integral_rate(z_e, int_v),
+                *self._filter_step(state[2], state[3], state[4], c_psi, h),
+                *self._filter_step(state[5], state[6], state[7], c_theta, h)]
+
+
+__all__ = ["OUTPUT_SIZE", "GuidanceKernel", "track_errors"]
