@@ -3,8 +3,7 @@ from __future__ import annotations
 
 from fmus.support import ETA, ETA_UNITS, AuvSlave, Var, actuated_reference, state_array, vector
 from models.guidance import GUIDANCE_LAWS, Guidance as GuidanceLaw, PlaneGuidance, ReferenceFilter
-from models.kernels import floats
-from models.kernels.guidance import GuidanceKernel
+from models.kernels import GuidanceKernel, floats
 
 _PLANE = PlaneGuidance()
 _FILTER = ReferenceFilter()

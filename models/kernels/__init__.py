@@ -17,6 +17,7 @@ import numpy as np
 
 from ..control import MBC, TrackingController
 from .current import CurrentKernel
+from .guidance import GuidanceKernel
 from .mbc import COMMAND_RTOL, KernelOutput, MBCKernel
 from .plant import ETA_DOT_ULPS, PlantKernel
 

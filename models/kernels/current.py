@@ -10,6 +10,9 @@ import numpy as np
 
 from ..current import N_DISTURBANCE, N_GAUSS_MARKOV, CurrentParameters, ramp_factor
 
+#: The interval of the uniform draws, [-1, 1) (-): its low end and its width.
+_LOW, _RANGE = -1.0, 2.0
+
 
 class CurrentKernel:
     """One :class:`~models.current.CurrentParameters` in floats: deviations, draws and the
@@ -24,8 +27,11 @@ class CurrentKernel:
 
     @staticmethod
     def draw(rng: np.random.Generator) -> list[float]:
-        """:func:`models.current.draw`: 6 uniforms on [-1, 1), then 3 standard normals."""
-        return rng.uniform(-1.0, 1.0, N_DISTURBANCE).tolist() + rng.standard_normal(N_GAUSS_MARKOV).tolist()
+        """:func:`models.current.draw`: 6 uniforms on [-1, 1), then 3 standard normals. The
+        uniforms are numpy's ``uniform(low, high)``, ``low + (high - low) * random()``, formed
+        here from ``random()`` (the same doubles of the same generator; cheaper to call)."""
+        return ([_LOW + _RANGE * d for d in rng.random(N_DISTURBANCE).tolist()]
+                + rng.standard_normal(N_GAUSS_MARKOV).tolist())
 
     def advance(self, deviation: Sequence[float], draws: Sequence[float], h: float) -> list[float]:
         """:func:`models.current.advance`: the deviations one step of length h later."""

@@ -15,10 +15,8 @@ from typing import Sequence
 
 from ..guidance import Guidance, PlaneGuidance
 
-#: Layout of an evaluation (:meth:`GuidanceKernel.evaluate`).
+#: Length of an evaluation (:meth:`GuidanceKernel.evaluate`).
 OUTPUT_SIZE = 14
-_ERRORS = slice(9, 12)
-_CORRECTIONS = slice(12, 14)
 
 
 def track_errors(dx: float, dy: float, dz: float, theta_p: float, psi_p: float) -> tuple[float, float, float]:
@@ -82,39 +80,33 @@ class GuidanceKernel:
         self._active = law.active
         self._vertical_on, self._lateral_on = law.vertical.law != "none", law.lateral.law != "none"
 
-    def _crab(self, path: Sequence[float], v_c: Sequence[float] | None) -> tuple[float, float]:
-        """:meth:`Guidance.crab_feedforward`: the (pitch, yaw) offsets (rad)."""
-        if not self._feedforward or v_c is None:
-            return 0.0, 0.0
+    def _crab(self, path: Sequence[float], v_c: Sequence[float]) -> tuple[float, float]:
+        """:meth:`Guidance.crab_feedforward` with a current: the (pitch, yaw) offsets (rad)."""
         theta_p, psi_p = path[1], path[2]
         c_a, c_x, c_v = track_errors(v_c[0] - 0.0, v_c[1] - 0.0, v_c[2] - 0.0, theta_p, psi_p)
         u_p = path[3] * math.sqrt(1.0 + math.tan(psi_p) ** 2 + math.tan(theta_p) ** 2)
         u_a = max(u_p - c_a, self._min_speed)
         return math.atan2(c_v, math.hypot(u_a, c_x)), math.atan2(-c_x, u_a)
 
-    def _raw(self, int_h: float, int_v: float, y_e: float, z_e: float,
-             feedforward: tuple[float, float]) -> tuple[float, float]:
-        """The (theta, psi) corrections before the filter (``Guidance._raw``)."""
-        return (self._vertical.correction(z_e, int_v, 1.0, feedforward[0]),
-                self._lateral.correction(y_e, int_h, -1.0, feedforward[1]))
-
-    @staticmethod
-    def _errors(eta: Sequence[float], path: Sequence[float]) -> tuple[float, float, float]:
-        return track_errors(eta[0] - path[9], eta[1] - path[10], eta[2] - path[11], path[1], path[2])
+    def _evaluation(self, int_h: float, int_v: float, eta: Sequence[float], path: Sequence[float],
+                    v_c: Sequence[float] | None) -> tuple[float, float, float, float, float]:
+        """The errors and the corrections before the filter (``Guidance.errors`` and ``Guidance._raw``):
+        (x_e, y_e, z_e, c_theta, c_psi); to starboard (y_e > 0) turn to port, below (z_e > 0) nose up."""
+        x_e, y_e, z_e = track_errors(eta[0] - path[9], eta[1] - path[10], eta[2] - path[11], path[1], path[2])
+        ff_theta, ff_psi = self._crab(path, v_c) if self._feedforward and v_c is not None else (0.0, 0.0)
+        return (x_e, y_e, z_e, self._vertical.correction(z_e, int_v, 1.0, ff_theta),
+                self._lateral.correction(y_e, int_h, -1.0, ff_psi))
 
     def initial_state(self, eta: Sequence[float], path: Sequence[float], v_c: Sequence[float] | None = None
                       ) -> list[float]:
         """:meth:`Guidance.initial_state`: integrals zero, each filter at rest at its correction."""
-        _, y_e, z_e = self._errors(eta, path)
-        c_theta, c_psi = self._raw(0.0, 0.0, y_e, z_e, self._crab(path, v_c))
+        *_, c_theta, c_psi = self._evaluation(0.0, 0.0, eta, path, v_c)
         return [0.0, 0.0, c_psi, 0.0, 0.0, c_theta, 0.0, 0.0]
 
     def evaluate(self, state: Sequence[float], eta: Sequence[float], path: Sequence[float],
                  v_c: Sequence[float] | None = None) -> list[float]:
         """:meth:`Guidance.evaluate` as the 14 floats of an evaluation (see the module docstring)."""
-        x_e, y_e, z_e = self._errors(eta, path)
-        c_theta, c_psi = self._raw(state[0], state[1], y_e, z_e, self._crab(path, v_c))
-        out = list(path[0:9])
+        out = path[0:9] if isinstance(path, list) else list(path[0:9])
         if self._active:
             if self._vertical_on:
                 out[1] += state[5]
@@ -124,7 +116,7 @@ class GuidanceKernel:
                 out[2] += state[2]
                 out[5] += state[3]
                 out[8] += state[4]
-        out += (x_e, y_e, z_e, c_theta, c_psi)
+        out += self._evaluation(state[0], state[1], eta, path, v_c)
         return out
 
     def _filter_step(self, x: float, v: float, a: float, r: float, h: float) -> tuple[float, float, float]:
@@ -145,8 +137,7 @@ class GuidanceKernel:
         corrections of the evaluation ``out`` at the start of the step; a new list."""
         if not self._active:
             return list(state)
-        _, y_e, z_e = out[_ERRORS]
-        c_theta, c_psi = out[_CORRECTIONS]
+        y_e, z_e, c_theta, c_psi = out[10], out[11], out[12], out[13]  # the errors and corrections
         int_h, int_v = state[0], state[1]
         return [int_h + h * self._lateral.integral_rate(y_e, int_h),
                 int_v + h * self._vertical.integral_rate(z_e, int_v),

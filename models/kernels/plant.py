@@ -22,6 +22,7 @@ from typing import Callable, Sequence
 from ..dynamics import VehicleModel, _coriolis, _mv6
 from ..errors import NonFiniteError, number_text
 from ..kinematics import COS_THETA_MIN, check_pitch
+from .plant_forms import FORMS
 
 #: Bound of :meth:`PlantKernel.outputs`' eta_dot against the reference, in units in the last
 #: place of sum_k |J_ik nu_k| for each row i (-): two sums of three products, each within
@@ -76,7 +77,6 @@ def written_form(model: VehicleModel) -> tuple[str, Callable[..., list[float]], 
     """The form of :mod:`models.kernels.plant_forms` that fits the model and leaves out the
     most products: (name, step, its coefficients), or None (the model steps through
     :meth:`PlantKernel.derivative`)."""
-    from .plant_forms import FORMS
     table, shape = coefficients(model), structure(model)
     fits = []
     for n, (name, form_structure, dropped, kept, step) in enumerate(FORMS):
@@ -216,7 +216,12 @@ class PlantKernel:
         if tau_d is not None:
             _check_finite("disturbance", tau_d)
         t_max, s_max = self._limits[0], self._limits[1]
-        c_sat = [min(max(cmd[0], -t_max), t_max), min(max(cmd[1], -s_max), s_max), min(max(cmd[2], -s_max), s_max)]
+        # min(max(c, -limit), limit) as conditional expressions (the same result, fewer calls)
+        c0, c1, c2 = cmd[0], cmd[1], cmd[2]
+        c0 = -t_max if -t_max > c0 else c0
+        c1 = -s_max if -s_max > c1 else c1
+        c2 = -s_max if -s_max > c2 else c2
+        c_sat = [t_max if t_max < c0 else c0, s_max if s_max < c1 else c1, s_max if s_max < c2 else c2]
         x0 = x
         if self._any_ideal:
             x0 = list(x)
@@ -253,23 +258,27 @@ class PlantKernel:
     @staticmethod
     def eta_dot(x: Sequence[float]) -> list[float]:
         """eta_dot = J(eta) nu (:func:`models.plant.outputs_eta_dot`, see :data:`ETA_DOT_ULPS`)."""
-        _, _, _, phi, theta, psi, u, v, w, p, q, r = x[:12]
+        return PlantKernel.outputs(x)[12:18]
+
+    @staticmethod
+    def outputs(x: Sequence[float]) -> list[float]:
+        """The Vehicle FMU's outputs of a state: eta, nu, eta_dot = J(eta) nu, the actuator states
+        (one list)."""
+        x_n, y_n, z_n, phi, theta, psi, u, v, w, p, q, r, thrust, d_s, d_r = x
         cth = math.cos(theta)
         if not abs(cth) > COS_THETA_MIN:
             check_pitch(theta)  # raises, naming the pitch
         cphi, sphi, sth = math.cos(phi), math.sin(phi), math.sin(theta)
         cpsi, spsi = math.cos(psi), math.sin(psi)
         tth = sth / cth
-        return [cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * v + (spsi * sphi + cpsi * cphi * sth) * w,
+        return [x_n, y_n, z_n, phi, theta, psi, u, v, w, p, q, r,
+                cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * v + (spsi * sphi + cpsi * cphi * sth) * w,
                 spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v + (-cpsi * sphi + sth * spsi * cphi) * w,
                 -sth * u + cth * sphi * v + cth * cphi * w,
                 p + sphi * tth * q + cphi * tth * r,
                 cphi * q - sphi * r,
-                sphi / cth * q + cphi / cth * r]
-
-    def outputs(self, x: Sequence[float]) -> list[float]:
-        """The Vehicle FMU's outputs of a state: eta, nu, eta_dot, the actuator states."""
-        return [*x[:12], *self.eta_dot(x), *x[12:15]]
+                sphi / cth * q + cphi / cth * r,
+                thrust, d_s, d_r]
 
 
 __all__ = ["ETA_DOT_ULPS", "STATE_SIZE", "PlantKernel"]

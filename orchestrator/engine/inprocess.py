@@ -35,8 +35,7 @@ from typing import Callable
 import numpy as np
 
 from models import plant
-from models.kernels import CurrentKernel, PlantKernel, controller_kernel, floats
-from models.kernels.guidance import GuidanceKernel
+from models.kernels import CurrentKernel, GuidanceKernel, PlantKernel, controller_kernel, floats
 from models.control import TrackingController
 from models.current import CurrentParameters, initial_deviation, make_generator
 from models.dynamics import VehicleModel
