@@ -19,6 +19,7 @@ import numpy as np
 
 from ..control import MBC, PID, SMC, TrackingController
 from .current import CurrentKernel
+from .guidance import GuidanceKernel
 from .mbc import COMMAND_RTOL, KernelOutput, MBCKernel
 from .pid import PIDKernel
 from .plant import ETA_DOT_ULPS, PlantKernel
