@@ -58,6 +58,7 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 # the folder it came from (the first FMU's extracted resources) may be removed later.
 from models import (actuators, control, current, dynamics, errors, guidance,  # noqa: F401
                     integrator, kernels, kinematics, parameters, plant, roll, trajectory)
+from models.compiled import fallback_notice
 from models.errors import number_text
 
 #: Unit definitions: name -> (SI base-unit exponents, display unit, factor to display).
@@ -316,6 +317,9 @@ class AuvSlave(Fmi2Slave):
         self._set_index: tuple[dict, dict] = ({}, {})  # fmi2SetReal before / after initialisation
         #: PythonFMU's binary turns an exception into a crash of the host: refusals are logged
         self._refusals_raise = REFUSALS_RAISE and carried_binary(self.resources) != STOCK_BINARY
+        notice = fallback_notice()  # compiled kernels that did not load: said once per instance
+        if notice:
+            self.log(f"{self.instance_name}: {notice}", Fmi2Status.warning)
 
     # ------------------------------------------------------------------ declarations
     def _scalar(self, var: Var):

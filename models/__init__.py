@@ -6,5 +6,11 @@ Modules: ``parameters`` (vehicle data files), ``kinematics`` (J(eta), eq. 3-5),
 ``trajectory`` (reference paths), ``guidance`` (LOS guidance and its reference filter),
 ``control`` (MBC, PID, SMC: eq. 13, 28, 29), ``roll`` (zero dynamics, eq. 24-27) and
 ``kernels`` (the per-step computations in plain Python floats, checked against the matrix
-forms above). Nothing here imports FMI.
+forms above; compiled where an FMU build compiled them, see ``compiled``). Nothing here
+imports FMI.
 """
+from pathlib import Path as _Path
+
+from .compiled import use_compiled
+
+use_compiled(f"{__name__}.kernels", _Path(__file__).resolve().parent / "kernels")

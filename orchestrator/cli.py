@@ -118,7 +118,7 @@ def cmd_taguchi_analyze(args: argparse.Namespace) -> int:
 def cmd_build(args: argparse.Namespace) -> int:
     from .engine.build import build_all
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr))
-    built = build_all(Path(args.out), force=args.force, log=log)
+    built = build_all(Path(args.out), force=args.force, log=log, compiled=not args.no_compile)
     for name, path in built.items():
         print(path)
     return 0
@@ -863,6 +863,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=str(Path("build") / "fmus"), help="output folder (default: build/fmus)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
     p.add_argument("--quiet", action="store_true", help="only print the FMU paths")
+    p.add_argument("--no-compile", action="store_true",
+                   help="do not compile the kernels with Cython: the FMUs run them as Python source")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("list", help="what there is: scenarios, vehicles, trajectories, controllers, and each "

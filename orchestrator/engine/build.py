@@ -11,6 +11,12 @@ The binary: the project's own FMI layer (:mod:`orchestrator.engine.native`), com
 per build and put in place of PythonFMU's prebuilt library under the same name; where it
 cannot be compiled, PythonFMU's binary stays and the build warns (``binary`` in
 build_info.json says which one an FMU carries).
+
+The kernels (``models/kernels``): compiled with Cython once per build where it is
+installed (:mod:`orchestrator.engine.compile`) and carried next to their source in each
+FMU, which falls back to the source where they cannot load; ``kernels`` in
+build_info.json says which modules are compiled and for which Python. Without Cython or a
+compiler the FMUs run the source and the build warns; ``compiled=False`` skips the step.
 """
 from __future__ import annotations
 
@@ -28,6 +34,7 @@ from xml.etree import ElementTree
 
 import pythonfmu
 
+from . import compile as kernel_compile
 from . import native
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -66,13 +73,16 @@ def _package_files(folder: Path) -> list[Path]:
                   and p.suffix in (".py", ".toml"))
 
 
-def source_hash() -> str:
+def source_hash(kernels: str | None = None) -> str:
     """Hash of everything an FMU is made of: fmus/, models/, this recipe, the PythonFMU version,
-    the native layer (its C source, the recorded Python locations, whether it is used)."""
+    the native layer (its C source, the recorded Python locations, whether it is used), the
+    kernels' kind (``compiled`` or ``python``; default: what a build here makes of them) and
+    for compiled ones the compile recipe and Cython's version."""
     digest = hashlib.sha256(pythonfmu.__version__.encode())
     digest.update(Path(__file__).read_bytes())  # the recipe is part of the product
     digest.update(Path(native.__file__).read_bytes())
     digest.update(native.signature())
+    digest.update(kernel_compile.signature(kernels or kernel_compile.intended_kernels()))
     for folder in (FMU_SOURCES, MODELS):
         for path in _package_files(folder):
             digest.update(path.relative_to(ROOT).as_posix().encode())
@@ -98,6 +108,12 @@ def built_hash(fmu: Path) -> str | None:
 def built_binary(fmu: Path) -> str:
     """Which FMI binary a built FMU carries: ``native`` (the project's layer) or ``pythonfmu``."""
     return build_info(fmu).get("binary", native.STOCK)
+
+
+def built_kernels(fmu: Path) -> str:
+    """What kernels a built FMU carries: ``compiled`` (some or all modules) or ``python``."""
+    kernels = build_info(fmu).get("kernels")
+    return kernels.get("kind", kernel_compile.PYTHON) if isinstance(kernels, dict) else kernel_compile.PYTHON
 
 
 _IMPORT = re.compile(r"^(\s*)(from|import) (models|fmus)(?=[\s.])", re.MULTILINE)
@@ -127,27 +143,35 @@ for _name in {packages!r}:
 """
 
 
-def _stage(staging: Path, spec: FmuSpec, digest: str) -> Path:
-    """Copy models/, the shared part of fmus/ and the FMU's slave into a staging folder,
-    under the build's package names; returns the staged slave script."""
+def _rename_imports(text: str, names: dict[str, str]) -> str:
+    return _IMPORT.sub(lambda m: f"{m.group(1)}{m.group(2)} {names[m.group(3)]}", text)
+
+
+def _stage_package(folder: Path, target: Path, names: dict[str, str], skip: frozenset[str] = frozenset()) -> None:
+    """Copy one package (fmus/ or models/) to ``target`` with its imports renamed to ``names``."""
+    for path in _package_files(folder):
+        if path.name in skip:
+            continue
+        staged = target / path.relative_to(folder)
+        staged.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix == ".py":
+            staged.write_text(_rename_imports(path.read_text(), names))
+        else:
+            shutil.copy2(path, staged)
+
+
+def _stage(staging: Path, spec: FmuSpec, digest: str,
+           kernels: kernel_compile.CompiledKernels | None = None) -> Path:
+    """Copy models/ (with the compiled ``kernels``, if any), the shared part of fmus/ and the
+    FMU's slave into a staging folder, under the build's package names; returns the staged
+    slave script."""
     names = bundle_names(digest)
-    slaves = {s.module + ".py" for s in FMUS}
-
-    def rename_imports(text: str) -> str:
-        return _IMPORT.sub(lambda m: f"{m.group(1)}{m.group(2)} {names[m.group(3)]}", text)
-
-    for folder in (FMU_SOURCES, MODELS):
-        for path in _package_files(folder):
-            if folder is FMU_SOURCES and path.name in slaves:
-                continue
-            target = staging / names[folder.name] / path.relative_to(folder)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            if path.suffix == ".py":
-                target.write_text(rename_imports(path.read_text()))
-            else:
-                shutil.copy2(path, target)
+    _stage_package(FMU_SOURCES, staging / names["fmus"], names, frozenset(s.module + ".py" for s in FMUS))
+    _stage_package(MODELS, staging / names["models"], names)
+    if kernels is not None and kernels.modules:
+        kernel_compile.install(kernels, staging / names["models"] / Path(kernel_compile.KERNELS).parent)
     script = staging / f"{spec.module}_{digest[:10]}.py"
-    code = rename_imports((FMU_SOURCES / f"{spec.module}.py").read_text())
+    code = _rename_imports((FMU_SOURCES / f"{spec.module}.py").read_text(), names)
     future = "from __future__ import annotations\n"
     if future not in code:
         raise BuildError(f"{spec.module}.py must start with {future.strip()!r}")
@@ -175,18 +199,29 @@ def _install_native(fmu: Path, library: Path) -> None:
     replaced.replace(fmu)
 
 
-def build_fmu(spec: FmuSpec, out: Path, digest: str, library: Path | None = None) -> Path:
+def kernels_info(kernels: kernel_compile.CompiledKernels | None) -> dict:
+    """The ``kernels`` record of build_info.json: the kind, and for compiled kernels the
+    manifest (modules, extension suffix, platform, Python, Cython) and what was not compiled."""
+    if kernels is None or not kernels.modules:
+        return {"kind": kernel_compile.PYTHON}
+    return {"kind": kernel_compile.COMPILED, **kernels.manifest(), "not_compiled": dict(sorted(kernels.failed.items()))}
+
+
+def build_fmu(spec: FmuSpec, out: Path, digest: str, library: Path | None = None,
+              kernels: kernel_compile.CompiledKernels | None = None) -> Path:
     """Build one FMU into ``out`` and record the source hash in it; ``library`` is the
-    compiled native layer (None: PythonFMU's binary stays)."""
+    compiled native layer (None: PythonFMU's binary stays), ``kernels`` the compiled
+    kernels (None: the kernels run as Python source)."""
     from pythonfmu.builder import FmuBuilder
     names = bundle_names(digest)
     with tempfile.TemporaryDirectory(prefix="auv_fmu_") as tmp:
         staging = Path(tmp) / "src"
-        script = _stage(staging, spec, digest)
+        script = _stage(staging, spec, digest, kernels)
         info = Path(tmp) / "build_info.json"
         info.write_text(json.dumps({"source_hash": digest, "fmu": spec.name, "packages": names,
                                     "pythonfmu": pythonfmu.__version__,
-                                    "binary": native.NATIVE if library else native.STOCK}, indent=1))
+                                    "binary": native.NATIVE if library else native.STOCK,
+                                    "kernels": kernels_info(kernels)}, indent=1))
         try:
             path = FmuBuilder.build_FMU(
                 script, dest=out, project_files=[staging / names["fmus"], staging / names["models"], info],
@@ -205,20 +240,48 @@ def build_fmu(spec: FmuSpec, out: Path, digest: str, library: Path | None = None
     return path
 
 
+def _warn(message: str, category: type[Warning], log) -> None:
+    warnings.warn(message, category, stacklevel=3)
+    if log:
+        log(f"warning: {message}")
+
+
+def compile_kernels(digest: str, work: Path, log=None) -> kernel_compile.CompiledKernels:
+    """Compile the kernels of a build (its source hash) from their staged source in ``work``;
+    a :class:`~orchestrator.engine.compile.KernelCompileWarning` says which stay Python source."""
+    names = bundle_names(digest)
+    package = work / "src" / names["models"]
+    _stage_package(MODELS, package, names)
+    kernels = kernel_compile.compile_kernels(package, work / "out")
+    if kernels.failed:
+        reasons = set(kernels.failed.values())
+        why = (reasons.pop() if len(reasons) == 1 and not kernels.modules
+               else "; ".join(f"{n}: {w}" for n, w in sorted(kernels.failed.items())))
+        which = "the kernels" if not kernels.modules else ", ".join(sorted(kernels.failed))
+        _warn(f"{which} stay Python source in the FMUs (same results, slower): {why}; "
+              "auv-cosim build --no-compile skips compiling", kernel_compile.KernelCompileWarning, log)
+    if log and kernels.modules:
+        log(f"kernels compiled ({kernel_compile.extension_suffix()}): {', '.join(sorted(kernels.modules))}")
+    return kernels
+
+
 def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str, ...] | None = None,
-              log=None) -> dict[str, Path]:
+              log=None, compiled: bool = True) -> dict[str, Path]:
     """Build the FMUs (all, or ``names``) into ``out``; unchanged ones are skipped.
 
     The native layer is compiled once for the FMUs that need building; if that is not
     possible they keep PythonFMU's binary, with a :class:`~orchestrator.engine.native.
-    NativeBuildWarning` (and a line to ``log``) that says why.
+    NativeBuildWarning` (and a line to ``log``) that says why. The kernels are compiled
+    once too (``compiled=False``: not at all); where they cannot be, the FMUs run their
+    Python source, with a :class:`~orchestrator.engine.compile.KernelCompileWarning`.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    digest = source_hash()
+    kernel_kind = kernel_compile.intended_kernels(compiled)
+    digest = source_hash(kernel_kind)
     kind = native.intended_binary()
     todo = [spec for spec in FMUS if names is None or spec.name in names]
-    built, library = {}, None
+    built, library, kernels = {}, None, None
     with tempfile.TemporaryDirectory(prefix="auv_native_") as tmp:
         for spec in todo:
             target = out / f"{spec.name}.fmu"
@@ -230,16 +293,17 @@ def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str,
             if library is None:
                 library, why = native.compile_library(Path(tmp))
                 if library is None:
-                    message = (f"the FMUs keep PythonFMU's prebuilt binary ({why}); it needs LD_PRELOAD, "
-                               "PYTHONHOME and PYTHONPATH in non-Python hosts (auv-cosim host-env) and can "
-                               "crash them at exit")
-                    warnings.warn(message, native.NativeBuildWarning, stacklevel=2)
-                    if log:
-                        log(f"warning: {message}")
+                    _warn(f"the FMUs keep PythonFMU's prebuilt binary ({why}); it needs LD_PRELOAD, "
+                          "PYTHONHOME and PYTHONPATH in non-Python hosts (auv-cosim host-env) and can "
+                          "crash them at exit", native.NativeBuildWarning, log)
                     library = False
-            build_fmu(spec, out, digest, library or None)
+            if kernels is None:
+                kernels = (compile_kernels(digest, Path(tmp) / "kernels", log) if compiled
+                           else kernel_compile.CompiledKernels())
+            build_fmu(spec, out, digest, library or None, kernels)
             if log:
-                log(f"{spec.name}: built" + ("" if library else " (PythonFMU's binary)"))
+                log(f"{spec.name}: built" + ("" if library else " (PythonFMU's binary)")
+                    + ("" if kernels.modules else " (kernels as Python source)"))
             built[spec.name] = target
     return built
 

@@ -1,0 +1,172 @@
+"""Compiled kernels: the modules of ``models/kernels`` compiled with Cython when the FMUs are built.
+
+Cython compiles the plain ``.py`` files as they are (its pure-Python mode, type annotations
+ignored), so the compiled module runs the same operations in the same order on the same
+Python floats as the source: results are bit-identical, and the extension module needs
+neither Cython nor a compiler at run time. The C code is compiled without fast-math and
+without contraction into fused multiply-adds (``-ffp-contract=off``); division by zero,
+``**``, ``min``/``max``/``abs`` and exceptions keep their Python semantics (Cython's
+defaults: ``cdivision`` off, ``cpow`` off).
+
+Every module in ``models/kernels`` except the package's ``__init__`` is compiled
+(:data:`KERNELS`); a module that Cython or the compiler refuses stays pure Python and the
+build says why. The compiled modules go into the staged package of the build under its
+own names (they are compiled from the staged sources, whose imports name the build's
+packages), next to a manifest (:data:`MANIFEST`) that :mod:`models.compiled` reads when
+the FMU loads: where a compiled module cannot load (another platform or Python, a missing
+or broken file) the source next to it runs instead and the FMU logs one notice.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import sysconfig
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from models.compiled import MANIFEST
+
+from . import native
+
+#: The modules compiled, relative to the ``models`` package: every kernel module.
+KERNELS = "kernels/*.py"
+#: Files matching :data:`KERNELS` that are not compiled.
+NOT_COMPILED = frozenset({"__init__.py"})
+#: What the kernels of an FMU are, as recorded in its build_info.json.
+COMPILED, PYTHON = "compiled", "python"
+#: Cython's directives: Python semantics everywhere, annotations are not C types.
+DIRECTIVES = ("language_level=3", "annotation_typing=False", "cdivision=False", "cpow=False",
+              "binding=True", "embedsignature=False")
+#: C options: no fast-math, no fused multiply-adds; Python's own -fwrapv, no strict aliasing; stripped.
+CFLAGS = ("-O2", "-fPIC", "-shared", "-fwrapv", "-fno-strict-aliasing", "-ffp-contract=off",
+          "-fno-fast-math", "-DNDEBUG", "-w", "-s")
+#: Seconds one module may take to translate or to compile.
+TIMEOUT = 600.0
+
+
+class KernelCompileWarning(UserWarning):
+    """Some or all kernels stay pure Python in the FMUs (the build says why)."""
+
+
+@dataclass(frozen=True)
+class CompiledKernels:
+    """The outcome of :func:`compile_kernels`: the extension modules by module name
+    (e.g. ``plant``), and why the others stay pure Python."""
+
+    modules: dict[str, Path] = field(default_factory=dict)
+    failed: dict[str, str] = field(default_factory=dict)
+
+    def manifest(self) -> dict:
+        """The manifest written next to the compiled modules (see :mod:`models.compiled`)."""
+        return {"modules": sorted(self.modules), "suffix": extension_suffix(), "platform": sysconfig.get_platform(),
+                "python": sys.implementation.cache_tag, "cython": cython_version()}
+
+
+def extension_suffix() -> str:
+    """The file suffix of an extension module of this Python (e.g. ``.cpython-311-x86_64-linux-gnu.so``)."""
+    return sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+
+
+def cython_version() -> str | None:
+    """The version of the installed Cython, or None."""
+    if importlib.util.find_spec("Cython") is None:
+        return None
+    try:
+        return importlib.metadata.version("Cython")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def unavailable() -> str:
+    """Why kernels cannot be compiled here ("" if they can)."""
+    if cython_version() is None:
+        return "Cython is not installed (pip install cython)"
+    if native.compiler() is None:
+        return "no C compiler found ($CC, cc, gcc or clang)"
+    include = Path(sysconfig.get_paths()["include"])
+    if not (include / "Python.h").is_file():
+        return f"the Python headers are not installed ({include}/Python.h is missing)"
+    return ""
+
+
+def intended_kernels(wanted: bool = True) -> str:
+    """What a build here puts into the FMUs: compiled kernels where asked for and possible."""
+    return COMPILED if wanted and not unavailable() else PYTHON
+
+
+def signature(kind: str) -> bytes:
+    """What the kernels of a build are made of, for the build cache: their kind, and for
+    compiled ones this recipe, Cython's version and the extension suffix."""
+    digest = hashlib.sha256(kind.encode())
+    if kind == COMPILED:
+        digest.update(Path(__file__).read_bytes())
+        digest.update(f"{cython_version()} {extension_suffix()} {native.compiler()}".encode())
+    return digest.digest()
+
+
+def kernel_sources(package: Path) -> list[Path]:
+    """The modules of a ``models`` package folder that are compiled (:data:`KERNELS`)."""
+    return sorted(p for p in package.glob(KERNELS) if p.name not in NOT_COMPILED)
+
+
+def _run(command: list[str], what: str) -> str:
+    """Run one command; "" on success, else why it failed."""
+    try:
+        proc = subprocess.run(command, capture_output=True, text=True, timeout=TIMEOUT)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"{what} failed: {exc}"
+    if proc.returncode != 0:
+        lines = (proc.stderr or proc.stdout).strip().splitlines()
+        return f"{what} failed: " + " | ".join(lines[-6:])
+    return ""
+
+
+def compile_module(source: Path, module: str, out: Path) -> tuple[Path | None, str]:
+    """Compile one module (its full dotted name ``module``) into ``out``; returns
+    (the extension module, "") or (None, why not)."""
+    c_file = out / f"{module}.c"
+    target = out / module.replace(".", "_") / (source.stem + extension_suffix())
+    target.parent.mkdir(parents=True, exist_ok=True)
+    why = _run([sys.executable, "-m", "cython", "--module-name", module, "-X", ",".join(DIRECTIVES),
+                "-o", str(c_file), str(source)], f"cython {source.name}")
+    if why:
+        return None, why
+    include = sysconfig.get_paths()["include"]
+    why = _run([*native.compiler(), *CFLAGS, f"-I{include}", str(c_file), "-o", str(target)],
+               f"compiling {c_file.name}")
+    if why or not target.is_file():
+        return None, why or f"compiling {c_file.name} produced no {target.name}"
+    return target, ""
+
+
+def compile_kernels(package: Path, out: Path) -> CompiledKernels:
+    """Compile the kernel modules of a staged ``models`` package (the folder named as the
+    build's package, see :func:`orchestrator.engine.build.bundle_names`) into ``out``.
+
+    Nothing is compiled where :func:`unavailable` says why (every module is then in
+    ``failed`` with that reason); the modules are translated and compiled in parallel.
+    """
+    sources = kernel_sources(package)
+    why = unavailable()
+    if why:
+        return CompiledKernels(failed={s.stem: why for s in sources})
+    out.mkdir(parents=True, exist_ok=True)
+    names = {s.stem: f"{package.name}.{s.parent.relative_to(package).as_posix().replace('/', '.')}.{s.stem}"
+             for s in sources}
+    with ThreadPoolExecutor(max_workers=max(1, min(len(sources), os.cpu_count() or 1))) as pool:
+        results = dict(zip(names, pool.map(lambda s: compile_module(s, names[s.stem], out), sources)))
+    return CompiledKernels(modules={n: path for n, (path, _) in results.items() if path is not None},
+                           failed={n: why for n, (path, why) in results.items() if path is None})
+
+
+def install(kernels: CompiledKernels, folder: Path) -> None:
+    """Put the compiled modules and their manifest into a staged kernels package folder."""
+    for path in kernels.modules.values():
+        (folder / path.name).write_bytes(path.read_bytes())
+    (folder / MANIFEST).write_text(json.dumps(kernels.manifest(), indent=1))
