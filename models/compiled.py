@@ -21,7 +21,7 @@ from types import ModuleType
 
 #: The manifest of the compiled modules in a kernels package folder.
 MANIFEST = "compiled.json"
-#: Why a listed module runs from its source, by full module name.
+#: Why a listed module (or a package's manifest) runs from its source, by full module name.
 _FALLBACKS: dict[str, str] = {}
 
 
@@ -91,5 +91,8 @@ def fallback_notice() -> str | None:
     """One sentence on the compiled kernels that run from their source instead, and why (None if none)."""
     if not _FALLBACKS:
         return None
-    reasons = "; ".join(f"{name}: {why}" for name, why in sorted(_FALLBACKS.items()))
+    modules: dict[str, list[str]] = {}
+    for name, why in sorted(_FALLBACKS.items()):
+        modules.setdefault(why, []).append(name.rpartition(".")[2])
+    reasons = "; ".join(f"{', '.join(names)}: {why}" for why, names in modules.items())
     return f"kernels run as Python source (same results, slower): {reasons}"

@@ -18,6 +18,7 @@ or broken file) the source next to it runs instead and the FMU logs one notice.
 """
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib.metadata
 import importlib.util
@@ -115,6 +116,41 @@ def kernel_sources(package: Path) -> list[Path]:
     return sorted(p for p in package.glob(KERNELS) if p.name not in NOT_COMPILED)
 
 
+def _constant(node: ast.AST) -> bool:
+    """A number written in the source (with its sign), or an operation on such numbers."""
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        return _constant(node.operand)
+    if isinstance(node, ast.BinOp):
+        return _constant(node.left) and _constant(node.right)
+    return isinstance(node, ast.Constant) and type(node.value) in (int, float)
+
+
+def _zero(node: ast.AST) -> bool:
+    """Whether a constant expression (see :func:`_constant`) is zero, or fails (a power: not evaluated)."""
+    if any(isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow) for n in ast.walk(node)):
+        return True
+    try:
+        return eval(compile(ast.Expression(node), "<constant>", "eval"), {"__builtins__": {}}) == 0  # noqa: S307
+    except ArithmeticError:
+        return True
+
+
+def c_constant_hazards(text: str) -> list[str]:
+    """The places where Cython would not keep Python's semantics: it evaluates an operation
+    on numbers written in the source as C doubles, so that ``10.0 ** 400`` gives inf (Python:
+    OverflowError), ``0.0 ** -1.0`` inf (ZeroDivisionError), a negative number to a
+    fractional power another complex number, and a division by a literal zero another
+    message. Each entry names the line and the expression."""
+    hazards = []
+    for node in ast.walk(ast.parse(text)):
+        if not (isinstance(node, ast.BinOp) and _constant(node.left) and _constant(node.right)):
+            continue
+        if isinstance(node.op, ast.Pow) or (isinstance(node.op, (ast.Div, ast.FloorDiv, ast.Mod))
+                                            and _zero(node.right)):
+            hazards.append(f"line {node.lineno}: {ast.unparse(node)}")
+    return hazards
+
+
 def _run(command: list[str], what: str) -> str:
     """Run one command; "" on success, else why it failed."""
     try:
@@ -130,6 +166,10 @@ def _run(command: list[str], what: str) -> str:
 def compile_module(source: Path, module: str, out: Path) -> tuple[Path | None, str]:
     """Compile one module (its full dotted name ``module``) into ``out``; returns
     (the extension module, "") or (None, why not)."""
+    hazards = c_constant_hazards(source.read_text())
+    if hazards:
+        return None, (f"{source.name} computes with numbers written in the source ({'; '.join(hazards)}), which "
+                      "Cython evaluates in C: write the result, or compute it from a named constant")
     c_file = out / f"{module}.c"
     target = out / module.replace(".", "_") / (source.stem + extension_suffix())
     target.parent.mkdir(parents=True, exist_ok=True)

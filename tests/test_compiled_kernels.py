@@ -1,0 +1,335 @@
+"""Compiled kernels: the compile step, the fallback to the source with its notice, and FMUs
+with compiled kernels against FMUs that run the source, bit for bit."""
+import dataclasses
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import warnings
+import zipfile
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator.engine import compile as kernel_compile
+from orchestrator.engine.build import (FMUS, MODELS, ROOT, build_all, build_info, built_kernels, bundle_names,
+                                       source_hash, validate)
+from orchestrator.engine.inprocess import run
+from orchestrator.engine.master import CoSimulation, run_system
+from orchestrator.engine.runner import inprocess_setup
+from orchestrator.inputs.scenario import load_scenario, scenario_names
+
+pytestmark = pytest.mark.skipif(kernel_compile.unavailable() != "", reason=kernel_compile.unavailable())
+
+#: Simulated time compared on each shipped scenario (s); fig4 runs its full length.
+COMPARED_SECONDS = 20.0
+FULL_LENGTH = ("fig4",)
+#: Bound of co-simulation against the in-process loop (as for the FMUs that run the source).
+INPROCESS_BOUND = 1e-12
+
+#: A kernel module the project does not have, compiled because it is in models/kernels: the
+#: cases where a C translation could differ from Python (each value printed as float.hex).
+PROBE = textwrap.dedent('''
+    from __future__ import annotations
+
+    import math
+
+    from ..errors import NonFiniteError
+
+    NAN = float("nan")
+
+
+    def _catch(f):
+        try:
+            return repr(f())
+        except Exception as exc:  # noqa: BLE001 - the probe reports any exception
+            return f"{type(exc).__name__}: {exc}"
+
+
+    def cases(a: float, b: float, c: float, zero: float, two: int, big: int) -> dict[str, str]:
+        def fma():
+            return (a * b + c).hex()
+
+        def extremes():
+            return [v.hex() if isinstance(v, float) else repr(v) for v in
+                    (min(NAN, a), min(a, NAN), max(NAN, a), max(a, NAN), min(-zero, zero), max(zero, -zero),
+                     abs(-zero), abs(-a), min(a, b, c), max([a, b, c]), math.copysign(1.0, -zero))]
+
+        def powers():
+            return [repr(v) for v in (a ** 0.5, (-a) ** 0.5, two ** -1, (-8 * two) ** (1.0 / 3.0), zero ** zero, a ** 3,
+                                      a ** two, two ** big)]
+
+        def nonfinite():
+            raise NonFiniteError(f"eta.x = {a * NAN}")
+
+        return {"fma": _catch(fma), "extremes": _catch(extremes), "powers": _catch(powers),
+                "div0": _catch(lambda: a / zero), "div0_literal": _catch(lambda: a / 0.0),
+                "floordiv0": _catch(lambda: two // 0), "mod0": _catch(lambda: a % zero), "mod0_int": _catch(lambda: two % 0),
+                "floor": _catch(lambda: [-a // 0.03, -a % 0.03, -two // 3, -two % 3]),
+                "pow0": _catch(lambda: zero ** -1.0), "overflow": _catch(lambda: 10.0 ** big),
+                "inf": _catch(lambda: (a * 1e308 * 1e10).hex()), "bigint": _catch(lambda: two ** big + 1),
+                "nonfinite": _catch(nonfinite), "sqrt": _catch(lambda: math.sqrt(-a)),
+                "round": _catch(lambda: [round(a * 25), round(-a * 5)])}
+''')
+#: Inputs of the probe; a * b + c differs when fused into one multiply-add.
+PROBE_ARGS = (0.1, 10.000000000000002, -1.0000000000000002, 0.0, 2, 400)
+
+
+def _python(code: str, path: Path, **kwargs) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(path)}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=path,
+                          timeout=300, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def compiled_copy(tmp_path_factory):
+    """A copy of models/ with the probe module, its kernels compiled and installed in place."""
+    root = tmp_path_factory.mktemp("compiled_copy")
+    shutil.copytree(MODELS, root / "models", ignore=shutil.ignore_patterns("__pycache__"))
+    (root / "models" / "kernels" / "probe.py").write_text(PROBE)
+    kernels = kernel_compile.compile_kernels(root / "models", root / "out")
+    assert kernels.failed == {}
+    kernel_compile.install(kernels, root / "models" / "kernels")
+    return root
+
+
+def _copy(compiled_copy: Path, tmp_path: Path) -> Path:
+    shutil.copytree(compiled_copy / "models", tmp_path / "models")
+    return tmp_path
+
+
+LOADED = textwrap.dedent('''
+    import json, sys
+    import models.kernels, models.kernels.probe
+    from models.compiled import fallback_notice
+    files = {n.rpartition(".")[2]: m.__file__ for n, m in sys.modules.items() if n.startswith("models.kernels.")}
+    print(json.dumps({"files": files, "notice": fallback_notice()}))
+''')
+
+
+def _loaded(path: Path) -> dict:
+    proc = _python(LOADED, path)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+def test_the_compile_step_compiles_every_module_of_the_kernels_package(compiled_copy):
+    expected = sorted(p.stem for p in (compiled_copy / "models" / "kernels").glob("*.py") if p.stem != "__init__")
+    assert "probe" in expected and "plant" in expected
+    manifest = json.loads((compiled_copy / "models" / "kernels" / kernel_compile.MANIFEST).read_text())
+    assert manifest["modules"] == expected
+    assert manifest["suffix"] == kernel_compile.extension_suffix()
+    loaded = _loaded(compiled_copy)
+    assert loaded["notice"] is None
+    assert sorted(loaded["files"]) == expected
+    assert all(f.endswith(kernel_compile.extension_suffix()) for f in loaded["files"].values())
+
+
+def test_compiled_code_keeps_python_semantics_of_floats_and_exceptions(compiled_copy):
+    code = textwrap.dedent(f'''
+        import importlib.util, json
+        import models.kernels.probe as compiled
+        spec = importlib.util.spec_from_file_location("models.kernels.probe_source", "models/kernels/probe.py")
+        source = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(source)
+        assert compiled.__file__.endswith(".so") and source.__file__.endswith(".py")
+        print(json.dumps([compiled.cases{PROBE_ARGS!r}, source.cases{PROBE_ARGS!r}]))
+    ''')
+    proc = _python(code, compiled_copy)
+    assert proc.returncode == 0, proc.stderr
+    compiled, source = json.loads(proc.stdout)
+    assert compiled == source
+    assert source["div0"] == "ZeroDivisionError: float division by zero"
+    assert source["nonfinite"] == "NonFiniteError: eta.x = nan"
+    assert source["overflow"].startswith("OverflowError") and source["pow0"].startswith("ZeroDivisionError")
+    a, b, c = (Fraction(v) for v in PROBE_ARGS[:3])
+    fused = float(a * b + c)  # one rounding, as a fused multiply-add
+    assert source["fma"] == repr((PROBE_ARGS[0] * PROBE_ARGS[1] + PROBE_ARGS[2]).hex()) != repr(fused.hex())
+
+
+def test_numbers_computed_from_literals_keep_a_module_out_of_the_compiled_ones(tmp_path):
+    package = tmp_path / "pkg"
+    (package / "kernels").mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    (package / "kernels" / "__init__.py").write_text("")
+    (package / "kernels" / "fine.py").write_text("def f(x):\n    return x ** 2 + 1.0 / 6.0\n")
+    (package / "kernels" / "folded.py").write_text("def f(x):\n    return x + (-8.0) ** (1.0 / 3.0)\n")
+    kernels = kernel_compile.compile_kernels(package, tmp_path / "out")
+    assert sorted(kernels.modules) == ["fine"]
+    assert kernels.failed["folded"] == ("folded.py computes with numbers written in the source (line 2: (-8.0) ** "
+                                        "(1.0 / 3.0)), which Cython evaluates in C: write the result, or compute it "
+                                        "from a named constant")
+
+
+def _corrupt(folder: Path, module: str) -> None:
+    (folder / (module + kernel_compile.extension_suffix())).write_bytes(b"\x7fELF not a library")
+
+
+def _missing(folder: Path, module: str) -> None:
+    (folder / (module + kernel_compile.extension_suffix())).unlink()
+
+
+def _foreign(folder: Path, module: str) -> None:
+    manifest_path = folder / kernel_compile.MANIFEST
+    manifest = json.loads(manifest_path.read_text())
+    for name in manifest["modules"]:
+        so = folder / (name + kernel_compile.extension_suffix())
+        so.rename(folder / (name + ".cpython-399-sparc-solaris.so"))
+    manifest["suffix"] = ".cpython-399-sparc-solaris.so"
+    manifest_path.write_text(json.dumps(manifest))
+
+
+@pytest.mark.parametrize("damage, reason, only_plant", [
+    (_corrupt, f"plant{kernel_compile.extension_suffix()} does not load: ", True),
+    (_missing, f"plant{kernel_compile.extension_suffix()} is missing", True),
+    (_foreign, "compiled for '.cpython-399-sparc-solaris.so', this Python loads ", False),
+])
+def test_a_compiled_module_that_cannot_load_falls_back_to_its_source_with_one_notice(
+        compiled_copy, tmp_path, damage, reason, only_plant):
+    root = _copy(compiled_copy, tmp_path)
+    damage(root / "models" / "kernels", "plant")
+    loaded = _loaded(root)
+    assert loaded["files"]["plant"].endswith("plant.py")
+    notice = loaded["notice"]
+    others = {n: f for n, f in loaded["files"].items() if n != "plant"}
+    if only_plant:
+        assert notice.startswith(f"kernels run as Python source (same results, slower): plant: {reason}")
+        assert all(f.endswith(kernel_compile.extension_suffix()) for f in others.values())
+    else:
+        assert notice.startswith("kernels run as Python source (same results, slower): "
+                                 f"{', '.join(sorted(loaded['files']))}: {reason}")
+        assert all(f.endswith(".py") for f in others.values())
+    assert notice.count(";") == 0
+    proc = _python("from models.kernels import plant; print(plant.PlantKernel.__name__)", root)
+    assert proc.returncode == 0 and proc.stdout.strip() == "PlantKernel", proc.stderr
+
+
+def test_the_source_tree_has_no_manifest_and_loads_the_source():
+    assert not (MODELS / "kernels" / kernel_compile.MANIFEST).exists()
+    from models import kernels
+    from models.compiled import fallback_notice
+    assert kernels.plant.__file__ == str(MODELS / "kernels" / "plant.py")
+    assert fallback_notice() is None
+
+
+def test_the_kernels_kind_is_part_of_the_source_hash():
+    assert source_hash(kernel_compile.COMPILED) != source_hash(kernel_compile.PYTHON)
+    assert source_hash() == source_hash(kernel_compile.COMPILED)
+
+
+def test_a_build_without_cython_makes_working_fmus_with_one_warning(tmp_path, monkeypatch):
+    monkeypatch.setattr(kernel_compile, "cython_version", lambda: None)
+    lines = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        built = build_all(tmp_path, names=("Reference",), log=lines.append)
+    ours = [w for w in caught if issubclass(w.category, kernel_compile.KernelCompileWarning)]
+    assert len(ours) == 1
+    assert str(ours[0].message).startswith("the kernels stay Python source in the FMUs (same results, slower): "
+                                           "Cython is not installed")
+    assert sum("Cython is not installed" in line for line in lines) == 1
+    fmu = built["Reference"]
+    assert build_info(fmu)["kernels"] == {"kind": kernel_compile.PYTHON}
+    assert not [n for n in zipfile.ZipFile(fmu).namelist() if n.endswith(".so") and "/kernels/" in n]
+    assert validate(fmu) == []
+
+
+# --------------------------------------------------------------------------- real FMUs
+
+
+@pytest.fixture(scope="module")
+def builds(tmp_path_factory):
+    """The FMUs built twice: with compiled kernels, and with ``auv-cosim build --no-compile``."""
+    compiled = tmp_path_factory.mktemp("fmus_compiled")
+    source = tmp_path_factory.mktemp("fmus_source")
+    build_all(compiled)
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "build", "--no-compile", "--quiet", "--out",
+                           str(source)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return compiled, source
+
+
+def test_the_builds_record_their_kernels(builds):
+    compiled, source = builds
+    for spec in FMUS:
+        info = build_info(compiled / f"{spec.name}.fmu")["kernels"]
+        assert info["kind"] == kernel_compile.COMPILED
+        assert info["suffix"] == kernel_compile.extension_suffix() and info["not_compiled"] == {}
+        assert info["modules"] == [p.stem for p in kernel_compile.kernel_sources(MODELS)]
+        assert built_kernels(source / f"{spec.name}.fmu") == kernel_compile.PYTHON
+        assert validate(compiled / f"{spec.name}.fmu") == []
+    names = zipfile.ZipFile(compiled / "Vehicle.fmu").namelist()
+    package = build_info(compiled / "Vehicle.fmu")["packages"]["models"]
+    for module in info["modules"]:
+        assert f"resources/{package}/kernels/{module}{kernel_compile.extension_suffix()}" in names
+
+
+def _series_equal(a, b) -> bool:
+    return a.series.names == b.series.names and all(np.array_equal(a.series[n], b.series[n], equal_nan=True)
+                                                    for n in a.series.names)
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_compiled_kernels_give_the_results_of_the_source_bit_for_bit(builds, name):
+    compiled, source = builds
+    scenario = load_scenario(name)
+    if name not in FULL_LENGTH:
+        scenario = dataclasses.replace(scenario, duration=min(scenario.duration, COMPARED_SECONDS))
+    fast = run_system(scenario.system(), compiled, scenario.steps(), validate=True)
+    package = build_info(compiled / "Vehicle.fmu")["packages"]["models"]
+    for module in build_info(compiled / "Vehicle.fmu")["kernels"]["modules"]:
+        loaded = sys.modules.get(f"{package}.kernels.{module}")
+        assert loaded is not None and loaded.__file__.endswith(kernel_compile.extension_suffix())
+    slow = run_system(scenario.system(), source, scenario.steps(), validate=True)
+    assert fast.series.rows == slow.series.rows == scenario.steps() + 1
+    assert _series_equal(fast, slow)
+    inproc = run(inprocess_setup(scenario))
+    worst = max(float(np.max(np.abs(inproc.series[n] - fast.series[n]))) for n in inproc.series.names)
+    assert worst <= INPROCESS_BOUND
+
+
+def _break_in_fmu(fmu: Path, out: Path, module: str) -> Path:
+    """A copy of an FMU whose compiled ``module`` is not a library."""
+    package = build_info(fmu)["packages"]["models"]
+    member = f"resources/{package}/kernels/{module}{kernel_compile.extension_suffix()}"
+    with zipfile.ZipFile(fmu) as z, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as broken:
+        for item in z.infolist():
+            broken.writestr(item, b"\x7fELF broken" if item.filename == member else z.read(item.filename))
+    return out
+
+
+def test_an_fmu_whose_compiled_kernel_does_not_load_logs_one_notice_and_gives_the_same_results(builds, tmp_path):
+    compiled, _ = builds
+    folder = tmp_path / "fmus"
+    shutil.copytree(compiled, folder)
+    _break_in_fmu(compiled / "Vehicle.fmu", folder / "Vehicle.fmu", "plant")
+    code = textwrap.dedent(f'''
+        import dataclasses, json, sys
+        from pathlib import Path
+        import numpy as np
+        from orchestrator.engine.master import CoSimulation
+        from orchestrator.inputs.scenario import load_scenario
+        scenario = dataclasses.replace(load_scenario("fig4"), duration=5.0)
+        with CoSimulation(scenario.system(), Path({str(folder)!r})) as sim:
+            result = sim.run(scenario.steps())
+            messages = {{inst.name: inst.messages for inst in sim.instances}}
+        np.save({str(tmp_path / "eta_x.npy")!r}, result.series["vehicle.eta.x"])
+        files = {{n: m.__file__ for n, m in sys.modules.items() if ".kernels." in n}}
+        print(json.dumps({{"messages": messages, "files": files}}))
+    ''')
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    notices = [(inst, status, text) for inst, msgs in out["messages"].items() for status, text in msgs
+               if "kernels run as Python source" in text]
+    first = notices[0]
+    assert first[1] == "warning" and f"slower): plant: plant{kernel_compile.extension_suffix()} does not load" in first[2]
+    assert len([n for n in notices if n[0] == first[0]]) == 1  # one notice per instance
+    assert {f.rpartition("/")[2] for n, f in out["files"].items() if n.endswith(".plant")} == {"plant.py"}
+    scenario = dataclasses.replace(load_scenario("fig4"), duration=5.0)
+    reference = run_system(scenario.system(), compiled, scenario.steps())
+    assert np.array_equal(np.load(tmp_path / "eta_x.npy"), reference.series["vehicle.eta.x"])
