@@ -246,13 +246,25 @@ def _warn(message: str, category: type[Warning], log) -> None:
         log(f"warning: {message}")
 
 
-def compile_kernels(digest: str, work: Path, log=None) -> kernel_compile.CompiledKernels:
-    """Compile the kernels of a build (its source hash) from their staged source in ``work``;
-    a :class:`~orchestrator.engine.compile.KernelCompileWarning` says which stay Python source."""
-    names = bundle_names(digest)
-    package = work / "src" / names["models"]
-    _stage_package(MODELS, package, names)
-    kernels = kernel_compile.compile_kernels(package, work / "out")
+#: Kernels compiled in this process, by source hash (builds into other folders reuse them).
+_COMPILED: dict[str, kernel_compile.CompiledKernels] = {}
+_COMPILED_DIR: list[tempfile.TemporaryDirectory] = []
+
+
+def compile_kernels(digest: str, log=None) -> kernel_compile.CompiledKernels:
+    """Compile the kernels of a build (its source hash) from their staged source, once per
+    process; a :class:`~orchestrator.engine.compile.KernelCompileWarning` says which stay
+    Python source."""
+    kernels = _COMPILED.get(digest)
+    if kernels is None or not all(path.is_file() for path in kernels.modules.values()):
+        if not _COMPILED_DIR:
+            _COMPILED_DIR.append(tempfile.TemporaryDirectory(prefix="auv_kernels_"))  # removed at exit
+        work = Path(_COMPILED_DIR[0].name) / digest[:16]
+        shutil.rmtree(work, ignore_errors=True)
+        names = bundle_names(digest)
+        package = work / "src" / names["models"]
+        _stage_package(MODELS, package, names)
+        kernels = _COMPILED[digest] = kernel_compile.compile_kernels(package, work / "out")
     if kernels.failed:
         reasons = set(kernels.failed.values())
         why = (reasons.pop() if len(reasons) == 1 and not kernels.modules
@@ -298,7 +310,7 @@ def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str,
                           "crash them at exit", native.NativeBuildWarning, log)
                     library = False
             if kernels is None:
-                kernels = (compile_kernels(digest, Path(tmp) / "kernels", log) if compiled
+                kernels = (compile_kernels(digest, log) if compiled
                            else kernel_compile.CompiledKernels())
             build_fmu(spec, out, digest, library or None, kernels)
             if log:
