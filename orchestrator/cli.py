@@ -864,7 +864,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
     p.add_argument("--quiet", action="store_true", help="only print the FMU paths")
     p.add_argument("--no-compile", action="store_true",
-                   help="do not compile the kernels with Cython: the FMUs run them as Python source")
+                   help="do not compile the kernels with Cython: the FMUs run them as Python source (kept so "
+                        "by the other commands while the sources are unchanged)")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("list", help="what there is: scenarios, vehicles, trajectories, controllers, and each "

@@ -221,17 +221,17 @@ def test_the_kernels_kind_is_part_of_the_source_hash():
     assert source_hash() == source_hash(kernel_compile.COMPILED)
 
 
-def test_a_build_without_cython_makes_working_fmus_with_one_warning(tmp_path, monkeypatch):
+@pytest.mark.parametrize("logged", [False, True])
+def test_a_build_without_cython_makes_working_fmus_with_one_notice(tmp_path, monkeypatch, logged):
     monkeypatch.setattr(kernel_compile, "cython_version", lambda: None)
     lines = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        built = build_all(tmp_path, names=("Reference",), log=lines.append)
-    ours = [w for w in caught if issubclass(w.category, kernel_compile.KernelCompileWarning)]
-    assert len(ours) == 1
-    assert str(ours[0].message).startswith("the kernels stay Python source in the FMUs (same results, slower): "
-                                           "Cython is not installed")
-    assert sum("Cython is not installed" in line for line in lines) == 1
+        built = build_all(tmp_path, names=("Reference",), log=lines.append if logged else None)
+    notices = [str(w.message) for w in caught if issubclass(w.category, kernel_compile.KernelCompileWarning)]
+    notices += [line.removeprefix("warning: ") for line in lines if "Cython" in line]
+    assert notices == ["the kernels stay Python source in the FMUs (same results, slower): Cython is not installed "
+                       "(pip install cython); auv-cosim build --no-compile skips compiling"]
     fmu = built["Reference"]
     assert build_info(fmu)["kernels"] == {"kind": kernel_compile.PYTHON}
     assert not [n for n in zipfile.ZipFile(fmu).namelist() if n.endswith(".so") and "/kernels/" in n]
@@ -266,6 +266,14 @@ def test_the_builds_record_their_kernels(builds):
     package = build_info(compiled / "Vehicle.fmu")["packages"]["models"]
     for module in info["modules"]:
         assert f"resources/{package}/kernels/{module}{kernel_compile.extension_suffix()}" in names
+
+
+def test_fmus_built_without_compiled_kernels_stay_so_for_the_other_commands(builds):
+    _, source = builds
+    before = {spec.name: (source / f"{spec.name}.fmu").stat().st_mtime_ns for spec in FMUS}
+    build_all(source)  # as run, bench, reproduce and sweep do
+    assert {spec.name: (source / f"{spec.name}.fmu").stat().st_mtime_ns for spec in FMUS} == before
+    assert built_kernels(source / "Vehicle.fmu") == kernel_compile.PYTHON
 
 
 def _series_equal(a, b) -> bool:

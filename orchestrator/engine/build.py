@@ -253,8 +253,8 @@ _COMPILED_DIR: list[tempfile.TemporaryDirectory] = []
 
 def compile_kernels(digest: str, log=None) -> kernel_compile.CompiledKernels:
     """Compile the kernels of a build (its source hash) from their staged source, once per
-    process; a :class:`~orchestrator.engine.compile.KernelCompileWarning` says which stay
-    Python source."""
+    process; a line to ``log`` (without one, a :class:`~orchestrator.engine.compile.
+    KernelCompileWarning`) says which stay Python source."""
     kernels = _COMPILED.get(digest)
     if kernels is None or not all(path.is_file() for path in kernels.modules.values()):
         if not _COMPILED_DIR:
@@ -270,29 +270,44 @@ def compile_kernels(digest: str, log=None) -> kernel_compile.CompiledKernels:
         why = (reasons.pop() if len(reasons) == 1 and not kernels.modules
                else "; ".join(f"{n}: {w}" for n, w in sorted(kernels.failed.items())))
         which = "the kernels" if not kernels.modules else ", ".join(sorted(kernels.failed))
-        _warn(f"{which} stay Python source in the FMUs (same results, slower): {why}; "
-              "auv-cosim build --no-compile skips compiling", kernel_compile.KernelCompileWarning, log)
+        message = (f"{which} stay Python source in the FMUs (same results, slower): {why}; "
+                   "auv-cosim build --no-compile skips compiling")
+        if log:  # one notice: to the log where there is one, else a warning
+            log(f"warning: {message}")
+        else:
+            warnings.warn(message, kernel_compile.KernelCompileWarning, stacklevel=3)
     if log and kernels.modules:
         log(f"kernels compiled ({kernel_compile.extension_suffix()}): {', '.join(sorted(kernels.modules))}")
     return kernels
 
 
+def _built_as_source(out: Path, specs: list[FmuSpec]) -> bool:
+    """Whether FMUs in ``out`` were built without compiled kernels and are up to date."""
+    digest = source_hash(kernel_compile.PYTHON)
+    return any(built_hash(out / f"{s.name}.fmu") == digest and built_kernels(out / f"{s.name}.fmu")
+               == kernel_compile.PYTHON for s in specs)
+
+
 def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str, ...] | None = None,
-              log=None, compiled: bool = True) -> dict[str, Path]:
+              log=None, compiled: bool | None = None) -> dict[str, Path]:
     """Build the FMUs (all, or ``names``) into ``out``; unchanged ones are skipped.
 
     The native layer is compiled once for the FMUs that need building; if that is not
     possible they keep PythonFMU's binary, with a :class:`~orchestrator.engine.native.
     NativeBuildWarning` (and a line to ``log``) that says why. The kernels are compiled
-    once too (``compiled=False``: not at all); where they cannot be, the FMUs run their
-    Python source, with a :class:`~orchestrator.engine.compile.KernelCompileWarning`.
+    once too (``compiled=False``: not at all; None: as the FMUs in ``out`` are while their
+    sources are unchanged, compiled for a new build); where they cannot be, the FMUs run their
+    Python source, with a line to ``log`` or else a :class:`~orchestrator.engine.compile.
+    KernelCompileWarning`.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    todo = [spec for spec in FMUS if names is None or spec.name in names]
+    if compiled is None:
+        compiled = not _built_as_source(out, todo)
     kernel_kind = kernel_compile.intended_kernels(compiled)
     digest = source_hash(kernel_kind)
     kind = native.intended_binary()
-    todo = [spec for spec in FMUS if names is None or spec.name in names]
     built, library, kernels = {}, None, None
     with tempfile.TemporaryDirectory(prefix="auv_native_") as tmp:
         for spec in todo:
