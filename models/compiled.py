@@ -2,7 +2,7 @@
 
 An FMU build may compile the modules of ``kernels`` (the same source, compiled with
 Cython) and put the extension modules next to the source with a manifest,
-``kernels/compiled.json``. :func:`use_compiled` (called by the kernels package as it is
+``kernels/compiled.json``. :func:`use_compiled` (called by the ``models`` package as it is
 imported) reads it and puts a finder before Python's own, which loads each listed module
 from its extension module; where that is not possible (an extension module built for
 another platform or Python, a missing or broken file) the module's source runs instead
@@ -53,7 +53,7 @@ class _Finder(importlib.abc.MetaPathFinder):
     """Finds the compiled kernels of one package (full module name -> extension module)."""
 
     def __init__(self, package: str, folder: Path, manifest: dict) -> None:
-        self.package, self.folder = package, folder
+        self.kernels_package, self.folder = package, folder
         self.suffix = str(manifest.get("suffix", ""))
         self.modules = {f"{package}.{name}" for name in manifest.get("modules", [])}
 
@@ -83,8 +83,10 @@ def use_compiled(package: str, folder: str | Path) -> None:
     except (OSError, ValueError) as exc:
         _FALLBACKS[package] = f"{MANIFEST} cannot be read: {exc}"
         return
-    if not any(isinstance(f, _Finder) and f.package == package for f in sys.meta_path):
-        sys.meta_path.insert(0, _Finder(package, folder, manifest if isinstance(manifest, dict) else {}))
+    # one finder per package name: a package imported again (its modules removed from
+    # sys.modules, as a build does) replaces the finder of its earlier copy
+    sys.meta_path[:] = [f for f in sys.meta_path if getattr(f, "kernels_package", None) != package]
+    sys.meta_path.insert(0, _Finder(package, folder, manifest if isinstance(manifest, dict) else {}))
 
 
 def fallback_notice() -> str | None:

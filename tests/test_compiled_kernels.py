@@ -208,6 +208,22 @@ def test_a_compiled_module_that_cannot_load_falls_back_to_its_source_with_one_no
     assert proc.returncode == 0 and proc.stdout.strip() == "PlantKernel", proc.stderr
 
 
+def test_a_package_imported_again_keeps_one_finder_and_its_compiled_modules(compiled_copy):
+    code = textwrap.dedent('''
+        import json, sys
+        import models.kernels
+        for name in [n for n in sys.modules if n == "models" or n.startswith("models.")]:
+            del sys.modules[name]  # as a build does after importing a staged copy
+        import models.kernels
+        finders = [f for f in sys.meta_path if getattr(f, "kernels_package", None) == "models.kernels"]
+        print(json.dumps([len(finders), models.kernels.plant.__file__]))
+    ''')
+    proc = _python(code, compiled_copy)
+    assert proc.returncode == 0, proc.stderr
+    count, plant = json.loads(proc.stdout)
+    assert count == 1 and plant.endswith(kernel_compile.extension_suffix())
+
+
 def test_the_source_tree_has_no_manifest_and_loads_the_source():
     assert not (MODELS / "kernels" / kernel_compile.MANIFEST).exists()
     from models import kernels
