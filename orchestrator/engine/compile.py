@@ -158,8 +158,8 @@ def _run(command: list[str], what: str) -> str:
     except (OSError, subprocess.TimeoutExpired) as exc:
         return f"{what} failed: {exc}"
     if proc.returncode != 0:
-        lines = (proc.stderr or proc.stdout).strip().splitlines()
-        return f"{what} failed: " + " | ".join(lines[-6:])
+        detail = " | ".join((proc.stderr or proc.stdout).strip().splitlines()[-6:])
+        return f"{what} failed (exit status {proc.returncode})" + (f": {detail}" if detail else "")
     return ""
 
 
