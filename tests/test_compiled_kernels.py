@@ -103,8 +103,11 @@ def _copy(compiled_copy: Path, tmp_path: Path) -> Path:
 
 
 LOADED = textwrap.dedent('''
-    import json, sys
-    import models.kernels, models.kernels.probe
+    import importlib, json, pathlib, sys
+    import models.kernels
+    for source in sorted(pathlib.Path(models.kernels.__path__[0]).glob("*.py")):  # every module, also those
+        if source.stem != "__init__":                                           # the package does not import
+            importlib.import_module("models.kernels." + source.stem)
     from models.compiled import fallback_notice
     files = {n.rpartition(".")[2]: m.__file__ for n, m in sys.modules.items() if n.startswith("models.kernels.")}
     print(json.dumps({"files": files, "notice": fallback_notice()}))
@@ -305,9 +308,11 @@ def test_compiled_kernels_give_the_results_of_the_source_bit_for_bit(builds, nam
         scenario = dataclasses.replace(scenario, duration=min(scenario.duration, COMPARED_SECONDS))
     fast = run_system(scenario.system(), compiled, scenario.steps(), validate=True)
     package = build_info(compiled / "Vehicle.fmu")["packages"]["models"]
-    for module in build_info(compiled / "Vehicle.fmu")["kernels"]["modules"]:
-        loaded = sys.modules.get(f"{package}.kernels.{module}")
-        assert loaded is not None and loaded.__file__.endswith(kernel_compile.extension_suffix())
+    modules = build_info(compiled / "Vehicle.fmu")["kernels"]["modules"]
+    used = {m: sys.modules.get(f"{package}.kernels.{m}") for m in modules}
+    used = {m: module for m, module in used.items() if module is not None}  # not the generator of plant_forms
+    assert {"plant", "plant_forms", "current", "guidance", "mapping", scenario.controller} <= set(used)
+    assert all(module.__file__.endswith(kernel_compile.extension_suffix()) for module in used.values())
     slow = run_system(scenario.system(), source, scenario.steps(), validate=True)
     assert fast.series.rows == slow.series.rows == scenario.steps() + 1
     assert _series_equal(fast, slow)

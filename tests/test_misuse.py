@@ -244,9 +244,9 @@ c = inst(); rec("exit", init(c, {"phi": float("inf")})); F["fmi2FreeInstance"](c
     # ---------------------------------------------------------------- interrupts
     "SIGINT during a step": ("Vehicle", """
 c = inst(); init(c, {"nu0.u": 1.0})
-threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+threading.Timer(0.1, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
 try:
-    step(c, 0.0, 20000.0)
+    step(c, 0.0, 20000.0)  # 79,492 RK4 sub-steps: several tenths of a second even with compiled kernels
     time.sleep(2.0)
     out["interrupt"] = "none"
 except KeyboardInterrupt:

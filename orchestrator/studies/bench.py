@@ -336,6 +336,11 @@ def part_costs_us(setup: Any, repeat: int) -> dict[str, float]:
     costs["reference (floats)"] = per_call_us(lambda: reference_floats(traj, 50.0), repeat)
     costs["guidance (ALOS)"] = per_call_us(lambda: (alos.evaluate(g_state, path, x[:6]),
                                                    alos.advance(g_state, g_out, H)), repeat)
+    alos_k, path_k = kernels.GuidanceKernel(alos), reference_floats(traj, 50.0)
+    gk_state = alos_k.initial_state(xl[:6], path_k)
+    gk_out = alos_k.evaluate(gk_state, xl[:6], path_k)
+    costs["guidance (ALOS, kernel)"] = per_call_us(lambda: (alos_k.evaluate(gk_state, xl[:6], path_k),
+                                                           alos_k.advance(gk_state, gk_out, H)), repeat)
     rng = current.make_generator(setup.current)
     dev = current.initial_deviation()
     costs["current (models)"] = per_call_us(lambda: current.sample(setup.current, dev, rng, H), repeat)
