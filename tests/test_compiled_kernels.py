@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from orchestrator.engine import compile as kernel_compile
-from orchestrator.engine.build import (FMUS, MODELS, ROOT, build_all, build_info, built_kernels, bundle_names,
+from orchestrator.engine.build import (FMUS, MODELS, ROOT, build_all, build_info, built_kernels,
                                        source_hash, validate)
 from orchestrator.engine.inprocess import run
-from orchestrator.engine.master import CoSimulation, run_system
+from orchestrator.engine.master import run_system
 from orchestrator.engine.runner import inprocess_setup
 from orchestrator.inputs.scenario import load_scenario, scenario_names
 
