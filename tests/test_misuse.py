@@ -246,7 +246,8 @@ c = inst(); rec("exit", init(c, {"phi": float("inf")})); F["fmi2FreeInstance"](c
 c = inst(); init(c, {"nu0.u": 1.0})
 threading.Timer(0.1, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
 try:
-    step(c, 0.0, 20000.0)  # 79,492 RK4 sub-steps: several tenths of a second even with compiled kernels
+    for k in range(10):  # 79,492 RK4 sub-steps each: the signal comes during a step, however fast they are
+        step(c, 20000.0 * k, 20000.0)
     time.sleep(2.0)
     out["interrupt"] = "none"
 except KeyboardInterrupt:
