@@ -207,6 +207,9 @@ def minimal_env(extra: dict[str, str] | None = None) -> dict[str, str]:
 
 PRELUDE = r'''
 import ctypes, json, os, signal, sys, threading, time
+# Python's own Ctrl-C handler, whatever disposition this process inherited (a process started
+# while SIGINT is ignored keeps it ignored, and the SIGINT probes would see no interrupt)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 from fmpy import read_model_description
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
