@@ -541,7 +541,7 @@ def test_a_signal_during_a_run_writes_a_partial_run(sig, code, tmp_path, scenari
     out = tmp_path / "out"
     env = {**os.environ, "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scenario_file(1000.0)), "--fmus",
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scenario_file(3000.0)), "--fmus",
                              str(fmu_dir), "--out", str(out), "--quiet"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
     time.sleep(5.0)
@@ -551,7 +551,7 @@ def test_a_signal_during_a_run_writes_a_partial_run(sig, code, tmp_path, scenari
     assert "Traceback" not in err and f"interrupted by {'the user' if sig == signal.SIGINT else sig.name}" in err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] is True and summary["signal"] == sig.name
-    assert 0 < summary["stopped_at_s"] < 1000.0 and summary["steps"] == round(summary["stopped_at_s"] / 0.01)
+    assert 0 < summary["stopped_at_s"] < 3000.0 and summary["steps"] == round(summary["stopped_at_s"] / 0.01)
     assert list((tmp_path / "tmp").iterdir()) == []  # the extracted FMUs are removed
 
 
@@ -585,37 +585,47 @@ def test_ctrl_c_at_any_moment_of_start_up_is_one_line(delay, tmp_path, scenario_
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
 
 
-def test_ctrl_c_in_a_serial_sweep_stops_the_whole_sweep(tmp_path, scenario_file, fmu_dir):
+def _interrupted_sweep(tmp_path: Path, scenario: Path, fmu_dir: Path, workers: int, runs: int,
+                       group: bool) -> tuple[subprocess.Popen, list[str], dict]:
+    """Start a sweep, send SIGINT once two runs are done while it still runs (however fast the
+    runs are on the machine), to the CLI alone or to its whole process group as a terminal's
+    Ctrl-C does; return the process, its stderr lines and its sweep.json."""
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", str(scenario_file(200.0)), "--vary",
-                             "seed=1,2,3,4,5,6", "--workers", "0", "--fmus", str(fmu_dir), "--out", str(out),
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(12.0)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", str(scenario), "--vary",
+                             "seed=" + ",".join(str(k) for k in range(1, runs + 1)), "--workers", str(workers),
+                             "--fmus", str(fmu_dir), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=group)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 180
+    while not any(f": 2/{runs} runs done" in line for line in lines) and time.monotonic() < deadline:
+        assert proc.poll() is None, "".join(lines)
+        time.sleep(0.05)
+    assert proc.poll() is None, f"the sweep ended before it could be interrupted: {''.join(lines)}"
+    if group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=120)
+    reader.join(timeout=10)
+    err = "".join(lines)
     assert proc.returncode == 130, err
-    assert "Traceback" not in err and "sweep interrupted by the user (Ctrl-C) after" in err
-    record = json.loads((out / "sweep.json").read_text())
-    assert record["interrupted"] is True and record["runs_done"] < 6
+    assert "Traceback" not in err and "sweep interrupted by the user (Ctrl-C) after" in lines[-1], err
+    assert all("runs done" in line for line in lines[:-1]), err  # nothing but progress before the one message
+    return proc, lines, json.loads((out / "sweep.json").read_text())
+
+
+def test_ctrl_c_in_a_serial_sweep_stops_the_whole_sweep(tmp_path, scenario_file, fmu_dir):
+    _, _, record = _interrupted_sweep(tmp_path, scenario_file(300.0), fmu_dir, workers=0, runs=8, group=False)
+    assert record["interrupted"] is True and 2 <= record["runs_done"] < 8
     assert all(not r["error"] for r in record["runs"])  # no interrupted run is reported as a result
 
 
 def test_ctrl_c_to_the_process_group_of_a_dask_sweep(tmp_path, scenario_file, fmu_dir):
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", str(scenario_file(120.0)), "--vary",
-                             "seed=1,2,3,4,5,6,7,8,9,10,11,12", "--workers", "2", "--fmus", str(fmu_dir), "--out", str(out),
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    deadline = time.monotonic() + 120
-    while not (out / ".auv-cosim.lock").exists() and time.monotonic() < deadline:
-        time.sleep(0.2)
-    time.sleep(15.0)
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert err.strip().splitlines() == [err.strip()] and "sweep interrupted by the user (Ctrl-C) after" in err, err
-    record = json.loads((out / "sweep.json").read_text())
-    assert record["interrupted"] is True and record["runs_done"] == len(record["runs"]) < 12
+    """Ctrl-C in a terminal reaches the client, the scheduler and the workers at once."""
+    _, _, record = _interrupted_sweep(tmp_path, scenario_file(300.0), fmu_dir, workers=2, runs=16, group=True)
+    assert record["interrupted"] is True and 2 <= record["runs_done"] == len(record["runs"]) < 16
 
 
 def test_a_signal_in_the_confirmation_run_reports_no_confirmation(tmp_path, fmu_dir, monkeypatch, capsys):

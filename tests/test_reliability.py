@@ -180,9 +180,13 @@ def test_a_worker_killed_mid_sweep_loses_no_run(short_spec_factory):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=50) as cluster, Client(cluster) as client:
         futures = client.map(execute, specs, pure=False, retries=RETRIES)
-        time.sleep(2.0)
-        pids = client.run(os.getpid)
-        os.kill(next(iter(pids.values())), signal.SIGKILL)  # one worker dies mid-sweep
+        deadline = time.monotonic() + 120
+        while not any(f.done() for f in futures) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        busy = [w for w, keys in client.processing().items() if keys]
+        assert busy and not all(f.done() for f in futures)  # the sweep is under way
+        pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
+        os.kill(pid, signal.SIGKILL)  # a worker dies while it runs a task
         outcomes = client.gather(futures)
     assert [o.label for o in outcomes] == [s.label for s in specs]
     assert all(o.ok for o in outcomes), [o.error for o in outcomes]
@@ -195,7 +199,7 @@ def short_spec_factory(fmu_dir):
     from orchestrator.studies.sweep import RunSpec
 
     def make(n):
-        base = parse_scenario({"scenario": {"name": "s", "duration": 60.0},
+        base = parse_scenario({"scenario": {"name": "s", "duration": 200.0},
                                "current": {"V_c": 0.3, "force_amplitude": 20.0}}, origin="s.toml")
         return [RunSpec(f"seed {k}", dataclasses.replace(base, seed=k), str(fmu_dir)) for k in range(n)]
     return make
@@ -249,8 +253,8 @@ def test_out_never_overwrites_another_runs_results_without_force(fmu_dir, tmp_pa
 
 def test_ctrl_c_leaves_a_readable_partial_csv(fmu_dir, tmp_path):
     out = tmp_path / "interrupted"
-    scen = tmp_path / "long.toml"  # 1000 s of simulated time: far longer than the 5 s wait on any machine
-    scen.write_text('[scenario]\nname = "long"\nduration = 1000.0\n')
+    scen = tmp_path / "long.toml"  # 3000 s of simulated time: far longer than the 5 s wait on any machine
+    scen.write_text('[scenario]\nname = "long"\nduration = 3000.0\n')
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scen), "--fmus", str(fmu_dir),
                              "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
@@ -261,7 +265,7 @@ def test_ctrl_c_leaves_a_readable_partial_csv(fmu_dir, tmp_path):
     assert "interrupted by the user" in err and "Traceback" not in err
     import pandas as pd
     frame = pd.read_csv(out / "results.csv")
-    assert 10 < len(frame) < 100001 and frame["time"].is_monotonic_increasing
+    assert 10 < len(frame) < 300001 and frame["time"].is_monotonic_increasing
     assert json.loads((out / "summary.json").read_text())["failure"]["component"] == "master"
 
 
