@@ -70,8 +70,7 @@ class Frame:
         self.restoring = PlantKernel(model)._restoring
 
     # ------------------------------------------------------------------ kinematics and errors
-    @staticmethod
-    def measure(eta: Sequence[float], nu: Sequence[float], eta_d: Sequence[float], eta_d_dot: Sequence[float],
+    def measure(self, eta: Sequence[float], nu: Sequence[float], eta_d: Sequence[float], eta_d_dot: Sequence[float],
                 v_c: Sequence[float] | None) -> Measured:
         """The kinematics of a measurement (:class:`models.control.Measurement`) and the errors
         (:func:`models.control.tracking_errors`): returns
@@ -106,8 +105,7 @@ class Frame:
         e_dot = (eta_d_dot[0] - eta_dot[0], eta_d_dot[1] - eta_dot[4], eta_d_dot[2] - eta_dot[5])
         return cphi, sphi, cth, sth, tth, sec, (R0, R1, R2), eta_dot, nu_r, v_r, e, e_dot
 
-    @staticmethod
-    def t_dot(cphi: float, sphi: float, sth: float, tth: float, sec: float, p: float, q: float, r: float
+    def t_dot(self, cphi: float, sphi: float, sth: float, tth: float, sec: float, p: float, q: float, r: float
               ) -> tuple[float, float, float, float, float, float]:
         """The non-zero entries (0,1), (0,2), (1,1), (1,2), (2,1), (2,2) of T_dot
         (:func:`models.kinematics.jacobians`)."""

@@ -179,14 +179,15 @@ class CommandMap:
             raise ControlError(f"the force-to-command mapping gave a non-finite command {[T, d0, d1]!r}")
         t_max, s_max = self._t_max, self._s_max
         sat_T, sat_s, sat_r = abs(T) > t_max, abs(d0) > s_max, abs(d1) > s_max
-        T_sat, s0, s1 = min(max(T, -t_max), t_max), min(max(d0, -s_max), s_max), min(max(d1, -s_max), s_max)
+        # the command within the limits
+        T_sat, delta_s, delta_r = min(max(T, -t_max), t_max), min(max(d0, -s_max), s_max), min(max(d1, -s_max), s_max)
         if self._recompute and (sat_s or sat_r) and p00 != 0.0:
             # the surge row again, with the surfaces at their limited angles
-            thrust = -(p00 * 0.0 + a00 * s0 + b00 * (s0 * abs(s0)) + c00 * (s0 * s0) + a01 * s1
-                       + b01 * (s1 * abs(s1)) + c01 * (s1 * s1) - t0) / p00
+            thrust = -(p00 * 0.0 + a00 * delta_s + b00 * (delta_s * abs(delta_s)) + c00 * (delta_s * delta_s)
+                       + a01 * delta_r + b01 * (delta_r * abs(delta_r)) + c01 * (delta_r * delta_r) - t0) / p00
             sat_T = abs(thrust) > t_max
             T_sat = min(max(thrust, -t_max), t_max)
-        return [T, d0, d1], [T_sat, s0, s1], [sat_T, sat_s, sat_r]
+        return [T, d0, d1], [T_sat, delta_s, delta_r], [sat_T, sat_s, sat_r]
 
 
 __all__ = ["CommandMap"]
