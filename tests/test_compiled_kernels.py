@@ -121,15 +121,18 @@ def _loaded(path: Path) -> dict:
 
 
 def test_the_compile_step_compiles_every_module_of_the_kernels_package(compiled_copy):
-    expected = sorted(p.stem for p in (compiled_copy / "models" / "kernels").glob("*.py") if p.stem != "__init__")
-    assert "probe" in expected and "plant" in expected
+    expected = sorted(p.stem for p in (compiled_copy / "models" / "kernels").glob("*.py")
+                      if p.name not in kernel_compile.NOT_COMPILED)
+    assert "probe" in expected and "plant" in expected and "plant_codegen" not in expected
     manifest = json.loads((compiled_copy / "models" / "kernels" / kernel_compile.MANIFEST).read_text())
     assert manifest["modules"] == expected
     assert manifest["suffix"] == kernel_compile.extension_suffix()
     loaded = _loaded(compiled_copy)
     assert loaded["notice"] is None
-    assert sorted(loaded["files"]) == expected
-    assert all(f.endswith(kernel_compile.extension_suffix()) for f in loaded["files"].values())
+    compiled = {n: f for n, f in loaded["files"].items() if n in expected}
+    assert sorted(compiled) == expected
+    assert all(f.endswith(kernel_compile.extension_suffix()) for f in compiled.values())
+    assert loaded["files"]["plant_codegen"].endswith("plant_codegen.py")  # the generator stays source
 
 
 def test_compiled_code_keeps_python_semantics_of_floats_and_exceptions(compiled_copy):
@@ -198,13 +201,13 @@ def test_a_compiled_module_that_cannot_load_falls_back_to_its_source_with_one_no
     loaded = _loaded(root)
     assert loaded["files"]["plant"].endswith("plant.py")
     notice = loaded["notice"]
-    others = {n: f for n, f in loaded["files"].items() if n != "plant"}
+    others = {n: f for n, f in loaded["files"].items() if n != "plant" and f"{n}.py" not in kernel_compile.NOT_COMPILED}
     if only_plant:
         assert notice.startswith(f"kernels run as Python source (same results, slower): plant: {reason}")
         assert all(f.endswith(kernel_compile.extension_suffix()) for f in others.values())
     else:
         assert notice.startswith("kernels run as Python source (same results, slower): "
-                                 f"{', '.join(sorted(loaded['files']))}: {reason}")
+                                 f"{', '.join(sorted([*others, 'plant']))}: {reason}")
         assert all(f.endswith(".py") for f in others.values())
     assert notice.count(";") == 0
     proc = _python("from models.kernels import plant; print(plant.PlantKernel.__name__)", root)

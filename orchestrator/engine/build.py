@@ -70,7 +70,7 @@ class BuildError(ValueError):
 
 def _package_files(folder: Path) -> list[Path]:
     return sorted(p for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts
-                  and p.suffix in (".py", ".toml"))
+                  and p.suffix in (".py", ".pxd", ".toml"))  # .pxd: Cython's C types of a kernel
 
 
 def source_hash(kernels: str | None = None) -> str:

@@ -1,20 +1,25 @@
 """Compiled kernels: the modules of ``models/kernels`` compiled with Cython when the FMUs are built.
 
-Cython compiles the plain ``.py`` files as they are (its pure-Python mode, type annotations
-ignored), so the compiled module runs the same operations in the same order on the same
-Python floats as the source: results are bit-identical, and the extension module needs
-neither Cython nor a compiler at run time. The C code is compiled without fast-math and
-without contraction into fused multiply-adds (``-ffp-contract=off``); division by zero,
-``**``, ``min``/``max``/``abs`` and exceptions keep their Python semantics (Cython's
-defaults: ``cdivision`` off, ``cpow`` off).
+Cython compiles the plain ``.py`` files as they are (its pure-Python mode; type annotations
+are not C types). Where a module has a ``.pxd`` file next to it (Cython's "augmenting"
+declarations, e.g. the generated ``plant_forms.pxd``), the locals and arguments it declares
+``double`` are C doubles in the compiled module: its arithmetic runs on C doubles instead of
+Python float objects, which is where the speed comes from. Either way the compiled module
+does the same IEEE operations in the same order as the source: the C code is compiled
+without fast-math and without contraction into fused multiply-adds (``-ffp-contract=off``),
+so that a C double operation is CPython's float operation, and results are bit-identical.
+Division by zero, ``**``, ``min``/``max``/``abs`` and exceptions keep their Python semantics
+(Cython's defaults: ``cdivision`` off, ``cpow`` off); ``math`` functions stay the ``math``
+module's, with its errors. The extension module needs neither Cython nor a compiler at run time.
 
-Every module in ``models/kernels`` except the package's ``__init__`` is compiled
-(:data:`KERNELS`); a module that Cython or the compiler refuses stays pure Python and the
-build says why. The compiled modules go into the staged package of the build under its
-own names (they are compiled from the staged sources, whose imports name the build's
-packages), next to a manifest (:data:`MANIFEST`) that :mod:`models.compiled` reads when
-the FMU loads: where a compiled module cannot load (another platform or Python, a missing
-or broken file) the source next to it runs instead and the FMU logs one notice.
+Every module in ``models/kernels`` except the package's ``__init__`` and the generator of
+``plant_forms`` is compiled (:data:`KERNELS`, :data:`NOT_COMPILED`); a module that Cython or
+the compiler refuses stays pure Python and the build says why. The compiled modules go into the
+staged package of the build under its own names (they are compiled from the staged sources,
+whose imports name the build's packages), next to a manifest (:data:`MANIFEST`) that
+:mod:`models.compiled` reads when the FMU loads: where a compiled module cannot load (another
+platform or Python, a missing or broken file) the source next to it runs instead and the FMU
+logs one notice.
 """
 from __future__ import annotations
 
@@ -37,11 +42,12 @@ from . import native
 
 #: The modules compiled, relative to the ``models`` package: every kernel module.
 KERNELS = "kernels/*.py"
-#: Files matching :data:`KERNELS` that are not compiled.
-NOT_COMPILED = frozenset({"__init__.py"})
+#: Files matching :data:`KERNELS` that are not compiled: the package, and the generator of
+#: ``plant_forms`` (run by hand, never imported by an FMU).
+NOT_COMPILED = frozenset({"__init__.py", "plant_codegen.py"})
 #: What the kernels of an FMU are, as recorded in its build_info.json.
 COMPILED, PYTHON = "compiled", "python"
-#: Cython's directives: Python semantics everywhere, annotations are not C types.
+#: Cython's directives: Python semantics everywhere, annotations are not C types (a ``.pxd`` declares them).
 DIRECTIVES = ("language_level=3", "annotation_typing=False", "cdivision=False", "cpow=False",
               "binding=True", "embedsignature=False")
 #: C options: no fast-math, no fused multiply-adds; Python's own -fwrapv, no strict aliasing; stripped.
