@@ -78,6 +78,53 @@ PROBE = textwrap.dedent('''
 #: Inputs of the probe; a * b + c differs when fused into one multiply-add.
 PROBE_ARGS = (0.1, 10.000000000000002, -1.0000000000000002, 0.0, 2, 400)
 
+#: A kernel module typed by a .pxd (:data:`TYPED_PROBE_PXD`): the same cases on C doubles
+#: (powers are refused in typed modules, see test_a_typed_module_that_raises_to_a_power_stays_source).
+TYPED_PROBE = textwrap.dedent('''
+    import math
+
+    NAN = float("nan")
+
+
+    def _error(exc):
+        return f"{type(exc).__name__}: {exc}"
+
+
+    def cases(a, b, c, zero):
+        out = {}
+        s = a * b + c
+        out["fma"] = s.hex()
+        n = NAN * a
+        values = [min(n, a), min(a, n), max(n, a), max(a, n), min(-zero, zero), max(zero, -zero), abs(-zero),
+                  abs(-a), min(a, b, c), max(a, b, c), n < a, n == n, n != n, -zero == zero, math.copysign(1.0, -zero)]
+        out["extremes"] = [v.hex() if isinstance(v, float) else repr(v) for v in values]
+        for key, divide in (("div0", 0), ("mod0", 1), ("floordiv0", 2)):
+            try:
+                s = a / zero if divide == 0 else a % zero if divide == 1 else a // zero
+                out[key] = s.hex()
+            except ZeroDivisionError as exc:
+                out[key] = _error(exc)
+        s = -a // 0.03
+        t = -a % 0.03
+        out["floor"] = [s.hex(), t.hex()]
+        s = a * 1e308 * 1e10
+        out["inf"] = s.hex()
+        for key, value in (("sqrt", -a), ("cos_inf", a * 1e308 * 1e10)):
+            try:
+                s = math.sqrt(value) if key == "sqrt" else math.cos(value)
+                out[key] = s.hex()
+            except ValueError as exc:
+                out[key] = _error(exc)
+        out["round"] = [round(a * 25), round(-a * 5), int(a * 25.0), int(-a * 25.0)]
+        return out
+''')
+TYPED_PROBE_PXD = textwrap.dedent('''
+    cimport cython
+
+    @cython.locals(s=cython.double, t=cython.double, n=cython.double)
+    cpdef dict cases(double a, double b, double c, double zero)
+''')
+
 
 def _python(code: str, path: Path, **kwargs) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(path)}
@@ -91,6 +138,8 @@ def compiled_copy(tmp_path_factory):
     root = tmp_path_factory.mktemp("compiled_copy")
     shutil.copytree(MODELS, root / "models", ignore=shutil.ignore_patterns("__pycache__"))
     (root / "models" / "kernels" / "probe.py").write_text(PROBE)
+    (root / "models" / "kernels" / "probe_typed.py").write_text(TYPED_PROBE)
+    (root / "models" / "kernels" / "probe_typed.pxd").write_text(TYPED_PROBE_PXD)
     kernels = kernel_compile.compile_kernels(root / "models", root / "out")
     assert kernels.failed == {}
     kernel_compile.install(kernels, root / "models" / "kernels")
@@ -123,7 +172,7 @@ def _loaded(path: Path) -> dict:
 def test_the_compile_step_compiles_every_module_of_the_kernels_package(compiled_copy):
     expected = sorted(p.stem for p in (compiled_copy / "models" / "kernels").glob("*.py")
                       if p.name not in kernel_compile.NOT_COMPILED)
-    assert "probe" in expected and "plant" in expected and "plant_codegen" not in expected
+    assert {"probe", "probe_typed", "plant", "plant_forms"} <= set(expected) and "plant_codegen" not in expected
     manifest = json.loads((compiled_copy / "models" / "kernels" / kernel_compile.MANIFEST).read_text())
     assert manifest["modules"] == expected
     assert manifest["suffix"] == kernel_compile.extension_suffix()
@@ -155,6 +204,49 @@ def test_compiled_code_keeps_python_semantics_of_floats_and_exceptions(compiled_
     a, b, c = (Fraction(v) for v in PROBE_ARGS[:3])
     fused = float(a * b + c)  # one rounding, as a fused multiply-add
     assert source["fma"] == repr((PROBE_ARGS[0] * PROBE_ARGS[1] + PROBE_ARGS[2]).hex()) != repr(fused.hex())
+
+
+def test_typed_compiled_code_keeps_python_semantics_of_floats_and_exceptions(compiled_copy):
+    """A module whose .pxd makes its floats C doubles: the same bits, NaN and signed-zero
+    behaviour and exceptions as Python floats; a division by zero raises the same error
+    with Cython's shorter message."""
+    args = PROBE_ARGS[:4]
+    code = textwrap.dedent(f'''
+        import importlib.util, json
+        import models.kernels.probe_typed as compiled
+        spec = importlib.util.spec_from_file_location("models.kernels.probe_source", "models/kernels/probe_typed.py")
+        source = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(source)
+        assert compiled.__file__.endswith(".so") and source.__file__.endswith(".py")
+        print(json.dumps([compiled.cases{args!r}, source.cases{args!r}]))
+    ''')
+    proc = _python(code, compiled_copy)
+    assert proc.returncode == 0, proc.stderr
+    compiled, source = json.loads(proc.stdout)
+    divisions = ("div0", "mod0", "floordiv0")
+    assert {k: v for k, v in compiled.items() if k not in divisions} == {k: v for k, v in source.items()
+                                                                         if k not in divisions}
+    for key in divisions:
+        assert source[key].startswith("ZeroDivisionError: float") and compiled[key].startswith("ZeroDivisionError: float")
+    assert compiled["div0"] == "ZeroDivisionError: float division" != source["div0"]  # C doubles: the .pxd took effect
+    assert source["sqrt"] == "ValueError: math domain error" and source["cos_inf"] == "ValueError: math domain error"
+    assert source["fma"] == (PROBE_ARGS[0] * PROBE_ARGS[1] + PROBE_ARGS[2]).hex()
+
+
+def test_a_typed_module_that_raises_to_a_power_stays_source(tmp_path):
+    package = tmp_path / "pkg"
+    (package / "kernels").mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    (package / "kernels" / "__init__.py").write_text("")
+    for name in ("typed", "untyped"):
+        (package / "kernels" / f"{name}.py").write_text("def f(x):\n    y = x ** 0.5\n    return y\n")
+    (package / "kernels" / "typed.pxd").write_text("cimport cython\n@cython.locals(y=cython.double)\n"
+                                                    "cpdef double f(double x)\n")
+    kernels = kernel_compile.compile_kernels(package, tmp_path / "out")
+    assert sorted(kernels.modules) == ["untyped"]
+    assert kernels.failed["typed"] == ("typed.py is typed by typed.pxd and raises to a power (line 2: x ** 0.5), "
+                                       "which Cython computes in C on typed doubles, not as Python does: use "
+                                       "math.pow or a product")
 
 
 def test_numbers_computed_from_literals_keep_a_module_out_of_the_compiled_ones(tmp_path):

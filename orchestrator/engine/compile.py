@@ -8,9 +8,13 @@ Python float objects, which is where the speed comes from. Either way the compil
 does the same IEEE operations in the same order as the source: the C code is compiled
 without fast-math and without contraction into fused multiply-adds (``-ffp-contract=off``),
 so that a C double operation is CPython's float operation, and results are bit-identical.
-Division by zero, ``**``, ``min``/``max``/``abs`` and exceptions keep their Python semantics
-(Cython's defaults: ``cdivision`` off, ``cpow`` off); ``math`` functions stay the ``math``
-module's, with its errors. The extension module needs neither Cython nor a compiler at run time.
+Division by zero, ``min``/``max``/``abs``, comparisons with NaN and exceptions keep their
+Python semantics (Cython's defaults: ``cdivision`` off, ``cpow`` off), except that a division
+of C doubles by zero raises ZeroDivisionError with Cython's shorter message ("float
+division"); ``math`` functions stay the ``math`` module's, with their errors. A power ``**``
+of C doubles is not Python's (Cython writes ``x ** 0.5`` as ``sqrt`` and ``**`` gives inf
+where Python raises): a module with a ``.pxd`` that uses ``**`` is not compiled
+(:func:`typed_power_hazards`). The extension module needs neither Cython nor a compiler at run time.
 
 Every module in ``models/kernels`` except the package's ``__init__`` and the generator of
 ``plant_forms`` is compiled (:data:`KERNELS`, :data:`NOT_COMPILED`); a module that Cython or
@@ -157,6 +161,15 @@ def c_constant_hazards(text: str) -> list[str]:
     return hazards
 
 
+def typed_power_hazards(text: str) -> list[str]:
+    """The powers ``**`` of a module that a ``.pxd`` types: on C doubles Cython computes a
+    power in C, which is not Python's (``x ** 0.5`` as ``sqrt``, another rounding than
+    Python's ``pow``; no OverflowError or ZeroDivisionError). Each entry names the line and
+    the expression; ``math.pow`` (a call of Python's ``math``) or a product is the remedy."""
+    return [f"line {node.lineno}: {ast.unparse(node)}" for node in ast.walk(ast.parse(text))
+            if isinstance(node, (ast.BinOp, ast.AugAssign)) and isinstance(node.op, ast.Pow)]
+
+
 def _run(command: list[str], what: str) -> str:
     """Run one command; "" on success, else why it failed."""
     try:
@@ -172,10 +185,16 @@ def _run(command: list[str], what: str) -> str:
 def compile_module(source: Path, module: str, out: Path) -> tuple[Path | None, str]:
     """Compile one module (its full dotted name ``module``) into ``out``; returns
     (the extension module, "") or (None, why not)."""
-    hazards = c_constant_hazards(source.read_text())
+    text = source.read_text()
+    hazards = c_constant_hazards(text)
     if hazards:
         return None, (f"{source.name} computes with numbers written in the source ({'; '.join(hazards)}), which "
                       "Cython evaluates in C: write the result, or compute it from a named constant")
+    declarations = source.with_suffix(".pxd")
+    powers = typed_power_hazards(text) if declarations.is_file() else []
+    if powers:
+        return None, (f"{source.name} is typed by {declarations.name} and raises to a power ({'; '.join(powers)}), "
+                      "which Cython computes in C on typed doubles, not as Python does: use math.pow or a product")
     c_file = out / f"{module}.c"
     target = out / module.replace(".", "_") / (source.stem + extension_suffix())
     target.parent.mkdir(parents=True, exist_ok=True)
