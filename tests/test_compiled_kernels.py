@@ -184,19 +184,25 @@ def test_the_compile_step_compiles_every_module_of_the_kernels_package(compiled_
     assert loaded["files"]["plant_codegen"].endswith("plant_codegen.py")  # the generator stays source
 
 
-def test_compiled_code_keeps_python_semantics_of_floats_and_exceptions(compiled_copy):
+def _probe_cases(compiled_copy: Path, module: str, args: tuple) -> tuple[dict, dict]:
+    """``cases(*args)`` of a probe module, compiled and from its source."""
     code = textwrap.dedent(f'''
         import importlib.util, json
-        import models.kernels.probe as compiled
-        spec = importlib.util.spec_from_file_location("models.kernels.probe_source", "models/kernels/probe.py")
+        import models.kernels.{module} as compiled
+        spec = importlib.util.spec_from_file_location("models.kernels.probe_source", "models/kernels/{module}.py")
         source = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(source)
         assert compiled.__file__.endswith(".so") and source.__file__.endswith(".py")
-        print(json.dumps([compiled.cases{PROBE_ARGS!r}, source.cases{PROBE_ARGS!r}]))
+        print(json.dumps([compiled.cases{args!r}, source.cases{args!r}]))
     ''')
     proc = _python(code, compiled_copy)
     assert proc.returncode == 0, proc.stderr
     compiled, source = json.loads(proc.stdout)
+    return compiled, source
+
+
+def test_compiled_code_keeps_python_semantics_of_floats_and_exceptions(compiled_copy):
+    compiled, source = _probe_cases(compiled_copy, "probe", PROBE_ARGS)
     assert compiled == source
     assert source["div0"] == "ZeroDivisionError: float division by zero"
     assert source["nonfinite"] == "NonFiniteError: eta.x = nan"
@@ -211,18 +217,7 @@ def test_typed_compiled_code_keeps_python_semantics_of_floats_and_exceptions(com
     behaviour and exceptions as Python floats; a division by zero raises the same error
     with Cython's shorter message."""
     args = PROBE_ARGS[:4]
-    code = textwrap.dedent(f'''
-        import importlib.util, json
-        import models.kernels.probe_typed as compiled
-        spec = importlib.util.spec_from_file_location("models.kernels.probe_source", "models/kernels/probe_typed.py")
-        source = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(source)
-        assert compiled.__file__.endswith(".so") and source.__file__.endswith(".py")
-        print(json.dumps([compiled.cases{args!r}, source.cases{args!r}]))
-    ''')
-    proc = _python(code, compiled_copy)
-    assert proc.returncode == 0, proc.stderr
-    compiled, source = json.loads(proc.stdout)
+    compiled, source = _probe_cases(compiled_copy, "probe_typed", args)
     divisions = ("div0", "mod0", "floordiv0")
     assert {k: v for k, v in compiled.items() if k not in divisions} == {k: v for k, v in source.items()
                                                                          if k not in divisions}
