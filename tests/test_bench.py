@@ -91,3 +91,11 @@ def test_report_names_every_figure():
                "per_call_us": {"plant (kernel)": 20.0}, "peak_rss_mb": 70.0}
     text = bench.format_report(json.loads(json.dumps(figures)))
     assert "RTF  100.0" in text and "15.0 us/step of wrapper" in text and "plant (kernel) 20.0" in text
+    assert "(e)" not in text
+    figures.update(sweep_runs=25, sweep_seconds_per_run=50.0, sweep_workers=2, sweep_serial_s=13.8,
+                   sweep_parallel_s=9.9, sweep_speedup=13.8 / 9.9, sweep_efficiency=13.8 / 9.9 / 2, sweep_warm_s=7.5,
+                   sweep_warm_speedup=13.8 / 7.5, sweep_warm_efficiency=13.8 / 7.5 / 2, sweep_fixed_cost_s=2.4,
+                   sweep_parallel_equals_serial=True)
+    text = bench.format_report(json.loads(json.dumps(figures)))
+    assert ("2 workers 9.9 s with the cluster's start and close, speed-up 1.39, efficiency 0.70; on a warm cluster "
+            "7.5 s, speed-up 1.84, efficiency 0.92; fixed cost of a batch 2.4 s (results identical)") in text

@@ -17,7 +17,10 @@ user waits). Loading and instantiating the FMUs is not part of a timed run.
     the do-nothing slaves and less the work of the hooks;
 (d) the same FMUs in OSP libcosim, from the exported SSP (when libcosimpy is installed);
 (e) the L25 tuning array of the MBC, serially and on a 2-worker local Dask cluster, on
-    the first ``sweep_seconds`` of fig4 (wall time);
+    the first ``sweep_seconds`` of fig4 (wall time): as one command pays it (a cluster
+    started and closed for the batch), and on a warm cluster (started, and its workers'
+    FMUs loaded by a first batch, before the timed one) with the batch's fixed cost shown
+    apart (the cold batch less the warm one); the efficiency is speed-up / workers;
 (f) the cost per step of each part: the plant, each controller, the reference, the
     guidance and the current, through the matrix forms of ``models`` and through the
     plain-float kernels that the FMUs run (``models.kernels``);
@@ -402,8 +405,12 @@ def _libcosim(system: Any, fmu_dir: Path, repeat: int, say: Callable[[str], None
         return least(run, max(1, repeat - 1), STEPS)
 
 
+#: Workers of the bench's sweep (e).
+SWEEP_WORKERS = 2
+
+
 def _sweep(scenario: Any, fmu_dir: Path, sweep_seconds: float) -> dict[str, Any]:
-    from .sweep import RunSpec, run_batch
+    from .sweep import BatchPool, RunSpec, run_batch
     from .tune import PAPER_FACTORS, _with_levels
     from . import taguchi
     short = dataclasses.replace(scenario, duration=sweep_seconds)
@@ -414,12 +421,20 @@ def _sweep(scenario: Any, fmu_dir: Path, sweep_seconds: float) -> dict[str, Any]
     serial_outcomes = run_batch(specs, workers=0)
     serial = time.perf_counter() - start
     start = time.perf_counter()
-    parallel_outcomes = run_batch(specs, workers=2)
+    parallel_outcomes = run_batch(specs, workers=SWEEP_WORKERS, quiet=True)
     parallel = time.perf_counter() - start
-    same = [a.summary["total_sae"] if a.summary else None for a in serial_outcomes] == \
-           [b.summary["total_sae"] if b.summary else None for b in parallel_outcomes]
-    return {"sweep_runs": len(specs), "sweep_seconds_per_run": sweep_seconds, "sweep_serial_s": serial,
-            "sweep_parallel_s": parallel, "sweep_speedup": serial / parallel, "sweep_parallel_equals_serial": same}
+    with BatchPool(workers=SWEEP_WORKERS, quiet=True) as pool:
+        pool.run(specs[:2 * SWEEP_WORKERS])  # start the cluster, load the FMUs in every worker
+        start = time.perf_counter()
+        warm_outcomes = pool.run(specs)
+        warm = time.perf_counter() - start
+    sae = [[o.summary["total_sae"] if o.summary else None for o in outcomes]
+           for outcomes in (serial_outcomes, parallel_outcomes, warm_outcomes)]
+    return {"sweep_runs": len(specs), "sweep_seconds_per_run": sweep_seconds, "sweep_workers": SWEEP_WORKERS,
+            "sweep_serial_s": serial, "sweep_parallel_s": parallel, "sweep_speedup": serial / parallel,
+            "sweep_efficiency": serial / parallel / SWEEP_WORKERS, "sweep_warm_s": warm,
+            "sweep_warm_speedup": serial / warm, "sweep_warm_efficiency": serial / warm / SWEEP_WORKERS,
+            "sweep_fixed_cost_s": parallel - warm, "sweep_parallel_equals_serial": sae[0] == sae[1] == sae[2]}
 
 
 def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, long_run: bool = True,
@@ -491,9 +506,12 @@ def format_report(b: dict) -> str:
                      f"{lib['us_per_step']:.1f} us/step CPU; libcosim / ours {lib['ratio']:.2f}"))
     if "sweep_runs" in b:
         same = "identical" if b["sweep_parallel_equals_serial"] else "DIFFERENT"
-        lines.append(f"(e) L25 array ({b['sweep_runs']} runs of {b['sweep_seconds_per_run']:g} s): serial "
-                     f"{b['sweep_serial_s']:.1f} s, 2 workers {b['sweep_parallel_s']:.1f} s (wall), speed-up "
-                     f"{b['sweep_speedup']:.2f} (results {same})")
+        lines.append(f"(e) L25 array ({b['sweep_runs']} runs of {b['sweep_seconds_per_run']:g} s, wall): serial "
+                     f"{b['sweep_serial_s']:.1f} s; {b['sweep_workers']} workers {b['sweep_parallel_s']:.1f} s with "
+                     f"the cluster's start and close, speed-up {b['sweep_speedup']:.2f}, efficiency "
+                     f"{b['sweep_efficiency']:.2f}; on a warm cluster {b['sweep_warm_s']:.1f} s, speed-up "
+                     f"{b['sweep_warm_speedup']:.2f}, efficiency {b['sweep_warm_efficiency']:.2f}; fixed cost of a "
+                     f"batch {b['sweep_fixed_cost_s']:.1f} s (results {same})")
     lines.append("(f) per call (us CPU): " + ", ".join(f"{k} {v:.1f}" for k, v in b["per_call_us"].items()))
     lines.append(f"(g) peak RSS of this process {b['peak_rss_mb']:.0f} MB")
     if "rss_2h_mb" in b:
