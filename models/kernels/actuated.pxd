@@ -34,7 +34,15 @@ cdef class Frame:
     @cython.locals(n0=cython.double, n1=cython.double, n2=cython.double, n3=cython.double, n4=cython.double,
                    n5=cython.double, a0=cython.double, a1=cython.double, a2=cython.double, b0=cython.double,
                    b1=cython.double, b2=cython.double, x=cython.double, y=cython.double, z=cython.double,
-                   k=cython.double, m=cython.double, n=cython.double)
+                   k=cython.double, m=cython.double, n=cython.double,
+                   A0=cython.double, A1=cython.double, A2=cython.double, A3=cython.double, A4=cython.double,
+                   A5=cython.double, B0=cython.double, B1=cython.double, B2=cython.double, B3=cython.double,
+                   B4=cython.double, B5=cython.double, C0=cython.double, C1=cython.double, C2=cython.double,
+                   C3=cython.double, C4=cython.double, C5=cython.double, D0=cython.double, D1=cython.double,
+                   D2=cython.double, D3=cython.double, D4=cython.double, D5=cython.double, E0=cython.double,
+                   E1=cython.double, E2=cython.double, E3=cython.double, E4=cython.double, E5=cython.double,
+                   F0=cython.double, F1=cython.double, F2=cython.double, F3=cython.double, F4=cython.double,
+                   F5=cython.double)
     cpdef tuple coriolis_times(self, object nu_r, object w)
 
     @cython.locals(cphi=cython.double, sphi=cython.double, cth=cython.double, sth=cython.double,
@@ -47,5 +55,17 @@ cdef class Frame:
                    z5=cython.double, td01=cython.double, td02=cython.double, td11=cython.double,
                    td12=cython.double, td21=cython.double, td22=cython.double, d0=cython.double, d1=cython.double,
                    d2=cython.double, y0=cython.double, y1=cython.double, y2=cython.double, y3=cython.double,
-                   y4=cython.double, y5=cython.double)
+                   y4=cython.double, y5=cython.double,
+                   r10=cython.double, r11=cython.double, r12=cython.double, r20=cython.double, r21=cython.double,
+                   r22=cython.double, M00=cython.double, M01=cython.double, M02=cython.double, M03=cython.double,
+                   M04=cython.double, M05=cython.double, M10=cython.double, M11=cython.double, M12=cython.double,
+                   M13=cython.double, M14=cython.double, M15=cython.double, M20=cython.double, M21=cython.double,
+                   M22=cython.double, M23=cython.double, M24=cython.double, M25=cython.double, M30=cython.double,
+                   M31=cython.double, M32=cython.double, M33=cython.double, M34=cython.double, M35=cython.double,
+                   M40=cython.double, M41=cython.double, M42=cython.double, M43=cython.double, M44=cython.double,
+                   M45=cython.double, M50=cython.double, M51=cython.double, M52=cython.double, M53=cython.double,
+                   M54=cython.double, M55=cython.double, m00=cython.double, m01=cython.double, m02=cython.double,
+                   m03=cython.double, m04=cython.double, m05=cython.double, m10=cython.double, m11=cython.double,
+                   m12=cython.double, m13=cython.double, m14=cython.double, m15=cython.double, m20=cython.double,
+                   m21=cython.double, m22=cython.double, m23=cython.double, m24=cython.double, m25=cython.double)
     cpdef tuple rows_terms(self, object m, object td, object vel, bint rows)

@@ -140,13 +140,14 @@ class Frame:
     def coriolis_times(self, nu_r: Sequence[float], w: Sequence[float]) -> tuple[float, ...]:
         """m2c(M_C, nu_r) w = [w2 x a, w1 x a + w2 x b] with (a, b) = M_C nu_r."""
         n0, n1, n2, n3, n4, n5 = nu_r
-        A, B, C, D, E, F = self.M_C
-        a0 = A[0] * n0 + A[1] * n1 + A[2] * n2 + A[3] * n3 + A[4] * n4 + A[5] * n5
-        a1 = B[0] * n0 + B[1] * n1 + B[2] * n2 + B[3] * n3 + B[4] * n4 + B[5] * n5
-        a2 = C[0] * n0 + C[1] * n1 + C[2] * n2 + C[3] * n3 + C[4] * n4 + C[5] * n5
-        b0 = D[0] * n0 + D[1] * n1 + D[2] * n2 + D[3] * n3 + D[4] * n4 + D[5] * n5
-        b1 = E[0] * n0 + E[1] * n1 + E[2] * n2 + E[3] * n3 + E[4] * n4 + E[5] * n5
-        b2 = F[0] * n0 + F[1] * n1 + F[2] * n2 + F[3] * n3 + F[4] * n4 + F[5] * n5
+        (A0, A1, A2, A3, A4, A5), (B0, B1, B2, B3, B4, B5), (C0, C1, C2, C3, C4, C5), \
+            (D0, D1, D2, D3, D4, D5), (E0, E1, E2, E3, E4, E5), (F0, F1, F2, F3, F4, F5) = self.M_C
+        a0 = A0 * n0 + A1 * n1 + A2 * n2 + A3 * n3 + A4 * n4 + A5 * n5
+        a1 = B0 * n0 + B1 * n1 + B2 * n2 + B3 * n3 + B4 * n4 + B5 * n5
+        a2 = C0 * n0 + C1 * n1 + C2 * n2 + C3 * n3 + C4 * n4 + C5 * n5
+        b0 = D0 * n0 + D1 * n1 + D2 * n2 + D3 * n3 + D4 * n4 + D5 * n5
+        b1 = E0 * n0 + E1 * n1 + E2 * n2 + E3 * n3 + E4 * n4 + E5 * n5
+        b2 = F0 * n0 + F1 * n1 + F2 * n2 + F3 * n3 + F4 * n4 + F5 * n5
         x, y, z, k, m, n = w
         return (m * a2 - n * a1, n * a0 - k * a2, k * a1 - m * a0,
                 (y * a2 - z * a1) + (m * b2 - n * b1), (z * a0 - x * a2) + (n * b0 - k * b2),
@@ -159,35 +160,38 @@ class Frame:
         block otherwise)."""
         cphi, sphi, cth, sth, _, _, (R0, R1, R2), _, nu_r, v_r, _, _ = m
         r00, r01, r02 = R0
+        r10, r11, r12 = R1
+        r20, r21, r22 = R2
         t1 = (0.0, cphi, -sphi)
         t2 = (-sth, cth * sphi, cth * cphi)
         t11, t12 = cphi, -sphi
         t20, t21, t22 = t2
-        # M P^T: the columns m0, m1, m2 (P's rows are zero in half their entries)
-        M0, M1, M2, M3, M4, M5 = self.M
-        m0 = (M0[0] * r00 + M0[1] * r01 + M0[2] * r02, M1[0] * r00 + M1[1] * r01 + M1[2] * r02,
-              M2[0] * r00 + M2[1] * r01 + M2[2] * r02, M3[0] * r00 + M3[1] * r01 + M3[2] * r02,
-              M4[0] * r00 + M4[1] * r01 + M4[2] * r02, M5[0] * r00 + M5[1] * r01 + M5[2] * r02)
-        m1 = (M0[3] * 0.0 + M0[4] * t11 + M0[5] * t12, M1[3] * 0.0 + M1[4] * t11 + M1[5] * t12,
-              M2[3] * 0.0 + M2[4] * t11 + M2[5] * t12, M3[3] * 0.0 + M3[4] * t11 + M3[5] * t12,
-              M4[3] * 0.0 + M4[4] * t11 + M4[5] * t12, M5[3] * 0.0 + M5[4] * t11 + M5[5] * t12)
-        m2 = (M0[3] * t20 + M0[4] * t21 + M0[5] * t22, M1[3] * t20 + M1[4] * t21 + M1[5] * t22,
-              M2[3] * t20 + M2[4] * t21 + M2[5] * t22, M3[3] * t20 + M3[4] * t21 + M3[5] * t22,
-              M4[3] * t20 + M4[4] * t21 + M4[5] * t22, M5[3] * t20 + M5[4] * t21 + M5[5] * t22)
-        G = ((r00 * m0[0] + r01 * m0[1] + r02 * m0[2], r00 * m1[0] + r01 * m1[1] + r02 * m1[2],
-              r00 * m2[0] + r01 * m2[1] + r02 * m2[2]),
-             (0.0 * m0[3] + t11 * m0[4] + t12 * m0[5], 0.0 * m1[3] + t11 * m1[4] + t12 * m1[5],
-              0.0 * m2[3] + t11 * m2[4] + t12 * m2[5]),
-             (t20 * m0[3] + t21 * m0[4] + t22 * m0[5], t20 * m1[3] + t21 * m1[4] + t22 * m1[5],
-              t20 * m2[3] + t21 * m2[4] + t22 * m2[5]))
+        # M P^T: the columns m0, m1, m2 (m0k: entry k of m0; P's rows are zero in half their entries)
+        (M00, M01, M02, M03, M04, M05), (M10, M11, M12, M13, M14, M15), (M20, M21, M22, M23, M24, M25), \
+            (M30, M31, M32, M33, M34, M35), (M40, M41, M42, M43, M44, M45), (M50, M51, M52, M53, M54, M55) = self.M
+        m00, m01, m02, m03, m04, m05 = (M00 * r00 + M01 * r01 + M02 * r02, M10 * r00 + M11 * r01 + M12 * r02,
+                                        M20 * r00 + M21 * r01 + M22 * r02, M30 * r00 + M31 * r01 + M32 * r02,
+                                        M40 * r00 + M41 * r01 + M42 * r02, M50 * r00 + M51 * r01 + M52 * r02)
+        m10, m11, m12, m13, m14, m15 = (M03 * 0.0 + M04 * t11 + M05 * t12, M13 * 0.0 + M14 * t11 + M15 * t12,
+                                        M23 * 0.0 + M24 * t11 + M25 * t12, M33 * 0.0 + M34 * t11 + M35 * t12,
+                                        M43 * 0.0 + M44 * t11 + M45 * t12, M53 * 0.0 + M54 * t11 + M55 * t12)
+        m20, m21, m22, m23, m24, m25 = (M03 * t20 + M04 * t21 + M05 * t22, M13 * t20 + M14 * t21 + M15 * t22,
+                                        M23 * t20 + M24 * t21 + M25 * t22, M33 * t20 + M34 * t21 + M35 * t22,
+                                        M43 * t20 + M44 * t21 + M45 * t22, M53 * t20 + M54 * t21 + M55 * t22)
+        G = ((r00 * m00 + r01 * m01 + r02 * m02, r00 * m10 + r01 * m11 + r02 * m12,
+              r00 * m20 + r01 * m21 + r02 * m22),
+             (0.0 * m03 + t11 * m04 + t12 * m05, 0.0 * m13 + t11 * m14 + t12 * m15,
+              0.0 * m23 + t11 * m24 + t12 * m25),
+             (t20 * m03 + t21 * m04 + t22 * m05, t20 * m13 + t21 * m14 + t22 * m15,
+              t20 * m23 + t21 * m24 + t22 * m25))
         # the earth-frame velocity the coupling multiplies, and w = J^-1 of it
         if rows:
             ev0, ev1, ev2, ev3, ev4, ev5 = vel[0], v_r[1], v_r[2], v_r[3], vel[1], vel[2]
         else:
             ev0, ev1, ev2, ev3, ev4, ev5 = vel[0], 0.0, 0.0, 0.0, vel[1], vel[2]
-        wl0 = r00 * ev0 + R1[0] * ev1 + R2[0] * ev2
-        wl1 = r01 * ev0 + R1[1] * ev1 + R2[1] * ev2
-        wl2 = r02 * ev0 + R1[2] * ev1 + R2[2] * ev2
+        wl0 = r00 * ev0 + r10 * ev1 + r20 * ev2
+        wl1 = r01 * ev0 + r11 * ev1 + r21 * ev2
+        wl2 = r02 * ev0 + r12 * ev1 + r22 * ev2
         wa0 = 1.0 * ev3 + 0.0 * ev4 + t20 * ev5
         wa1 = 0.0 * ev3 + t11 * ev4 + t21 * ev5
         wa2 = 0.0 * ev3 + t12 * ev4 + t22 * ev5
@@ -203,9 +207,9 @@ class Frame:
         y0, y1, y2, y3, y4, y5 = cw[0] + dw[0], cw[1] + dw[1], cw[2] + dw[2], cw[3] + dw[3], cw[4] + dw[4], cw[5] + dw[5]
         # P y - P M z, with P M = (M P^T)^T (M is symmetric): the columns m0, m1, m2 again
         py = (r00 * y0 + r01 * y1 + r02 * y2
-              - (m0[0] * z0 + m0[1] * z1 + m0[2] * z2 + m0[3] * z3 + m0[4] * z4 + m0[5] * z5),
+              - (m00 * z0 + m01 * z1 + m02 * z2 + m03 * z3 + m04 * z4 + m05 * z5),
               0.0 * y3 + t11 * y4 + t12 * y5
-              - (m1[0] * z0 + m1[1] * z1 + m1[2] * z2 + m1[3] * z3 + m1[4] * z4 + m1[5] * z5),
+              - (m10 * z0 + m11 * z1 + m12 * z2 + m13 * z3 + m14 * z4 + m15 * z5),
               t20 * y3 + t21 * y4 + t22 * y5
-              - (m2[0] * z0 + m2[1] * z1 + m2[2] * z2 + m2[3] * z3 + m2[4] * z4 + m2[5] * z5))
+              - (m20 * z0 + m21 * z1 + m22 * z2 + m23 * z3 + m24 * z4 + m25 * z5))
         return t1, t2, G, py

@@ -90,7 +90,7 @@ class CommandMap:
         self._arm = k.thrust_roll_arm
         self._arm0 = self._arm * 0.0  # arm times the zero entry of P's first row
         self._C = tuple(tuple(float(v) for v in row) for row in model.C_all.tolist())
-        self._floor2 = mapping.speed_floor ** 2
+        self._floor2 = math.pow(mapping.speed_floor, 2)  # speed_floor ** 2 (the same pow)
         self._tol = mapping.tolerance
         self._iterations = range(mapping.max_iterations)
         self._recompute = mapping.recompute_thrust
