@@ -16,7 +16,9 @@ cdef class Frame:
                    w=cython.double, p=cython.double, q=cython.double, r=cython.double, cth=cython.double,
                    cphi=cython.double, sphi=cython.double, sth=cython.double, cpsi=cython.double,
                    spsi=cython.double, tth=cython.double, sec=cython.double, T21=cython.double, T22=cython.double,
-                   cx=cython.double, cy=cython.double, cz=cython.double)
+                   cx=cython.double, cy=cython.double, cz=cython.double, r00=cython.double, r01=cython.double,
+                   r02=cython.double, r10=cython.double, r11=cython.double, r12=cython.double, r20=cython.double,
+                   r21=cython.double, r22=cython.double)
     cpdef tuple measure(self, object eta, object nu, object eta_d, object eta_d_dot, object v_c)
 
     @cython.locals(phi_dot=cython.double, theta_dot=cython.double, sec2=cython.double)

@@ -86,24 +86,24 @@ class Frame:
         cth = check_pitch(theta)
         cphi, sphi, sth = math.cos(phi), math.sin(phi), math.sin(theta)
         cpsi, spsi = math.cos(psi), math.sin(psi)
-        R0 = (cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth)
-        R1 = (spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi)
-        R2 = (-sth, cth * sphi, cth * cphi)
+        r00, r01, r02 = cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth  # R's rows
+        r10, r11, r12 = spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi
+        r20, r21, r22 = -sth, cth * sphi, cth * cphi
         tth, sec = sth / cth, 1.0 / cth
         T21, T22 = sphi * sec, cphi * sec
-        eta_dot = (R0[0] * u + R0[1] * v + R0[2] * w, R1[0] * u + R1[1] * v + R1[2] * w,
-                   R2[0] * u + R2[1] * v + R2[2] * w,
+        eta_dot = (r00 * u + r01 * v + r02 * w, r10 * u + r11 * v + r12 * w, r20 * u + r21 * v + r22 * w,
                    p + sphi * tth * q + cphi * tth * r, cphi * q + -sphi * r, T21 * q + T22 * r)
         if v_c is None:
             nu_r, v_r = tuple(nu), eta_dot
         else:
             cx, cy, cz = v_c
-            nu_r = (u - (R0[0] * cx + R1[0] * cy + R2[0] * cz), v - (R0[1] * cx + R1[1] * cy + R2[1] * cz),
-                    w - (R0[2] * cx + R1[2] * cy + R2[2] * cz), p, q, r)  # nu - R^T v_c
+            nu_r = (u - (r00 * cx + r10 * cy + r20 * cz), v - (r01 * cx + r11 * cy + r21 * cz),
+                    w - (r02 * cx + r12 * cy + r22 * cz), p, q, r)  # nu - R^T v_c
             v_r = (eta_dot[0] - cx, eta_dot[1] - cy, eta_dot[2] - cz, eta_dot[3], eta_dot[4], eta_dot[5])
         e = (eta_d[0] - eta[0], _PI - (_PI - (eta_d[1] - theta)) % _TWO_PI, _PI - (_PI - (eta_d[2] - psi)) % _TWO_PI)
         e_dot = (eta_d_dot[0] - eta_dot[0], eta_d_dot[1] - eta_dot[4], eta_d_dot[2] - eta_dot[5])
-        return cphi, sphi, cth, sth, tth, sec, (R0, R1, R2), eta_dot, nu_r, v_r, e, e_dot
+        return (cphi, sphi, cth, sth, tth, sec, ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), eta_dot,
+                nu_r, v_r, e, e_dot)
 
     def t_dot(self, cphi: float, sphi: float, sth: float, tth: float, sec: float, p: float, q: float, r: float
               ) -> tuple[float, float, float, float, float, float]:
