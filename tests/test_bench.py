@@ -99,3 +99,20 @@ def test_report_names_every_figure():
     text = bench.format_report(json.loads(json.dumps(figures)))
     assert ("2 workers 9.9 s with the cluster's start and close, speed-up 1.39, efficiency 0.70; on a warm cluster "
             "7.5 s, speed-up 1.84, efficiency 0.92; fixed cost of a batch 2.4 s (results identical)") in text
+
+
+def test_the_in_process_loop_runs_on_the_fmus_own_compiled_kernels(fmu_dir, tmp_path):
+    from orchestrator.engine import compile as kernel_compile
+    from orchestrator.engine.build import built_kernels
+    if built_kernels(fmu_dir / "Vehicle.fmu") != kernel_compile.COMPILED:
+        pytest.skip("the test FMUs carry no compiled kernels")
+    timing = bench.time_inprocess_on_fmu_kernels(fmu_dir / "Vehicle.fmu", 1)  # raises where they did not load
+    assert timing.steps == bench.STEPS and 0.0 < timing.cpu_s and 0.0 < timing.wall_s
+    broken = tmp_path / "Vehicle.fmu"  # an FMU whose compiled plant does not load: refused, not timed on source
+    package = json.loads(zipfile.ZipFile(fmu_dir / "Vehicle.fmu").read("resources/build_info.json"))["packages"]["models"]
+    member = f"resources/{package}/kernels/plant_forms{kernel_compile.extension_suffix()}"
+    with zipfile.ZipFile(fmu_dir / "Vehicle.fmu") as src, zipfile.ZipFile(broken, "w") as dst:
+        for item in src.infolist():
+            dst.writestr(item, b"not a library" if item.filename == member else src.read(item.filename))
+    with pytest.raises(bench.BenchError, match="did not load the compiled kernels of Vehicle.fmu: kernels run as"):
+        bench.time_inprocess_on_fmu_kernels(broken, 1)

@@ -8,7 +8,10 @@ user waits). Loading and instantiating the FMUs is not part of a timed run.
 
 (a) fig4 with the MBC through the FMU co-simulation (Gauss-Seidel): per-step cost and
     real-time factor (RTF = simulated time / time);
-(b) the same closed loop in-process without FMI, and the overhead ratio (a) / (b);
+(b) the same closed loop in-process without FMI, on the project's kernels (Python source)
+    and, where the FMUs carry compiled kernels, also on the FMUs' own kernels (their models
+    package run in-process, in a fresh process); the overhead ratio is (a) over the
+    in-process loop on the same kernels as the FMUs;
 (c) the floor: the same master over do-nothing FMUs of the same shape (for each FMU of
     the build, a PythonFMU slave with the same variables, value references and binary,
     generated from the FMU's model description, whose ``doStep`` does nothing);
@@ -120,6 +123,49 @@ def time_inprocess(setup: Any) -> tuple[float, float]:
     if result.failure is not None:
         raise BenchError(f"the timed in-process run failed: {result.failure}")
     return spent
+
+
+#: Run in a fresh process: the in-process loop of fig4 on the ``models`` package of an FMU
+#: (argv: the FMU's resources folder, the package's name there, repeats); prints a Timing.
+_INPROCESS_ON_FMU_KERNELS = """
+import dataclasses, importlib, json, pkgutil, sys
+resources, package, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3])
+sys.path.insert(0, resources)
+root = importlib.import_module(package)
+for info in pkgutil.walk_packages(root.__path__, package + "."):
+    if not info.name.endswith(".plant_codegen"):  # the generator of plant_forms is never run
+        importlib.import_module(info.name)
+for name in [n for n in sys.modules if n == package or n.startswith(package + ".")]:
+    sys.modules["models" + name[len(package):]] = sys.modules[name]  # the project's code runs on them
+from models.compiled import fallback_notice
+from orchestrator.engine.runner import inprocess_setup
+from orchestrator.inputs.scenario import load_scenario
+from orchestrator.studies.bench import STEPS, least, time_inprocess
+setup = inprocess_setup(load_scenario("fig4"))
+timing = least(lambda: time_inprocess(setup), repeat, STEPS)
+print(json.dumps({**dataclasses.asdict(timing), "notice": fallback_notice(),
+                  "plant_forms": sys.modules["models.kernels.plant_forms"].__file__}))
+"""
+
+
+def time_inprocess_on_fmu_kernels(fmu: Path, repeat: int) -> Timing:
+    """:func:`time_inprocess` of fig4 in a fresh process whose ``models`` is the package
+    inside ``fmu`` (with its compiled kernels, where it has them)."""
+    import zipfile
+    from ..engine.build import build_info
+    from ..engine.compile import extension_suffix
+    package = build_info(fmu)["packages"]["models"]
+    with tempfile.TemporaryDirectory(prefix="auv_bench_kernels_") as tmp:
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(tmp, [n for n in z.namelist() if n.startswith(f"resources/{package}/")])
+        proc = subprocess.run([sys.executable, "-c", _INPROCESS_ON_FMU_KERNELS, str(Path(tmp) / "resources"),
+                               package, str(repeat)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BenchError(f"the in-process run on the kernels of {fmu.name} failed: {proc.stderr.strip()[-500:]}")
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    if out["notice"] is not None or not out["plant_forms"].endswith(extension_suffix()):
+        raise BenchError(f"the in-process run did not load the compiled kernels of {fmu.name}: {out['notice']}")
+    return Timing(cpu_s=out["cpu_s"], wall_s=out["wall_s"], steps=out["steps"])
 
 
 # --------------------------------------------------------------------------- the floor
@@ -441,7 +487,8 @@ def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, lo
               sweep: bool = True, libcosim: bool = True,
               say: Callable[[str], None] = lambda text: None) -> dict:
     """Measure everything listed in the module docstring; returns the JSON-ready figures."""
-    from ..engine.build import build_all
+    from ..engine.build import build_all, built_kernels
+    from ..engine.compile import COMPILED
     from ..engine.runner import inprocess_setup
     from ..inputs.scenario import load_scenario
     build_all(fmu_dir)
@@ -454,13 +501,19 @@ def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, lo
     say("(b) the same loop in-process ...")
     setup = inprocess_setup(scenario)
     inproc = least(lambda: time_inprocess(setup), repeat, STEPS)
+    same_kernels = inproc
+    if built_kernels(fmu_dir / "Vehicle.fmu") == COMPILED:
+        say("(b) the same loop in-process on the FMUs' compiled kernels ...")
+        same_kernels = time_inprocess_on_fmu_kernels(fmu_dir / "Vehicle.fmu", repeat)
+        figures["inprocess_fmu_kernels"] = same_kernels.as_dict()
     say("(c) the floor: the same master over do-nothing FMUs of the same shape ...")
     with tempfile.TemporaryDirectory(prefix="auv_floor_fmus_") as tmp:
         build_floor_fmus(fmu_dir, Path(tmp), [c.fmu for c in system.components])
         floor = least(lambda: time_cosimulation(system, Path(tmp), STEPS), repeat, STEPS)
     figures.update(cosim=cosim.as_dict(), inprocess=inproc.as_dict(), floor=floor.as_dict(),
-                   overhead_ratio=cosim.cpu_s / inproc.cpu_s, wall_overhead_ratio=cosim.wall_s / inproc.wall_s,
-                   boundary_us=cosim.us_per_step - inproc.us_per_step)
+                   overhead_ratio=cosim.cpu_s / same_kernels.cpu_s,
+                   wall_overhead_ratio=cosim.wall_s / same_kernels.wall_s,
+                   boundary_us=cosim.us_per_step - same_kernels.us_per_step)
     figures["wrapper"] = wrapper_cost_us(system, fmu_dir, repeat)
 
     if libcosim:
@@ -493,8 +546,12 @@ def format_report(b: dict) -> str:
     lines = [
         f"fig4 with the MBC, {b['steps']} steps; {b['clock']} of {b['repeat']}",
         _timing_line("(a) co-simulation (FMUs):     ", b["cosim"]),
-        _timing_line("(b) in-process, same loop:    ", b["inprocess"]),
-        f"    overhead ratio (a)/(b) {b['overhead_ratio']:.2f} (wall {b['wall_overhead_ratio']:.2f}); "
+        _timing_line("(b) in-process, same loop:    ", b["inprocess"]) + " (the kernels' Python source)",
+    ]
+    if "inprocess_fmu_kernels" in b:
+        lines.append(_timing_line("    in-process, FMUs' kernels: ", b["inprocess_fmu_kernels"]) + " (compiled)")
+    lines += [
+        f"    overhead ratio (a)/(b) on the same kernels {b['overhead_ratio']:.2f} (wall {b['wall_overhead_ratio']:.2f}); "
         f"FMI boundary and wrapper {b['boundary_us']:.1f} us/step",
         _timing_line("(c) floor (do-nothing FMUs):  ", b["floor"]),
         f"    FMU wrapper in-process: {w['auv_slave_us']:.1f} us/step on the FMUs' slaves, "
@@ -521,4 +578,5 @@ def format_report(b: dict) -> str:
 
 
 __all__ = ["BenchError", "Timing", "benchmark", "build_floor_fmus", "floor_source", "floor_variables",
-           "format_report", "least", "time_cosimulation", "time_inprocess", "wrapper_cost_us", "wrapper_pairs"]
+           "format_report", "least", "time_cosimulation", "time_inprocess", "time_inprocess_on_fmu_kernels",
+           "wrapper_cost_us", "wrapper_pairs"]
