@@ -91,7 +91,10 @@ def test_report_names_every_figure():
                "per_call_us": {"plant (kernel)": 20.0}, "peak_rss_mb": 70.0}
     text = bench.format_report(json.loads(json.dumps(figures)))
     assert "RTF  100.0" in text and "15.0 us/step of wrapper" in text and "plant (kernel) 20.0" in text
-    assert "(e)" not in text
+    assert "(e)" not in text and "the master's step: python" in text and "from Python" not in text
+    figures.update(stepper="c", cosim_python_step=bench.Timing(cpu_s=3.0, wall_s=3.5, steps=20000).as_dict())
+    text = bench.format_report(json.loads(json.dumps(figures)))
+    assert "the master's step: c" in text and "the step from Python:        150.0 us/step CPU, RTF   66.7" in text
     figures.update(sweep_runs=25, sweep_seconds_per_run=50.0, sweep_workers=2, sweep_serial_s=13.8,
                    sweep_parallel_s=9.9, sweep_speedup=13.8 / 9.9, sweep_efficiency=13.8 / 9.9 / 2, sweep_warm_s=7.5,
                    sweep_warm_speedup=13.8 / 7.5, sweep_warm_efficiency=13.8 / 7.5 / 2, sweep_fixed_cost_s=2.4,

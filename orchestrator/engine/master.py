@@ -42,6 +42,7 @@ import numpy as np
 from models.errors import number_text
 
 from . import signals
+from . import stepper as _stepper
 from .inprocess import Failure
 from .system import Component, SystemDescription, SystemError_, connect_by_name
 from .timeseries import Signal, TimeSeries
@@ -54,6 +55,8 @@ _LOADED_LIBRARIES: dict[int, object] = {}  # FMU libraries stay loaded for the l
 _TEMP_DIRS: list[tempfile.TemporaryDirectory] = []
 
 
+#: How the master makes a step: in C where it can (``auto``), or from Python.
+STEPPERS = ("auto", "python")
 #: fmi2Warning: a status above it fails the call.
 _WARNING = 1
 
@@ -313,9 +316,11 @@ class CoSimulation:
     """A loaded system: FMU instances, the routing of outputs to inputs, the stepping."""
 
     def __init__(self, system: SystemDescription, fmu_dir: Path, *, coupling: str = "gauss-seidel",
-                 validate: bool = True) -> None:
+                 validate: bool = True, stepper: str = "auto") -> None:
         if coupling not in COUPLINGS:
             raise MasterError(f"coupling {coupling!r}: must be one of {', '.join(COUPLINGS)}")
+        if stepper not in STEPPERS:
+            raise MasterError(f"stepper {stepper!r}: must be one of {', '.join(STEPPERS)}")
         self.coupling = coupling
         self.system = resolve_connections(system, fmu_dir, validate=validate)
         self.instances: list[Instance] = []
@@ -346,6 +351,11 @@ class CoSimulation:
             inst.connect_inputs([c.target_variable for c in cons],
                                 np.array([index[(c.source, c.source_variable)] for c in cons], dtype=np.intp))
         self._plan = [inst.step_plan() for inst in self.instances]
+        self._current: Instance | None = None  # the instance whose call is being made (for failures)
+        lib, why = _stepper.library() if stepper == "auto" else (None, "the Python step was asked for")
+        self._c_step = None if lib is None else _stepper.CStep(lib, self._plan, self.Y, coupling)
+        #: How a step is made: "c" (:mod:`orchestrator.engine.stepper`) or "python"; and why not in C.
+        self.stepper, self.stepper_note = ("c", "") if self._c_step is not None else ("python", why)
 
     # ------------------------------------------------------------------ phases
     def _check_log(self, t: float) -> Failure | None:
@@ -374,7 +384,14 @@ class CoSimulation:
     def _step(self, t: float, h: float) -> None:
         """One communication step of every instance (the C functions called directly, the
         inputs gathered from Y into the instances' buffers, the outputs written into Y;
-        nothing allocated)."""
+        nothing allocated): in C where it could be compiled, else here."""
+        if self._c_step is not None:
+            failed = self._c_step(t, h)
+            if failed is not None:
+                k, function, status = failed
+                self._current = self.instances[k]
+                _raise(function, status)
+            return
         take, plan = self.Y.take, self._plan
         if self.coupling == "gauss-seidel":
             for inst, c_set, c_do, c_get, comp, in_vr, n_in, in_val, in_view, gather, out_vr, n_out, out_val in plan:
@@ -489,9 +506,10 @@ class CoSimulation:
 
 def run_system(system: SystemDescription, fmu_dir: Path, steps: int, *, coupling: str = "gauss-seidel",
                record_every: int = 1, validate: bool = True,
-               progress: Callable[[int, int], None] | None = None, start_time: float = 0.0) -> MasterResult:
+               progress: Callable[[int, int], None] | None = None, start_time: float = 0.0,
+               stepper: str = "auto") -> MasterResult:
     """Load, run and close a system (signals are held back from loading to closing: no
     signal interrupts a call into an FMU)."""
     with signals.deferred():
-        with CoSimulation(system, fmu_dir, coupling=coupling, validate=validate) as sim:
+        with CoSimulation(system, fmu_dir, coupling=coupling, validate=validate, stepper=stepper) as sim:
             return sim.run(steps, record_every=record_every, progress=progress, start_time=start_time)

@@ -7,7 +7,8 @@ disturbed run on a shared machine; CPU time is the figure to compare, wall time 
 user waits). Loading and instantiating the FMUs is not part of a timed run.
 
 (a) fig4 with the MBC through the FMU co-simulation (Gauss-Seidel): per-step cost and
-    real-time factor (RTF = simulated time / time);
+    real-time factor (RTF = simulated time / time); where the master steps in C
+    (:mod:`orchestrator.engine.stepper`), also with its step from Python;
 (b) the same closed loop in-process without FMI, on the project's kernels (Python source)
     and, where the FMUs carry compiled kernels, also on the FMUs' own kernels (their models
     package run in-process, in a fresh process); the overhead ratio is (a) over the
@@ -100,12 +101,12 @@ def _since(start: tuple[float, float]) -> tuple[float, float]:
     return cpu - start[0], wall - start[1]
 
 
-def time_cosimulation(system: Any, fmu_dir: Path, steps: int) -> tuple[float, float]:
+def time_cosimulation(system: Any, fmu_dir: Path, steps: int, stepper: str = "auto") -> tuple[float, float]:
     """(CPU s, wall s) of ``steps`` steps of the system through its FMUs, loading excluded."""
     from ..engine import signals
     from ..engine.master import CoSimulation
     with signals.deferred():
-        with CoSimulation(system, fmu_dir) as sim:
+        with CoSimulation(system, fmu_dir, stepper=stepper) as sim:
             start = _clock()
             result = sim.run(steps)
             spent = _since(start)
@@ -498,6 +499,13 @@ def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, lo
 
     say(f"(a) co-simulation of fig4 with the MBC ({STEPS} steps, minimum of {repeat}) ...")
     cosim = least(lambda: time_cosimulation(system, fmu_dir, STEPS), repeat, STEPS)
+    from ..engine.stepper import library
+    c_step, why = library()
+    figures["stepper"] = "c" if c_step is not None else f"python ({why})"
+    if c_step is not None:
+        say("(a) the same with the master's step from Python ...")
+        figures["cosim_python_step"] = least(lambda: time_cosimulation(system, fmu_dir, STEPS, "python"),
+                                             repeat, STEPS).as_dict()
     say("(b) the same loop in-process ...")
     setup = inprocess_setup(scenario)
     inproc = least(lambda: time_inprocess(setup), repeat, STEPS)
@@ -543,11 +551,12 @@ def _timing_line(label: str, t: dict[str, float]) -> str:
 def format_report(b: dict) -> str:
     """The figures of :func:`benchmark` as text."""
     w = b["wrapper"]
-    lines = [
-        f"fig4 with the MBC, {b['steps']} steps; {b['clock']} of {b['repeat']}",
-        _timing_line("(a) co-simulation (FMUs):     ", b["cosim"]),
-        _timing_line("(b) in-process, same loop:    ", b["inprocess"]) + " (the kernels' Python source)",
-    ]
+    lines = [f"fig4 with the MBC, {b['steps']} steps; {b['clock']} of {b['repeat']}",
+             _timing_line("(a) co-simulation (FMUs):     ", b["cosim"])
+             + f" (the master's step: {b.get('stepper', 'python')})"]
+    if "cosim_python_step" in b:
+        lines.append(_timing_line("    the step from Python:      ", b["cosim_python_step"]))
+    lines.append(_timing_line("(b) in-process, same loop:    ", b["inprocess"]) + " (the kernels' Python source)")
     if "inprocess_fmu_kernels" in b:
         lines.append(_timing_line("    in-process, FMUs' kernels: ", b["inprocess_fmu_kernels"]) + " (compiled)")
     lines += [

@@ -1,0 +1,146 @@
+"""The master's communication step in C (``stepper.c``), where a C compiler is at hand.
+
+Stepping the FMUs from Python costs a ctypes call per FMI function (three per instance and
+step) and a gather of each instance's inputs; the C step makes the same calls in the same
+order with the same buffers, in one ctypes call per step. It only moves values between
+the FMUs' buffers, so results are bit-identical to the Python step. The library is
+compiled once per machine and source version with the system compiler
+(:func:`orchestrator.engine.native.compiler`) into the user's cache folder
+(``$XDG_CACHE_HOME/auv-cosim``, else ``~/.cache/auv-cosim``; a temporary folder of the
+process where that cannot be written) and loaded with ctypes. Where there is no compiler or
+the library does not compile or load, :func:`library` says why and the master steps from
+Python (:attr:`orchestrator.engine.master.CoSimulation.stepper` says which).
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import native
+
+SOURCE = Path(__file__).with_name("stepper.c")
+#: C options (the library is plain C without the Python API).
+CFLAGS = ("-O2", "-fPIC", "-shared", "-w")
+#: Seconds the compiler may take.
+TIMEOUT = 120.0
+#: The FMI calls of a step, in the order of the C step's failure codes.
+CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+
+_STATE: dict[str, object] = {}  #: the loaded library (``lib``) or why not (``why``), once per process
+_TEMPORARY: list[tempfile.TemporaryDirectory] = []
+
+
+class Plan(ctypes.Structure):
+    """One instance's part of a step (``Plan`` in stepper.c)."""
+
+    _fields_ = [("component", ctypes.c_void_p), ("set_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
+                ("get_real", ctypes.c_void_p), ("in_vr", ctypes.c_void_p), ("n_in", ctypes.c_size_t),
+                ("in_val", ctypes.c_void_p), ("gather", ctypes.c_void_p), ("out_vr", ctypes.c_void_p),
+                ("n_out", ctypes.c_size_t), ("out_val", ctypes.c_void_p)]
+
+
+def cache_folder() -> Path:
+    """Where the compiled library is kept."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "auv-cosim"
+
+
+def _library_name() -> str:
+    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join(CFLAGS).encode()).hexdigest()[:16]
+    return f"stepper-{platform.system().lower()}-{platform.machine().lower()}-{digest}.so"
+
+
+def _compile(target: Path) -> str:
+    """Compile stepper.c into ``target`` (atomically); "" or why not."""
+    cc = native.compiler()
+    if cc is None:
+        return "no C compiler found ($CC, cc, gcc or clang)"
+    partial = target.with_name(f"{target.name}.{os.getpid()}.partial")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        proc = subprocess.run([*cc, *CFLAGS, str(SOURCE), "-o", str(partial)], capture_output=True, text=True,
+                              timeout=TIMEOUT)
+        if proc.returncode != 0 or not partial.is_file():
+            detail = " | ".join((proc.stderr or proc.stdout).strip().splitlines()[-3:])
+            return f"compiling {SOURCE.name} failed (exit status {proc.returncode}): {detail}"
+        os.replace(partial, target)  # several processes may compile at once: one file wins
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"compiling {SOURCE.name} failed: {exc}"
+    finally:
+        try:
+            partial.unlink(missing_ok=True)
+        except OSError:
+            pass  # its folder could not be made
+    return ""
+
+
+def _load(target: Path) -> ctypes.CDLL:
+    lib = ctypes.CDLL(str(target))
+    for name in ("auv_step_gauss_seidel", "auv_step_jacobi"):
+        function = getattr(lib, name)
+        function.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                             ctypes.POINTER(ctypes.c_int)]
+        function.restype = ctypes.c_int
+    return lib
+
+
+def library() -> tuple[ctypes.CDLL | None, str]:
+    """The compiled step (compiled at the first call on a machine), or (None, why not)."""
+    if not _STATE:
+        _STATE["lib"], _STATE["why"] = None, ""
+        name = _library_name()
+        for folder in (cache_folder(), None):
+            if folder is None:  # the cache cannot be written: a folder of this process
+                _TEMPORARY.append(tempfile.TemporaryDirectory(prefix="auv_stepper_"))
+                folder = Path(_TEMPORARY[-1].name)
+            target = folder / name
+            why = "" if target.is_file() else _compile(target)
+            if not why:
+                try:
+                    _STATE["lib"], _STATE["why"] = _load(target), ""
+                    break
+                except OSError as exc:
+                    why = f"{target} does not load: {exc}"
+            _STATE["why"] = why
+    return _STATE["lib"], str(_STATE["why"])  # type: ignore[return-value]
+
+
+def address(obj: object) -> int | None:
+    """The address of a ctypes object or function, or None for None."""
+    return None if obj is None else ctypes.cast(obj, ctypes.c_void_p).value
+
+
+class CStep:
+    """The C step over the plans of a :class:`~orchestrator.engine.master.CoSimulation`
+    (the instances' prepared functions and buffers, and the output vector Y they write into)."""
+
+    def __init__(self, lib: ctypes.CDLL, plans: list[tuple], Y: np.ndarray, coupling: str) -> None:
+        self._plans = (Plan * len(plans))()
+        self._keep = []  # the gather index arrays the plans point into
+        for k, (_, c_set, c_do, c_get, comp, in_vr, n_in, in_val, _, gather, out_vr, n_out, out_val) in \
+                enumerate(plans):
+            index = np.ascontiguousarray(gather if n_in else np.zeros(0), dtype=np.intp)
+            self._keep.append(index)
+            self._plans[k] = Plan(comp, address(c_set), address(c_do), address(c_get),
+                                  address(in_vr) if n_in else None, n_in, address(in_val) if n_in else None,
+                                  index.ctypes.data if n_in else None, address(out_vr), n_out, address(out_val))
+        self._n = len(plans)
+        self._Y = Y  # kept: the plans' output buffers are views of it
+        self._y = Y.ctypes.data
+        self._status = ctypes.c_int(0)
+        self._function = lib.auv_step_gauss_seidel if coupling == "gauss-seidel" else lib.auv_step_jacobi
+
+    def __call__(self, t: float, h: float) -> tuple[int, str, int] | None:
+        """One step; None, or (the instance's index, the FMI function, its status) of the
+        first call that failed."""
+        failed = self._function(self._plans, self._n, self._y, t, h, self._status)
+        if failed < 0:
+            return None
+        return failed // 3, CALLS[failed % 3], self._status.value
