@@ -91,7 +91,10 @@ def test_report_names_every_figure():
                "per_call_us": {"plant (kernel)": 20.0}, "peak_rss_mb": 70.0}
     text = bench.format_report(json.loads(json.dumps(figures)))
     assert "RTF  100.0" in text and "15.0 us/step of wrapper" in text and "plant (kernel) 20.0" in text
-    assert "(e)" not in text
+    assert "(e)" not in text and "the master's step: python" in text and "from Python" not in text
+    figures.update(stepper="c", cosim_python_step=bench.Timing(cpu_s=3.0, wall_s=3.5, steps=20000).as_dict())
+    text = bench.format_report(json.loads(json.dumps(figures)))
+    assert "the master's step: c" in text and "the step from Python:        150.0 us/step CPU, RTF   66.7" in text
     figures.update(sweep_runs=25, sweep_seconds_per_run=50.0, sweep_workers=2, sweep_serial_s=13.8,
                    sweep_parallel_s=9.9, sweep_speedup=13.8 / 9.9, sweep_efficiency=13.8 / 9.9 / 2, sweep_warm_s=7.5,
                    sweep_warm_speedup=13.8 / 7.5, sweep_warm_efficiency=13.8 / 7.5 / 2, sweep_fixed_cost_s=2.4,
@@ -99,3 +102,20 @@ def test_report_names_every_figure():
     text = bench.format_report(json.loads(json.dumps(figures)))
     assert ("2 workers 9.9 s with the cluster's start and close, speed-up 1.39, efficiency 0.70; on a warm cluster "
             "7.5 s, speed-up 1.84, efficiency 0.92; fixed cost of a batch 2.4 s (results identical)") in text
+
+
+def test_the_in_process_loop_runs_on_the_fmus_own_compiled_kernels(fmu_dir, tmp_path):
+    from orchestrator.engine import compile as kernel_compile
+    from orchestrator.engine.build import built_kernels
+    if built_kernels(fmu_dir / "Vehicle.fmu") != kernel_compile.COMPILED:
+        pytest.skip("the test FMUs carry no compiled kernels")
+    timing = bench.time_inprocess_on_fmu_kernels(fmu_dir / "Vehicle.fmu", 1)  # raises where they did not load
+    assert timing.steps == bench.STEPS and 0.0 < timing.cpu_s and 0.0 < timing.wall_s
+    broken = tmp_path / "Vehicle.fmu"  # an FMU whose compiled plant does not load: refused, not timed on source
+    package = json.loads(zipfile.ZipFile(fmu_dir / "Vehicle.fmu").read("resources/build_info.json"))["packages"]["models"]
+    member = f"resources/{package}/kernels/plant_forms{kernel_compile.extension_suffix()}"
+    with zipfile.ZipFile(fmu_dir / "Vehicle.fmu") as src, zipfile.ZipFile(broken, "w") as dst:
+        for item in src.infolist():
+            dst.writestr(item, b"not a library" if item.filename == member else src.read(item.filename))
+    with pytest.raises(bench.BenchError, match="did not load the compiled kernels of Vehicle.fmu: kernels run as"):
+        bench.time_inprocess_on_fmu_kernels(broken, 1)
