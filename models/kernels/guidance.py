@@ -84,7 +84,8 @@ class GuidanceKernel:
         """:meth:`Guidance.crab_feedforward` with a current: the (pitch, yaw) offsets (rad)."""
         theta_p, psi_p = path[1], path[2]
         c_a, c_x, c_v = track_errors(v_c[0] - 0.0, v_c[1] - 0.0, v_c[2] - 0.0, theta_p, psi_p)
-        u_p = path[3] * math.sqrt(1.0 + math.pow(math.tan(psi_p), 2) + math.pow(math.tan(theta_p), 2))  # pow as **
+        # math.pow: the pow of ** (a typed compiled module has no **, Cython would compute it in C)
+        u_p = path[3] * math.sqrt(1.0 + math.pow(math.tan(psi_p), 2) + math.pow(math.tan(theta_p), 2))
         u_a = max(u_p - c_a, self._min_speed)
         return math.atan2(c_v, math.hypot(u_a, c_x)), math.atan2(-c_x, u_a)
 

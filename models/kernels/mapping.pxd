@@ -1,7 +1,8 @@
 # C types for mapping.py when it is compiled (Cython's augmenting declarations; the .py
 # stays the source that runs without Cython). Only floats that the source forms as floats
 # are C doubles; the limits and options of the mapping stay objects (a parameter may be
-# an int, which min/max would return as it is).
+# an int, which min/max return as it is: the saturated command, delta_s and delta_r in
+# CommandMap.solve, is not typed).
 cimport cython
 
 

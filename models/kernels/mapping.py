@@ -90,7 +90,7 @@ class CommandMap:
         self._arm = k.thrust_roll_arm
         self._arm0 = self._arm * 0.0  # arm times the zero entry of P's first row
         self._C = tuple(tuple(float(v) for v in row) for row in model.C_all.tolist())
-        self._floor2 = math.pow(mapping.speed_floor, 2)  # speed_floor ** 2 (the same pow)
+        self._floor2 = math.pow(mapping.speed_floor, 2)  # the pow of ** (a typed compiled module has no **)
         self._tol = mapping.tolerance
         self._iterations = range(mapping.max_iterations)
         self._recompute = mapping.recompute_thrust
@@ -179,8 +179,8 @@ class CommandMap:
             raise ControlError(f"the force-to-command mapping gave a non-finite command {[T, d0, d1]!r}")
         t_max, s_max = self._t_max, self._s_max
         sat_T, sat_s, sat_r = abs(T) > t_max, abs(d0) > s_max, abs(d1) > s_max
-        # the command within the limits
-        T_sat, delta_s, delta_r = min(max(T, -t_max), t_max), min(max(d0, -s_max), s_max), min(max(d1, -s_max), s_max)
+        T_sat = min(max(T, -t_max), t_max)  # the command within the limits
+        delta_s, delta_r = min(max(d0, -s_max), s_max), min(max(d1, -s_max), s_max)
         if self._recompute and (sat_s or sat_r) and p00 != 0.0:
             # the surge row again, with the surfaces at their limited angles
             thrust = -(p00 * 0.0 + a00 * delta_s + b00 * (delta_s * abs(delta_s)) + c00 * (delta_s * delta_s)
