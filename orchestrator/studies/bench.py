@@ -18,7 +18,8 @@ user waits). Loading and instantiating the FMUs is not part of a timed run.
     generated from the FMU's model description, whose ``doStep`` does nothing);
     ``wrapper_us`` is the cost of the FMUs' Python wrapper itself: the set-step-get calls
     of one step on the configured slave classes in-process, less the same calls on
-    the do-nothing slaves and less the work of the hooks;
+    the do-nothing slaves and less the work of the hooks; and (a) over the floor plus the
+    in-process loop on the FMUs' kernels (the kernels' own cost with the least loop);
 (d) the same FMUs in OSP libcosim, from the exported SSP (when libcosimpy is installed);
 (e) the L25 tuning array of the MBC, serially and on a 2-worker local Dask cluster, on
     the first ``sweep_seconds`` of fig4 (wall time): as one command pays it (a cluster
@@ -518,6 +519,7 @@ def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, lo
     with tempfile.TemporaryDirectory(prefix="auv_floor_fmus_") as tmp:
         build_floor_fmus(fmu_dir, Path(tmp), [c.fmu for c in system.components])
         floor = least(lambda: time_cosimulation(system, Path(tmp), STEPS), repeat, STEPS)
+    figures["floor_plus_kernels_ratio"] = cosim.cpu_s / (floor.cpu_s + same_kernels.cpu_s)
     figures.update(cosim=cosim.as_dict(), inprocess=inproc.as_dict(), floor=floor.as_dict(),
                    overhead_ratio=cosim.cpu_s / same_kernels.cpu_s,
                    wall_overhead_ratio=cosim.wall_s / same_kernels.wall_s,
@@ -563,6 +565,7 @@ def format_report(b: dict) -> str:
         f"    overhead ratio (a)/(b) on the same kernels {b['overhead_ratio']:.2f} (wall {b['wall_overhead_ratio']:.2f}); "
         f"FMI boundary and wrapper {b['boundary_us']:.1f} us/step",
         _timing_line("(c) floor (do-nothing FMUs):  ", b["floor"]),
+        f"    (a) / ((c) + the in-process loop on the same kernels) {b['floor_plus_kernels_ratio']:.2f}",
         f"    FMU wrapper in-process: {w['auv_slave_us']:.1f} us/step on the FMUs' slaves, "
         f"{w['floor_slave_us']:.1f} on do-nothing slaves: {w['wrapper_us']:.1f} us/step of wrapper",
     ]
