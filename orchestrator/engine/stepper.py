@@ -95,7 +95,11 @@ def library() -> tuple[ctypes.CDLL | None, str]:
     """The compiled step (compiled at the first call on a machine), or (None, why not)."""
     if not _STATE:
         _STATE["lib"], _STATE["why"] = None, ""
-        name = _library_name()
+        try:
+            name = _library_name()
+        except OSError as exc:
+            _STATE["why"] = f"{SOURCE.name} cannot be read: {exc}"
+            return None, str(_STATE["why"])
         for folder in (cache_folder(), None):
             if folder is None:  # the cache cannot be written: a folder of this process
                 _TEMPORARY.append(tempfile.TemporaryDirectory(prefix="auv_stepper_"))
