@@ -147,7 +147,7 @@ def _run_chain(terms, values):
     writer = plant_codegen._Writer({})
     writer.chain(0, "s", terms)
     scope = dict(values)
-    exec("\n".join(writer.lines), {}, scope)  # the generator's own output, in a test only
+    exec("\n".join(writer.lines), {"copysign": math.copysign}, scope)  # the generator's own output, in a test only
     return scope["s"], writer.lines
 
 
@@ -167,6 +167,35 @@ def test_a_sum_with_products_left_out_is_the_full_sum_to_the_bit_also_where_it_i
     assert len(lines) == 3  # the short sum, the test for zero, the full sum
     _, lines = _run_chain([("+", "a", "x1"), ("+", "b", "x2")], {"a": 1.0, "b": 1.0, "x1": 1.0, "x2": 1.0})
     assert lines == ["s = a * x1 + b * x2"]  # nothing left out, no test
+
+
+def test_a_shortened_sum_is_the_full_sum_to_the_bit_with_cancellations_and_signed_zeros():
+    """Random sums of up to six terms, some left out (a +0.0 coefficient), the others with
+    coefficients and values among signed zeros and numbers that cancel exactly."""
+    rng = np.random.default_rng(5)
+    values_pool, coefficients = (0.0, -0.0, 1.0, -1.0, 2.0, 0.5), (1.0, -1.0, 2.0, -0.0, 0.5)
+    zero_signs = set()
+    for trial in range(4000):
+        n = int(rng.integers(2, 7))
+        terms, values, full = [], {}, None
+        for k in range(n):
+            op = "+" if k == 0 or rng.random() < 0.5 else "-"
+            x = float(rng.choice(values_pool))
+            values[f"x{k}"] = x
+            if rng.random() < 0.4:
+                terms.append((op, None, f"x{k}"))
+                term = 0.0 * x
+            else:
+                c = float(rng.choice(coefficients))
+                values[f"c{k}"] = c
+                terms.append((op, f"c{k}", f"x{k}"))
+                term = c * x
+            full = (term if op == "+" else -term) if full is None else (full + term if op == "+" else full - term)
+        got, lines = _run_chain(terms, values)
+        assert math.copysign(1.0, got) == math.copysign(1.0, full) and got == full, (terms, values, lines)
+        if full == 0.0:
+            zero_signs.add(math.copysign(1.0, full))
+    assert zero_signs == {1.0, -1.0}
 
 
 @pytest.mark.parametrize("key", sorted(SHIPPED))

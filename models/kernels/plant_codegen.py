@@ -6,9 +6,12 @@ the same operations in the same order as :func:`models.plant.step`, the loops ov
 coefficients unrolled, the coefficients bound as locals, the four RK4 stages in one loop.
 Where a matrix or surface coefficient of the parameter set is exactly +0.0 the form leaves
 its product out of the sum. That changes at most the sign of a zero sum (a term ``0.0 * x``
-is a signed zero, and adding a signed zero to a non-zero partial sum leaves it unchanged),
-so every sum with such terms left out is followed by a test: where it is zero, the full sum
-is evaluated as the reference writes it. Every sum is therefore the reference's to the bit.
+is a signed zero, and adding a signed zero to a non-zero partial sum leaves it unchanged).
+In round-to-nearest a sum of terms taken left to right is -0.0 only where every term is
+-0.0 (an exact cancellation gives +0.0, and +0.0 stays +0.0 when a signed zero is added), so
+a shortened sum that is +0.0 has a term that is not -0.0, and so has the full sum: both are
++0.0. Every sum with terms left out is therefore followed by a test: where it is -0.0, the
+full sum is evaluated as the reference writes it. Every sum is the reference's to the bit.
 
 A form fits a model whose damping terms have the form's structure (the same non-zero
 linear, quadratic and product coefficients in the same order, the same control-surface rows)
@@ -99,7 +102,7 @@ class _Writer:
         short = "".join((f" {op} " if n else ("-" if op == "-" else "")) + text(c, rest)
                         for n, (op, c, rest) in enumerate(kept))
         self.emit(indent, f"{target} = {short}")
-        self.emit(indent, f"if {target} == 0.0:  # the sign of a zero: the full sum")
+        self.emit(indent, f"if {target} == 0.0 and copysign(1.0, {target}) < 0.0:  # -0.0: the full sum's sign")
         self.emit(indent + 1, f"{target} = {full}")
 
     def mv6(self, indent: int, key: str, out: str, x: Sequence[str]) -> None:
@@ -300,7 +303,7 @@ Each form is ``(name, structure, products left out, coefficients read, step)``, 
 runs ``((group, (index, ...)), ...)`` of :func:`models.kernels.plant.coefficients`; see
 :mod:`models.kernels.plant_codegen` for what a form does and when it fits a model.
 """
-from math import cos, sin, sqrt
+from math import copysign, cos, sin, sqrt
 
 from ..kinematics import COS_THETA_MIN, check_pitch
 '''

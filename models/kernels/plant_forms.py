@@ -5,7 +5,7 @@ Each form is ``(name, structure, products left out, coefficients read, step)``, 
 runs ``((group, (index, ...)), ...)`` of :func:`models.kernels.plant.coefficients`; see
 :mod:`models.kernels.plant_codegen` for what a form does and when it fits a model.
 """
-from math import cos, sin, sqrt
+from math import copysign, cos, sin, sqrt
 
 from ..kinematics import COS_THETA_MIN, check_pitch
 
@@ -57,19 +57,19 @@ def _step_flatfish(coef, x, sat0, sat1, sat2, h, cur, td):
         ads = abs(d_s)
         adr = abs(d_r)
         cs0 = sf0 * d_s + sf1 * d_r + sf4 * d_s * d_s + sf5 * d_r * d_r
-        if cs0 == 0.0:  # the sign of a zero: the full sum
+        if cs0 == 0.0 and copysign(1.0, cs0) < 0.0:  # -0.0: the full sum's sign
             cs0 = sf0 * d_s + sf1 * d_r + 0.0 * d_s * ads + 0.0 * d_r * adr + sf4 * d_s * d_s + sf5 * d_r * d_r
         cs1 = sf7 * d_r + sf9 * d_r * adr
-        if cs1 == 0.0:  # the sign of a zero: the full sum
+        if cs1 == 0.0 and copysign(1.0, cs1) < 0.0:  # -0.0: the full sum's sign
             cs1 = 0.0 * d_s + sf7 * d_r + 0.0 * d_s * ads + sf9 * d_r * adr + 0.0 * d_s * d_s + 0.0 * d_r * d_r
         cs2 = sf12 * d_s + sf14 * d_s * ads
-        if cs2 == 0.0:  # the sign of a zero: the full sum
+        if cs2 == 0.0 and copysign(1.0, cs2) < 0.0:  # -0.0: the full sum's sign
             cs2 = sf12 * d_s + 0.0 * d_r + sf14 * d_s * ads + 0.0 * d_r * adr + 0.0 * d_s * d_s + 0.0 * d_r * d_r
         cs4 = sf18 * d_s + sf20 * d_s * ads
-        if cs4 == 0.0:  # the sign of a zero: the full sum
+        if cs4 == 0.0 and copysign(1.0, cs4) < 0.0:  # -0.0: the full sum's sign
             cs4 = sf18 * d_s + 0.0 * d_r + sf20 * d_s * ads + 0.0 * d_r * adr + 0.0 * d_s * d_s + 0.0 * d_r * d_r
         cs5 = sf25 * d_r + sf27 * d_r * adr
-        if cs5 == 0.0:  # the sign of a zero: the full sum
+        if cs5 == 0.0 and copysign(1.0, cs5) < 0.0:  # -0.0: the full sum's sign
             cs5 = 0.0 * d_s + sf25 * d_r + 0.0 * d_s * ads + sf27 * d_r * adr + 0.0 * d_s * d_s + 0.0 * d_r * d_r
         tau0 = thrust + qq * cs0
         tau1 = 0.0 + qq * cs1
@@ -86,22 +86,22 @@ def _step_flatfish(coef, x, sat0, sat1, sat2, h, cur, td):
             tau5 = tau5 + t5
         if cur is None:
             PC0 = mc0 * u
-            if PC0 == 0.0:  # the sign of a zero: the full sum
+            if PC0 == 0.0 and copysign(1.0, PC0) < 0.0:  # -0.0: the full sum's sign
                 PC0 = mc0 * u + 0.0 * v + 0.0 * w + 0.0 * p + 0.0 * q + 0.0 * r
             PC1 = mc7 * v + mc11 * r
-            if PC1 == 0.0:  # the sign of a zero: the full sum
+            if PC1 == 0.0 and copysign(1.0, PC1) < 0.0:  # -0.0: the full sum's sign
                 PC1 = 0.0 * u + mc7 * v + 0.0 * w + 0.0 * p + 0.0 * q + mc11 * r
             PC2 = mc14 * w + mc16 * q
-            if PC2 == 0.0:  # the sign of a zero: the full sum
+            if PC2 == 0.0 and copysign(1.0, PC2) < 0.0:  # -0.0: the full sum's sign
                 PC2 = 0.0 * u + 0.0 * v + mc14 * w + 0.0 * p + mc16 * q + 0.0 * r
             PC3 = mc21 * p
-            if PC3 == 0.0:  # the sign of a zero: the full sum
+            if PC3 == 0.0 and copysign(1.0, PC3) < 0.0:  # -0.0: the full sum's sign
                 PC3 = 0.0 * u + 0.0 * v + 0.0 * w + mc21 * p + 0.0 * q + 0.0 * r
             PC4 = mc26 * w + mc28 * q
-            if PC4 == 0.0:  # the sign of a zero: the full sum
+            if PC4 == 0.0 and copysign(1.0, PC4) < 0.0:  # -0.0: the full sum's sign
                 PC4 = 0.0 * u + 0.0 * v + mc26 * w + 0.0 * p + mc28 * q + 0.0 * r
             PC5 = mc31 * v + mc35 * r
-            if PC5 == 0.0:  # the sign of a zero: the full sum
+            if PC5 == 0.0 and copysign(1.0, PC5) < 0.0:  # -0.0: the full sum's sign
                 PC5 = 0.0 * u + mc31 * v + 0.0 * w + 0.0 * p + 0.0 * q + mc35 * r
             C0 = q * PC2 - r * PC1
             C1 = r * PC0 - p * PC2
@@ -117,22 +117,22 @@ def _step_flatfish(coef, x, sat0, sat1, sat2, h, cur, td):
             rhs5 = tau5 - C5
         else:
             PB0 = mr0 * u + mr3 * p + mr5 * r
-            if PB0 == 0.0:  # the sign of a zero: the full sum
+            if PB0 == 0.0 and copysign(1.0, PB0) < 0.0:  # -0.0: the full sum's sign
                 PB0 = mr0 * u + 0.0 * v + 0.0 * w + mr3 * p + 0.0 * q + mr5 * r
             PB1 = mr7 * v + mr9 * p + mr10 * q + mr11 * r
-            if PB1 == 0.0:  # the sign of a zero: the full sum
+            if PB1 == 0.0 and copysign(1.0, PB1) < 0.0:  # -0.0: the full sum's sign
                 PB1 = 0.0 * u + mr7 * v + 0.0 * w + mr9 * p + mr10 * q + mr11 * r
             PB2 = mr14 * w + mr16 * q + mr17 * r
-            if PB2 == 0.0:  # the sign of a zero: the full sum
+            if PB2 == 0.0 and copysign(1.0, PB2) < 0.0:  # -0.0: the full sum's sign
                 PB2 = 0.0 * u + 0.0 * v + mr14 * w + 0.0 * p + mr16 * q + mr17 * r
             PB3 = mr19 * v + mr21 * p + mr22 * q + mr23 * r
-            if PB3 == 0.0:  # the sign of a zero: the full sum
+            if PB3 == 0.0 and copysign(1.0, PB3) < 0.0:  # -0.0: the full sum's sign
                 PB3 = 0.0 * u + mr19 * v + 0.0 * w + mr21 * p + mr22 * q + mr23 * r
             PB4 = mr26 * w + mr27 * p + mr28 * q + mr29 * r
-            if PB4 == 0.0:  # the sign of a zero: the full sum
+            if PB4 == 0.0 and copysign(1.0, PB4) < 0.0:  # -0.0: the full sum's sign
                 PB4 = 0.0 * u + 0.0 * v + mr26 * w + mr27 * p + mr28 * q + mr29 * r
             PB5 = mr30 * u + mr31 * v + mr33 * p + mr34 * q + mr35 * r
-            if PB5 == 0.0:  # the sign of a zero: the full sum
+            if PB5 == 0.0 and copysign(1.0, PB5) < 0.0:  # -0.0: the full sum's sign
                 PB5 = mr30 * u + mr31 * v + 0.0 * w + mr33 * p + mr34 * q + mr35 * r
             B0 = q * PB2 - r * PB1
             B1 = r * PB0 - p * PB2
@@ -141,22 +141,22 @@ def _step_flatfish(coef, x, sat0, sat1, sat2, h, cur, td):
             B4 = w * PB0 - u * PB2 + r * PB3 - p * PB5
             B5 = u * PB1 - v * PB0 + p * PB4 - q * PB3
             PA0 = ma0 * ur
-            if PA0 == 0.0:  # the sign of a zero: the full sum
+            if PA0 == 0.0 and copysign(1.0, PA0) < 0.0:  # -0.0: the full sum's sign
                 PA0 = ma0 * ur + 0.0 * vr + 0.0 * wr + 0.0 * p + 0.0 * q + 0.0 * r
             PA1 = ma7 * vr + ma11 * r
-            if PA1 == 0.0:  # the sign of a zero: the full sum
+            if PA1 == 0.0 and copysign(1.0, PA1) < 0.0:  # -0.0: the full sum's sign
                 PA1 = 0.0 * ur + ma7 * vr + 0.0 * wr + 0.0 * p + 0.0 * q + ma11 * r
             PA2 = ma14 * wr + ma16 * q
-            if PA2 == 0.0:  # the sign of a zero: the full sum
+            if PA2 == 0.0 and copysign(1.0, PA2) < 0.0:  # -0.0: the full sum's sign
                 PA2 = 0.0 * ur + 0.0 * vr + ma14 * wr + 0.0 * p + ma16 * q + 0.0 * r
             PA3 = ma21 * p
-            if PA3 == 0.0:  # the sign of a zero: the full sum
+            if PA3 == 0.0 and copysign(1.0, PA3) < 0.0:  # -0.0: the full sum's sign
                 PA3 = 0.0 * ur + 0.0 * vr + 0.0 * wr + ma21 * p + 0.0 * q + 0.0 * r
             PA4 = ma26 * wr + ma28 * q
-            if PA4 == 0.0:  # the sign of a zero: the full sum
+            if PA4 == 0.0 and copysign(1.0, PA4) < 0.0:  # -0.0: the full sum's sign
                 PA4 = 0.0 * ur + 0.0 * vr + ma26 * wr + 0.0 * p + ma28 * q + 0.0 * r
             PA5 = ma31 * vr + ma35 * r
-            if PA5 == 0.0:  # the sign of a zero: the full sum
+            if PA5 == 0.0 and copysign(1.0, PA5) < 0.0:  # -0.0: the full sum's sign
                 PA5 = 0.0 * ur + ma31 * vr + 0.0 * wr + 0.0 * p + 0.0 * q + ma35 * r
             A0 = q * PA2 - r * PA1
             A1 = r * PA0 - p * PA2
@@ -168,22 +168,22 @@ def _step_flatfish(coef, x, sat0, sat1, sat2, h, cur, td):
             ny = p * bz - r * bx
             nz = q * bx - p * by
             rhs0 = tau0 - B0 - A0 + ml0 * nx
-            if rhs0 == 0.0:  # the sign of a zero: the full sum
+            if rhs0 == 0.0 and copysign(1.0, rhs0) < 0.0:  # -0.0: the full sum's sign
                 rhs0 = tau0 - B0 - A0 + ml0 * nx + 0.0 * ny + 0.0 * nz
             rhs1 = tau1 - B1 - A1 + ml4 * ny
-            if rhs1 == 0.0:  # the sign of a zero: the full sum
+            if rhs1 == 0.0 and copysign(1.0, rhs1) < 0.0:  # -0.0: the full sum's sign
                 rhs1 = tau1 - B1 - A1 + 0.0 * nx + ml4 * ny + 0.0 * nz
             rhs2 = tau2 - B2 - A2 + ml8 * nz
-            if rhs2 == 0.0:  # the sign of a zero: the full sum
+            if rhs2 == 0.0 and copysign(1.0, rhs2) < 0.0:  # -0.0: the full sum's sign
                 rhs2 = tau2 - B2 - A2 + 0.0 * nx + 0.0 * ny + ml8 * nz
             rhs3 = tau3 - B3 - A3
-            if rhs3 == 0.0:  # the sign of a zero: the full sum
+            if rhs3 == 0.0 and copysign(1.0, rhs3) < 0.0:  # -0.0: the full sum's sign
                 rhs3 = tau3 - B3 - A3 + 0.0 * nx + 0.0 * ny + 0.0 * nz
             rhs4 = tau4 - B4 - A4 + ml14 * nz
-            if rhs4 == 0.0:  # the sign of a zero: the full sum
+            if rhs4 == 0.0 and copysign(1.0, rhs4) < 0.0:  # -0.0: the full sum's sign
                 rhs4 = tau4 - B4 - A4 + 0.0 * nx + 0.0 * ny + ml14 * nz
             rhs5 = tau5 - B5 - A5 + ml16 * ny
-            if rhs5 == 0.0:  # the sign of a zero: the full sum
+            if rhs5 == 0.0 and copysign(1.0, rhs5) < 0.0:  # -0.0: the full sum's sign
                 rhs5 = tau5 - B5 - A5 + 0.0 * nx + ml16 * ny + 0.0 * nz
         U = sqrt(ur * ur + vr * vr + wr * wr)
         aq0 = abs(ur)
@@ -215,22 +215,22 @@ def _step_flatfish(coef, x, sat0, sat1, sat2, h, cur, td):
         h4 = rhs4 - (g3 * sth + g4 * cth * cphi)
         h5 = rhs5 - (g5 * cth * sphi - g6 * sth)
         f0 = mi0 * h0
-        if f0 == 0.0:  # the sign of a zero: the full sum
+        if f0 == 0.0 and copysign(1.0, f0) < 0.0:  # -0.0: the full sum's sign
             f0 = mi0 * h0 + 0.0 * h1 + 0.0 * h2 + 0.0 * h3 + 0.0 * h4 + 0.0 * h5
         f1 = mi7 * h1 + mi11 * h5
-        if f1 == 0.0:  # the sign of a zero: the full sum
+        if f1 == 0.0 and copysign(1.0, f1) < 0.0:  # -0.0: the full sum's sign
             f1 = 0.0 * h0 + mi7 * h1 + 0.0 * h2 + 0.0 * h3 + 0.0 * h4 + mi11 * h5
         f2 = mi14 * h2 + mi16 * h4
-        if f2 == 0.0:  # the sign of a zero: the full sum
+        if f2 == 0.0 and copysign(1.0, f2) < 0.0:  # -0.0: the full sum's sign
             f2 = 0.0 * h0 + 0.0 * h1 + mi14 * h2 + 0.0 * h3 + mi16 * h4 + 0.0 * h5
         f3 = mi21 * h3
-        if f3 == 0.0:  # the sign of a zero: the full sum
+        if f3 == 0.0 and copysign(1.0, f3) < 0.0:  # -0.0: the full sum's sign
             f3 = 0.0 * h0 + 0.0 * h1 + 0.0 * h2 + mi21 * h3 + 0.0 * h4 + 0.0 * h5
         f4 = mi26 * h2 + mi28 * h4
-        if f4 == 0.0:  # the sign of a zero: the full sum
+        if f4 == 0.0 and copysign(1.0, f4) < 0.0:  # -0.0: the full sum's sign
             f4 = 0.0 * h0 + 0.0 * h1 + mi26 * h2 + 0.0 * h3 + mi28 * h4 + 0.0 * h5
         f5 = mi31 * h1 + mi35 * h5
-        if f5 == 0.0:  # the sign of a zero: the full sum
+        if f5 == 0.0 and copysign(1.0, f5) < 0.0:  # -0.0: the full sum's sign
             f5 = 0.0 * h0 + mi31 * h1 + 0.0 * h2 + 0.0 * h3 + 0.0 * h4 + mi35 * h5
         f6 = f0
         f7 = f1
@@ -429,16 +429,16 @@ def _step_remus100(coef, x, sat0, sat1, sat2, h, cur, td):
         ads = abs(d_s)
         adr = abs(d_r)
         cs1 = sf1 * d_r
-        if cs1 == 0.0:  # the sign of a zero: the full sum
+        if cs1 == 0.0 and copysign(1.0, cs1) < 0.0:  # -0.0: the full sum's sign
             cs1 = 0.0 * d_s + sf1 * d_r + 0.0 * d_s * ads + 0.0 * d_r * adr + 0.0 * d_s * d_s + 0.0 * d_r * d_r
         cs2 = sf6 * d_s
-        if cs2 == 0.0:  # the sign of a zero: the full sum
+        if cs2 == 0.0 and copysign(1.0, cs2) < 0.0:  # -0.0: the full sum's sign
             cs2 = sf6 * d_s + 0.0 * d_r + 0.0 * d_s * ads + 0.0 * d_r * adr + 0.0 * d_s * d_s + 0.0 * d_r * d_r
         cs4 = sf12 * d_s
-        if cs4 == 0.0:  # the sign of a zero: the full sum
+        if cs4 == 0.0 and copysign(1.0, cs4) < 0.0:  # -0.0: the full sum's sign
             cs4 = sf12 * d_s + 0.0 * d_r + 0.0 * d_s * ads + 0.0 * d_r * adr + 0.0 * d_s * d_s + 0.0 * d_r * d_r
         cs5 = sf19 * d_r
-        if cs5 == 0.0:  # the sign of a zero: the full sum
+        if cs5 == 0.0 and copysign(1.0, cs5) < 0.0:  # -0.0: the full sum's sign
             cs5 = 0.0 * d_s + sf19 * d_r + 0.0 * d_s * ads + 0.0 * d_r * adr + 0.0 * d_s * d_s + 0.0 * d_r * d_r
         tau0 = thrust
         tau1 = 0.0 + qq * cs1
@@ -455,22 +455,22 @@ def _step_remus100(coef, x, sat0, sat1, sat2, h, cur, td):
             tau5 = tau5 + t5
         if cur is None:
             PC0 = mc0 * u + mc4 * q
-            if PC0 == 0.0:  # the sign of a zero: the full sum
+            if PC0 == 0.0 and copysign(1.0, PC0) < 0.0:  # -0.0: the full sum's sign
                 PC0 = mc0 * u + 0.0 * v + 0.0 * w + 0.0 * p + mc4 * q + 0.0 * r
             PC1 = mc7 * v + mc9 * p + mc11 * r
-            if PC1 == 0.0:  # the sign of a zero: the full sum
+            if PC1 == 0.0 and copysign(1.0, PC1) < 0.0:  # -0.0: the full sum's sign
                 PC1 = 0.0 * u + mc7 * v + 0.0 * w + mc9 * p + 0.0 * q + mc11 * r
             PC2 = mc14 * w + mc16 * q
-            if PC2 == 0.0:  # the sign of a zero: the full sum
+            if PC2 == 0.0 and copysign(1.0, PC2) < 0.0:  # -0.0: the full sum's sign
                 PC2 = 0.0 * u + 0.0 * v + mc14 * w + 0.0 * p + mc16 * q + 0.0 * r
             PC3 = mc19 * v + mc21 * p
-            if PC3 == 0.0:  # the sign of a zero: the full sum
+            if PC3 == 0.0 and copysign(1.0, PC3) < 0.0:  # -0.0: the full sum's sign
                 PC3 = 0.0 * u + mc19 * v + 0.0 * w + mc21 * p + 0.0 * q + 0.0 * r
             PC4 = mc24 * u + mc26 * w + mc28 * q
-            if PC4 == 0.0:  # the sign of a zero: the full sum
+            if PC4 == 0.0 and copysign(1.0, PC4) < 0.0:  # -0.0: the full sum's sign
                 PC4 = mc24 * u + 0.0 * v + mc26 * w + 0.0 * p + mc28 * q + 0.0 * r
             PC5 = mc31 * v + mc35 * r
-            if PC5 == 0.0:  # the sign of a zero: the full sum
+            if PC5 == 0.0 and copysign(1.0, PC5) < 0.0:  # -0.0: the full sum's sign
                 PC5 = 0.0 * u + mc31 * v + 0.0 * w + 0.0 * p + 0.0 * q + mc35 * r
             C0 = q * PC2 - r * PC1
             C1 = r * PC0 - p * PC2
@@ -486,22 +486,22 @@ def _step_remus100(coef, x, sat0, sat1, sat2, h, cur, td):
             rhs5 = tau5 - C5
         else:
             PB0 = mr0 * u + mr3 * p + mr4 * q + mr5 * r
-            if PB0 == 0.0:  # the sign of a zero: the full sum
+            if PB0 == 0.0 and copysign(1.0, PB0) < 0.0:  # -0.0: the full sum's sign
                 PB0 = mr0 * u + 0.0 * v + 0.0 * w + mr3 * p + mr4 * q + mr5 * r
             PB1 = mr7 * v + mr9 * p + mr10 * q
-            if PB1 == 0.0:  # the sign of a zero: the full sum
+            if PB1 == 0.0 and copysign(1.0, PB1) < 0.0:  # -0.0: the full sum's sign
                 PB1 = 0.0 * u + mr7 * v + 0.0 * w + mr9 * p + mr10 * q + 0.0 * r
             PB2 = mr14 * w + mr16 * q + mr17 * r
-            if PB2 == 0.0:  # the sign of a zero: the full sum
+            if PB2 == 0.0 and copysign(1.0, PB2) < 0.0:  # -0.0: the full sum's sign
                 PB2 = 0.0 * u + 0.0 * v + mr14 * w + 0.0 * p + mr16 * q + mr17 * r
             PB3 = mr19 * v + mr21 * p + mr22 * q + mr23 * r
-            if PB3 == 0.0:  # the sign of a zero: the full sum
+            if PB3 == 0.0 and copysign(1.0, PB3) < 0.0:  # -0.0: the full sum's sign
                 PB3 = 0.0 * u + mr19 * v + 0.0 * w + mr21 * p + mr22 * q + mr23 * r
             PB4 = mr24 * u + mr26 * w + mr27 * p + mr28 * q + mr29 * r
-            if PB4 == 0.0:  # the sign of a zero: the full sum
+            if PB4 == 0.0 and copysign(1.0, PB4) < 0.0:  # -0.0: the full sum's sign
                 PB4 = mr24 * u + 0.0 * v + mr26 * w + mr27 * p + mr28 * q + mr29 * r
             PB5 = mr30 * u + mr33 * p + mr34 * q + mr35 * r
-            if PB5 == 0.0:  # the sign of a zero: the full sum
+            if PB5 == 0.0 and copysign(1.0, PB5) < 0.0:  # -0.0: the full sum's sign
                 PB5 = mr30 * u + 0.0 * v + 0.0 * w + mr33 * p + mr34 * q + mr35 * r
             B0 = q * PB2 - r * PB1
             B1 = r * PB0 - p * PB2
@@ -510,22 +510,22 @@ def _step_remus100(coef, x, sat0, sat1, sat2, h, cur, td):
             B4 = w * PB0 - u * PB2 + r * PB3 - p * PB5
             B5 = u * PB1 - v * PB0 + p * PB4 - q * PB3
             PA0 = ma0 * ur
-            if PA0 == 0.0:  # the sign of a zero: the full sum
+            if PA0 == 0.0 and copysign(1.0, PA0) < 0.0:  # -0.0: the full sum's sign
                 PA0 = ma0 * ur + 0.0 * vr + 0.0 * wr + 0.0 * p + 0.0 * q + 0.0 * r
             PA1 = ma7 * vr + ma11 * r
-            if PA1 == 0.0:  # the sign of a zero: the full sum
+            if PA1 == 0.0 and copysign(1.0, PA1) < 0.0:  # -0.0: the full sum's sign
                 PA1 = 0.0 * ur + ma7 * vr + 0.0 * wr + 0.0 * p + 0.0 * q + ma11 * r
             PA2 = ma14 * wr + ma16 * q
-            if PA2 == 0.0:  # the sign of a zero: the full sum
+            if PA2 == 0.0 and copysign(1.0, PA2) < 0.0:  # -0.0: the full sum's sign
                 PA2 = 0.0 * ur + 0.0 * vr + ma14 * wr + 0.0 * p + ma16 * q + 0.0 * r
             PA3 = ma21 * p
-            if PA3 == 0.0:  # the sign of a zero: the full sum
+            if PA3 == 0.0 and copysign(1.0, PA3) < 0.0:  # -0.0: the full sum's sign
                 PA3 = 0.0 * ur + 0.0 * vr + 0.0 * wr + ma21 * p + 0.0 * q + 0.0 * r
             PA4 = ma26 * wr + ma28 * q
-            if PA4 == 0.0:  # the sign of a zero: the full sum
+            if PA4 == 0.0 and copysign(1.0, PA4) < 0.0:  # -0.0: the full sum's sign
                 PA4 = 0.0 * ur + 0.0 * vr + ma26 * wr + 0.0 * p + ma28 * q + 0.0 * r
             PA5 = ma31 * vr + ma35 * r
-            if PA5 == 0.0:  # the sign of a zero: the full sum
+            if PA5 == 0.0 and copysign(1.0, PA5) < 0.0:  # -0.0: the full sum's sign
                 PA5 = 0.0 * ur + ma31 * vr + 0.0 * wr + 0.0 * p + 0.0 * q + ma35 * r
             A0 = q * PA2 - r * PA1
             A1 = r * PA0 - p * PA2
@@ -537,22 +537,22 @@ def _step_remus100(coef, x, sat0, sat1, sat2, h, cur, td):
             ny = p * bz - r * bx
             nz = q * bx - p * by
             rhs0 = tau0 - B0 - A0 + ml0 * nx
-            if rhs0 == 0.0:  # the sign of a zero: the full sum
+            if rhs0 == 0.0 and copysign(1.0, rhs0) < 0.0:  # -0.0: the full sum's sign
                 rhs0 = tau0 - B0 - A0 + ml0 * nx + 0.0 * ny + 0.0 * nz
             rhs1 = tau1 - B1 - A1 + ml4 * ny
-            if rhs1 == 0.0:  # the sign of a zero: the full sum
+            if rhs1 == 0.0 and copysign(1.0, rhs1) < 0.0:  # -0.0: the full sum's sign
                 rhs1 = tau1 - B1 - A1 + 0.0 * nx + ml4 * ny + 0.0 * nz
             rhs2 = tau2 - B2 - A2 + ml8 * nz
-            if rhs2 == 0.0:  # the sign of a zero: the full sum
+            if rhs2 == 0.0 and copysign(1.0, rhs2) < 0.0:  # -0.0: the full sum's sign
                 rhs2 = tau2 - B2 - A2 + 0.0 * nx + 0.0 * ny + ml8 * nz
             rhs3 = tau3 - B3 - A3
-            if rhs3 == 0.0:  # the sign of a zero: the full sum
+            if rhs3 == 0.0 and copysign(1.0, rhs3) < 0.0:  # -0.0: the full sum's sign
                 rhs3 = tau3 - B3 - A3 + 0.0 * nx + 0.0 * ny + 0.0 * nz
             rhs4 = tau4 - B4 - A4 + ml14 * nz
-            if rhs4 == 0.0:  # the sign of a zero: the full sum
+            if rhs4 == 0.0 and copysign(1.0, rhs4) < 0.0:  # -0.0: the full sum's sign
                 rhs4 = tau4 - B4 - A4 + 0.0 * nx + 0.0 * ny + ml14 * nz
             rhs5 = tau5 - B5 - A5 + ml16 * ny
-            if rhs5 == 0.0:  # the sign of a zero: the full sum
+            if rhs5 == 0.0 and copysign(1.0, rhs5) < 0.0:  # -0.0: the full sum's sign
                 rhs5 = tau5 - B5 - A5 + 0.0 * nx + ml16 * ny + 0.0 * nz
         U = sqrt(ur * ur + vr * vr + wr * wr)
         aq0 = abs(ur)
@@ -598,22 +598,22 @@ def _step_remus100(coef, x, sat0, sat1, sat2, h, cur, td):
         h4 = rhs4 - (g3 * sth + g4 * cth * cphi)
         h5 = rhs5 - (g5 * cth * sphi - g6 * sth)
         f0 = mi0 * h0 + mi2 * h2 + mi4 * h4
-        if f0 == 0.0:  # the sign of a zero: the full sum
+        if f0 == 0.0 and copysign(1.0, f0) < 0.0:  # -0.0: the full sum's sign
             f0 = mi0 * h0 + 0.0 * h1 + mi2 * h2 + 0.0 * h3 + mi4 * h4 + 0.0 * h5
         f1 = mi7 * h1 + mi9 * h3 + mi11 * h5
-        if f1 == 0.0:  # the sign of a zero: the full sum
+        if f1 == 0.0 and copysign(1.0, f1) < 0.0:  # -0.0: the full sum's sign
             f1 = 0.0 * h0 + mi7 * h1 + 0.0 * h2 + mi9 * h3 + 0.0 * h4 + mi11 * h5
         f2 = mi12 * h0 + mi14 * h2 + mi16 * h4
-        if f2 == 0.0:  # the sign of a zero: the full sum
+        if f2 == 0.0 and copysign(1.0, f2) < 0.0:  # -0.0: the full sum's sign
             f2 = mi12 * h0 + 0.0 * h1 + mi14 * h2 + 0.0 * h3 + mi16 * h4 + 0.0 * h5
         f3 = mi19 * h1 + mi21 * h3 + mi23 * h5
-        if f3 == 0.0:  # the sign of a zero: the full sum
+        if f3 == 0.0 and copysign(1.0, f3) < 0.0:  # -0.0: the full sum's sign
             f3 = 0.0 * h0 + mi19 * h1 + 0.0 * h2 + mi21 * h3 + 0.0 * h4 + mi23 * h5
         f4 = mi24 * h0 + mi26 * h2 + mi28 * h4
-        if f4 == 0.0:  # the sign of a zero: the full sum
+        if f4 == 0.0 and copysign(1.0, f4) < 0.0:  # -0.0: the full sum's sign
             f4 = mi24 * h0 + 0.0 * h1 + mi26 * h2 + 0.0 * h3 + mi28 * h4 + 0.0 * h5
         f5 = mi31 * h1 + mi33 * h3 + mi35 * h5
-        if f5 == 0.0:  # the sign of a zero: the full sum
+        if f5 == 0.0 and copysign(1.0, f5) < 0.0:  # -0.0: the full sum's sign
             f5 = 0.0 * h0 + mi31 * h1 + 0.0 * h2 + mi33 * h3 + 0.0 * h4 + mi35 * h5
         f6 = f0
         f7 = f1
