@@ -96,6 +96,9 @@ def test_report_names_every_figure():
     figures.update(stepper="c", cosim_python_step=bench.Timing(cpu_s=3.0, wall_s=3.5, steps=20000).as_dict())
     text = bench.format_report(json.loads(json.dumps(figures)))
     assert "the master's step: c" in text and "the step from Python:        150.0 us/step CPU, RTF   66.7" in text
+    assert "compiled kernels" not in text
+    figures["per_call_us_compiled"] = {"plant (kernel)": 3.5}
+    assert "the FMUs' compiled kernels: plant (kernel) 3.5" in bench.format_report(json.loads(json.dumps(figures)))
     figures.update(sweep_runs=25, sweep_seconds_per_run=50.0, sweep_workers=2, sweep_serial_s=13.8,
                    sweep_parallel_s=9.9, sweep_speedup=13.8 / 9.9, sweep_efficiency=13.8 / 9.9 / 2, sweep_warm_s=7.5,
                    sweep_warm_speedup=13.8 / 7.5, sweep_warm_efficiency=13.8 / 7.5 / 2, sweep_fixed_cost_s=2.4,
@@ -112,6 +115,9 @@ def test_the_in_process_loop_runs_on_the_fmus_own_compiled_kernels(fmu_dir, tmp_
         pytest.skip("the test FMUs carry no compiled kernels")
     timing = bench.time_inprocess_on_fmu_kernels(fmu_dir / "Vehicle.fmu", 1)  # raises where they did not load
     assert timing.steps == bench.STEPS and 0.0 < timing.cpu_s and 0.0 < timing.wall_s
+    _, parts = bench.fmu_kernel_figures(fmu_dir / "Vehicle.fmu", 1)
+    assert {"plant (kernel)", "mbc (kernel)", "current (kernel)"} <= set(parts) and all(v > 0 for v in parts.values())
+    assert not [k for k in parts if "(models)" in k]
     broken = tmp_path / "Vehicle.fmu"  # an FMU whose compiled plant does not load: refused, not timed on source
     package = json.loads(zipfile.ZipFile(fmu_dir / "Vehicle.fmu").read("resources/build_info.json"))["packages"]["models"]
     member = f"resources/{package}/kernels/plant_forms{kernel_compile.extension_suffix()}"

@@ -28,7 +28,8 @@ user waits). Loading and instantiating the FMUs is not part of a timed run.
     apart (the cold batch less the warm one); the efficiency is speed-up / workers;
 (f) the cost per step of each part: the plant, each controller, the reference, the
     guidance and the current, through the matrix forms of ``models`` and through the
-    plain-float kernels that the FMUs run (``models.kernels``);
+    plain-float kernels that the FMUs run (``models.kernels``), from their source and, where
+    the FMUs carry them, compiled (in the fresh process of (b));
 (g) peak memory of a 200 s run and of a 2-hour mission (720,000 steps, every 100th
     recorded), each in a fresh process.
 """
@@ -142,10 +143,11 @@ for name in [n for n in sys.modules if n == package or n.startswith(package + ".
 from models.compiled import fallback_notice
 from orchestrator.engine.runner import inprocess_setup
 from orchestrator.inputs.scenario import load_scenario
-from orchestrator.studies.bench import STEPS, least, time_inprocess
+from orchestrator.studies.bench import STEPS, least, part_costs_us, time_inprocess
 setup = inprocess_setup(load_scenario("fig4"))
 timing = least(lambda: time_inprocess(setup), repeat, STEPS)
-print(json.dumps({**dataclasses.asdict(timing), "notice": fallback_notice(),
+parts = {k: v for k, v in part_costs_us(setup, repeat).items() if "(models)" not in k} if "--parts" in sys.argv else {}
+print(json.dumps({**dataclasses.asdict(timing), "notice": fallback_notice(), "parts": parts,
                   "plant_forms": sys.modules["models.kernels.plant_forms"].__file__}))
 """
 
@@ -153,6 +155,12 @@ print(json.dumps({**dataclasses.asdict(timing), "notice": fallback_notice(),
 def time_inprocess_on_fmu_kernels(fmu: Path, repeat: int) -> Timing:
     """:func:`time_inprocess` of fig4 in a fresh process whose ``models`` is the package
     inside ``fmu`` (with its compiled kernels, where it has them)."""
+    return fmu_kernel_figures(fmu, repeat, parts=False)[0]
+
+
+def fmu_kernel_figures(fmu: Path, repeat: int, parts: bool = True) -> tuple[Timing, dict[str, float]]:
+    """:func:`time_inprocess_on_fmu_kernels`, and with ``parts`` the kernels' entries of
+    :func:`part_costs_us` on the FMU's (compiled) kernels."""
     import zipfile
     from ..engine.build import build_info
     from ..engine.compile import extension_suffix
@@ -161,13 +169,13 @@ def time_inprocess_on_fmu_kernels(fmu: Path, repeat: int) -> Timing:
         with zipfile.ZipFile(fmu) as z:
             z.extractall(tmp, [n for n in z.namelist() if n.startswith(f"resources/{package}/")])
         proc = subprocess.run([sys.executable, "-c", _INPROCESS_ON_FMU_KERNELS, str(Path(tmp) / "resources"),
-                               package, str(repeat)], capture_output=True, text=True)
+                               package, str(repeat), *(["--parts"] if parts else [])], capture_output=True, text=True)
     if proc.returncode != 0:
         raise BenchError(f"the in-process run on the kernels of {fmu.name} failed: {proc.stderr.strip()[-500:]}")
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     if out["notice"] is not None or not out["plant_forms"].endswith(extension_suffix()):
         raise BenchError(f"the in-process run did not load the compiled kernels of {fmu.name}: {out['notice']}")
-    return Timing(cpu_s=out["cpu_s"], wall_s=out["wall_s"], steps=out["steps"])
+    return Timing(cpu_s=out["cpu_s"], wall_s=out["wall_s"], steps=out["steps"]), out["parts"]
 
 
 # --------------------------------------------------------------------------- the floor
@@ -513,7 +521,7 @@ def benchmark(fmu_dir: Path, *, repeat: int = 3, sweep_seconds: float = 50.0, lo
     same_kernels = inproc
     if built_kernels(fmu_dir / "Vehicle.fmu") == COMPILED:
         say("(b) the same loop in-process on the FMUs' compiled kernels ...")
-        same_kernels = time_inprocess_on_fmu_kernels(fmu_dir / "Vehicle.fmu", repeat)
+        same_kernels, figures["per_call_us_compiled"] = fmu_kernel_figures(fmu_dir / "Vehicle.fmu", repeat)
         figures["inprocess_fmu_kernels"] = same_kernels.as_dict()
     say("(c) the floor: the same master over do-nothing FMUs of the same shape ...")
     with tempfile.TemporaryDirectory(prefix="auv_floor_fmus_") as tmp:
@@ -582,6 +590,9 @@ def format_report(b: dict) -> str:
                      f"{b['sweep_warm_speedup']:.2f}, efficiency {b['sweep_warm_efficiency']:.2f}; fixed cost of a "
                      f"batch {b['sweep_fixed_cost_s']:.1f} s (results {same})")
     lines.append("(f) per call (us CPU): " + ", ".join(f"{k} {v:.1f}" for k, v in b["per_call_us"].items()))
+    if b.get("per_call_us_compiled"):
+        lines.append("    the FMUs' compiled kernels: "
+                     + ", ".join(f"{k} {v:.1f}" for k, v in b["per_call_us_compiled"].items()))
     lines.append(f"(g) peak RSS of this process {b['peak_rss_mb']:.0f} MB")
     if "rss_2h_mb" in b:
         lines.append(f"    200 s run {b['rss_200s_mb']:.0f} MB, 2-hour mission (every 100th step recorded) "
@@ -590,5 +601,5 @@ def format_report(b: dict) -> str:
 
 
 __all__ = ["BenchError", "Timing", "benchmark", "build_floor_fmus", "floor_source", "floor_variables",
-           "format_report", "least", "time_cosimulation", "time_inprocess", "time_inprocess_on_fmu_kernels",
-           "wrapper_cost_us", "wrapper_pairs"]
+           "fmu_kernel_figures", "format_report", "least", "time_cosimulation", "time_inprocess",
+           "time_inprocess_on_fmu_kernels", "wrapper_cost_us", "wrapper_pairs"]
