@@ -113,9 +113,8 @@ def test_the_in_process_loop_runs_on_the_fmus_own_compiled_kernels(fmu_dir, tmp_
     from orchestrator.engine.build import built_kernels
     if built_kernels(fmu_dir / "Vehicle.fmu") != kernel_compile.COMPILED:
         pytest.skip("the test FMUs carry no compiled kernels")
-    timing = bench.time_inprocess_on_fmu_kernels(fmu_dir / "Vehicle.fmu", 1)  # raises where they did not load
+    timing, parts = bench.fmu_kernel_figures(fmu_dir / "Vehicle.fmu", 1)  # raises where they did not load
     assert timing.steps == bench.STEPS and 0.0 < timing.cpu_s and 0.0 < timing.wall_s
-    _, parts = bench.fmu_kernel_figures(fmu_dir / "Vehicle.fmu", 1)
     assert {"plant (kernel)", "mbc (kernel)", "current (kernel)"} <= set(parts) and all(v > 0 for v in parts.values())
     assert not [k for k in parts if "(models)" in k]
     broken = tmp_path / "Vehicle.fmu"  # an FMU whose compiled plant does not load: refused, not timed on source
@@ -125,4 +124,4 @@ def test_the_in_process_loop_runs_on_the_fmus_own_compiled_kernels(fmu_dir, tmp_
         for item in src.infolist():
             dst.writestr(item, b"not a library" if item.filename == member else src.read(item.filename))
     with pytest.raises(bench.BenchError, match="did not load the compiled kernels of Vehicle.fmu: kernels run as"):
-        bench.time_inprocess_on_fmu_kernels(broken, 1)
+        bench.fmu_kernel_figures(broken, 1, parts=False)

@@ -33,7 +33,6 @@ import importlib.metadata
 import importlib.util
 import json
 import os
-import subprocess
 import sys
 import sysconfig
 from concurrent.futures import ThreadPoolExecutor
@@ -99,7 +98,7 @@ def unavailable() -> str:
     if cython_version() is None:
         return "Cython is not installed (pip install cython)"
     if native.compiler() is None:
-        return "no C compiler found ($CC, cc, gcc or clang)"
+        return native.NO_COMPILER
     include = Path(sysconfig.get_paths()["include"])
     if not (include / "Python.h").is_file():
         return f"the Python headers are not installed ({include}/Python.h is missing)"
@@ -170,18 +169,6 @@ def typed_power_hazards(text: str) -> list[str]:
             if isinstance(node, (ast.BinOp, ast.AugAssign)) and isinstance(node.op, ast.Pow)]
 
 
-def _run(command: list[str], what: str) -> str:
-    """Run one command; "" on success, else why it failed."""
-    try:
-        proc = subprocess.run(command, capture_output=True, text=True, timeout=TIMEOUT)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return f"{what} failed: {exc}"
-    if proc.returncode != 0:
-        detail = " | ".join((proc.stderr or proc.stdout).strip().splitlines()[-6:])
-        return f"{what} failed (exit status {proc.returncode})" + (f": {detail}" if detail else "")
-    return ""
-
-
 def compile_module(source: Path, module: str, out: Path) -> tuple[Path | None, str]:
     """Compile one module (its full dotted name ``module``) into ``out``; returns
     (the extension module, "") or (None, why not)."""
@@ -198,13 +185,13 @@ def compile_module(source: Path, module: str, out: Path) -> tuple[Path | None, s
     c_file = out / f"{module}.c"
     target = out / module.replace(".", "_") / (source.stem + extension_suffix())
     target.parent.mkdir(parents=True, exist_ok=True)
-    why = _run([sys.executable, "-m", "cython", "--module-name", module, "-X", ",".join(DIRECTIVES),
-                "-o", str(c_file), str(source)], f"cython {source.name}")
+    why = native.run_tool([sys.executable, "-m", "cython", "--module-name", module, "-X", ",".join(DIRECTIVES),
+                           "-o", str(c_file), str(source)], f"cython {source.name}", TIMEOUT)
     if why:
         return None, why
     include = sysconfig.get_paths()["include"]
-    why = _run([*native.compiler(), *CFLAGS, f"-I{include}", str(c_file), "-o", str(target)],
-               f"compiling {c_file.name}")
+    why = native.run_tool([*native.compiler(), *CFLAGS, f"-I{include}", str(c_file), "-o", str(target)],
+                          f"compiling {c_file.name}", TIMEOUT)
     if why or not target.is_file():
         return None, why or f"compiling {c_file.name} produced no {target.name}"
     return target, ""

@@ -79,6 +79,23 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
+#: Why nothing can be compiled where :func:`compiler` finds no compiler.
+NO_COMPILER = "no C compiler found ($CC, cc, gcc or clang)"
+
+
+def run_tool(command: list[str], what: str, timeout: float) -> str:
+    """Run a compiler (or another build tool): "" on success, else why ``what`` failed, with
+    the last lines of its output."""
+    try:
+        proc = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"{what} failed: {exc}"
+    if proc.returncode != 0:
+        detail = " | ".join((proc.stderr or proc.stdout).strip().splitlines()[-6:])
+        return f"{what} failed (exit status {proc.returncode})" + (f": {detail}" if detail else "")
+    return ""
+
+
 def compiler() -> list[str] | None:
     """The system C compiler command ($CC, else cc, gcc, clang), or None."""
     wanted = os.environ.get("CC")
@@ -118,7 +135,7 @@ def compile_library(out: Path) -> tuple[Path | None, str]:
         return None, f"the project's FMI layer is built for 64-bit Linux only, not {sys.platform}"
     cc = compiler()
     if cc is None:
-        return None, "no C compiler found ($CC, cc, gcc or clang)"
+        return None, NO_COMPILER
     include = sysconfig.get_paths()["include"]
     if not (Path(include) / "Python.h").is_file():
         return None, f"the Python headers are not installed ({include}/Python.h is missing)"

@@ -17,7 +17,6 @@ import ctypes
 import hashlib
 import os
 import platform
-import subprocess
 import tempfile
 from pathlib import Path
 
@@ -61,17 +60,15 @@ def _compile(target: Path) -> str:
     """Compile stepper.c into ``target`` (atomically); "" or why not."""
     cc = native.compiler()
     if cc is None:
-        return "no C compiler found ($CC, cc, gcc or clang)"
+        return native.NO_COMPILER
     partial = target.with_name(f"{target.name}.{os.getpid()}.partial")
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        proc = subprocess.run([*cc, *CFLAGS, str(SOURCE), "-o", str(partial)], capture_output=True, text=True,
-                              timeout=TIMEOUT)
-        if proc.returncode != 0 or not partial.is_file():
-            detail = " | ".join((proc.stderr or proc.stdout).strip().splitlines()[-3:])
-            return f"compiling {SOURCE.name} failed (exit status {proc.returncode}): {detail}"
+        why = native.run_tool([*cc, *CFLAGS, str(SOURCE), "-o", str(partial)], f"compiling {SOURCE.name}", TIMEOUT)
+        if why or not partial.is_file():
+            return why or f"compiling {SOURCE.name} produced no {partial.name}"
         os.replace(partial, target)  # several processes may compile at once: one file wins
-    except (OSError, subprocess.TimeoutExpired) as exc:
+    except OSError as exc:
         return f"compiling {SOURCE.name} failed: {exc}"
     finally:
         try:

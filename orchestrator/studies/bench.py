@@ -152,15 +152,10 @@ print(json.dumps({**dataclasses.asdict(timing), "notice": fallback_notice(), "pa
 """
 
 
-def time_inprocess_on_fmu_kernels(fmu: Path, repeat: int) -> Timing:
-    """:func:`time_inprocess` of fig4 in a fresh process whose ``models`` is the package
-    inside ``fmu`` (with its compiled kernels, where it has them)."""
-    return fmu_kernel_figures(fmu, repeat, parts=False)[0]
-
-
 def fmu_kernel_figures(fmu: Path, repeat: int, parts: bool = True) -> tuple[Timing, dict[str, float]]:
-    """:func:`time_inprocess_on_fmu_kernels`, and with ``parts`` the kernels' entries of
-    :func:`part_costs_us` on the FMU's (compiled) kernels."""
+    """:func:`time_inprocess` of fig4 in a fresh process whose ``models`` is the package
+    inside ``fmu`` (refused where its compiled kernels do not load), and with ``parts`` the
+    kernels' entries of :func:`part_costs_us` on those kernels."""
     import zipfile
     from ..engine.build import build_info
     from ..engine.compile import extension_suffix
@@ -602,4 +597,4 @@ def format_report(b: dict) -> str:
 
 __all__ = ["BenchError", "Timing", "benchmark", "build_floor_fmus", "floor_source", "floor_variables",
            "fmu_kernel_figures", "format_report", "least", "time_cosimulation", "time_inprocess",
-           "time_inprocess_on_fmu_kernels", "wrapper_cost_us", "wrapper_pairs"]
+           "wrapper_cost_us", "wrapper_pairs"]
