@@ -17,6 +17,11 @@ A slave declares its variables as :class:`Var` tuples (``PARAMETERS``, ``INPUTS`
     a list; ``inputs`` is an array, or a list of floats where ``FLOAT_INPUTS`` is set);
 and ``get_state``/``set_state`` for everything that is not a variable.
 
+Values: the project's FMI binary keeps C copies of the inputs and outputs in Step Mode
+(``fmi_io``: both are runs of Real value references) and calls :meth:`AuvSlave.fmi_step`
+(the inputs in, ``do_step``, the outputs out) once per step instead of ``set_real``,
+``do_step`` and ``get_real``; every other call reaches the slave as before.
+
 Timing: an output read after ``doStep(t, h)`` is the value at ``t + h``. Outputs are
 computed in ``do_step`` only, so they do not depend directly on the inputs during
 stepping (``<Outputs>`` lists no dependencies); in Initialization Mode they are
@@ -312,6 +317,11 @@ class AuvSlave(Fmi2Slave):
         self._in = slice(n_par, n_par + n_in)
         self._out = slice(n_par + n_in, len(self._decl))
         self._n_out = len(self.OUTPUTS)
+        #: The project's FMI binary keeps C copies of the inputs and outputs when they are
+        #: runs of Real value references (first input, count, first output, count) and
+        #: calls :meth:`fmi_step` once per step instead of set_real, do_step and get_real.
+        all_real = all(v.type == "Real" for v in self.INPUTS + self.OUTPUTS)
+        self.fmi_io = (n_par, n_in, n_par + n_in, self._n_out) if all_real else None
         self._init_mode = False
         self._started = False
         self._terminated = False
@@ -515,6 +525,21 @@ class AuvSlave(Fmi2Slave):
         return self.step_refusal(step_size)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        return self._advance(current_time, step_size, self._real[self._in]) is not None
+
+    def fmi_step(self, current_time: float, step_size: float, inputs: list[float] | None) -> list[float] | bool:
+        """``set_real`` of every input (``inputs``, one float per input; None: as they are),
+        then :meth:`do_step`: the outputs at t + h, or False where the step failed."""
+        if inputs is None:
+            inputs = self._real[self._in]
+        else:
+            self._real[self._in] = inputs
+        outputs = self._advance(current_time, step_size, inputs)
+        return False if outputs is None else outputs
+
+    def _advance(self, current_time: float, step_size: float, values: list[float]) -> list[float] | None:
+        """One step from the inputs ``values`` (the slave's own, copied): the outputs at
+        t + h, or None where the step is refused or fails (logged, or raised as a refusal)."""
         # The checks of the instance's state and of the step size are made once per state
         # and step size: every change of state (initialisation, failure, termination, a
         # restored FMU state) forgets the checked step size. The time is checked every call.
@@ -522,15 +547,14 @@ class AuvSlave(Fmi2Slave):
             if self._failed is not None:
                 self.log(f"{self.instance_name}: refusing to step after an earlier error: {self._failed}",
                          Fmi2Status.error)
-                return False
+                return None
             problem = self._step_refusal(current_time, step_size)
             if problem:
-                return self._refuse(f"fmi2DoStep(t = {current_time!r} s, h = {step_size!r} s): {problem}", False)
+                return self._refuse(f"fmi2DoStep(t = {current_time!r} s, h = {step_size!r} s): {problem}", None)
             if step_size != self._last_step:
                 self._last_step, self._nominal = step_size, nominal_step(0.0, step_size)[0]
             self._checked_step = step_size
         try:
-            values = self._real[self._in]
             try:
                 finite = math.isfinite(sum(values))  # the cheap test first (see _check_inputs)
             except TypeError:
@@ -539,7 +563,7 @@ class AuvSlave(Fmi2Slave):
                 problem = self._check_inputs(values)
                 if problem:
                     self.fail(f"t = {current_time:.6g} s: {problem}")
-                    return False
+                    return None
             h = self._nominal
             t_next = current_time + step_size  # snap_time, written out (once per step of every FMU)
             n = round(t_next / h)
@@ -553,10 +577,10 @@ class AuvSlave(Fmi2Slave):
                 if bad is not None:
                     raise ValueError(f"output {self.OUTPUTS[bad].name} became {number_text(outputs[bad])}")
             self._real[self._out] = outputs
-            return True
+            return outputs
         except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call
             self.fail(f"t = {current_time:.6g} s: {exc}")
-            return False
+            return None
 
     # ------------------------------------------------------------------ values
     def _vr_refusal(self, call: str, vrs: Sequence[int], kind: str, setting: bool) -> str | None:

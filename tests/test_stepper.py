@@ -56,6 +56,83 @@ def test_a_call_that_fails_in_the_c_step_is_reported_as_from_the_python_step(fmu
     assert "nan" in failure.message
 
 
+class _PoisonedRun(_Poisoned):
+    """The same poison for the C run loop: the chunk that holds step ``at`` is split there."""
+
+    def _run_chunk(self, t0, h, first, count, record_every, rows):
+        if not first <= self.at < first + count:
+            return super()._run_chunk(t0, h, first, count, record_every, rows)
+        done, recorded, outcome = super()._run_chunk(t0, h, first, self.at - first, record_every, rows)
+        if outcome is not None:
+            return done, recorded, outcome
+        self.Y[self.index] = math.nan
+        more, more_rows, outcome = super()._run_chunk(t0, h, self.at, first + count - self.at, record_every,
+                                                      rows[recorded:])
+        return done + more, recorded + more_rows, outcome
+
+
+@pytest.mark.parametrize("at, record_every", [(40, 1), (250, 7), (0, 3)])
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_a_call_that_fails_in_the_c_run_loop_is_reported_as_from_the_python_step(fmu_dir, coupling, at,
+                                                                                  record_every):
+    system = load_scenario("fig4").system()
+    got = {}
+    for cls, how in ((_PoisonedRun, "auto"), (_Poisoned, "python")):
+        with cls(system, fmu_dir, coupling=coupling, stepper=how, at=at) as sim:
+            result = sim.run(400, record_every=record_every)
+        got[how] = (result.failure, result.steps_done, result.series.data.view(np.int64).tolist())
+    assert got["auto"] == got["python"]
+    failure, done, rows = got["auto"]
+    assert failure.component == "vehicle" and done == at and len(rows) == 1 + at // record_every
+    assert "nan" in failure.message
+
+
+def test_the_c_run_loop_reports_progress_and_rows_as_the_step_loop(fmu_dir):
+    system = load_scenario("fig4").system()
+    got = {}
+    for how in ("auto", "python"):
+        seen = []
+        with CoSimulation(system, fmu_dir, stepper=how) as sim:
+            result = sim.run(1234, record_every=5, progress=lambda done, total: seen.append((done, total)),
+                             progress_every=150)
+        got[how] = (seen, result.steps_done, result.series.data.view(np.int64).tolist())
+    assert got["auto"] == got["python"]
+    assert got["auto"][0] == [(m, 1234) for m in range(150, 1235, 150)] and len(got["auto"][2]) == 1 + 1234 // 5
+
+
+def test_a_non_finite_output_stops_the_c_run_loop_as_the_step_loop(fmu_dir, tmp_path):
+    """A do-nothing FMU outputs what it holds: an output set to NaN after the start is a
+    non-finite output after the next step, which the loops must catch the same way."""
+    from orchestrator.studies.bench import build_floor_fmus
+    system = load_scenario("fig4").system()
+    build_floor_fmus(fmu_dir, tmp_path, [c.fmu for c in system.components])
+
+    def poison(sim):
+        inst = next(i for i in sim.instances if i.name == "reference")
+        inst.slave.setReal([inst.outputs[2].value_reference], [math.inf])
+
+    class Loop(CoSimulation):
+        def _step(self, t, h):
+            if t == 0.0:
+                poison(self)
+            super()._step(t, h)
+
+    class Chunks(CoSimulation):
+        def _run_chunk(self, t0, h, first, count, record_every, rows):
+            if first == 0:
+                poison(self)
+            return super()._run_chunk(t0, h, first, count, record_every, rows)
+
+    got = {}
+    for cls, how in ((Chunks, "auto"), (Loop, "python")):
+        with cls(system, tmp_path, stepper=how, validate=False) as sim:
+            result = sim.run(50)
+        got[how] = (result.failure, result.steps_done, result.series.rows)
+    assert got["auto"] == got["python"]
+    failure, done, rows = got["auto"]
+    assert failure.component == "reference" and done == 0 and rows == 1 and "= inf" in failure.message
+
+
 def test_a_stepper_that_does_not_exist_is_refused(fmu_dir):
     with pytest.raises(MasterError, match="stepper 'fortran': must be one of auto, python"):
         CoSimulation(load_scenario("fig4").system(), fmu_dir, stepper="fortran")

@@ -175,20 +175,23 @@ def test_the_saved_state_holds_plain_floats():
 
 # --------------------------------------------------------------------------- through the binary
 
-PROBE = r'''
+PROBE = r"""
 import gc
 inputs = [VR[f"cmd.{c}"] for c in ("thrust", "stern", "rudder")] + [VR[f"current.{c}"] for c in "uvw"]
 outputs = [VR[f"eta.{c}"] for c in ("x", "y", "z", "phi", "theta", "psi")]
-c = inst(); init(c, {"nu0.u": 1.0})
+c = inst()
+rec("setup", F["fmi2SetupExperiment"](c, 0, 0.0, 0.0, 0, 0.0))
+set_real(c, [VR["nu0.u"]], [1.0])
+rec("enter", F["fmi2EnterInitializationMode"](c))
 slave = next(o for o in gc.get_objects() if type(o).__name__ == "Vehicle" and getattr(o, "instance_name", "") == "probe")
 checked = []
 where = slave._where
 slave._where = lambda call, vrs, *rest: checked.append(len(vrs)) or where(call, vrs, *rest)
+# Initialization Mode: every value call goes to the slave
 rec("set", set_real(c, inputs, [10.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
-first_set = slave._set_last[True][0]
+first_set = slave._set_last[False][0]
 rec("set_again", set_real(c, inputs, [10.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
-rec("same_set_tuple", slave._set_last[True][0] is first_set)
-rec("step", step(c))
+rec("same_set_tuple", slave._set_last[False][0] is first_set)
 status, x = get_real(c, *outputs); rec("get", status)
 first_get = slave._get_last[0]
 status, x2 = get_real(c, *outputs); rec("get_again", status); rec("same_values", x2 == x)
@@ -197,25 +200,40 @@ rec("checked", list(checked))
 bad = outputs[:-1] + [N_VARS + 7]  # the same length, one reference changed
 status, _ = get_real(c, *bad); rec("get_bad", status)
 status, x3 = get_real(c, *outputs); rec("get_after_bad", status); rec("values_after_bad", x3 == x)
+rec("exit", F["fmi2ExitInitializationMode"](c))
+# Step Mode: the binary keeps copies of the inputs and outputs; the other inputs are read once
+rec("set_step", set_real(c, inputs, [10.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+rec("step", step(c))
+status, y = get_real(c, *outputs); rec("get_step", status)
+rec("set_again_step", set_real(c, inputs, [10.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+rec("checked_step", list(checked))
 rec("set_output", set_real(c, inputs[:-1] + [VR["eta.x"]], [0.0] * len(inputs)))
-rec("x_unchanged", get_real(c, VR["eta.x"])[1][0] == x[0])
-rec("step2", step(c, 0.01)); rec("n_vars", N_VARS); rec("all_checked", checked); finish(c)
-'''
+rec("x_unchanged", get_real(c, VR["eta.x"])[1][0] == y[0])
+rec("step2", step(c, 0.01)); rec("n_vars", N_VARS); rec("n_inputs", len(slave.INPUTS))
+rec("all_checked", checked); finish(c)
+"""
 
 
-def test_the_binary_passes_one_tuple_while_the_references_repeat_and_a_changed_array_is_checked(
+def test_the_binary_passes_one_tuple_while_the_references_repeat_and_keeps_step_values_in_c(
         fmu_dir, tmp_path):
     if built_binary(fmu_dir / "Vehicle.fmu") != "native":
         pytest.skip("the FMUs carry PythonFMU's binary (no C compiler at build time)")
     folder = extract(fmu_dir / "Vehicle.fmu", tmp_path / "Vehicle")
     _, out = run_probe(folder, PROBE, tmp_path)
     OK, ERROR = 0, 3
-    assert {k: out[k] for k in ("set", "set_again", "step", "get", "get_again", "get_after_bad", "step2")} == \
-        dict.fromkeys(("set", "set_again", "step", "get", "get_again", "get_after_bad", "step2"), OK)
+    calls = ("set", "set_again", "get", "get_again", "get_after_bad", "exit", "set_step", "step", "get_step",
+             "set_again_step", "step2")
+    assert {k: out[k] for k in calls} == dict.fromkeys(calls, OK)
     assert out["same_set_tuple"] and out["same_get_tuple"] and out["same_values"]
     assert out["checked"] == [6, 6]  # the inputs and the outputs, each looked up once
-    # every changed array is looked up (and checked); so are the outputs' references after them
-    assert out["all_checked"] == [6, 6, 6, 6, 6, 1]
+    n_in = out["n_inputs"]
+    # in Step Mode the slave saw one call for the inputs the host did not set (all of them,
+    # read once), none for the set inputs and the outputs, which the binary keeps
+    assert out["checked_step"] == [6, 6, 6, 6, n_in]
+    # every changed array is looked up (and checked); so are the outputs' references after them;
+    # a refused set goes to the slave, after the inputs set since the step (all of them, as the
+    # binary keeps them), and the read after it too (the copies are forgotten)
+    assert out["all_checked"] == [6, 6, 6, 6, n_in, n_in, 6, 1]
     assert out["get_bad"] == ERROR and out["values_after_bad"]
     assert out["set_output"] == ERROR and out["x_unchanged"]
     messages = " ".join(text for _, text in out["messages"])

@@ -24,6 +24,22 @@
  *   build serves every Python 3.8+. The interpreter is never finalised: nothing runs
  *   at unload or at process exit.
  *
+ * Direct values
+ *   A slave may declare that its inputs and its outputs are each a contiguous run of Real
+ *   value references: the attribute fmi_io = (first input, number of inputs, first output,
+ *   number of outputs), with the method fmi_step(current_time, step_size, inputs), which
+ *   does what set_real of the whole input run (inputs a list of floats, or None: the inputs
+ *   as they are) followed by do_step does, and returns the outputs as a list of floats (or
+ *   False where do_step returns False). In Step Mode the library then keeps C copies of
+ *   the inputs and outputs: fmi2SetReal of inputs and fmi2GetReal of outputs (or of inputs)
+ *   are served from them without entering Python, and fmi2DoStep makes one Python call.
+ *   The copies are exact (doubles in, doubles out), so the slave sees the same values as
+ *   through set_real and get_real. Before any other call enters Python, inputs set since
+ *   the last step are given to the slave with set_real, and the copies are forgotten
+ *   afterwards (that call may change the values: fmi2SetFMUstate, fmi2Reset, ...), so
+ *   every other call sees the slave as it would without the copies. A slave without
+ *   fmi_io is called for every value call.
+ *
  * Errors
  *   Illegal calls for the instance's state (the FMI 2.0 co-simulation state machine) and
  *   invalid arguments are refused with fmi2Error and a logged message; the instance is
@@ -100,7 +116,7 @@ static struct {
 static pthread_mutex_t python_lock = PTHREAD_MUTEX_INITIALIZER;
 static int python_ready = 0;          /* the table is filled and Python initialised */
 static PyObject *bootstrap = NULL;    /* namespace of the helper functions below */
-static PyObject *name_do_step, *name_get_real, *name_set_real, *name_log_queue;
+static PyObject *name_do_step, *name_get_real, *name_set_real, *name_log_queue, *name_fmi_step, *name_fmi_io;
 static wchar_t *python_home = NULL;   /* given to Py_SetPythonHome: must live as long as Python */
 
 #define PY_NONE ((PyObject *)P._Py_NoneStruct)
@@ -394,7 +410,9 @@ static int ensure_python(const Config *cfg, char *why, size_t why_size) {
             name_get_real = P.PyUnicode_InternFromString("get_real");
             name_set_real = P.PyUnicode_InternFromString("set_real");
             name_log_queue = P.PyUnicode_InternFromString("log_queue");
-            ok = name_do_step && name_get_real && name_set_real && name_log_queue;
+            name_fmi_step = P.PyUnicode_InternFromString("fmi_step");
+            name_fmi_io = P.PyUnicode_InternFromString("fmi_io");
+            ok = name_do_step && name_get_real && name_set_real && name_log_queue && name_fmi_step && name_fmi_io;
         }
         if (ok && initialised_here && cfg->n_site > 0) {
             PyObject *dirs = P.PyList_New(cfg->n_site), *args = P.PyTuple_New(1), *r = NULL;
@@ -474,10 +492,22 @@ typedef struct {
     PyObject *tuple;                  /* a reference owned here */
 } VrCache;
 
-enum { CACHE_GET_REAL, CACHE_SET_REAL, N_VR_CACHES };
+enum { CACHE_GET_REAL, CACHE_SET_REAL, CACHE_INPUTS, N_VR_CACHES };
 
 /* The methods of every step, looked up once per slave object (see call_slave). */
-enum { BOUND_DO_STEP, BOUND_GET_REAL, BOUND_SET_REAL, N_BOUND };
+enum { BOUND_DO_STEP, BOUND_GET_REAL, BOUND_SET_REAL, BOUND_FMI_STEP, N_BOUND };
+
+/* The C copies of a slave's inputs and outputs (see "Direct values" above). */
+typedef struct {
+    int enabled;                      /* the slave declares fmi_io and fmi_step */
+    fmi2ValueReference in0, out0;     /* the first input and output value references */
+    size_t n_in, n_out;
+    double *in, *out;                 /* the copies (NULL where the run is empty) */
+    fmi2ValueReference *in_vr;        /* in0, in0 + 1, ...: the input run's references */
+    int in_known;                     /* in[] holds the slave's inputs */
+    int in_dirty;                     /* in[] holds inputs the slave has not been given */
+    int out_known;                    /* out[] holds the slave's outputs */
+} Direct;
 
 typedef struct Instance {
     unsigned magic;
@@ -500,8 +530,9 @@ typedef struct Instance {
     size_t n_pending, cap_pending;
     StateCopy *states;                /* FMU states of this instance */
     int interrupted;                  /* a KeyboardInterrupt to raise again for the host */
-    VrCache vr_cache[N_VR_CACHES];    /* the last references of fmi2GetReal, fmi2SetReal */
-    PyObject *bound[N_BOUND];         /* the slave's do_step, get_real, set_real (owned; NULL: not yet) */
+    VrCache vr_cache[N_VR_CACHES];    /* the last references of fmi2GetReal, fmi2SetReal; the inputs */
+    PyObject *bound[N_BOUND];         /* the slave's do_step, get_real, set_real, fmi_step (owned; NULL: not yet) */
+    Direct direct;                    /* the C copies of the inputs and outputs */
 } Instance;
 
 struct StateCopy {
@@ -839,7 +870,8 @@ static PyObject *call_slave(Instance *c, PyObject *method_name, const char *meth
     }
     PyObject **slot = method_name == name_do_step ? &c->bound[BOUND_DO_STEP]
                       : method_name == name_get_real ? &c->bound[BOUND_GET_REAL]
-                      : method_name == name_set_real ? &c->bound[BOUND_SET_REAL] : NULL;
+                      : method_name == name_set_real ? &c->bound[BOUND_SET_REAL]
+                      : method_name == name_fmi_step ? &c->bound[BOUND_FMI_STEP] : NULL;
     if (slot && *slot) {
         bound = *slot;
         P.Py_IncRef(bound);
@@ -932,13 +964,37 @@ typedef struct {
     PyGILState_STATE gil;
 } PythonCall;
 
-static int enter_python(Instance *c, const char *call, PythonCall *pc) {
+static int take_gil(Instance *c, const char *call, PythonCall *pc) {
     if (!python_alive()) {
         refuse(c, "%s: the Python interpreter is shutting down", call);
         return 0;
     }
     pc->gil = P.PyGILState_Ensure();
     return 1;
+}
+
+static Outcome direct_push(Instance *c);
+static void direct_setup(Instance *c);
+static void direct_free(Instance *c);
+
+/* Enter Python for a call other than the direct ones: the slave first gets the inputs set
+ * into the copies since its last step; unless the call only reads values (keep), the copies
+ * are forgotten, since the call may change the values. */
+static int enter_python_as(Instance *c, const char *call, PythonCall *pc, int keep) {
+    if (!take_gil(c, call, pc)) return 0;
+    if (c->direct.in_dirty && direct_push(c) != CALL_OK) {
+        c->direct.in_known = c->direct.out_known = 0;
+        P.PyGILState_Release(pc->gil);
+        c->state = ST_ERROR;
+        flush_messages(c);
+        return 0;
+    }
+    if (!keep) c->direct.in_known = c->direct.out_known = 0;
+    return 1;
+}
+
+static int enter_python(Instance *c, const char *call, PythonCall *pc) {
+    return enter_python_as(c, call, pc, 0);
 }
 
 /* Leave Python and turn the outcome into a status; failures move to the error state. */
@@ -1045,6 +1101,7 @@ static void free_instance_memory(Instance *c) {
         free(c->pending[i].text);
     }
     free(c->pending);
+    direct_free(c);
     free(c->name);
     free(c->resources);
     free(c->module);
@@ -1114,6 +1171,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     if (!enter_python(c, "fmi2Instantiate", &pc)) goto fail;
     c->slave = create_slave(c, &outcome);
+    direct_setup(c);
     drain_log(c);
     P.PyGILState_Release(pc.gil);
     if (!c->slave) goto fail;
@@ -1221,6 +1279,7 @@ fmi2Status fmi2Reset(fmi2Component comp) {
     forget_bound(c);
     if (c->slave) P.Py_DecRef(c->slave);
     c->slave = create_slave(c, &outcome);
+    direct_setup(c);
     drain_log(c);
     fmi2Status status = leave_python(c, &pc, outcome, fmi2OK);
     if (c->slave) {
@@ -1292,6 +1351,163 @@ static int store_item(Instance *c, ValueType type, PyObject *item, void *values,
     return 0;
 }
 
+
+/* ------------------------------------------------------------------ direct values */
+
+static void direct_free(Instance *c) {
+    free(c->direct.in);
+    free(c->direct.out);
+    free(c->direct.in_vr);
+    memset(&c->direct, 0, sizeof c->direct);
+}
+
+/* Reads the slave's fmi_io (with the GIL). Without it, or where it is not two runs of
+ * value references that do not overlap, every value call goes through Python. */
+static void direct_setup(Instance *c) {
+    Direct *d = &c->direct;
+    long v[4] = {-1, -1, -1, -1};
+    int ok = 0;
+    direct_free(c);
+    PyObject *io = c->slave ? P.PyObject_GetAttr(c->slave, name_fmi_io) : NULL;
+    if (io && io != PY_NONE && P.PySequence_Size(io) == 4) {
+        ok = 1;
+        for (Py_ssize_t k = 0; k < 4 && ok; ++k) {
+            PyObject *item = P.PySequence_GetItem(io, k);
+            v[k] = item ? P.PyLong_AsLong(item) : -1;
+            ok = v[k] >= 0 && v[k] <= INT_MAX;
+            if (item) P.Py_DecRef(item);
+        }
+    }
+    if (io) P.Py_DecRef(io);
+    P.PyErr_Clear();
+    ok = ok && (v[0] + v[1] <= v[2] || v[2] + v[3] <= v[0]);
+    if (ok) {
+        PyObject *step = P.PyObject_GetAttr(c->slave, name_fmi_step);
+        if (step) {  /* kept for the steps (see call_slave) */
+            if (c->bound[BOUND_FMI_STEP]) P.Py_DecRef(c->bound[BOUND_FMI_STEP]);
+            c->bound[BOUND_FMI_STEP] = step;
+        }
+        P.PyErr_Clear();
+        ok = step != NULL;
+    }
+    if (!ok) return;
+    d->in0 = (fmi2ValueReference)v[0];
+    d->n_in = (size_t)v[1];
+    d->out0 = (fmi2ValueReference)v[2];
+    d->n_out = (size_t)v[3];
+    d->in = d->n_in ? calloc(d->n_in, sizeof *d->in) : NULL;
+    d->in_vr = d->n_in ? calloc(d->n_in, sizeof *d->in_vr) : NULL;
+    d->out = d->n_out ? calloc(d->n_out, sizeof *d->out) : NULL;
+    if ((d->n_in && (!d->in || !d->in_vr)) || (d->n_out && !d->out)) {  /* without memory: through Python */
+        direct_free(c);
+        return;
+    }
+    for (size_t k = 0; k < d->n_in; ++k) d->in_vr[k] = d->in0 + (fmi2ValueReference)k;
+    d->enabled = 1;
+}
+
+/* A list of n floats (a new reference), or NULL. */
+static PyObject *float_list(const double *x, size_t n) {
+    PyObject *list = P.PyList_New((Py_ssize_t)n);
+    for (size_t i = 0; list && i < n; ++i) {
+        PyObject *v = P.PyFloat_FromDouble(x[i]);
+        if (!v || P.PyList_SetItem(list, (Py_ssize_t)i, v) != 0) {
+            P.Py_DecRef(list);
+            list = NULL;
+        }
+    }
+    return list;
+}
+
+/* The n Real values of a slave's result (a list) into x; a message where it is not one. */
+static Outcome store_reals(Instance *c, PyObject *result, double *x, size_t n, const CallInfo *ci) {
+    char what[512];
+    if (!(P.PyType_GetFlags(Py_TYPE(result)) & Py_TPFLAGS_LIST_SUBCLASS) || P.PySequence_Size(result) != (Py_ssize_t)n) {
+        P.PyErr_Clear();
+        queue_format(c, fmi2Error, "logStatusError", "%s: %s: the slave returned no list of %zu values", c->name,
+                     call_text(ci, what, sizeof what), n);
+        return CALL_FAILED;
+    }
+    for (size_t i = 0; i < n; ++i) {
+        PyObject *item = P.PyList_GetItem(result, (Py_ssize_t)i);
+        if (!item || !store_item(c, T_REAL, item, x, i, ci)) {
+            P.PyErr_Clear();
+            return CALL_FAILED;
+        }
+    }
+    return CALL_OK;
+}
+
+/* Gives the slave the inputs set into the copies since its last step (with the GIL). */
+static Outcome direct_push(Instance *c) {
+    Direct *d = &c->direct;
+    Outcome outcome;
+    CallInfo ci = {"fmi2SetReal (the inputs set before this call)", d->in_vr, d->n_in, 0, 0.0, 0.0};
+    PyObject *items[] = {vr_tuple(&c->vr_cache[CACHE_INPUTS], d->in_vr, d->n_in), float_list(d->in, d->n_in)};
+    PyObject *r = call_slave(c, name_set_real, "set_real", 2, items, &ci, &outcome);
+    if (r) P.Py_DecRef(r);
+    if (outcome == CALL_OK) d->in_dirty = 0;
+    return outcome;
+}
+
+/* Reads the slave's inputs into the copies (with the GIL). */
+static Outcome direct_fetch(Instance *c) {
+    Direct *d = &c->direct;
+    Outcome outcome;
+    CallInfo ci = {"fmi2SetReal (reading the other inputs)", d->in_vr, d->n_in, 0, 0.0, 0.0};
+    PyObject *items[] = {vr_tuple(&c->vr_cache[CACHE_INPUTS], d->in_vr, d->n_in)};
+    PyObject *r = call_slave(c, name_get_real, "get_real", 1, items, &ci, &outcome);
+    if (r) {
+        outcome = store_reals(c, r, d->in, d->n_in, &ci);
+        P.Py_DecRef(r);
+    }
+    d->in_known = outcome == CALL_OK;
+    return outcome;
+}
+
+/* fmi2SetReal of inputs in Step Mode, into the copies: 1 if served (with *status), 0 if
+ * the call must go through Python. Inputs the call does not set are read from the slave
+ * once, where the copies do not hold them. */
+static int direct_set(Instance *c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[],
+                      fmi2Status *status) {
+    Direct *d = &c->direct;
+    int whole = nvr == d->n_in;
+    if (!d->enabled || c->state != ST_STEP_COMPLETE) return 0;
+    for (size_t i = 0; i < nvr; ++i) {
+        if (vr[i] - d->in0 >= d->n_in) return 0;  /* unsigned: below in0 wraps around */
+        whole = whole && vr[i] == d->in0 + i;
+    }
+    *status = fmi2OK;
+    if (!d->in_known && !whole) {
+        PythonCall pc;
+        if (!take_gil(c, "fmi2SetReal", &pc)) {
+            *status = fmi2Error;
+            return 1;
+        }
+        Outcome outcome = direct_fetch(c);
+        drain_log(c);
+        *status = leave_python(c, &pc, outcome, fmi2OK);
+        if (outcome != CALL_OK) return 1;
+    }
+    for (size_t i = 0; i < nvr; ++i) d->in[vr[i] - d->in0] = value[i];
+    d->in_known = 1;
+    d->in_dirty = 1;
+    return 1;
+}
+
+/* fmi2GetReal in Step Mode from the copies: 1 if every value is held there (copied into
+ * value), 0 if the call must go through Python. */
+static int direct_get(Instance *c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    const Direct *d = &c->direct;
+    if (!d->enabled || c->state != ST_STEP_COMPLETE) return 0;
+    for (size_t i = 0; i < nvr; ++i) {
+        if (!((d->out_known && vr[i] - d->out0 < d->n_out) || (d->in_known && vr[i] - d->in0 < d->n_in))) return 0;
+    }
+    for (size_t i = 0; i < nvr; ++i)
+        value[i] = d->out_known && vr[i] - d->out0 < d->n_out ? d->out[vr[i] - d->out0] : d->in[vr[i] - d->in0];
+    return 1;
+}
+
 static fmi2Status get_values(fmi2Component comp, ValueType type, const fmi2ValueReference vr[], size_t nvr,
                              void *values) {
     const char *call = GET_CALL[type];
@@ -1304,7 +1520,8 @@ static fmi2Status get_values(fmi2Component comp, ValueType type, const fmi2Value
     if (nvr == 0) return fmi2OK;
     if (vr == NULL || values == NULL)
         return refuse(c, "%s: nvr = %zu, but the value-reference or value array is NULL", call, nvr);
-    if (!enter_python(c, call, &pc)) return fmi2Error;
+    if (type == T_REAL && direct_get(c, vr, nvr, values)) return fmi2OK;
+    if (!enter_python_as(c, call, &pc, 1)) return fmi2Error;  /* reading: the copies stay */
     if (type == T_STRING) {
         clear_strings(c);
         c->strings = calloc(nvr, sizeof *c->strings);
@@ -1372,6 +1589,8 @@ static fmi2Status set_values(fmi2Component comp, ValueType type, const fmi2Value
     if (nvr == 0) return fmi2OK;
     if (vr == NULL || values == NULL)
         return refuse(c, "%s: nvr = %zu, but the value-reference or value array is NULL", call, nvr);
+    fmi2Status direct_status;
+    if (type == T_REAL && direct_set(c, vr, nvr, values, &direct_status)) return direct_status;
     if (!enter_python(c, call, &pc)) return fmi2Error;
     PyObject *list = P.PyList_New((Py_ssize_t)nvr);
     for (size_t i = 0; list && i < nvr; ++i) {
@@ -1665,11 +1884,37 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
         return refuse(c, "fmi2DoStep(currentCommunicationPoint=%g, communicationStepSize=%g) refused: the time must "
                       "be finite and the step size finite and positive", currentCommunicationPoint,
                       communicationStepSize);
-    if (!enter_python(c, "fmi2DoStep", &pc)) return fmi2Error;
-    PyObject *items[] = {P.PyFloat_FromDouble(currentCommunicationPoint), P.PyFloat_FromDouble(communicationStepSize)};
     CallInfo ci = {"fmi2DoStep", NULL, 0, 1, currentCommunicationPoint, communicationStepSize};
-    PyObject *r = call_slave(c, name_do_step, "do_step", 2, items, &ci, &outcome);
-    if (r) {
+    PyObject *r;
+    Direct *d = &c->direct;
+    if (d->enabled) {  /* one call: the inputs set into the copies in, the outputs out */
+        if (!take_gil(c, "fmi2DoStep", &pc)) return fmi2Error;
+        d->out_known = 0;
+        PyObject *items[] = {P.PyFloat_FromDouble(currentCommunicationPoint),
+                             P.PyFloat_FromDouble(communicationStepSize),
+                             d->in_dirty ? float_list(d->in, d->n_in) : (P.Py_IncRef(PY_NONE), PY_NONE)};
+        r = call_slave(c, name_fmi_step, "fmi_step", 3, items, &ci, &outcome);
+        if (outcome != CALL_FAILED) d->in_dirty = 0;  /* fmi_step sets the inputs before anything else */
+        if (r && (P.PyType_GetFlags(Py_TYPE(r)) & Py_TPFLAGS_LIST_SUBCLASS)) {
+            outcome = store_reals(c, r, d->out, d->n_out, &ci);
+            d->out_known = outcome == CALL_OK;
+            P.Py_DecRef(r);
+            r = NULL;
+        } else if (r && P.PyObject_IsTrue(r) != 0) {
+            P.PyErr_Clear();
+            queue_format(c, fmi2Error, "logStatusError", "%s: fmi2DoStep: the slave's fmi_step returned neither "
+                         "its outputs nor False", c->name);
+            outcome = CALL_FAILED;
+            P.Py_DecRef(r);
+            r = NULL;
+        }
+    } else {
+        if (!enter_python(c, "fmi2DoStep", &pc)) return fmi2Error;
+        PyObject *items[] = {P.PyFloat_FromDouble(currentCommunicationPoint),
+                             P.PyFloat_FromDouble(communicationStepSize)};
+        r = call_slave(c, name_do_step, "do_step", 2, items, &ci, &outcome);
+    }
+    if (r) {  /* do_step's bool, or fmi_step's False */
         int ok = P.PyObject_IsTrue(r);
         if (ok < 0) {
             outcome = python_error(c, &ci);

@@ -381,6 +381,9 @@ class CoSimulation:
             inst.get_outputs()
         return self._check_log(0.0)
 
+    #: Steps per call of the C step's run loop (:meth:`_run_chunks`).
+    CHUNK = 100
+
     def _step(self, t: float, h: float) -> None:
         """One communication step of every instance (the C functions called directly, the
         inputs gathered from Y into the instances' buffers, the outputs written into Y;
@@ -458,6 +461,8 @@ class CoSimulation:
             series.append(row)
             if received:  # a signal while the FMUs were loaded or initialised
                 return _interrupted(received, t0), 0
+            if self._c_step is not None and type(self)._step is CoSimulation._step:
+                return self._run_chunks(steps, h, record_every, series, progress, progress_every, received, t0)
             for n in range(steps):
                 t = t0 + n * h
                 try:
@@ -467,11 +472,8 @@ class CoSimulation:
                     if "KeyboardInterrupt" in failure.message:  # a signal arrived inside an FMU
                         failure = _interrupted(received or [signals.SIGNALS[0]], t)
                     break
-                bad = () if math.isfinite(finite_test(zeros)) else np.flatnonzero(~np.isfinite(self.Y))
-                if len(bad):
-                    sig = self.signals[int(bad[0]) + 1]
-                    owner = next(i.name for i in reversed(self.instances) if self.offsets[i.name] <= bad[0])
-                    failure = Failure(owner, t0 + (n + 1) * h, f"output {sig.name} = {number_text(self.Y[bad[0]])}")
+                if not math.isfinite(finite_test(zeros)):
+                    failure = self._non_finite(t0 + (n + 1) * h)
                     break
                 done = n + 1
                 if done % record_every == 0:
@@ -483,6 +485,50 @@ class CoSimulation:
                     failure = _interrupted(received, t0 + done * h)
                     break
         return failure, done
+
+    def _run_chunk(self, t0: float, h: float, first: int, count: int, record_every: int,
+                   rows: np.ndarray) -> tuple[int, int, tuple[int, str, int] | None | str]:
+        """Steps ``first`` .. ``first + count - 1`` in one call of the C step
+        (:meth:`orchestrator.engine.stepper.CStep.run`)."""
+        return self._c_step.run(self._row, t0, h, first, count, record_every, rows)
+
+    def _run_chunks(self, steps, h, record_every, series, progress, progress_every, received, t0):
+        """The steps of :meth:`run` in C, :data:`CHUNK` steps per call: the same steps, rows and
+        failures as the loop over :meth:`_step`, with signals and progress between calls."""
+        from fmpy.fmi1 import FMICallException
+        done = 0
+        while done < steps:
+            count = min(self.CHUNK, steps - done)
+            rows = series.reserve((done + count) // record_every - done // record_every)
+            k, recorded, outcome = self._run_chunk(t0, h, done, count, record_every, rows)
+            series.commit(recorded)
+            if progress is not None:
+                for m in range((done // progress_every + 1) * progress_every, done + k + 1, progress_every):
+                    progress(m, steps)
+            done += k
+            if outcome == "nonfinite":
+                return self._non_finite(t0 + (done + 1) * h), done
+            if outcome is not None:
+                instance, function, status = outcome
+                self._current = self.instances[instance]
+                t = t0 + done * h
+                try:
+                    _raise(function, status)
+                except FMICallException as exc:
+                    failure = self._failure_from(self._current, t, exc)
+                if "KeyboardInterrupt" in failure.message:  # a signal arrived inside an FMU
+                    failure = _interrupted(received or [signals.SIGNALS[0]], t)
+                return failure, done
+            if received:
+                return _interrupted(received, t0 + done * h), done
+        return None, done
+
+    def _non_finite(self, t: float) -> Failure:
+        """The failure of a step after which an output is not finite (the first such one)."""
+        bad = int(np.flatnonzero(~np.isfinite(self.Y))[0])
+        sig = self.signals[bad + 1]
+        owner = next(i.name for i in reversed(self.instances) if self.offsets[i.name] <= bad)
+        return Failure(owner, t, f"output {sig.name} = {number_text(self.Y[bad])}")
 
     def _failure_from(self, inst: Instance | None, t: float, exc: Exception) -> Failure:
         if inst is not None and inst.last_error():

@@ -8,8 +8,10 @@
  * fmi2Warning 3 * instance + call (call 0: fmi2SetReal, 1: fmi2DoStep, 2: fmi2GetReal) with
  * the status in *status. No Python API is used: the FMUs take the interpreter's lock
  * themselves. */
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
 
 #define FMI2_WARNING 1
 
@@ -73,4 +75,34 @@ int auv_step_jacobi(const Plan *plan, int n, const double *Y, double t, double h
     for (int i = 0; i < n; i++)
         if ((failed = get_outputs(&plan[i], i, status)) >= 0) return failed;
     return -1;
+}
+
+/* Steps first .. first + count - 1 (t_n = t0 + n h) with Gauss-Seidel (jacobi 0) or Jacobi,
+ * the outputs into Y, which is row + 1: row is [time, Y] (n_row doubles). After the step
+ * of every step index n with (n + 1) % record_every == 0 the row, with the time
+ * t0 + (n + 1) h, is copied into rows (consecutive rows of n_row doubles, at most
+ * max_rows). Stops at the first failed call (*failed = 3 * instance + call, *status) or
+ * after a step with a non-finite output (*failed = -2; that step is not counted).
+ * Returns the number of steps done; *recorded the rows copied. */
+long auv_run(const Plan *plan, int n, double *row, size_t n_row, int jacobi, double t0, double h, long first,
+             long count, long record_every, double *rows, long max_rows, long *recorded, int *failed,
+             int *status) {
+    const double *Y = row + 1;
+    long done = 0;
+    *recorded = 0;
+    *failed = -1;
+    for (long k = first; k < first + count; k++) {
+        double t = t0 + (double)k * h;
+        int f = jacobi ? auv_step_jacobi(plan, n, Y, t, h, status) : auv_step_gauss_seidel(plan, n, Y, t, h, status);
+        if (f >= 0) { *failed = f; return done; }
+        for (size_t i = 1; i < n_row; i++)
+            if (!isfinite(row[i])) { *failed = -2; return done; }
+        done++;
+        if ((k + 1) % record_every == 0 && *recorded < max_rows) {
+            row[0] = t0 + (double)(k + 1) * h;
+            memcpy(rows + (size_t)*recorded * n_row, row, n_row * sizeof *row);
+            ++*recorded;
+        }
+    }
+    return done;
 }

@@ -26,7 +26,7 @@ from . import native
 
 SOURCE = Path(__file__).with_name("stepper.c")
 #: C options (the library is plain C without the Python API).
-CFLAGS = ("-O2", "-fPIC", "-shared", "-w")
+CFLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-w")
 #: Seconds the compiler may take.
 TIMEOUT = 120.0
 #: The FMI calls of a step, in the order of the C step's failure codes.
@@ -85,6 +85,11 @@ def _load(target: Path) -> ctypes.CDLL:
         function.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                              ctypes.POINTER(ctypes.c_int)]
         function.restype = ctypes.c_int
+    lib.auv_run.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int,
+                            ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long, ctypes.c_long,
+                            ctypes.c_void_p, ctypes.c_long, ctypes.POINTER(ctypes.c_long),
+                            ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int)]
+    lib.auv_run.restype = ctypes.c_long
     return lib
 
 
@@ -137,6 +142,8 @@ class CStep:
         self._y = Y.ctypes.data
         self._status = ctypes.c_int(0)
         self._function = lib.auv_step_gauss_seidel if coupling == "gauss-seidel" else lib.auv_step_jacobi
+        self._run, self._jacobi = lib.auv_run, int(coupling != "gauss-seidel")
+        self._recorded, self._failed = ctypes.c_long(0), ctypes.c_int(-1)
 
     def __call__(self, t: float, h: float) -> tuple[int, str, int] | None:
         """One step; None, or (the instance's index, the FMI function, its status) of the
@@ -145,3 +152,20 @@ class CStep:
         if failed < 0:
             return None
         return failed // 3, CALLS[failed % 3], self._status.value
+
+    def run(self, row: np.ndarray, t0: float, h: float, first: int, count: int, record_every: int,
+            rows: np.ndarray) -> tuple[int, int, tuple[int, str, int] | None | str]:
+        """Steps ``first`` .. ``first + count - 1`` (t_n = t0 + n h) in one call. ``row`` is
+        [time, Y] (Y must be the array given at construction); after every step n with
+        (n + 1) % record_every == 0 the row, with the time t0 + (n + 1) h, is copied into the
+        next row of ``rows`` (C-contiguous, as wide as ``row``). Returns (the steps done, the
+        rows copied, None or the failed call as from :meth:`__call__`, or "nonfinite" where
+        a step's outputs were not all finite: that step is not counted)."""
+        if row.ctypes.data + row.itemsize != self._y or not (rows.flags.c_contiguous and rows.shape[1:] == row.shape):
+            raise ValueError("the row must be [time, Y] and the rows as wide")
+        done = self._run(self._plans, self._n, row.ctypes.data, row.size, self._jacobi, t0, h, first, count,
+                         record_every, rows.ctypes.data, len(rows), self._recorded, self._failed, self._status)
+        failed = self._failed.value
+        outcome = None if failed == -1 else "nonfinite" if failed == -2 else (
+            failed // 3, CALLS[failed % 3], self._status.value)
+        return done, self._recorded.value, outcome

@@ -79,6 +79,21 @@ class TimeSeries:
         self._data[self.rows] = row
         self.rows += 1
 
+    def reserve(self, n: int) -> np.ndarray:
+        """The next ``n`` rows (fewer at the capacity), writable, for a writer that fills
+        them in place and then calls :meth:`commit`."""
+        n = max(0, min(int(n), self.capacity - self.rows))
+        while self.rows + n > len(self._data):
+            more = np.full((min(len(self._data), self.capacity - len(self._data)), len(self.signals)), np.nan)
+            self._data = np.concatenate((self._data, more))
+        return self._data[self.rows:self.rows + n]
+
+    def commit(self, n: int) -> None:
+        """Count ``n`` rows filled after :meth:`reserve` as appended."""
+        if not 0 <= n <= len(self._data) - self.rows:
+            raise IndexError(f"{n} rows cannot be committed ({len(self._data) - self.rows} reserved)")
+        self.rows += n
+
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[:, self.index[name]]
 

@@ -223,6 +223,27 @@ class {name}(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         return True
+
+    def fmi_step(self, current_time, step_size, inputs):
+        if inputs is not None:
+            self.set_real(INPUTS, inputs)
+        return self.get_real(OUTPUTS) if self.do_step(current_time, step_size) else False
+
+
+def _run(causality):
+    """The value references of one causality, if they are one run of Reals, else None."""
+    refs = [vr for vr, (_, c, _, _) in enumerate(VARIABLES) if c == causality]
+    if not all(VARIABLES[vr][2] == "Real" for vr in refs):
+        return None
+    if refs and refs != list(range(refs[0], refs[0] + len(refs))):
+        return None
+    return refs
+
+
+INPUTS, OUTPUTS = _run("input"), _run("output")
+# like the FMUs' slaves: the binary keeps the inputs and outputs in C (fmi_step once per step)
+{name}.fmi_io = None if INPUTS is None or OUTPUTS is None else (
+    INPUTS[0] if INPUTS else 0, len(INPUTS), OUTPUTS[0] if OUTPUTS else 0, len(OUTPUTS))
 '''
 
 
