@@ -525,21 +525,16 @@ class AuvSlave(Fmi2Slave):
         return self.step_refusal(step_size)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        return self._advance(current_time, step_size, self._real[self._in]) is not None
+        return self.fmi_step(current_time, step_size, None) is not False
 
     def fmi_step(self, current_time: float, step_size: float, inputs: list[float] | None) -> list[float] | bool:
         """``set_real`` of every input (``inputs``, one float per input; None: as they are),
-        then :meth:`do_step`: the outputs at t + h, or False where the step failed."""
+        then the step (what :meth:`do_step` does): the outputs at t + h, or False where the
+        step is refused or fails (logged, or raised as a refusal)."""
         if inputs is None:
-            inputs = self._real[self._in]
+            values = self._real[self._in]
         else:
-            self._real[self._in] = inputs
-        outputs = self._advance(current_time, step_size, inputs)
-        return False if outputs is None else outputs
-
-    def _advance(self, current_time: float, step_size: float, values: list[float]) -> list[float] | None:
-        """One step from the inputs ``values`` (the slave's own, copied): the outputs at
-        t + h, or None where the step is refused or fails (logged, or raised as a refusal)."""
+            self._real[self._in] = values = inputs
         # The checks of the instance's state and of the step size are made once per state
         # and step size: every change of state (initialisation, failure, termination, a
         # restored FMU state) forgets the checked step size. The time is checked every call.
@@ -547,10 +542,10 @@ class AuvSlave(Fmi2Slave):
             if self._failed is not None:
                 self.log(f"{self.instance_name}: refusing to step after an earlier error: {self._failed}",
                          Fmi2Status.error)
-                return None
+                return False
             problem = self._step_refusal(current_time, step_size)
             if problem:
-                return self._refuse(f"fmi2DoStep(t = {current_time!r} s, h = {step_size!r} s): {problem}", None)
+                return self._refuse(f"fmi2DoStep(t = {current_time!r} s, h = {step_size!r} s): {problem}", False)
             if step_size != self._last_step:
                 self._last_step, self._nominal = step_size, nominal_step(0.0, step_size)[0]
             self._checked_step = step_size
@@ -563,7 +558,7 @@ class AuvSlave(Fmi2Slave):
                 problem = self._check_inputs(values)
                 if problem:
                     self.fail(f"t = {current_time:.6g} s: {problem}")
-                    return None
+                    return False
             h = self._nominal
             t_next = current_time + step_size  # snap_time, written out (once per step of every FMU)
             n = round(t_next / h)
@@ -580,7 +575,7 @@ class AuvSlave(Fmi2Slave):
             return outputs
         except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call
             self.fail(f"t = {current_time:.6g} s: {exc}")
-            return None
+            return False
 
     # ------------------------------------------------------------------ values
     def _vr_refusal(self, call: str, vrs: Sequence[int], kind: str, setting: bool) -> str | None:

@@ -179,3 +179,13 @@ def test_a_compiler_that_fails_leaves_the_python_step_with_the_reason(fresh, mon
     lib, why = stepper.library()
     assert lib is None
     assert why == "compiling stepper.c failed (exit status 4): cc: internal error"
+
+
+def test_a_failed_compile_names_its_error_line_not_only_the_quoted_source(tmp_path):
+    fake = tmp_path / "cc"
+    lines = ["x.c: In function 'f':", "x.c:3:5: error: 'y' undeclared"] + [f"  {k} | quoted source" for k in range(8)]
+    fake.write_text("#!/bin/sh\ncat >&2 <<'END'\n" + "\n".join(lines) + "\nEND\nexit 1\n")
+    fake.chmod(0o755)
+    why = native.run_tool([str(fake)], "compiling x.c", 10.0)
+    assert why == ("compiling x.c failed (exit status 1): x.c:3:5: error: 'y' undeclared | "
+                   + " | ".join(lines[-6:]))

@@ -83,15 +83,22 @@ def fmi_headers() -> Path:
 NO_COMPILER = "no C compiler found ($CC, cc, gcc or clang)"
 
 
+#: Lines of a failed tool's output in its message: the last ones, and the first error lines before them.
+TOOL_LINES, TOOL_ERROR_LINES = 6, 2
+
+
 def run_tool(command: list[str], what: str, timeout: float) -> str:
     """Run a compiler (or another build tool): "" on success, else why ``what`` failed, with
-    the last lines of its output."""
+    its first error lines and the last lines of its output (a compiler's last lines are
+    often the quoted source of the error, not its message)."""
     try:
         proc = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
     except (OSError, subprocess.TimeoutExpired) as exc:
         return f"{what} failed: {exc}"
     if proc.returncode != 0:
-        detail = " | ".join((proc.stderr or proc.stdout).strip().splitlines()[-6:])
+        lines = (proc.stderr or proc.stdout).strip().splitlines()
+        errors = [line for line in lines[:-TOOL_LINES] if "error" in line.lower()][:TOOL_ERROR_LINES]
+        detail = " | ".join(errors + lines[-TOOL_LINES:])
         return f"{what} failed (exit status {proc.returncode})" + (f": {detail}" if detail else "")
     return ""
 

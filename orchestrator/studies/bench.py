@@ -15,10 +15,11 @@ user waits). Loading and instantiating the FMUs is not part of a timed run.
     in-process loop on the same kernels as the FMUs;
 (c) the floor: the same master over do-nothing FMUs of the same shape (for each FMU of
     the build, a PythonFMU slave with the same variables, value references and binary,
-    generated from the FMU's model description, whose ``doStep`` does nothing);
-    ``wrapper_us`` is the cost of the FMUs' Python wrapper itself: the set-step-get calls
-    of one step on the configured slave classes in-process, less the same calls on
-    the do-nothing slaves and less the work of the hooks; and (a) over the floor plus the
+    generated from the FMU's model description, whose ``doStep`` does nothing, and which
+    declares ``fmi_io`` like the FMUs' slaves, so that the binary keeps its values in C);
+    ``wrapper_us`` is the cost of the FMUs' Python wrapper itself: the calls the binary
+    makes in one step (``fmi_step``) on the configured slave classes in-process, less the
+    same calls on the do-nothing slaves and less the work of the hooks; and (a) over the floor plus the
     in-process loop on the FMUs' kernels (the kernels' own cost with the least loop);
 (d) the same FMUs in OSP libcosim, from the exported SSP (when libcosimpy is installed);
 (e) the L25 tuning array of the MBC, serially and on a 2-worker local Dask cluster, on
@@ -226,8 +227,8 @@ class {name}(Fmi2Slave):
 
     def fmi_step(self, current_time, step_size, inputs):
         if inputs is not None:
-            self.set_real(INPUTS, inputs)
-        return self.get_real(OUTPUTS) if self.do_step(current_time, step_size) else False
+            self.values[IN] = inputs
+        return self.values[OUT]
 
 
 def _run(causality):
@@ -241,6 +242,7 @@ def _run(causality):
 
 
 INPUTS, OUTPUTS = _run("input"), _run("output")
+IN, OUT = (slice(r[0], r[-1] + 1) if r else slice(0, 0) for r in (INPUTS or [], OUTPUTS or []))
 # like the FMUs' slaves: the binary keeps the inputs and outputs in C (fmi_step once per step)
 {name}.fmi_io = None if INPUTS is None or OUTPUTS is None else (
     INPUTS[0] if INPUTS else 0, len(INPUTS), OUTPUTS[0] if OUTPUTS else 0, len(OUTPUTS))
@@ -317,11 +319,21 @@ def _step_calls(slave: Any, inputs_vr: Sequence[int], outputs_vr: Sequence[int],
 
 
 def _step_calls_us(slave: Any, inputs_vr: Sequence[int], outputs_vr: Sequence[int], repeat: int) -> float:
-    """CPU us of one step's calls on ``slave``, the least of ``repeat`` batches."""
+    """CPU us of one step's calls on ``slave``, the least of ``repeat`` batches: what the
+    project's FMI binary calls (``fmi_step`` where the slave declares ``fmi_io``, else
+    set_real, do_step and get_real)."""
+    inputs = [0.0] * len(inputs_vr)
+    direct = getattr(slave, "fmi_io", None) is not None
+
     def batch() -> float:
         start = time.process_time()
-        for k in range(PART_CALLS):
-            _step_calls(slave, inputs_vr, outputs_vr, k * H)
+        if direct:
+            fmi_step = slave.fmi_step
+            for k in range(PART_CALLS):
+                fmi_step(k * H, H, inputs)
+        else:
+            for k in range(PART_CALLS):
+                _step_calls(slave, inputs_vr, outputs_vr, k * H)
         return (time.process_time() - start) / PART_CALLS * 1e6
     batch()
     return min(batch() for _ in range(repeat))
@@ -352,7 +364,7 @@ def wrapper_pairs(system: Any, fmu_dir: Path) -> list[tuple[Any, Any, tuple[int,
 
 
 def wrapper_cost_us(system: Any, fmu_dir: Path, repeat: int) -> dict[str, float]:
-    """Per step, in-process (no FMI): the cost of set_real + do_step + get_real on the
+    """Per step, in-process (no FMI): the cost of the binary's calls of a step on the
     system's slave classes without their work (:func:`wrapper_pairs`) and on the do-nothing
     slaves of the same shape (CPU us, the least of ``repeat`` batches), and the difference."""
     results = {"auv_slave_us": 0.0, "floor_slave_us": 0.0}
