@@ -29,7 +29,6 @@ to then are kept.
 from __future__ import annotations
 
 import ctypes
-import math
 import os
 import tempfile
 import time
@@ -454,9 +453,7 @@ class CoSimulation:
         except FMICallException as exc:
             failure = self._failure_from(None, t0, exc)
         if failure is None:
-            # Y . 0 is finite exactly when every output is (nan * 0 and inf * 0 are nan; a
-            # finite product is 0 and cannot overflow): one call, cheaper than a sum
-            finite_test, zeros = self.Y.dot, np.zeros_like(self.Y)
+            finite = np.zeros_like(self.Y, dtype=bool)  # the outputs' test, without a buffer per step
             row[0] = t0
             series.append(row)
             if received:  # a signal while the FMUs were loaded or initialised
@@ -472,7 +469,7 @@ class CoSimulation:
                     if "KeyboardInterrupt" in failure.message:  # a signal arrived inside an FMU
                         failure = _interrupted(received or [signals.SIGNALS[0]], t)
                     break
-                if not math.isfinite(finite_test(zeros)):
+                if not np.isfinite(self.Y, out=finite).all():
                     failure = self._non_finite(t0 + (n + 1) * h)
                     break
                 done = n + 1
