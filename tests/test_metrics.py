@@ -93,3 +93,22 @@ def test_the_table_reports_when_every_judged_error_has_settled():
     assert settled_by(never) is None
     head, _, first, second = format_table({"A": settled, "B": never}).splitlines()
     assert "settled (s)" in head and "| 18.7 | yes |" in first and "| not settled | yes |" in second
+
+
+def test_rows_reserved_and_committed_in_place_equal_appended_rows_across_growth():
+    capacity = (1 << 14) + 37  # more than the first allocation: reserve must grow the table
+    appended, written = TimeSeries(SIGNALS, capacity), TimeSeries(SIGNALS, capacity)
+    rows = np.arange(capacity * len(SIGNALS), dtype=float).reshape(capacity, len(SIGNALS))
+    for row in rows:
+        appended.append(row)
+    done = 0
+    for n in (1, 999, 1 << 14, 100):
+        block = written.reserve(n)
+        block[:] = rows[done:done + len(block)]
+        written.commit(len(block))
+        done += len(block)
+    assert done == capacity and written.rows == capacity  # the last reserve was cut at the capacity
+    assert np.array_equal(written.data, appended.data)
+    assert len(written.reserve(5)) == 0
+    with pytest.raises(IndexError, match="1 rows cannot be committed"):
+        written.commit(1)
