@@ -131,6 +131,15 @@ def test_a_connection_with_mismatched_units_is_refused(fmu_dir):
         CoSimulation(bad, fmu_dir)
 
 
+def test_a_connection_name_with_a_newline_is_refused_in_one_line(fmu_dir):
+    from orchestrator.engine.system import Connection
+    comps = standard_system("mbc").components
+    bad = SystemDescription(comps, (Connection("controller", "\n", "vehicle", "cmd.thrust"),))
+    with pytest.raises(SystemError_) as refused:
+        CoSimulation(bad, fmu_dir)
+    assert str(refused.value) == "connection source 'controller.\\n' is not an output"
+
+
 def test_a_model_description_is_read_once_per_version_of_the_file(fmu_dir, tmp_path, monkeypatch):
     import os
     import shutil

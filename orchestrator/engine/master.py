@@ -289,6 +289,13 @@ def _interrupted(received: list[int], t: float) -> Failure:
     return Failure("master", t, f"interrupted by {signals.describe(received[0])}")
 
 
+def _end_text(component: str, variable: str) -> str:
+    """``component.variable`` as written, or quoted with escapes where it holds characters
+    that are not printable (names read from a file may: a newline would split a message)."""
+    text = f"{component}.{variable}"
+    return text if text.isprintable() else repr(text)
+
+
 def resolve_connections(system: SystemDescription, fmu_dir: Path, *, validate: bool = True
                         ) -> SystemDescription:
     """Fill in the connections by the naming rule if the description has none, and check them."""
@@ -301,13 +308,13 @@ def resolve_connections(system: SystemDescription, fmu_dir: Path, *, validate: b
     for con in connections:
         src = variables[con.source].get(con.source_variable)
         dst = variables[con.target].get(con.target_variable)
+        source, target = _end_text(con.source, con.source_variable), _end_text(con.target, con.target_variable)
         if src is None or src.causality != "output":
-            raise SystemError_(f"connection source {con.source}.{con.source_variable} is not an output")
+            raise SystemError_(f"connection source {source} is not an output")
         if dst is None or dst.causality != "input":
-            raise SystemError_(f"connection target {con.target}.{con.target_variable} is not an input")
+            raise SystemError_(f"connection target {target} is not an input")
         if src.unit != dst.unit:
-            raise SystemError_(f"connection {con.source}.{con.source_variable} [{src.unit}] -> "
-                               f"{con.target}.{con.target_variable} [{dst.unit}]: units differ")
+            raise SystemError_(f"connection {source} [{src.unit}] -> {target} [{dst.unit}]: units differ")
     return SystemDescription(system.components, tuple(connections), system.step_size)
 
 
