@@ -275,3 +275,15 @@ def test_bad_ssp_is_refused_by_run_naming_the_element(fig4_ssp, tmp_path, edit, 
                           capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_an_input_with_two_sources_named_with_a_newline_is_refused_in_one_line():
+    from orchestrator.engine.system import Connection
+    from orchestrator.interop.export import ExportError
+    from orchestrator.interop.ssp_read import _one_source_per_input
+    twice = (Connection("controller", "cmd.thrust", "vehicle", "cmd\nthrust"),
+             Connection("current", "v\tc", "vehicle", "cmd\nthrust"))
+    with pytest.raises(ExportError) as refused:
+        _one_source_per_input(twice, "x.ssp")
+    assert str(refused.value) == ("x.ssp: input 'vehicle.cmd\\nthrust' has two sources (controller.cmd.thrust and "
+                                  "'current.v\\tc')")

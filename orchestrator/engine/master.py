@@ -43,7 +43,7 @@ from models.errors import number_text
 from . import signals
 from . import stepper as _stepper
 from .inprocess import Failure
-from .system import Component, SystemDescription, SystemError_, connect_by_name
+from .system import Component, SystemDescription, SystemError_, connect_by_name, end_text
 from .timeseries import Signal, TimeSeries
 
 COUPLINGS = ("gauss-seidel", "jacobi")
@@ -289,13 +289,6 @@ def _interrupted(received: list[int], t: float) -> Failure:
     return Failure("master", t, f"interrupted by {signals.describe(received[0])}")
 
 
-def _end_text(component: str, variable: str) -> str:
-    """``component.variable`` as written, or quoted with escapes where it holds characters
-    that are not printable (names read from a file may: a newline would split a message)."""
-    text = f"{component}.{variable}"
-    return text if text.isprintable() else repr(text)
-
-
 def resolve_connections(system: SystemDescription, fmu_dir: Path, *, validate: bool = True
                         ) -> SystemDescription:
     """Fill in the connections by the naming rule if the description has none, and check them."""
@@ -308,7 +301,7 @@ def resolve_connections(system: SystemDescription, fmu_dir: Path, *, validate: b
     for con in connections:
         src = variables[con.source].get(con.source_variable)
         dst = variables[con.target].get(con.target_variable)
-        source, target = _end_text(con.source, con.source_variable), _end_text(con.target, con.target_variable)
+        source, target = end_text(con.source, con.source_variable), end_text(con.target, con.target_variable)
         if src is None or src.causality != "output":
             raise SystemError_(f"connection source {source} is not an output")
         if dst is None or dst.causality != "input":

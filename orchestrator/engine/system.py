@@ -16,6 +16,14 @@ class SystemError_(ValueError):
     """A system description is inconsistent (unknown component, variable or connection)."""
 
 
+def end_text(component: str, variable: str) -> str:
+    """``component.variable`` for a message: as written, or quoted with escapes where it holds
+    characters that are not printable (names read from a file may; a newline would split a
+    one-line message)."""
+    text = f"{component}.{variable}"
+    return text if text.isprintable() else repr(text)
+
+
 @dataclass(frozen=True)
 class Component:
     """One FMU instance of the system."""

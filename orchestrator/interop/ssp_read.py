@@ -22,7 +22,7 @@ from typing import Any
 from xml.etree import ElementTree as ET
 
 from ..engine.master import read_variables, resolve_connections
-from ..engine.system import Component, Connection, SystemDescription, SystemError_
+from ..engine.system import Component, Connection, SystemDescription, SystemError_, end_text
 from ..inputs import bounds
 from ..inputs.files import ArchiveError, extract_archive, read_input_file
 from .export import OSP_ANNOTATION, SSD, SSV, ExportError, _parameter_value
@@ -164,8 +164,9 @@ def _one_source_per_input(connections: tuple[Connection, ...], where: str) -> No
         key = (con.target, con.target_variable)
         if key in seen:
             first = seen[key]
-            raise ExportError(f"{where}: input {con.target}.{con.target_variable} has two sources "
-                              f"({first.source}.{first.source_variable} and {con.source}.{con.source_variable})")
+            raise ExportError(f"{where}: input {end_text(con.target, con.target_variable)} has two sources "
+                              f"({end_text(first.source, first.source_variable)} and "
+                              f"{end_text(con.source, con.source_variable)})")
         seen[key] = con
 
 
