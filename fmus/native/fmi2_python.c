@@ -1351,6 +1351,29 @@ static int store_item(Instance *c, ValueType type, PyObject *item, void *values,
     return 0;
 }
 
+/* The n values of a slave's result (a sequence, one per value reference) into the host's
+ * array; a message where it is not that. The GIL is held; the result stays the caller's. */
+static Outcome store_values(Instance *c, ValueType type, PyObject *result, void *values, size_t n,
+                            const CallInfo *ci) {
+    char what[512];
+    Outcome outcome = CALL_OK;
+    int is_list = (P.PyType_GetFlags(Py_TYPE(result)) & Py_TPFLAGS_LIST_SUBCLASS) != 0;
+    Py_ssize_t size = P.PySequence_Size(result);
+    if (size != (Py_ssize_t)n) {
+        P.PyErr_Clear();
+        queue_format(c, fmi2Error, "logStatusError", "%s: %s: the slave returned %zd values for %zu value "
+                     "references", c->name, call_text(ci, what, sizeof what), size, n);
+        outcome = CALL_FAILED;
+    }
+    for (size_t i = 0; outcome == CALL_OK && i < n; ++i) {  /* a list: borrowed items, no copies */
+        PyObject *item = is_list ? P.PyList_GetItem(result, (Py_ssize_t)i) : P.PySequence_GetItem(result, (Py_ssize_t)i);
+        if (type == T_STRING && !c->strings) outcome = CALL_FAILED;
+        else if (!item || !store_item(c, type, item, values, i, ci)) outcome = CALL_FAILED;
+        if (item && !is_list) P.Py_DecRef(item);
+    }
+    P.PyErr_Clear();
+    return outcome;
+}
 
 /* ------------------------------------------------------------------ direct values */
 
@@ -1419,25 +1442,6 @@ static PyObject *float_list(const double *x, size_t n) {
     return list;
 }
 
-/* The n Real values of a slave's result (a list) into x; a message where it is not one. */
-static Outcome store_reals(Instance *c, PyObject *result, double *x, size_t n, const CallInfo *ci) {
-    char what[512];
-    if (!(P.PyType_GetFlags(Py_TYPE(result)) & Py_TPFLAGS_LIST_SUBCLASS) || P.PySequence_Size(result) != (Py_ssize_t)n) {
-        P.PyErr_Clear();
-        queue_format(c, fmi2Error, "logStatusError", "%s: %s: the slave returned no list of %zu values", c->name,
-                     call_text(ci, what, sizeof what), n);
-        return CALL_FAILED;
-    }
-    for (size_t i = 0; i < n; ++i) {
-        PyObject *item = P.PyList_GetItem(result, (Py_ssize_t)i);
-        if (!item || !store_item(c, T_REAL, item, x, i, ci)) {
-            P.PyErr_Clear();
-            return CALL_FAILED;
-        }
-    }
-    return CALL_OK;
-}
-
 /* Gives the slave the inputs set into the copies since its last step (with the GIL). */
 static Outcome direct_push(Instance *c) {
     Direct *d = &c->direct;
@@ -1458,7 +1462,7 @@ static Outcome direct_fetch(Instance *c) {
     PyObject *items[] = {vr_tuple(&c->vr_cache[CACHE_INPUTS], d->in_vr, d->n_in)};
     PyObject *r = call_slave(c, name_get_real, "get_real", 1, items, &ci, &outcome);
     if (r) {
-        outcome = store_reals(c, r, d->in, d->n_in, &ci);
+        outcome = store_values(c, T_REAL, r, d->in, d->n_in, &ci);
         P.Py_DecRef(r);
     }
     d->in_known = outcome == CALL_OK;
@@ -1515,7 +1519,6 @@ static fmi2Status get_values(fmi2Component comp, ValueType type, const fmi2Value
     PythonCall pc;
     Outcome outcome;
     CallInfo ci = {call, vr, nvr, 0, 0.0, 0.0};
-    char what[512];
     if (!c || !allowed(c, MASK_GET, call)) return fmi2Error;
     if (nvr == 0) return fmi2OK;
     if (vr == NULL || values == NULL)
@@ -1530,22 +1533,7 @@ static fmi2Status get_values(fmi2Component comp, ValueType type, const fmi2Value
     PyObject *result = call_slave(c, type == T_REAL ? name_get_real : NULL, GET_METHOD[type], 1, items, &ci,
                                   &outcome);
     if (result) {
-        int is_list = (P.PyType_GetFlags(Py_TYPE(result)) & Py_TPFLAGS_LIST_SUBCLASS) != 0;
-        Py_ssize_t n = P.PySequence_Size(result);
-        if (n != (Py_ssize_t)nvr) {
-            P.PyErr_Clear();
-            queue_format(c, fmi2Error, "logStatusError", "%s: %s: the slave returned %zd values for %zu value "
-                         "references", c->name, call_text(&ci, what, sizeof what), n, nvr);
-            outcome = CALL_FAILED;
-        }
-        for (size_t i = 0; outcome == CALL_OK && i < nvr; ++i) {  /* a list: borrowed items, no copies */
-            PyObject *item = is_list ? P.PyList_GetItem(result, (Py_ssize_t)i)
-                                     : P.PySequence_GetItem(result, (Py_ssize_t)i);
-            if (type == T_STRING && !c->strings) outcome = CALL_FAILED;
-            else if (!item || !store_item(c, type, item, values, i, &ci)) outcome = CALL_FAILED;
-            if (item && !is_list) P.Py_DecRef(item);
-        }
-        P.PyErr_Clear();
+        outcome = store_values(c, type, result, values, nvr, &ci);
         P.Py_DecRef(result);
     }
     return leave_python(c, &pc, outcome, fmi2OK);
@@ -1896,7 +1884,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
         r = call_slave(c, name_fmi_step, "fmi_step", 3, items, &ci, &outcome);
         if (outcome != CALL_FAILED) d->in_dirty = 0;  /* fmi_step sets the inputs before anything else */
         if (r && (P.PyType_GetFlags(Py_TYPE(r)) & Py_TPFLAGS_LIST_SUBCLASS)) {
-            outcome = store_reals(c, r, d->out, d->n_out, &ci);
+            outcome = store_values(c, T_REAL, r, d->out, d->n_out, &ci);
             d->out_known = outcome == CALL_OK;
             P.Py_DecRef(r);
             r = NULL;

@@ -465,9 +465,7 @@ class CoSimulation:
                 try:
                     self._step(t, h)
                 except FMICallException as exc:
-                    failure = self._failure_from(self._current, t, exc)
-                    if "KeyboardInterrupt" in failure.message:  # a signal arrived inside an FMU
-                        failure = _interrupted(received or [signals.SIGNALS[0]], t)
+                    failure = self._call_failure(t, exc, received)
                     break
                 if not np.isfinite(self.Y, out=finite).all():
                     failure = self._non_finite(t0 + (n + 1) * h)
@@ -508,17 +506,18 @@ class CoSimulation:
             if outcome is not None:
                 instance, function, status = outcome
                 self._current = self.instances[instance]
-                t = t0 + done * h
-                try:
-                    _raise(function, status)
-                except FMICallException as exc:
-                    failure = self._failure_from(self._current, t, exc)
-                if "KeyboardInterrupt" in failure.message:  # a signal arrived inside an FMU
-                    failure = _interrupted(received or [signals.SIGNALS[0]], t)
-                return failure, done
+                return self._call_failure(t0 + done * h, FMICallException(function=function, status=status),
+                                          received), done
             if received:
                 return _interrupted(received, t0 + done * h), done
         return None, done
+
+    def _call_failure(self, t: float, exc: Exception, received: list[int]) -> Failure:
+        """The failure of the current instance's FMI call in the step from ``t``."""
+        failure = self._failure_from(self._current, t, exc)
+        if "KeyboardInterrupt" in failure.message:  # a signal arrived inside an FMU
+            failure = _interrupted(received or [signals.SIGNALS[0]], t)
+        return failure
 
     def _non_finite(self, t: float) -> Failure:
         """The failure of a step after which an output is not finite (the first such one)."""

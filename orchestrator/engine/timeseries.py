@@ -70,12 +70,17 @@ class TimeSeries:
         view.flags.writeable = False
         return view
 
-    def append(self, row: np.ndarray) -> None:
-        if self.rows == len(self._data):  # grown by doubling up to the capacity: memory follows the run
-            more = np.full((min(len(self._data), self.capacity - self.rows), len(self.signals)), np.nan)
-            if not len(more):
-                raise IndexError(f"time series full ({self.capacity} rows)")
+    def _grow_to(self, rows: int) -> None:
+        """Room for ``rows`` rows (at most the capacity), the table grown by doubling: memory
+        follows the run."""
+        while len(self._data) < min(rows, self.capacity):
+            more = np.full((min(len(self._data), self.capacity - len(self._data)), len(self.signals)), np.nan)
             self._data = np.concatenate((self._data, more))
+
+    def append(self, row: np.ndarray) -> None:
+        if self.rows == self.capacity:
+            raise IndexError(f"time series full ({self.capacity} rows)")
+        self._grow_to(self.rows + 1)
         self._data[self.rows] = row
         self.rows += 1
 
@@ -83,9 +88,7 @@ class TimeSeries:
         """The next ``n`` rows (fewer at the capacity), writable, for a writer that fills
         them in place and then calls :meth:`commit`."""
         n = max(0, min(int(n), self.capacity - self.rows))
-        while self.rows + n > len(self._data):
-            more = np.full((min(len(self._data), self.capacity - len(self._data)), len(self.signals)), np.nan)
-            self._data = np.concatenate((self._data, more))
+        self._grow_to(self.rows + n)
         return self._data[self.rows:self.rows + n]
 
     def commit(self, n: int) -> None:

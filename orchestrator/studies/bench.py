@@ -232,20 +232,16 @@ class {name}(Fmi2Slave):
 
 
 def _run(causality):
-    """The value references of one causality, if they are one run of Reals, else None."""
+    """The value references of one causality as a slice, if they are one run of Reals, else None."""
     refs = [vr for vr, (_, c, _, _) in enumerate(VARIABLES) if c == causality]
-    if not all(VARIABLES[vr][2] == "Real" for vr in refs):
-        return None
-    if refs and refs != list(range(refs[0], refs[0] + len(refs))):
-        return None
-    return refs
+    start = refs[0] if refs else 0
+    real = all(VARIABLES[vr][2] == "Real" for vr in refs)
+    return slice(start, start + len(refs)) if real and refs == list(range(start, start + len(refs))) else None
 
 
-INPUTS, OUTPUTS = _run("input"), _run("output")
-IN, OUT = (slice(r[0], r[-1] + 1) if r else slice(0, 0) for r in (INPUTS or [], OUTPUTS or []))
+IN, OUT = _run("input"), _run("output")
 # like the FMUs' slaves: the binary keeps the inputs and outputs in C (fmi_step once per step)
-{name}.fmi_io = None if INPUTS is None or OUTPUTS is None else (
-    INPUTS[0] if INPUTS else 0, len(INPUTS), OUTPUTS[0] if OUTPUTS else 0, len(OUTPUTS))
+{name}.fmi_io = None if IN is None or OUT is None else (IN.start, IN.stop - IN.start, OUT.start, OUT.stop - OUT.start)
 '''
 
 
