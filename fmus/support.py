@@ -51,7 +51,7 @@ import numbers
 from dataclasses import dataclass
 from operator import attrgetter
 from pathlib import Path
-from typing import Any, ClassVar, Sequence
+from typing import Any, Callable, ClassVar, Sequence
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
@@ -565,6 +565,15 @@ class AuvSlave(Fmi2Slave):
             if abs(n * h - t_next) <= GRID_TOLERANCE * h:
                 t_next = n * h
             outputs = self.step(t_next, h, values if self.FLOAT_INPUTS else np.array(values))
+        except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call
+            return self.fmi_step_failed(current_time, exc)
+        return self.fmi_outputs(current_time, outputs)
+
+    def fmi_outputs(self, current_time: float, outputs: Any) -> list[float] | bool:
+        """The end of a step of ``current_time`` whose hook returned ``outputs``: the
+        outputs as a list of floats, kept as the output values, or False where they are
+        refused (the wrong number, a value that is not finite: the step fails)."""
+        try:
             if type(outputs) is not list or len(outputs) != self._n_out:
                 outputs = self._output_list(outputs)
             if not math.isfinite(sum(outputs)):  # one test of the sum; a sum that overflows looks at each
@@ -574,8 +583,29 @@ class AuvSlave(Fmi2Slave):
             self._real[self._out] = outputs
             return outputs
         except Exception as exc:  # noqa: BLE001 - nothing may escape an FMI call
-            self.fail(f"t = {current_time:.6g} s: {exc}")
-            return False
+            return self.fmi_step_failed(current_time, exc)
+
+    def fmi_step_failed(self, current_time: float, exc: Exception) -> bool:
+        """A step of ``current_time`` failed with ``exc``: logged, every later step refused; False."""
+        self.fail(f"t = {current_time:.6g} s: {exc}")
+        return False
+
+    def fmi_hook(self, step_size: float) -> tuple[Callable, float, float, list[float]] | None:
+        """What the project's FMI binary may do itself for the next steps of ``step_size``
+        (s), after a step of that size passed its checks: None (every step calls
+        :meth:`fmi_step`), or ``(hook, h, tolerance, real)``: the ``step`` hook, the
+        nominal step h (s), the grid tolerance (s) and the list of Real values.
+
+        For a step of ``step_size`` whose inputs are all finite, the binary may then do
+        what :meth:`fmi_step` does without entering it: store the inputs into ``real``,
+        snap the end time to the grid of h (within the tolerance), call the hook, and
+        where it returns a list of finite floats (one per output) store them into
+        ``real``; any other result goes to :meth:`fmi_outputs`, an ``Exception`` to
+        :meth:`fmi_step_failed`. Any call that may change the instance (every FMI call
+        but fmi2DoStep and fmi2GetXXX) forgets what this returned."""
+        if step_size != self._checked_step or not self.FLOAT_INPUTS:
+            return None
+        return self.step, self._nominal, GRID_TOLERANCE * self._nominal, self._real
 
     # ------------------------------------------------------------------ values
     def _vr_refusal(self, call: str, vrs: Sequence[int], kind: str, setting: bool) -> str | None:

@@ -24,22 +24,33 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Integer, Real
 
 INPUTS, OUTPUTS = [1, 2, 3], [4, 5]
+TOLERANCE = 1e-6  # of the end time's snap to the grid, in steps
 
 
 class Probe(Fmi2Slave):
-    """y1 = k a + b t, y2 = c - a; a NaN input discards the step, a > 1e6 refuses it."""
+    \"\"\"y1 = k a + b t, y2 = c - a, the Real values in one list; a NaN input discards the
+    step, a > 1e6 fails it, c = 4.5 returns the outputs as a tuple, c = -4.5 an infinite y2.
+
+    Instances named "plain..." have no fmi_io (every value call through Python, do_step),
+    "direct..." have fmi_io and an fmi_hook that declines, "hooked..." one that arms the
+    binary's steps without fmi_step: one logic, three paths through the binary.\"\"\"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.k, self.a, self.b, self.c, self.y1, self.y2, self.python_values = 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0
-        self.register_variable(Real("k", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                                    start=2.0))
-        for name in ("a", "b", "c"):
-            self.register_variable(Real(name, causality=Fmi2Causality.input, start=0.0))
-        for name in ("y1", "y2"):
-            self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated))
-        self.register_variable(Integer("python_values", causality=Fmi2Causality.output,
-                                       variability=Fmi2Variability.discrete, initial=Fmi2Initial.calculated))
+        self.real = [2.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self.python_values = self.python_steps = 0
+        self.checked = self.failed = None
+        for vr, (name, causality) in enumerate([("k", "parameter"), ("a", "input"), ("b", "input"),
+                                                ("c", "input"), ("y1", "output"), ("y2", "output")]):
+            kind = {"parameter": dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed),
+                    "input": dict(causality=Fmi2Causality.input),
+                    "output": dict(causality=Fmi2Causality.output, initial=Fmi2Initial.calculated)}[causality]
+            start = {"start": self.real[vr]} if causality != "output" else {}
+            self.register_variable(Real(name, getter=lambda vr=vr: self.real[vr],
+                                        setter=lambda v, vr=vr: self.real.__setitem__(vr, v), **kind, **start))
+        for name in ("python_values", "python_steps"):
+            self.register_variable(Integer(name, causality=Fmi2Causality.output,
+                                           variability=Fmi2Variability.discrete, initial=Fmi2Initial.calculated))
         self.fmi_io = None if self.instance_name.startswith("plain") else (1, 3, 4, 2)
         self.started = False
 
@@ -60,28 +71,61 @@ class Probe(Fmi2Slave):
         return super().set_real(vrs, values)
 
     def do_step(self, current_time, step_size):
-        if not math.isfinite(self.a + self.b + self.c):
-            self.log(f"input not finite at t = {current_time!r}", Fmi2Status.warning)
-            return False
-        if self.a > 1e6:
-            raise ValueError(f"a = {self.a!r} is too large")
-        self.y1 = self.k * self.a + self.b * (current_time + step_size)
-        self.y2 = self.c - self.a
-        return True
+        return self.fmi_step(current_time, step_size, None) is not False
 
     def fmi_step(self, current_time, step_size, inputs):
+        self.python_steps += 1
         if inputs is not None:
-            Fmi2Slave.set_real(self, INPUTS, inputs)
-        if not self.do_step(current_time, step_size):
+            self.real[1:4] = inputs
+        if step_size != self.checked:
+            if self.failed:
+                self.log(f"refusing to step after: {self.failed}", Fmi2Status.error)
+                return False
+            self.checked = step_size
+        if not all(math.isfinite(v) for v in self.real[1:4]):
+            self.log(f"input not finite at t = {current_time!r}", Fmi2Status.warning)
             return False
-        return Fmi2Slave.get_real(self, OUTPUTS)
+        t_next = current_time + step_size
+        n = round(t_next / step_size)
+        if abs(n * step_size - t_next) <= TOLERANCE * step_size:
+            t_next = n * step_size
+        try:
+            outputs = self.hook(t_next, step_size, self.real[1:4])
+        except Exception as exc:
+            return self.fmi_step_failed(current_time, exc)
+        return self.fmi_outputs(current_time, outputs)
+
+    def hook(self, t_next, h, inputs):
+        a, b, c = inputs
+        if a > 1e6:
+            raise ValueError(f"a = {a!r} is too large")
+        y = [self.real[0] * a + b * t_next, c - a]
+        return tuple(y) if c == 4.5 else [y[0], math.inf] if c == -4.5 else y
+
+    def fmi_outputs(self, current_time, outputs):
+        outputs = list(outputs)
+        if not all(math.isfinite(v) for v in outputs):
+            return self.fmi_step_failed(current_time, ValueError(f"outputs {outputs!r} are not finite"))
+        self.real[4:6] = outputs
+        return outputs
+
+    def fmi_step_failed(self, current_time, exc):
+        self.failed, self.checked = f"t = {current_time!r}: {exc}", None
+        self.log(self.failed, Fmi2Status.error)
+        return False
+
+    def fmi_hook(self, step_size):
+        if not self.instance_name.startswith("hooked") or step_size != self.checked:
+            return None
+        return self.hook, step_size, TOLERANCE * step_size, self.real
 
     def _get_fmu_state(self):
-        return {"values": [self.k, self.a, self.b, self.c, self.y1, self.y2], "started": self.started}
+        return {"values": list(self.real), "started": self.started, "checked": self.checked,
+                "failed": self.failed}
 
     def _set_fmu_state(self, state):
-        self.k, self.a, self.b, self.c, self.y1, self.y2 = state["values"]
-        self.started = state["started"]
+        self.real[:] = state["values"]
+        self.started, self.checked, self.failed = state["started"], None, state["failed"]
 '''
 
 H = 0.01
@@ -155,15 +199,15 @@ def _random_op(rng: random.Random, t: float) -> tuple:
         vrs = rng.sample([1, 2, 3], rng.randint(1, 3))
         if rng.random() < 0.2:
             vrs.append(rng.choice(vrs))  # a reference twice: the last value counts
-        values = [rng.choice([rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-5, 5), math.nan, 2e6])
+        values = [rng.choice([rng.uniform(-5, 5), math.nan, 2e6, 4.5, -4.5])
                   if rng.random() < 0.05 else rng.uniform(-5, 5) for _ in vrs]
         return ("setReal", vrs, values)
     if kind == "set_bad":
         return ("setReal", rng.sample([0, 1, 4, 5], 2), [1.0, 2.0])
     if kind == "get":
         return ("getReal", rng.sample(ALL_REAL, rng.randint(1, 6)))
-    if kind == "step":
-        return ("doStep", t, H)
+    if kind == "step":  # now and then another step size (re-armed; snapped to another grid)
+        return ("doStep", t, 2 * H if rng.random() < 0.05 else H)
     return (kind,)
 
 
@@ -187,22 +231,33 @@ def _apply(inst: Instance, op: tuple):
 @pytest.mark.parametrize("seed", range(6))
 def test_direct_values_behave_as_the_calls_through_python(probe, seed):
     rng = random.Random(seed)
-    direct, plain = Instance(probe, "direct"), Instance(probe, "plain")
-    assert _start(direct) == _start(plain) == [0, 0, 0]
+    direct, plain, hooked = Instance(probe, "direct"), Instance(probe, "plain"), Instance(probe, "hooked")
+    assert _start(direct) == _start(plain) == _start(hooked) == [0, 0, 0]
     t = 0.0
+    steps = [0, 0]  # fmi_step calls of plain and hooked (a reset makes a new slave)
+
+    def count_steps() -> None:
+        for i, inst in enumerate((plain, hooked)):
+            steps[i] += inst.call("getInteger", [7])[1][0]
+
     for k in range(600):
         op = _random_op(rng, t)
-        got = _apply(direct, op), _apply(plain, op)
+        if op[0] == "reset":
+            count_steps()
+        got = _apply(direct, op), _apply(plain, op), _apply(hooked, op)
         assert got[0] == got[1], f"call {k} {op}: direct {got[0]}, through Python {got[1]}"
+        assert got[2] == got[1], f"call {k} {op}: without fmi_step {got[2]}, through Python {got[1]}"
         if op[0] == "doStep" and got[0][0] == 0:
-            t += H
+            t += op[2]
         if op[0] == "reset" and got[0][0] == 0:
             t = 0.0
-    assert direct.messages == plain.messages
+    assert direct.messages == plain.messages == hooked.messages
     assert any("refused" in m or "output" in m for m in direct.messages)
-    final = [direct.call("getReal", ALL_REAL), plain.call("getReal", ALL_REAL)]
-    assert _bits(final[0][1]) == _bits(final[1][1])
-    for inst in (direct, plain):
+    final = [inst.call("getReal", ALL_REAL) for inst in (direct, plain, hooked)]
+    assert _bits(final[0][1]) == _bits(final[1][1]) == _bits(final[2][1])
+    count_steps()
+    assert steps[1] < steps[0] / 2, f"fmi_step calls: through Python {steps[0]}, hooked {steps[1]}"
+    for inst in (direct, plain, hooked):
         inst.call("terminate")
         inst.fmu.freeInstance()
 
@@ -224,3 +279,25 @@ def test_a_slave_without_fmi_io_is_called_for_every_value(probe):
         direct.call("doStep", k * H, H)
         assert _bits(direct.call("getReal", [4, 5])[1]) == _bits([2.0 + 2.0 * (k + 1) * H, 2.0])
     assert direct.call("getInteger", [6])[1][0] - before == 0
+
+
+def test_a_hooked_slave_steps_without_fmi_step_until_a_result_needs_it(probe):
+    hooked = Instance(probe, "hooked")
+    _start(hooked)
+
+    def step(k: int, c: float) -> tuple[list[int], int]:
+        hooked.call("setReal", [1, 2, 3], [1.0, 2.0, c])
+        assert hooked.call("doStep", k * H, H)[0] == 0
+        return _bits(hooked.call("getReal", [4, 5])[1]), hooked.call("getInteger", [6, 7])[1]
+
+    counts = [step(k, 3.0)[1] for k in range(10)]
+    assert counts[-1][1] - counts[0][1] == 0, "the first step armed the binary; the others skip fmi_step"
+    assert counts[-1][0] == counts[0][0], "and make no Python value calls"
+    values, after_tuple = step(10, 4.5)  # the hook's tuple goes to fmi_outputs, which disarms
+    assert values == _bits([2.0 + 2.0 * 11 * H, 3.5])
+    assert step(11, 3.0)[1][1] == after_tuple[1] + 1, "the next step goes through fmi_step and re-arms"
+    assert step(12, 3.0)[1][1] == after_tuple[1] + 1
+    hooked.call("setReal", [1, 2, 3], [2e6, 0.0, 0.0])  # the hook raises: fmi_step_failed, a discard
+    assert hooked.call("doStep", 13 * H, H)[0] == 2
+    assert any("a = 2000000.0 is too large" in m for m in hooked.messages)
+    hooked.fmu.freeInstance()

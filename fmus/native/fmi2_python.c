@@ -100,9 +100,11 @@
     X(PySequence_Size) X(PySequence_GetItem) X(PyLong_FromUnsignedLong) X(PyLong_FromLong) \
     X(PyLong_AsLong) X(PyFloat_FromDouble) X(PyFloat_AsDouble) X(PyBool_FromLong) \
     X(PyErr_Occurred) X(PyErr_Fetch) X(PyErr_NormalizeException) X(PyErr_GivenExceptionMatches) \
-    X(PyErr_Clear) X(PyErr_SetInterrupt) X(PyType_GetFlags) X(PyList_GetItem)
+    X(PyErr_Clear) X(PyErr_SetInterrupt) X(PyType_GetFlags) X(PyList_GetItem) X(PyErr_Restore) \
+    X(PyCallable_Check)
 
-#define PY_DATA(X) X(_Py_NoneStruct) X(PyExc_ValueError) X(PyExc_KeyboardInterrupt)
+#define PY_DATA(X) X(_Py_NoneStruct) X(PyExc_ValueError) X(PyExc_KeyboardInterrupt) X(PyExc_Exception) \
+    X(PyFloat_Type)
 
 static struct {
 #define DECLARE(name) __typeof__(name) *name;
@@ -116,7 +118,8 @@ static struct {
 static pthread_mutex_t python_lock = PTHREAD_MUTEX_INITIALIZER;
 static int python_ready = 0;          /* the table is filled and Python initialised */
 static PyObject *bootstrap = NULL;    /* namespace of the helper functions below */
-static PyObject *name_do_step, *name_get_real, *name_set_real, *name_log_queue, *name_fmi_step, *name_fmi_io;
+static PyObject *name_do_step, *name_get_real, *name_set_real, *name_log_queue, *name_fmi_step, *name_fmi_io,
+    *name_fmi_hook, *name_fmi_outputs, *name_fmi_step_failed;
 static wchar_t *python_home = NULL;   /* given to Py_SetPythonHome: must live as long as Python */
 
 #define PY_NONE ((PyObject *)P._Py_NoneStruct)
@@ -412,7 +415,11 @@ static int ensure_python(const Config *cfg, char *why, size_t why_size) {
             name_log_queue = P.PyUnicode_InternFromString("log_queue");
             name_fmi_step = P.PyUnicode_InternFromString("fmi_step");
             name_fmi_io = P.PyUnicode_InternFromString("fmi_io");
-            ok = name_do_step && name_get_real && name_set_real && name_log_queue && name_fmi_step && name_fmi_io;
+            name_fmi_hook = P.PyUnicode_InternFromString("fmi_hook");
+            name_fmi_outputs = P.PyUnicode_InternFromString("fmi_outputs");
+            name_fmi_step_failed = P.PyUnicode_InternFromString("fmi_step_failed");
+            ok = name_do_step && name_get_real && name_set_real && name_log_queue && name_fmi_step && name_fmi_io
+                 && name_fmi_hook && name_fmi_outputs && name_fmi_step_failed;
         }
         if (ok && initialised_here && cfg->n_site > 0) {
             PyObject *dirs = P.PyList_New(cfg->n_site), *args = P.PyTuple_New(1), *r = NULL;
@@ -507,6 +514,10 @@ typedef struct {
     int in_known;                     /* in[] holds the slave's inputs */
     int in_dirty;                     /* in[] holds inputs the slave has not been given */
     int out_known;                    /* out[] holds the slave's outputs */
+    int hookable;                     /* the slave has fmi_hook (see "Steps without fmi_step") */
+    PyObject *hook, *real, *nominal;  /* armed: fmi_hook's step hook, Real values list, h (owned; else NULL) */
+    double step_size, h, tolerance;   /* armed: the step size, the nominal step, the grid tolerance (s) */
+    int declined;                     /* fmi_hook returned None since the slave last entered Python otherwise */
 } Direct;
 
 typedef struct Instance {
@@ -933,8 +944,12 @@ static PyObject *vr_tuple(VrCache *cache, const fmi2ValueReference vr[], size_t 
     return tuple;
 }
 
+static void direct_disarm(Instance *c, int declined);
+static Outcome direct_fetch(Instance *c);
+
 /* Drop the methods looked up on the slave (with the GIL), before the slave object changes. */
 static void forget_bound(Instance *c) {
+    direct_disarm(c, 0);
     for (int k = 0; k < N_BOUND; ++k) {
         if (c->bound[k]) P.Py_DecRef(c->bound[k]);
         c->bound[k] = NULL;
@@ -989,7 +1004,10 @@ static int enter_python_as(Instance *c, const char *call, PythonCall *pc, int ke
         flush_messages(c);
         return 0;
     }
-    if (!keep) c->direct.in_known = c->direct.out_known = 0;
+    if (!keep) {
+        c->direct.in_known = c->direct.out_known = 0;
+        direct_disarm(c, 0);
+    }
     return 1;
 }
 
@@ -1390,6 +1408,7 @@ static void direct_setup(Instance *c) {
     Direct *d = &c->direct;
     long v[4] = {-1, -1, -1, -1};
     int ok = 0;
+    direct_disarm(c, 0);
     direct_free(c);
     PyObject *io = c->slave ? P.PyObject_GetAttr(c->slave, name_fmi_io) : NULL;
     if (io && io != PY_NONE && P.PySequence_Size(io) == 4) {
@@ -1426,6 +1445,10 @@ static void direct_setup(Instance *c) {
         return;
     }
     for (size_t k = 0; k < d->n_in; ++k) d->in_vr[k] = d->in0 + (fmi2ValueReference)k;
+    PyObject *hook = P.PyObject_GetAttr(c->slave, name_fmi_hook);
+    d->hookable = hook != NULL;
+    if (hook) P.Py_DecRef(hook);
+    P.PyErr_Clear();
     d->enabled = 1;
 }
 
@@ -1452,6 +1475,155 @@ static Outcome direct_push(Instance *c) {
     if (r) P.Py_DecRef(r);
     if (outcome == CALL_OK) d->in_dirty = 0;
     return outcome;
+}
+
+/* Steps without fmi_step. Once a step of size h through fmi_step succeeded, the slave's
+ * fmi_hook(h) may arm the instance: (hook, nominal step, grid tolerance, list of Real values).
+ * A later step of size h whose inputs are all finite is then taken here, as fmi_step would
+ * take it: the inputs stored into the list at the first input, the end time snapped to the
+ * grid of the nominal step (within the tolerance), the hook called with (end time, nominal
+ * step, inputs), and a list of finite floats, one per output, stored into the list at the
+ * first output and into the copies; any other result goes to the slave's fmi_outputs, an
+ * Exception to its fmi_step_failed. Every other call that enters Python, and every step
+ * through fmi_step, disarms it (fmus/support.py, AuvSlave.fmi_hook, states the contract). */
+
+/* Drops the armed hook (with the GIL); declined: fmi_hook said None for this stretch. */
+static void direct_disarm(Instance *c, int declined) {
+    Direct *d = &c->direct;
+    PyObject *held[] = {d->hook, d->real, d->nominal};
+    for (int k = 0; k < 3; ++k) if (held[k]) P.Py_DecRef(held[k]);
+    d->hook = d->real = d->nominal = NULL;
+    d->declined = declined;
+}
+
+/* A float item of a sequence, or NAN. */
+static double float_item(PyObject *seq, Py_ssize_t k) {
+    PyObject *item = P.PySequence_GetItem(seq, k);
+    double v = item && Py_TYPE(item) == P.PyFloat_Type ? P.PyFloat_AsDouble(item) : NAN;
+    if (item) P.Py_DecRef(item);
+    return v;
+}
+
+/* After a step of step_size through fmi_step succeeded (with the GIL): asks fmi_hook. Without
+ * a usable answer the steps go on through fmi_step. An exception in fmi_hook is not the
+ * step's: it is dropped (a KeyboardInterrupt is raised again for the host). */
+static void direct_arm(Instance *c, double step_size) {
+    Direct *d = &c->direct;
+    PyObject *method, *args = NULL, *r = NULL, *hook = NULL, *real = NULL, *nominal = NULL;
+    if (!d->hookable || d->declined || !c->slave) return;
+    method = P.PyObject_GetAttr(c->slave, name_fmi_hook);
+    PyObject *items[] = {P.PyFloat_FromDouble(step_size)};
+    if (method) args = tuple_of(1, items);
+    if (args) r = P.PyObject_CallObject(method, args);
+    if (!r && P.PyErr_Occurred() && P.PyErr_GivenExceptionMatches(P.PyErr_Occurred(), *P.PyExc_KeyboardInterrupt))
+        c->interrupted = 1;
+    if (r && r != PY_NONE && P.PySequence_Size(r) == 4) {
+        hook = P.PySequence_GetItem(r, 0);
+        nominal = P.PySequence_GetItem(r, 1);
+        real = P.PySequence_GetItem(r, 3);
+        double h = float_item(r, 1), tolerance = float_item(r, 2);
+        size_t end_in = d->in0 + d->n_in, end_out = d->out0 + d->n_out;
+        Py_ssize_t size = real ? P.PySequence_Size(real) : -1;
+        if (hook && P.PyCallable_Check(hook) && real && (P.PyType_GetFlags(Py_TYPE(real)) & Py_TPFLAGS_LIST_SUBCLASS)
+            && size >= 0 && (size_t)size >= (end_in > end_out ? end_in : end_out)
+            && isfinite(h) && h > 0.0 && isfinite(tolerance) && tolerance >= 0.0) {
+            d->hook = hook;
+            d->real = real;
+            d->nominal = nominal;
+            d->step_size = step_size;
+            d->h = h;
+            d->tolerance = tolerance;
+            hook = real = nominal = NULL;
+        }
+    } else if (r == PY_NONE) {
+        d->declined = 1;
+    }
+    PyObject *dropped[] = {method, args, r, hook, real, nominal};
+    for (int k = 0; k < 6; ++k) if (dropped[k]) P.Py_DecRef(dropped[k]);
+    P.PyErr_Clear();
+}
+
+/* Stores the items of list from index k0 of the slave's Real values list (with the GIL). */
+static int store_into_real(PyObject *real, size_t k0, PyObject *list, size_t n) {
+    for (size_t k = 0; k < n; ++k) {
+        PyObject *item = P.PyList_GetItem(list, (Py_ssize_t)k);
+        if (!item) return 0;
+        P.Py_IncRef(item);
+        if (P.PyList_SetItem(real, (Py_ssize_t)(k0 + k), item) != 0) return 0;
+    }
+    return 1;
+}
+
+/* A step through the armed hook (with the GIL; see "Steps without fmi_step"). Returns 0
+ * where fmi_step must take the step (nothing was changed that fmi_step would not change the
+ * same way); else 1 with *r: NULL (the outputs are in the copies, or the outcome failed) or
+ * what fmi_outputs or fmi_step_failed returned. */
+static int direct_hook_step(Instance *c, double t, double step_size, const CallInfo *ci, PyObject **r,
+                            Outcome *outcome) {
+    Direct *d = &c->direct;
+    PyObject *inputs, *args, *y;
+    *r = NULL;
+    *outcome = CALL_OK;
+    if (!d->hook || step_size != d->step_size) return 0;
+    if (!d->in_known && d->n_in > 0 && direct_fetch(c) != CALL_OK) {  /* the host has set none of them */
+        *outcome = CALL_FAILED;
+        return 1;
+    }
+    for (size_t k = 0; k < d->n_in; ++k)
+        if (!isfinite(d->in[k])) return 0;
+    double t_next = t + step_size, q = t_next / d->h;
+    if (!isfinite(q)) return 0;
+    double n = nearbyint(q);  /* Python's round: to the nearest, ties to even */
+    if (fabs(n * d->h - t_next) <= d->tolerance) t_next = n * d->h;
+    inputs = float_list(d->in, d->n_in);
+    if (!inputs || (d->in_dirty && !store_into_real(d->real, d->in0, inputs, d->n_in))) {
+        if (inputs) P.Py_DecRef(inputs);
+        P.PyErr_Clear();
+        return 0;
+    }
+    d->in_dirty = 0;
+    P.Py_IncRef(d->nominal);
+    PyObject *items[] = {P.PyFloat_FromDouble(t_next), d->nominal, inputs};
+    args = tuple_of(3, items);
+    if (!args) return 0;
+    y = P.PyObject_CallObject(d->hook, args);
+    P.Py_DecRef(args);
+    if (y && (P.PyType_GetFlags(Py_TYPE(y)) & Py_TPFLAGS_LIST_SUBCLASS) && P.PySequence_Size(y) == (Py_ssize_t)d->n_out) {
+        size_t k = 0;
+        for (; k < d->n_out; ++k) {
+            PyObject *item = P.PyList_GetItem(y, (Py_ssize_t)k);
+            if (!item || Py_TYPE(item) != P.PyFloat_Type) break;
+            d->out[k] = P.PyFloat_AsDouble(item);
+            if (!isfinite(d->out[k])) break;
+        }
+        if (k == d->n_out && store_into_real(d->real, d->out0, y, d->n_out)) {
+            P.Py_DecRef(y);
+            d->out_known = 1;
+            drain_log(c);
+            return 1;
+        }
+        P.PyErr_Clear();
+    }
+    direct_disarm(c, 0);  /* what follows is fmi_step's: refusals, failures */
+    if (y) {
+        PyObject *rest[] = {P.PyFloat_FromDouble(t), y};
+        *r = call_slave(c, name_fmi_outputs, "fmi_outputs", 2, rest, ci, outcome);
+        return 1;
+    }
+    PyObject *type = NULL, *value = NULL, *tb = NULL;
+    P.PyErr_Fetch(&type, &value, &tb);
+    if (type && P.PyErr_GivenExceptionMatches(type, *P.PyExc_Exception)) {
+        P.PyErr_NormalizeException(&type, &value, &tb);
+        PyObject *failed[] = {P.PyFloat_FromDouble(t), value ? value : (P.Py_IncRef(PY_NONE), PY_NONE)};
+        P.Py_DecRef(type);
+        if (tb) P.Py_DecRef(tb);
+        *r = call_slave(c, name_fmi_step_failed, "fmi_step_failed", 2, failed, ci, outcome);
+    } else {
+        P.PyErr_Restore(type, value, tb);
+        *outcome = python_error(c, ci);
+        drain_log(c);
+    }
+    return 1;
 }
 
 /* Reads the slave's inputs into the copies (with the GIL). */
@@ -1878,14 +2050,19 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
     if (d->enabled) {  /* one call: the inputs set into the copies in, the outputs out */
         if (!take_gil(c, "fmi2DoStep", &pc)) return fmi2Error;
         d->out_known = 0;
-        PyObject *items[] = {P.PyFloat_FromDouble(currentCommunicationPoint),
-                             P.PyFloat_FromDouble(communicationStepSize),
-                             d->in_dirty ? float_list(d->in, d->n_in) : (P.Py_IncRef(PY_NONE), PY_NONE)};
-        r = call_slave(c, name_fmi_step, "fmi_step", 3, items, &ci, &outcome);
-        if (outcome != CALL_FAILED) d->in_dirty = 0;  /* fmi_step sets the inputs before anything else */
+        int hooked = direct_hook_step(c, currentCommunicationPoint, communicationStepSize, &ci, &r, &outcome);
+        if (!hooked) {
+            direct_disarm(c, d->declined);
+            PyObject *items[] = {P.PyFloat_FromDouble(currentCommunicationPoint),
+                                 P.PyFloat_FromDouble(communicationStepSize),
+                                 d->in_dirty ? float_list(d->in, d->n_in) : (P.Py_IncRef(PY_NONE), PY_NONE)};
+            r = call_slave(c, name_fmi_step, "fmi_step", 3, items, &ci, &outcome);
+            if (outcome != CALL_FAILED) d->in_dirty = 0;  /* fmi_step sets the inputs before anything else */
+        }
         if (r && (P.PyType_GetFlags(Py_TYPE(r)) & Py_TPFLAGS_LIST_SUBCLASS)) {
             outcome = store_values(c, T_REAL, r, d->out, d->n_out, &ci);
             d->out_known = outcome == CALL_OK;
+            if (!hooked && d->out_known) direct_arm(c, communicationStepSize);
             P.Py_DecRef(r);
             r = NULL;
         } else if (r && P.PyObject_IsTrue(r) != 0) {

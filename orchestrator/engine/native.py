@@ -37,8 +37,9 @@ OVERRIDES = {
     "PYTHONPATH": "searched before the recorded site-packages",
 }
 #: Compiler options: C99, position independent, only the FMI functions exported.
-_CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wno-format-truncation")
-_LIBS = ("-ldl", "-lpthread")
+_CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-ffp-contract=off", "-Wall",
+           "-Wno-format-truncation")
+_LIBS = ("-ldl", "-lpthread", "-lm")
 
 
 class NativeBuildWarning(UserWarning):
