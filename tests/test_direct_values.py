@@ -124,7 +124,7 @@ class Probe(Fmi2Slave):
                 "failed": self.failed}
 
     def _set_fmu_state(self, state):
-        self.real[:] = state["values"]
+        self.real = list(state["values"])  # a new list: what the binary was armed with is stale
         self.started, self.checked, self.failed = state["started"], None, state["failed"]
 '''
 
@@ -301,3 +301,19 @@ def test_a_hooked_slave_steps_without_fmi_step_until_a_result_needs_it(probe):
     assert hooked.call("doStep", 13 * H, H)[0] == 2
     assert any("a = 2000000.0 is too large" in m for m in hooked.messages)
     hooked.fmu.freeInstance()
+
+
+def test_a_call_that_changes_the_slave_disarms_the_steps_without_fmi_step(probe):
+    """An FMU state restored while the binary is armed (the probe's restore makes a new list
+    of values): the next steps are those of the restored slave, as through Python."""
+    results = []
+    for name in ("plain", "hooked"):
+        inst = Instance(probe, name)
+        _start(inst)
+        ops = [("setReal", [1, 2, 3], [1.0, 2.0, 3.0]), ("doStep", 0.0, H), ("save",), ("doStep", H, H),
+               ("doStep", 2 * H, H), ("restore",), ("setReal", [2], [5.0]), ("doStep", H, H),
+               ("doStep", 2 * H, H), ("getReal", ALL_REAL), ("save",), ("restore",), ("getReal", ALL_REAL)]
+        results.append(([_apply(inst, op) for op in ops], inst.messages))
+        inst.fmu.freeInstance()
+    assert results[1] == results[0]
+    assert results[0][0][-1] == (0, _bits([2.0, 1.0, 5.0, 3.0, 2.0 + 5.0 * 3 * H, 2.0]))
