@@ -20,7 +20,10 @@ and ``get_state``/``set_state`` for everything that is not a variable.
 Values: the project's FMI binary keeps C copies of the inputs and outputs in Step Mode
 (``fmi_io``: both are runs of Real value references) and calls :meth:`AuvSlave.fmi_step`
 (the inputs in, ``do_step``, the outputs out) once per step instead of ``set_real``,
-``do_step`` and ``get_real``; every other call reaches the slave as before.
+``do_step`` and ``get_real``; once a step of a size has passed the checks,
+:meth:`AuvSlave.fmi_hook` lets it take the next steps of that size itself up to the
+``step`` hook (the same checks of the values, the same time). Every other call reaches the
+slave as before.
 
 Timing: an output read after ``doStep(t, h)`` is the value at ``t + h``. Outputs are
 computed in ``do_step`` only, so they do not depend directly on the inputs during

@@ -38,7 +38,9 @@
  *   the last step are given to the slave with set_real, and the copies are forgotten
  *   afterwards (that call may change the values: fmi2SetFMUstate, fmi2Reset, ...), so
  *   every other call sees the slave as it would without the copies. A slave without
- *   fmi_io is called for every value call.
+ *   fmi_io is called for every value call. A slave with fmi_io may also have fmi_hook: after
+ *   a step through fmi_step, it may arm the library to take the next steps of that size
+ *   itself, up to the slave's step hook ("Steps without fmi_step" below).
  *
  * Errors
  *   Illegal calls for the instance's state (the FMI 2.0 co-simulation state machine) and

@@ -16,10 +16,11 @@ user waits). Loading and instantiating the FMUs is not part of a timed run.
 (c) the floor: the same master over do-nothing FMUs of the same shape (for each FMU of
     the build, a PythonFMU slave with the same variables, value references and binary,
     generated from the FMU's model description, whose ``doStep`` does nothing, and which
-    declares ``fmi_io`` like the FMUs' slaves, so that the binary keeps its values in C);
-    ``wrapper_us`` is the cost of the FMUs' Python wrapper itself: the calls the binary
-    makes in one step (``fmi_step``) on the configured slave classes in-process, less the
-    same calls on the do-nothing slaves and less the work of the hooks; and (a) over the floor plus the
+    declares ``fmi_io`` and ``fmi_hook`` like the FMUs' slaves, so that the binary keeps its
+    values in C and steps without ``fmi_step``); ``wrapper_us`` is the cost of the FMUs'
+    Python wrapper itself: the calls the binary makes in one step (the armed hook, else
+    ``fmi_step``) on the configured slave classes in-process, less the same calls on the
+    do-nothing slaves and less the work of the hooks; and (a) over the floor plus the
     in-process loop on the FMUs' kernels (the kernels' own cost with the least loop);
 (d) the same FMUs in OSP libcosim, from the exported SSP (when libcosimpy is installed);
 (e) the L25 tuning array of the MBC, serially and on a 2-worker local Dask cluster, on
@@ -230,6 +231,12 @@ class {name}(Fmi2Slave):
             self.values[IN] = inputs
         return self.values[OUT]
 
+    def hook(self, t_next, h, inputs):
+        return self.values[OUT]
+
+    def fmi_hook(self, step_size):  # like the FMUs' slaves: the binary steps without fmi_step
+        return self.hook, step_size, 0.0, self.values
+
 
 def _run(causality):
     """The value references of one causality as a slice, if they are one run of Reals, else None."""
@@ -316,14 +323,21 @@ def _step_calls(slave: Any, inputs_vr: Sequence[int], outputs_vr: Sequence[int],
 
 def _step_calls_us(slave: Any, inputs_vr: Sequence[int], outputs_vr: Sequence[int], repeat: int) -> float:
     """CPU us of one step's calls on ``slave``, the least of ``repeat`` batches: what the
-    project's FMI binary calls (``fmi_step`` where the slave declares ``fmi_io``, else
-    set_real, do_step and get_real)."""
+    project's FMI binary calls (the hook that ``fmi_hook`` arms it with, or ``fmi_step``,
+    where the slave declares ``fmi_io``, else set_real, do_step and get_real)."""
     inputs = [0.0] * len(inputs_vr)
     direct = getattr(slave, "fmi_io", None) is not None
+    armed = None
+    if direct and hasattr(slave, "fmi_hook") and slave.fmi_step(0.0, H, inputs) is not False:
+        armed = slave.fmi_hook(H)
 
     def batch() -> float:
         start = time.process_time()
-        if direct:
+        if armed is not None:
+            hook, h = armed[0], armed[1]
+            for k in range(PART_CALLS):
+                hook(k * H + H, h, inputs)
+        elif direct:
             fmi_step = slave.fmi_step
             for k in range(PART_CALLS):
                 fmi_step(k * H, H, inputs)
