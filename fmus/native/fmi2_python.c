@@ -1514,8 +1514,10 @@ static void direct_arm(Instance *c, double step_size) {
     PyObject *method, *args = NULL, *r = NULL, *hook = NULL, *real = NULL, *nominal = NULL;
     if (!d->hookable || d->declined || !c->slave) return;
     method = P.PyObject_GetAttr(c->slave, name_fmi_hook);
-    PyObject *items[] = {P.PyFloat_FromDouble(step_size)};
-    if (method) args = tuple_of(1, items);
+    if (method) {
+        PyObject *items[] = {P.PyFloat_FromDouble(step_size)};
+        args = tuple_of(1, items);
+    }
     if (args) r = P.PyObject_CallObject(method, args);
     if (!r && P.PyErr_Occurred() && P.PyErr_GivenExceptionMatches(P.PyErr_Occurred(), *P.PyExc_KeyboardInterrupt))
         c->interrupted = 1;
