@@ -90,7 +90,7 @@ def test_report_names_every_figure():
                "wrapper": {"auv_slave_us": 20.0, "floor_slave_us": 5.0, "wrapper_us": 15.0},
                "per_call_us": {"plant (kernel)": 20.0}, "peak_rss_mb": 70.0}
     text = bench.format_report(json.loads(json.dumps(figures)))
-    assert "RTF  100.0" in text and "15.0 us/step of wrapper" in text and "plant (kernel) 20.0" in text
+    assert "RTF  100.0" in text and "the wrapper +15.0 us/step" in text and "plant (kernel) 20.0" in text
     assert "(a) / ((c) + the in-process loop on the same kernels) 0.50" in text
     assert "(e)" not in text and "the master's step: python" in text and "from Python" not in text
     figures.update(stepper="c", cosim_python_step=bench.Timing(cpu_s=3.0, wall_s=3.5, steps=20000).as_dict())

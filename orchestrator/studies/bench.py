@@ -612,8 +612,9 @@ def format_report(b: dict) -> str:
         f"FMI boundary and wrapper {b['boundary_us']:.1f} us/step",
         _timing_line("(c) floor (do-nothing FMUs):  ", b["floor"]),
         f"    (a) / ((c) + the in-process loop on the same kernels) {b['floor_plus_kernels_ratio']:.2f}",
-        f"    FMU wrapper in-process: {w['auv_slave_us']:.1f} us/step on the FMUs' slaves, "
-        f"{w['floor_slave_us']:.1f} on do-nothing slaves: {w['wrapper_us']:.1f} us/step of wrapper",
+        f"    Python the binary calls per step, in-process: {w['auv_slave_us']:.1f} us/step on the FMUs' slaves "
+        f"(hooks doing nothing), {w['floor_slave_us']:.1f} on do-nothing slaves: the wrapper "
+        f"{w['wrapper_us']:+.1f} us/step",
     ]
     if "libcosim" in b:
         lib = b["libcosim"]
