@@ -254,6 +254,19 @@ except KeyboardInterrupt:
     out["interrupt"] = "raised in the host"
 finish(c)
 """, {"interrupt": "raised in the host", "terminate": OK, "freed": True}, []),
+    "SIGINT during a step that the binary takes without fmi_step": ("Vehicle", """
+c = inst(); init(c, {"nu0.u": 1.0})
+rec("first", step(c, 0.0, 20000.0))  # a step of this size passed the checks: the next ones are armed
+threading.Timer(0.1, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+try:
+    for k in range(1, 11):
+        step(c, 20000.0 * k, 20000.0)
+    time.sleep(2.0)
+    out["interrupt"] = "none"
+except KeyboardInterrupt:
+    out["interrupt"] = "raised in the host"
+finish(c)
+""", {"first": OK, "interrupt": "raised in the host", "terminate": OK, "freed": True}, []),
 }
 
 
