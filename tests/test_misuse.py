@@ -15,6 +15,22 @@ from orchestrator.engine.build import FMUS, built_binary
 
 OK, DISCARD, ERROR = 0, 2, 3
 
+#: The Vehicle initialised at 1 m/s.
+_START_MOVING = """
+c = inst(); init(c, {"nu0.u": 1.0})
+"""
+#: Ten steps of 20000 s from step number ``first``, a SIGINT 0.1 s after they start.
+_INTERRUPTED_STEPS = """
+threading.Timer(0.1, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+try:
+    for k in range({first}, {first} + 10):  # 79,492 RK4 sub-steps each: the signal comes during a step
+        step(c, 20000.0 * k, 20000.0)
+    time.sleep(2.0)
+    out["interrupt"] = "none"
+except KeyboardInterrupt:
+    out["interrupt"] = "raised in the host"
+finish(c)
+"""
 #: name -> (FMU, probe body, expected values in ``out``, substrings expected in the error messages
 #: (``stderr:...`` in the standard error, where no instance can take a message))
 PROBES: dict[str, tuple[str, str, dict, list[str]]] = {
@@ -242,31 +258,12 @@ c = inst(); rec("exit", init(c, strings={"model.vehicle": b"/dev/zero"})); F["fm
 c = inst(); rec("exit", init(c, {"phi": float("inf")})); F["fmi2FreeInstance"](c); out["freed"] = True
 """, {"exit": ERROR, "freed": True}, ["parameter phi = inf: must be finite"]),
     # ---------------------------------------------------------------- interrupts
-    "SIGINT during a step": ("Vehicle", """
-c = inst(); init(c, {"nu0.u": 1.0})
-threading.Timer(0.1, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
-try:
-    for k in range(10):  # 79,492 RK4 sub-steps each: the signal comes during a step, however fast they are
-        step(c, 20000.0 * k, 20000.0)
-    time.sleep(2.0)
-    out["interrupt"] = "none"
-except KeyboardInterrupt:
-    out["interrupt"] = "raised in the host"
-finish(c)
-""", {"interrupt": "raised in the host", "terminate": OK, "freed": True}, []),
-    "SIGINT during a step that the binary takes without fmi_step": ("Vehicle", """
-c = inst(); init(c, {"nu0.u": 1.0})
-rec("first", step(c, 0.0, 20000.0))  # a step of this size passed the checks: the next ones are armed
-threading.Timer(0.1, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
-try:
-    for k in range(1, 11):
-        step(c, 20000.0 * k, 20000.0)
-    time.sleep(2.0)
-    out["interrupt"] = "none"
-except KeyboardInterrupt:
-    out["interrupt"] = "raised in the host"
-finish(c)
-""", {"first": OK, "interrupt": "raised in the host", "terminate": OK, "freed": True}, []),
+    "SIGINT during a step": ("Vehicle", _START_MOVING + _INTERRUPTED_STEPS.format(first=0),
+                             {"interrupt": "raised in the host", "terminate": OK, "freed": True}, []),
+    "SIGINT during a step that the binary takes without fmi_step": (
+        "Vehicle", _START_MOVING + 'rec("first", step(c, 0.0, 20000.0))  # the steps of this size are armed\n'
+        + _INTERRUPTED_STEPS.format(first=1),
+        {"first": OK, "interrupt": "raised in the host", "terminate": OK, "freed": True}, []),
 }
 
 
