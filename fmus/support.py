@@ -605,7 +605,9 @@ class AuvSlave(Fmi2Slave):
         where it returns a list of finite floats (one per output) store them into
         ``real``; any other result goes to :meth:`fmi_outputs`, an ``Exception`` to
         :meth:`fmi_step_failed`. Any call that may change the instance (every FMI call
-        but fmi2DoStep and fmi2GetXXX) forgets what this returned."""
+        but fmi2DoStep and fmi2GetXXX) forgets what this returned. So a ``step`` hook
+        reports a failure only by raising (it never calls :meth:`fail` itself), and
+        only the FMI calls change what is returned here."""
         if step_size != self._checked_step or not self.FLOAT_INPUTS:
             return None
         return self.step, self._nominal, GRID_TOLERANCE * self._nominal, self._real
