@@ -10,6 +10,7 @@ if __name__ == "__main__":  # started as a script: take the signals before the i
     _signals.install("startup")
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -221,11 +222,54 @@ def _run_one(scenario, args, folder: Path) -> tuple[dict, object, object]:
                               record_every=args.decimate, progress=bar, system=system)
     finally:
         bar.close()
-    summary = write_run(folder, scenario, result, fmt=args.format, system=system,
-                        extra={"start_values": start_values} if start_values else None)
+    extra = {"start_values": start_values} if start_values else {}
+    if result.interrupted_by is None and args.seeds > 1:
+        stats, stopped_by = _seed_statistics(scenario, system, result, args)
+        if stats is not None:
+            extra["seed_statistics"] = stats
+        if stopped_by is not None:
+            extra["seeds_interrupted_by"] = stopped_by
+    summary = write_run(folder, scenario, result, fmt=args.format, system=system, extra=extra or None)
     if result.failure is not None:
         print(_failure_line(f"{scenario.name} with {scenario.controller}", result.failure, folder), file=sys.stderr)
     return summary, result, system
+
+
+def _seed_statistics(scenario, system, result, args) -> tuple[dict | None, str | None]:
+    """The run's statistics over ``args.seeds`` seeds (the run's own first, then the next
+    ones, run here one after the other, for their summaries only), and the signal that
+    stopped them; no statistics (with a note) when the system has nothing random or a
+    signal stopped the seeds' runs."""
+    from .engine.master import run_system
+    from .engine.system import CURRENT
+    from .report.results import summary_of
+    from .studies.seeds import is_random, seed_statistics, seeds_of
+    label = f"{scenario.name} {scenario.controller}"
+    if not is_random(scenario, system):
+        _note(args, f"{scenario.name} has nothing random (no disturbances, no varying current): every seed gives "
+                    "the same run, so it ran once")
+        return None, None
+    own = int(system.component(CURRENT).parameters.get("seed", scenario.seed))
+    seeds = seeds_of(dataclasses.replace(scenario, seed=own), args.seeds)
+    summaries = [summary_of(scenario, result, system)]
+    show = not args.quiet and sys.stderr.isatty()
+    for k, seed in enumerate(seeds[1:], 2):
+        if show:
+            print(f"\r{label}: seed {seed} ({k} of {len(seeds)})", end="", file=sys.stderr, flush=True)
+        other = run_system(system.with_parameters(CURRENT, {"seed": seed}), Path(args.fmus), scenario.steps(),
+                           coupling=args.coupling)
+        if other.interrupted_by is not None:
+            _note(args, f"the runs of the other seeds were interrupted by {other.interrupted_by}; no seed statistics")
+            return None, other.interrupted_by
+        summaries.append(summary_of(scenario, other, system))
+    if show:
+        print(file=sys.stderr)
+    return seed_statistics(seeds, summaries), None
+
+
+def _note(args, text: str) -> None:
+    if not args.quiet:
+        print(f"auv-cosim: note: {text}", file=sys.stderr)
 
 
 def _ssp_info(name: str, path: Path, system):
@@ -301,15 +345,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=1))
     elif not args.quiet:
         from .report.metrics import format_table
+        from .report.quality import verdict_notes
         if "metrics" in summary:
-            print(format_table({scenario.controller.upper(): summary}))
+            label, stats = scenario.controller.upper(), summary.get("seed_statistics")
+            print(format_table({label: summary}, {label: stats} if stats else None))
+            print("\n".join(verdict_notes(label, summary, stats)))
         print(f"results in {folder}")
-    return _exit_code(result)
+    return _exit_code(result, summary)
 
 
-def _exit_code(result) -> int:
-    if result.interrupted_by is not None:
-        return signals.exit_code(signals.number(result.interrupted_by))
+def _exit_code(result, summary=None) -> int:
+    stopped_by = result.interrupted_by or (summary or {}).get("seeds_interrupted_by")
+    if stopped_by is not None:
+        return signals.exit_code(signals.number(stopped_by))
     return 0 if result.failure is None else EXIT_RUN_FAILED
 
 
@@ -328,10 +376,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
         scenario = base.with_controller(name)
         summary, result, system = _run_one(scenario, args, folder / name)
         summaries[name], series[name] = summary, result.series
-        code = max(code, _exit_code(result))
-        if result.interrupted_by is not None:
+        code = max(code, _exit_code(result, summary))
+        if result.interrupted_by is not None or summary.get("seeds_interrupted_by"):
             break
-    text = write_comparison(folder, base, series, summaries, fmt=args.format, system=system)
+    text = write_comparison(folder, base, series, summaries, fmt=args.format, system=system,
+                            statistics={n: s["seed_statistics"] for n, s in summaries.items()
+                                        if s.get("seed_statistics")})
     if args.json:
         print(json.dumps({"scenario": base.name, "runs": list(summaries.values())}, indent=1))
     elif not args.quiet:
@@ -397,22 +447,33 @@ def _interrupted_batch(what: str, exc, folder: Path) -> int:
 def cmd_tune(args: argparse.Namespace) -> int:
     from .inputs.scenario import load_scenario
     from .studies.sweep import BatchInterrupted, print_progress
-    from .studies.tune import PAPER_FACTORS, load_levels, tune, tune_specs, write_tune, write_tune_interrupted
-    scenario = load_scenario(args.scenario).with_controller(args.controller)
-    if args.levels:
-        factors = load_levels(Path(args.levels))
-    elif args.controller in PAPER_FACTORS:
-        factors = PAPER_FACTORS[args.controller]
+    from .studies.tune import (AROUND_LEVELS, OBJECTIVES, PAPER_FACTORS, around_factors, load_levels, tune,
+                               tune_specs, write_tune, write_tune_interrupted)
+    scenarios = [load_scenario(name).with_controller(args.controller) for name in args.scenario]
+    first = scenarios[0]
+    if args.levels == "paper":
+        if args.controller not in PAPER_FACTORS:
+            raise CliError(f"the paper gives no Taguchi levels for {args.controller}; pass --levels FILE")
+        factors, levels_from = PAPER_FACTORS[args.controller], "the paper's levels (Annexure A.2)"
+    elif args.levels:
+        factors, levels_from = load_levels(Path(args.levels)), f"the levels file {args.levels}"
     else:
-        raise CliError(f"the paper gives no Taguchi levels for {args.controller}; pass --levels FILE")
-    folder = Path(args.out) if args.out else Path("results") / f"{scenario.name}-tune-{args.controller}"
-    identity = {"scenario": scenario.name, "controller": args.controller}
-    _check_batch(tune_specs(scenario, factors, Path(args.fmus)), folder, "tune.json", identity, args.force)
-    progress = None if args.quiet else print_progress(f"tune {scenario.name} {args.controller}")
+        factors = around_factors(first)
+        steps = ", ".join(f"{v:.3g}" for v in AROUND_LEVELS[len(factors[0].levels)])
+        levels_from = f"multipliers ({steps}) of the gains of {first.name}"
+    if not args.quiet:
+        print(f"auv-cosim: levels: {levels_from}; objective: {OBJECTIVES[args.objective]}", file=sys.stderr)
+    names = "+".join(s.name for s in scenarios)
+    folder = Path(args.out) if args.out else Path("results") / f"{names}-tune-{args.controller}"
+    identity = {"scenario": names, "controller": args.controller}
+    _check_batch(tune_specs(scenarios, factors, Path(args.fmus)), folder, "tune.json", identity, args.force)
+    progress = None if args.quiet else print_progress(f"tune {names} {args.controller}")
     try:
-        result = tune(scenario, factors, Path(args.fmus), progress=progress, quiet=args.quiet, **_workers(args))
+        result = tune(scenarios, factors, Path(args.fmus), progress=progress, quiet=args.quiet,
+                      objective=args.objective, levels_from=levels_from, **_workers(args))
     except BatchInterrupted as exc:
-        write_tune_interrupted(folder, factors, exc.outcomes, scenario.steps(), signals.name(exc.signum), identity)
+        write_tune_interrupted(folder, factors, exc.outcomes, scenarios, signals.name(exc.signum), args.objective,
+                               identity)
         print("auv-cosim: no Taguchi analysis: it needs every run of the array", file=sys.stderr)
         return _interrupted_batch("tune", exc, folder)
     write_tune(result, folder, identity, fmt=args.format)
@@ -423,23 +484,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report, indent=1))
     elif not args.quiet:
-        names = [f.name for f in result.factors]
-        print(f"{result.array}, response: total SAE (x + theta + psi)")
-        print("run " + " ".join(f"{n:>8s}" for n in names) + "        SAE   S/N dB")
-        for row in result.table():
-            print(f"{row['run']:3d} " + " ".join(f"{row[n]:8g}" for n in names)
-                  + f" {row['SAE']:10.1f} {row['SN_dB']:8.2f}" + ("  (failed)" if row["failure"] else ""))
-        print("best levels: " + ", ".join(f"{n} = {result.best_values[n]:g} (level {result.analysis.best_levels[n]})"
-                                          for n in names))
-        best = report["best_array_run"]
-        doubtful = " (not meaningful, see the warnings)" if any("prediction" in w for w in result.warnings) else ""
-        confirmation = ("interrupted, no result" if result.confirmation_sae is None
-                        else f"SAE {result.confirmation_sae:.1f}")
-        print(f"confirmation run: {confirmation}; additive prediction {result.predicted_sae:.4g}{doubtful}; "
-              f"best array run {best['run']}: SAE {best['sae']:.1f}")
-        if report["confirmation_worse_than_best_run"]:
-            print(f"the confirmation is worse than array run {best['run']} (interactions): its levels are "
-                  + ", ".join(f"{k} {v}" for k, v in best["levels"].items()))
+        from .report.text import tune_text
+        print(tune_text(result, report))
         print(f"results in {folder}")
     if result.interrupted_by is not None:
         print(f"auv-cosim: the confirmation run was interrupted by {signals.describe(result.interrupted_by)}; "
@@ -596,7 +642,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .studies.reproduce import reproduce
     return reproduce(Path(args.out), fmu_dir=Path(args.fmus), quiet=args.quiet, workers=args.workers,
-                     scheduler=args.scheduler, only=args.only, decimate=args.decimate, fmt=args.format)
+                     scheduler=args.scheduler, only=args.only, decimate=args.decimate, fmt=args.format,
+                     seeds=args.seeds)
 
 
 # --------------------------------------------------------------------------- list
@@ -748,6 +795,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="print the summary as JSON")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
         p.add_argument("--force", action="store_true", help="overwrite the results of another run in --out")
+        p.add_argument("--seeds", type=_positive_int, default=1, metavar="N",
+                       help="judge a scenario with random disturbances over the seeds s, s+1, ..., s+N-1 (s: its "
+                       "own): the run of s writes its files, the others add the median, the worst and the counts "
+                       "within and clean (default: 1)")
         p.add_argument("--stop-time", type=_seconds, metavar="SECONDS",
                        help="simulate to this time instead of the scenario's duration")
         p.add_argument("-p", "--start-value", action="append", metavar="COMPONENT.NAME=VALUE",
@@ -756,6 +807,7 @@ def build_parser() -> argparse.ArgumentParser:
         _format_option(p)
 
     from .studies.reproduce import DEFAULT_DECIMATE
+    from .studies.seeds import MAIN_JOB_SEEDS
     p = sub.add_parser("reproduce", help="build the FMUs and run the paper's scenarios: results, tables, plots")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--fmus", default=DEFAULT_FMUS, help="folder of the FMUs (default: build/fmus)")
@@ -765,6 +817,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="worker processes of a local Dask cluster (default: all cores; 0: serial, no Dask)")
     group.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these scenarios of the main job")
+    p.add_argument("--seeds", type=_positive_int, default=MAIN_JOB_SEEDS, metavar="N",
+                   help=f"seeds of each scenario with random disturbances (default: {MAIN_JOB_SEEDS}; 1: only the "
+                        "scenario's own)")
     p.add_argument("--decimate", type=_positive_int, default=DEFAULT_DECIMATE, metavar="K",
                    help=f"write every K-th step to the CSV files (default: {DEFAULT_DECIMATE}, i.e. 0.1 s; "
                         "the summaries and tables always use every step)")
@@ -800,10 +855,15 @@ def build_parser() -> argparse.ArgumentParser:
         _format_option(p)
 
     p = sub.add_parser("tune", help="Taguchi robust tuning of a controller's gains by co-simulation")
-    p.add_argument("scenario", help="a shipped scenario name or a TOML file")
+    p.add_argument("scenario", nargs="+", help="shipped scenario names or TOML files: every array row runs on "
+                   "each (the noise conditions of the robust design)")
     p.add_argument("--controller", required=True, choices=("mbc", "pid", "smc"))
-    p.add_argument("--levels", metavar="FILE", help="TOML with [[factor]] name, parameters, levels "
-                   "(default: the paper's, for mbc and pid)")
+    p.add_argument("--levels", metavar="FILE|paper", help="TOML with [[factor]] name, parameters, levels, or "
+                   "'paper' for the paper's levels (mbc, pid); default: multipliers of the first scenario's gains "
+                   "(0.5 to 2)")
+    p.add_argument("--objective", choices=("sae", "sae+effort"), default="sae",
+                   help="the response: total SAE (the paper's), or SAE plus the actuators' command travel and "
+                   "time at the limit (default: sae)")
     batch_options(p)
     p.set_defaults(func=cmd_tune)
 

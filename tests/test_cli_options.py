@@ -242,15 +242,16 @@ def test_sweep_writes_a_column_per_factor_statistics_and_a_plot(fmu_dir, tmp_pat
     assert "total SAE: mean" in proc.stdout
 
 
-def _tune_result(outcomes, responses, confirmation_sae, predicted_sae):
+def _tune_result(outcomes, responses, confirmation, predicted):
     from orchestrator.studies import taguchi
     from orchestrator.studies.tune import PAPER_FACTORS, TuneResult
     factors = PAPER_FACTORS["pid"]
     design = taguchi.design("L9", 3)
     analysis = taguchi.analyze(design, responses, goal="smaller", factor_names=[f.name for f in factors])
-    return TuneResult(array="L9", factors=factors, design=design, outcomes=tuple(outcomes), responses=tuple(responses),
-                      analysis=analysis, best_values={}, predicted_sn=0.0, predicted_sae=predicted_sae,
-                      confirmation=outcomes[0], confirmation_sae=confirmation_sae, scenario="fig4", controller="pid")
+    return TuneResult(array="L9", factors=factors, design=design, outcomes=tuple((o,) for o in outcomes),
+                      responses=tuple((r,) for r in responses), analysis=analysis, best_values={}, predicted_sn=0.0,
+                      predicted_response=predicted, confirmation=(outcomes[0],), confirmation_responses=(confirmation,),
+                      scenarios=("fig4",), controller="pid")
 
 
 def test_tune_warns_at_range_edges_diverged_runs_and_a_far_prediction():
@@ -262,14 +263,14 @@ def test_tune_warns_at_range_edges_diverged_runs_and_a_far_prediction():
     # kp best at its middle level, kd and ki at the edges of their ranges
     responses = [10.0 + 5 * abs(int(r[0]) - 2) + int(r[1]) + (3 - int(r[2])) for r in design]
     clean = [RunOutcome(f"run {k}", ok, None, 0.0) for k in range(9)]
-    calm = _tune_result(clean, responses, confirmation_sae=12.0, predicted_sae=11.0)
+    calm = _tune_result(clean, responses, confirmation=12.0, predicted=11.0)
     assert [w.split(":")[0] for w in calm.warnings] == ["kd", "ki"]
     assert "kd: the best level 250 is at the bottom of its range 250 to 750" in calm.warnings[0]
     assert "ki: the best level 0.15 is at the top of its range 0.05 to 0.15" in calm.warnings[1]
     bad = [RunOutcome("run 1", None, "vehicle failed", 0.0), RunOutcome("run 2", gone, None, 0.0)] + clean[2:]
-    doubtful = _tune_result(bad, responses, confirmation_sae=147.7, predicted_sae=0.16)
+    doubtful = _tune_result(bad, responses, confirmation=147.7, predicted=0.16)
     assert any(w.startswith("2 of 9 array runs diverged or failed (runs 1, 2)") for w in doubtful.warnings)
-    assert any("the additive prediction (SAE 0.16) is far from the confirmation run (SAE 147.7)" in w
+    assert any("the additive prediction (0.16) is far from the confirmation run (147.7)" in w
                for w in doubtful.warnings)
     assert doubtful.to_dict()["warnings"] == doubtful.warnings and doubtful.to_dict()["diverged_runs"] == [1, 2]
 

@@ -636,7 +636,7 @@ def test_a_signal_in_the_confirmation_run_reports_no_confirmation(tmp_path, fmu_
     real = sweep.execute
 
     def execute(spec):
-        if spec.label == "confirmation":
+        if spec.label.startswith("confirmation"):
             os.kill(os.getpid(), signal.SIGINT)
         return real(spec)
 
@@ -647,8 +647,8 @@ def test_a_signal_in_the_confirmation_run_reports_no_confirmation(tmp_path, fmu_
                      "--out", str(tmp_path / "t"), "--json"])
     assert code == 130
     report = json.loads(capsys.readouterr().out)
-    assert report["confirmation_sae"] is None and report["interrupted"] is True and len(report["runs"]) == 9
-    assert json.loads((tmp_path / "t" / "tune.json").read_text())["confirmation_sae"] is None
+    assert report["confirmation_response"] is None and report["interrupted"] is True and len(report["runs"]) == 9
+    assert json.loads((tmp_path / "t" / "tune.json").read_text())["confirmation_response"] is None
 
 
 # --------------------------------------------------------------------------- Dask

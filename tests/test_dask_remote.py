@@ -182,7 +182,7 @@ def test_a_sweep_on_remote_workers_that_cannot_see_the_client_fmus(remote_cluste
         assert proc.returncode == 0, proc.stderr
         tuned[how] = json.loads(proc.stdout)
     assert tuned["remote"]["runs"] == tuned["serial"]["runs"] and len(tuned["remote"]["runs"]) == 9
-    assert tuned["remote"]["confirmation_sae"] == tuned["serial"]["confirmation_sae"] is not None
+    assert tuned["remote"]["confirmation_response"] == tuned["serial"]["confirmation_response"] is not None
 
     with Client(address, timeout="30s") as client:
         received = client.run(fmu_cache.received)

@@ -46,11 +46,13 @@ def test_tuning_on_a_local_cluster_equals_the_serial_tuning(short, fmu_dir, monk
     assert parallel.table() == serial.table()
     assert len(parallel.table()) == 9 and all(not row["failure"] for row in parallel.table())
     assert parallel.analysis.best_levels == serial.analysis.best_levels
-    assert parallel.confirmation_sae == serial.confirmation_sae
+    assert parallel.confirmation_response == serial.confirmation_response is not None
     report = parallel.to_dict()
     best = report["best_array_run"]
-    assert best["sae"] == min(r["SAE"] for r in report["runs"])
-    assert math.isclose(report["predicted_sae"], 10 ** (-report["predicted_sn_dB"] / 20))
+    assert best["response"] == min(r["response"] for r in report["runs"])
+    assert all(r["response"] == r["response short"] for r in report["runs"])  # one scenario: its own response
+    assert math.isclose(report["predicted_response"], 10 ** (-report["predicted_sn_dB"] / 20))
+    assert report["objective"] == "sae" and report["scenarios"] == ["short"]
 
 
 def test_a_sweep_with_a_refused_parameter_keeps_the_other_runs(short, fmu_dir):
@@ -155,8 +157,8 @@ def _cli(*args):
 def test_tune_and_sweep_commands(tmp_path, fmu_dir):
     scen = tmp_path / "short.toml"
     scen.write_text('[scenario]\nname = "short"\nduration = 10.0\n')
-    proc = _cli("tune", str(scen), "--controller", "pid", "--workers", "0", "--fmus", str(fmu_dir),
-                "--out", str(tmp_path / "t"), "--json", "--quiet", "--format", "pdf")
+    proc = _cli("tune", str(scen), "--controller", "pid", "--levels", "paper", "--workers", "0", "--fmus",
+                str(fmu_dir), "--out", str(tmp_path / "t"), "--json", "--quiet", "--format", "pdf")
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
     assert report["array"] == "L9" and len(report["runs"]) == 9 and set(report["best_levels"]) == {"kp", "kd", "ki"}
@@ -171,5 +173,66 @@ def test_tune_and_sweep_commands(tmp_path, fmu_dir):
     assert proc.returncode == 0, proc.stderr
     rows = json.loads((tmp_path / "s" / "sweep.json").read_text())["runs"]
     assert not rows[0]["error"] and not rows[1]["error"] and rows[0]["total_sae"] != rows[1]["total_sae"]
-    proc = _cli("tune", str(scen), "--controller", "smc", "--workers", "0", "--fmus", str(fmu_dir))
+    proc = _cli("tune", str(scen), "--controller", "smc", "--levels", "paper", "--workers", "0", "--fmus", str(fmu_dir))
     assert proc.returncode == 2 and "no Taguchi levels for smc" in proc.stderr
+
+
+def test_default_levels_are_multipliers_of_the_scenarios_own_gains():
+    from orchestrator.studies.tune import AROUND_LEVELS, around_factors
+    pid = around_factors(load_scenario("fig4_guided").with_controller("pid"))
+    assert [f.name for f in pid] == ["kp_att", "kd_att", "kp_x", "kd_x"] and choose_array(pid) == "L9"
+    assert pid[0].values(1) == {"K_P.theta": 9000.0, "K_P.psi": 9000.0}      # the scenario's 18000 N m/rad x 0.5
+    assert pid[3].values(3) == {"K_D.x": 48600.0}
+    mbc = around_factors(load_scenario("fig4").with_controller("mbc"))        # no overrides: the paper's gains
+    assert choose_array(mbc) == "L25" and mbc[4].parameters == ("K_D.theta",) and mbc[4].base == (2.0,)
+    assert mbc[1].values(5) == {"K_P.theta": 40.0} and mbc[1].levels == AROUND_LEVELS[5]
+    smc = around_factors(load_scenario("table2_guided").with_controller("smc"))
+    assert smc[1].values(2) == {"lambda": 1.2} and smc[3].values(3) == {"K.x": 200.0, "K.theta": 200.0, "K.psi": 200.0}
+
+
+def test_the_effort_objective_counts_the_window_sae_the_travel_and_the_time_at_the_limit():
+    from orchestrator.studies.tune import row_response
+    actuators = {"thrust": {"limit": 1000.0, "total_variation": 2000.0, "command_at_limit_percent": 0.0},
+                 "stern": {"limit": 0.5, "total_variation": 5.0, "command_at_limit_percent": 10.0},
+                 "rudder": {"limit": 0.5, "total_variation": 1.0, "command_at_limit_percent": 0.0}}
+    summary = {"metrics": {}, "total_sae": 999.0, "window": {"from_s": 60.0, "to_s": 160.0},
+               "window_metrics": {"x": {"sae": 1.0}, "theta": {"sae": 2.0}, "psi": {"sae": 3.0}, "y": {"sae": 50.0}},
+               "control_quality": {"actuators": actuators}}
+    ok = RunOutcome("r", summary, None, 0.0)
+    # 6 + (2 + 10 + 2) + 10 % of 100 s
+    assert response(ok, 100, "sae+effort") == pytest.approx(6.0 + 14.0 + 10.0)
+    assert response(ok, 100, "sae") == 999.0
+    assert response(RunOutcome("r", summary, "Vehicle failed", 0.0), 100, "sae+effort") == math.inf
+    assert row_response([10.0, 1000.0]) == pytest.approx(100.0)                # geometric: each scenario weighs the same
+
+
+def test_tuning_on_two_scenarios_runs_every_row_on_each(short, fmu_dir):
+    from orchestrator.studies.tune import around_factors
+    other = parse_scenario({"scenario": {"name": "other", "trajectory": "fig8", "duration": 25.0, "controller": "pid"}},
+                           origin="other.toml")
+    result = tune([short, other], around_factors(short), fmu_dir, workers=0, objective="sae+effort",
+                  levels_from="around")
+    assert result.scenarios == ("short", "other") and len(result.outcomes) == 9
+    assert all(len(row) == 2 for row in result.outcomes) and len(result.confirmation) == 2
+    table = result.table()
+    assert all(r["response"] == pytest.approx(math.sqrt(r["response short"] * r["response other"])) for r in table)
+    assert table[0]["response short"] != table[0]["response other"]
+    report = result.to_dict()
+    assert set(report["confirmation"]["per_scenario"]) == {"short", "other"}
+    assert report["best_parameters"] == {p: v for f in result.factors
+                                         for p, v in f.values(result.analysis.best_levels[f.name]).items()}
+
+
+def test_tune_says_where_its_levels_come_from(tmp_path, fmu_dir):
+    scen = tmp_path / "short.toml"
+    scen.write_text('[scenario]\nname = "short"\nduration = 5.0\n')
+    proc = _cli("tune", str(scen), "--controller", "pid", "--workers", "0", "--fmus", str(fmu_dir),
+                "--out", str(tmp_path / "t"), "--objective", "sae+effort")
+    assert proc.returncode == 0, proc.stderr
+    assert "levels: multipliers (0.5, 1, 2) of the gains of short" in proc.stderr
+    assert "objective: SAE (x + theta + psi) + actuator effort" in proc.stderr
+    assert "best gains: K_P.theta = " in proc.stdout
+    record = json.loads((tmp_path / "t" / "tune.json").read_text())
+    assert record["objective"] == "sae+effort" and record["levels_from"].startswith("multipliers")
+    assert record["factors"][0] == {"name": "kp_att", "parameters": ["K_P.theta", "K_P.psi"],
+                                    "levels": [0.5, 1.0, 2.0], "base": [250.0, 250.0]}

@@ -7,6 +7,7 @@ swapped by changing one component's FMU and nothing else.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Mapping
@@ -71,6 +72,13 @@ class SystemDescription:
             if c.name == name:
                 return c
         raise SystemError_(f"no component {name!r} in the system")
+
+    def with_parameters(self, name: str, values: Mapping[str, Any]) -> "SystemDescription":
+        """A copy with these parameter values set on component ``name`` (a new system; this
+        one is unchanged)."""
+        self.component(name)
+        return dataclasses.replace(self, components=tuple(
+            Component(c.name, c.fmu, {**c.parameters, **values}) if c.name == name else c for c in self.components))
 
 
 def connect_by_name(components: tuple[Component, ...],

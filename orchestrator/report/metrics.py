@@ -27,6 +27,7 @@ import numpy as np
 from models.kinematics import ssa
 
 from ..engine.timeseries import TimeSeries
+from .quality import clean_verdict, control_quality
 
 DOFS = ("x", "y", "z", "phi", "theta", "psi")
 #: The DOFs that ``within_limits`` judges: the controlled ones and the path's (not the roll).
@@ -124,8 +125,11 @@ def diverged(errors: Mapping[str, np.ndarray]) -> bool:
     return False
 
 
-def summarize(series: TimeSeries, from_s: float | None = None) -> dict[str, object]:
-    """The metrics part of a run summary (JSON-ready, SI units; see the module docstring)."""
+def summarize(series: TimeSeries, from_s: float | None = None,
+              limits: Mapping[str, float] | None = None) -> dict[str, object]:
+    """The metrics part of a run summary (JSON-ready, SI units; see the module docstring).
+    With the actuator ``limits`` (N, rad per channel) also the control quality over the
+    window and the verdict ``clean`` (:mod:`orchestrator.report.quality`)."""
     errors = tracking_errors(series)
     t = series["time"]
     window = evaluation_window(series, from_s)
@@ -144,7 +148,7 @@ def summarize(series: TimeSeries, from_s: float | None = None) -> dict[str, obje
     saturation = {c: float(100.0 * np.mean(series[f"saturation.{c}"][applied])) if series.rows > 1 else None
                   for c in ("thrust", "stern", "rudder")}
     bounds = window_bounds(series, from_s)
-    return {
+    summary = {
         "units": SUMMARY_UNITS,
         "window": None if bounds is None else {"from_s": bounds[0], "to_s": bounds[1],
                                                "rule": "cruise part (reference speed >= 1 m/s)"
@@ -159,6 +163,10 @@ def summarize(series: TimeSeries, from_s: float | None = None) -> dict[str, obje
         "window_oscillation": residual,
         "saturation_percent": saturation,
     }
+    if limits is not None:
+        summary["control_quality"] = control_quality(series, window, limits, errors)
+        summary["clean"], summary["clean_reasons"] = clean_verdict(summary)
+    return summary
 
 
 def settled_by(summary: Mapping[str, object]) -> float | None:
@@ -170,21 +178,50 @@ def settled_by(summary: Mapping[str, object]) -> float | None:
     return None if any(s is None for s in times) else float(max(times))
 
 
-def format_table(summaries: Mapping[str, Mapping[str, object]]) -> str:
+def _verdict(s: Mapping[str, object]) -> str:
+    return "yes" if s["within_limits"] else ("no (diverged)" if s.get("diverged") else "no")
+
+
+def _clean_cell(s: Mapping[str, object]) -> str:
+    return "-" if "clean" not in s else ("yes" if s["clean"] else "no")
+
+
+def _error_cells(max_abs: Mapping[str, float | None] | None) -> list[str]:
+    if max_abs is None:
+        return ["-"] * 6
+    cells = [("-" if max_abs[d] is None else f"{max_abs[d]:.3f}") for d in ("x", "y", "z")]
+    cells += [("-" if max_abs[d] is None else f"{math.degrees(max_abs[d]):.2f}") for d in ("phi", "theta", "psi")]
+    return cells
+
+
+def format_table(summaries: Mapping[str, Mapping[str, object]],
+                 statistics: Mapping[str, Mapping[str, object]] | None = None) -> str:
     """A Markdown table of the window's max |error|, total SAE, the time by which every
-    judged error has settled within its limit, and the verdict per run (deg for angles)."""
+    judged error has settled within its limit, the verdicts within Table 2 and clean per
+    run (deg for angles). A run with seed ``statistics`` (:func:`orchestrator.studies.seeds.
+    seed_statistics`) is named by its seed and followed by the median and the worst over its
+    seeds, the median row with the counts of seeds within and clean."""
     head = ("| run | max abs x (m) | y (m) | z (m) | phi (deg) | theta (deg) | psi (deg) "
-            "| total SAE | settled (s) | within Table 2 |")
-    lines = [head, "|" + "---|" * 10]
+            "| total SAE | settled (s) | within Table 2 | clean |")
+    lines = [head, "|" + "---|" * 11]
+    statistics = statistics or {}
     for name, s in summaries.items():
         wm = s["window_metrics"]
-        if wm["x"] is None:
-            cells = ["-"] * 6
-        else:
-            cells = [f"{wm[d]['max_abs']:.3f}" for d in ("x", "y", "z")]
-            cells += [f"{math.degrees(wm[d]['max_abs']):.2f}" for d in ("phi", "theta", "psi")]
+        cells = _error_cells(None if wm["x"] is None else {d: wm[d]["max_abs"] for d in DOFS})
         settled = settled_by(s)
-        verdict = "yes" if s["within_limits"] else ("no (diverged)" if s.get("diverged") else "no")
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {s['total_sae']:.1f} | "
-                     + ("not settled" if settled is None else f"{settled:.1f}") + f" | {verdict} |")
+        stats = statistics.get(name)
+        label = name if stats is None else f"{name}, seed {stats['seeds'][0]}"
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {s['total_sae']:.1f} | "
+                     + ("not settled" if settled is None else f"{settled:.1f}") + f" | {_verdict(s)} | "
+                     + f"{_clean_cell(s)} |")
+        if stats is None:
+            continue
+        n = stats["runs"]
+        for how in ("median", "worst"):
+            row = stats[how]
+            counts = (f"{stats['within_limits']} of {n}", f"{stats['clean']} of {n}") if how == "median" else ("-", "-")
+            sae = "-" if row["total_sae"] is None else f"{row['total_sae']:.1f}"
+            lines.append(f"| {name}, {n} seeds: {how} | " + " | ".join(_error_cells(row["window_max_abs"]))
+                         + f" | {sae} | " + ("not settled" if row["settled_s"] is None else f"{row['settled_s']:.1f}")
+                         + f" | {counts[0]} | {counts[1]} |")
     return "\n".join(lines)

@@ -6,6 +6,7 @@ written also when a component fails: it holds the rows up to the failure.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -18,6 +19,7 @@ from ..engine.system import VEHICLE, SystemDescription, SystemError_
 from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario
 from .metrics import format_table, summarize
+from .quality import ROLL_LIMIT, SATURATION_LIMIT_PERCENT, format_quality_table, verdict_notes
 from .output import OutputError, staged
 from .plots import plot_commands, plot_errors, plot_path_3d
 
@@ -71,8 +73,9 @@ def write_plots(folder: Path, runs: Mapping[str, TimeSeries], *, title: str, fmt
                           limits=limits)]
 
 
-def summary_of(scenario: Scenario | RunInfo, result: MasterResult) -> dict:
-    """The JSON summary of a run (SI units: m, rad)."""
+def summary_of(scenario: Scenario | RunInfo, result: MasterResult, system: SystemDescription | None = None) -> dict:
+    """The JSON summary of a run (SI units: m, rad); ``system`` (default: the scenario's)
+    gives the actuator limits of the control-quality metrics."""
     series = result.series
     duration = float(series["time"][-1]) if series.rows else 0.0
     summary = {"scenario": scenario.name, "controller": scenario.controller, "coupling": result.coupling,
@@ -86,7 +89,10 @@ def summary_of(scenario: Scenario | RunInfo, result: MasterResult) -> dict:
         summary.update(stopped_at_s=result.failure.time if result.failure else duration,
                        signal=result.interrupted_by)
     if series.rows and has_tracking_signals(series):
-        summary.update(summarize(series, scenario.evaluate_from))
+        if system is None and isinstance(scenario, Scenario):
+            system = scenario.system()
+        limits = actuator_limits(system) if system is not None else None
+        summary.update(summarize(series, scenario.evaluate_from, limits))
     return summary
 
 
@@ -122,7 +128,7 @@ def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, 
     with staged(folder, record="summary.json") as stage:
         result.series.write_csv(stage.path("results.csv"), every=csv_every)
         result.series.write_units(stage.path("units.json"))
-        summary = {**(summary_of(scenario, result) if summary is None else summary), **(extra or {})}
+        summary = {**(summary_of(scenario, result, system) if summary is None else summary), **(extra or {})}
         if plots and result.series.rows > 1 and has_tracking_signals(result.series):
             label = scenario.controller.upper()
             if system is None and isinstance(scenario, Scenario):
@@ -134,20 +140,38 @@ def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, 
     return summary
 
 
-def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSeries],
-                     summaries: dict[str, dict], *, fmt: str = "png", system: SystemDescription | None = None) -> str:
-    """The comparison table (comparison.md) and figures of several controllers on one
-    scenario; ``system`` (default: the scenario's) gives the actuator limits."""
-    table = format_table({name.upper(): s for name, s in summaries.items() if "metrics" in s})
+def comparison_text(scenario: Scenario, summaries: Mapping[str, Mapping[str, object]],
+                    statistics: Mapping[str, Mapping[str, object]] | None = None) -> str:
+    """comparison.md: the tracking table, why runs are not clean, the failures, and the
+    control-quality table of several controllers on one scenario (by controller name)."""
+    statistics = statistics or {}
+    judged = {name.upper(): s for name, s in summaries.items() if "metrics" in s}
+    table = format_table(judged, {name.upper(): st for name, st in statistics.items()})
     failures = [f"- {name.upper()}: {s['failure']['component']} failed at t = {s['failure']['time_s']:.2f} s: "
                 f"{s['failure']['message']}" for name, s in summaries.items() if s["failure"]]
+    notes = [line for name, s in summaries.items() if "metrics" in s
+             for line in verdict_notes(name.upper(), s, statistics.get(name))]
     window = "the cruise part (reference speed >= 1 m/s)" + (
         "" if scenario.evaluate_from is None else f" from t = {scenario.evaluate_from:g} s")
-    text = (f"# {scenario.name}: {scenario.description}\n\nMaximum |error| over {window}; within Table 2: "
-            f"x, y, z within 2 m and theta, psi within 5 deg there (roll is not actuated); total SAE = "
-            f"SAE_x + SAE_theta + SAE_psi over the whole run (m, rad); settled: the time from which x, y, z, theta "
-            f"and psi all stay within those limits to the end of the window.\n\n"
-            + table + "\n" + ("\n" + "\n".join(failures) + "\n" if failures else ""))
+    return (f"# {scenario.name}: {scenario.description}\n\nMaximum |error| over {window}; within Table 2: "
+            f"x, y, z within 2 m and theta, psi within 5 deg (against the commanded attitude) there; clean: within "
+            f"Table 2, roll within {math.degrees(ROLL_LIMIT):.0f} deg (this project's limit), no command at its "
+            f"limit for more than {SATURATION_LIMIT_PERCENT:g} % of the window and no sustained oscillation; total "
+            f"SAE = SAE_x + SAE_theta + SAE_psi over the whole run (m, rad); settled: the time from which x, y, z, "
+            f"theta and psi all stay within those limits to the end of the window.\n\n"
+            + table + "\n" + ("\n" + "\n".join(notes) + "\n" if notes else "")
+            + ("\n" + "\n".join(failures) + "\n" if failures else "")
+            + "\nControl quality over the window (the command's share at its limit, its travel, the attitude "
+              "against the path tangent, the crab angles, the roll):\n\n" + format_quality_table(judged) + "\n")
+
+
+def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSeries],
+                     summaries: dict[str, dict], *, fmt: str = "png", system: SystemDescription | None = None,
+                     statistics: Mapping[str, Mapping[str, object]] | None = None) -> str:
+    """The comparison table (comparison.md, :func:`comparison_text`) and figures of several
+    controllers on one scenario; ``system`` (default: the scenario's) gives the actuator
+    limits; ``statistics``: seed statistics by controller."""
+    text = comparison_text(scenario, summaries, statistics)
     with staged(folder) as stage:
         stage.write_text("comparison.md", text)
         plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1 and has_tracking_signals(s)}

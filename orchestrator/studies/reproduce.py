@@ -23,7 +23,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 from models.parameters import load_vehicle
 from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
@@ -34,11 +34,13 @@ from ..engine.master import run_system
 from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario, ScenarioError, load_scenario
 from ..report.metrics import format_table
+from ..report.quality import ROLL_LIMIT, SATURATION_LIMIT_PERCENT, format_quality_table, verdict_notes
 from ..report.output import claim, write_file
 from ..report.authority import (authority_sentence, run_authority, run_trim, scenario_trim, trim_matters,
                                 trim_sentence)
 from ..report.plots import plot_roll_locus
 from ..report.results import summary_of, write_comparison, write_run
+from .seeds import MAIN_JOB_SEEDS, extra_seed_specs, is_random, seed_statistics
 from .sweep import BatchInterrupted, RunOutcome, RunSpec, run_batch
 
 
@@ -67,6 +69,29 @@ TABLES: tuple[Table, ...] = (
           "file says what it sets and why."),
 )
 CONTROLLERS = ("mbc", "pid", "smc")
+#: What the tables of results/README.md show.
+README_INTRO = (
+    "Maximum |error| over each run's evaluation window (the cruise part, reference speed >= 1 m/s, from the "
+    "scenario's `evaluation.from_s` where it has one; in `summary.json` as `window`), m and deg: x, y, z against "
+    "the path point, theta and psi against the attitude the controller is commanded (the guidance's, or the path "
+    "tangent without guidance), roll against level. Total SAE = SAE_x + SAE_theta + SAE_psi over every 0.01 s step "
+    "(m, rad). Settled: the time from which x, y, z, theta and psi all stay within their Table 2 limits to the end "
+    "of the window. Within Table 2: x, y, z within 2 m and theta, psi within 5 deg over the window. Clean: within "
+    f"Table 2, the roll within {math.degrees(ROLL_LIMIT):.0f} deg (this project's limit; the paper gives none for "
+    f"roll), no actuator command at its limit for more than {SATURATION_LIMIT_PERCENT:g} % of the window, and no "
+    "sustained oscillation of a command or an attitude error (at least three periods of swings of at least half "
+    "the actuator's limit, or of 2.5 deg, each swing under 10 s); the notes under a table say why a run is not "
+    "clean. A scenario with random disturbances is run with several seeds (`--seeds`, 20 by default): its row of the shipped seed is followed by "
+    "the median and the worst over the seeds, with how many seeds are within Table 2 and clean. A run marked "
+    "\"= NAME\" has the same system as that run (the scenario changes nothing for its controller) and was not "
+    "run again.",
+    "",
+    "The control-quality tables: the share of the window each command is at its limit; the travel (total "
+    "variation) of each command; the sustained oscillations; the largest pitch and heading errors against the "
+    "path tangent itself (not the guidance's command), and of the flight-path angle and the ground course; the "
+    "mean crab angles (pitch minus flight-path angle, heading minus course: what a current needs); the largest "
+    "roll.",
+)
 #: Default decimation of the CSV files (every 10th step: 0.1 s); the summaries use every step.
 DEFAULT_DECIMATE = 10
 #: Points of a run kept for the comparison figures at most (they are drawn in this process).
@@ -89,11 +114,13 @@ def default_workers() -> int:
 
 @dataclass(frozen=True)
 class ReproduceRun(RunSpec):
-    """One run of the main job: where it writes, and how."""
+    """One run of the main job: where it writes, and how; ``write`` False: a run of another
+    seed, for the statistics only (its summary, no files, no authority bound)."""
 
     folder: str = ""
     decimate: int = 1
     fmt: str = "png"
+    write: bool = True
 
 
 @dataclass(frozen=True)
@@ -112,13 +139,15 @@ def run_and_write(spec: ReproduceRun) -> ReproduceOutcome:
         result = run_system(spec.scenario.system(), Path(spec.fmu_dir), spec.scenario.steps(),
                             coupling=spec.coupling)
         summary = summary_of(spec.scenario, result)
+        error = None if result.failure is None else str(result.failure)
+        if not spec.write:
+            return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start)
         trim = run_trim(spec.scenario, result, summary)  # could any controller hold the path, its flight?
         authority = None if trim is None else run_authority(spec.scenario, result, summary, trim)
         extra = {key: value for key, value in (("trim", trim), ("authority", authority)) if value is not None}
         summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate,
                             summary=summary, extra=extra)
         series = result.series.every(max(1, math.ceil(result.series.rows / COMPARISON_POINTS)))
-        error = None if result.failure is None else str(result.failure)
         return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start, series)
     except Exception as exc:  # noqa: BLE001 - a task reports, never raises
         return ReproduceOutcome(spec.label, None, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
@@ -130,12 +159,15 @@ class _Job:
     controller: str
     run: ReproduceRun | None      #: None: the same system as ``same_as``, not run again
     same_as: tuple[str, str] | None = None
+    seed: int | None = None       #: a run of another seed, for the statistics only
 
 
 def plan(names: Sequence[str], out: Path, fmu_dir: Path, *, decimate: int, fmt: str,
-         load: Callable[[str], Scenario] = load_scenario) -> tuple[list[_Job], dict[str, Scenario]]:
+         load: Callable[[str], Scenario] = load_scenario, seeds: int = MAIN_JOB_SEEDS
+         ) -> tuple[list[_Job], dict[str, Scenario]]:
     """The runs of the scenarios with every controller; a run whose system equals an
-    earlier one's points to it instead."""
+    earlier one's points to it instead. A random scenario's run (:func:`~orchestrator.
+    studies.seeds.is_random`) is followed by the runs of its next ``seeds - 1`` seeds."""
     jobs, bases, seen = [], {}, []
     for name in names:
         base = bases[name] = load(name)
@@ -150,6 +182,9 @@ def plan(names: Sequence[str], out: Path, fmu_dir: Path, *, decimate: int, fmt: 
             jobs.append(_Job(name, ctrl, ReproduceRun(f"{name} {ctrl}", scenario, str(fmu_dir),
                                                       folder=str(out / f"{name}-compare" / ctrl),
                                                       decimate=decimate, fmt=fmt)))
+            if seeds > 1 and is_random(scenario):
+                jobs += [_Job(name, ctrl, ReproduceRun(spec.label, spec.scenario, spec.fmu_dir, write=False),
+                              seed=spec.scenario.seed) for spec in extra_seed_specs(scenario, seeds, fmu_dir)]
     return jobs, bases
 
 
@@ -210,29 +245,32 @@ def _figure_links(out: Path, title: str, paths: Sequence[Path]) -> list[str]:
     return lines
 
 
-def _scenario_table(rows: Sequence[tuple[str, str, dict]]) -> str:
-    """One Markdown table of (scenario, run label, summary) rows: :func:`format_table` with
-    a scenario column in front."""
-    head, rule, *body = format_table({f"{scen} | {label}": s for scen, label, s in rows}).splitlines()
+def _scenario_table(rows: Sequence[tuple[str, str, dict]], stats: Mapping[tuple[str, str], dict] | None = None,
+                    quality: bool = False) -> str:
+    """One Markdown table of (scenario, run label, summary) rows with a scenario column in
+    front: :func:`format_table` (with the seed statistics ``stats`` by (scenario, label)), or
+    with ``quality`` :func:`format_quality_table`."""
+    summaries = {f"{scen} | {label}": s for scen, label, s in rows}
+    if quality:
+        table = format_quality_table(summaries)
+    else:
+        table = format_table(summaries, {f"{scen} | {label}": stats[(scen, label)] for scen, label, _ in rows
+                                         if stats and (scen, label) in stats})
+    head, rule, *body = table.splitlines()
     return "\n".join(["| scenario " + head, "|---" + rule, *body])
 
 
 def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario], jobs: Sequence[_Job],
                  summaries: dict[tuple[str, str], dict], fmt: str, roll_figures: Sequence[tuple[str, Path]],
-                 footer: str) -> Path:
-    """results/README.md: every table, each followed by the figures of its scenarios."""
-    by_key = {(j.scenario, j.controller): j for j in jobs}
-    text = ["# Results of `auv-cosim reproduce`", "",
-            "Maximum |error| over each run's evaluation window (the cruise part, reference speed >= 1 m/s, "
-            "from the scenario's `evaluation.from_s` where it has one; in `summary.json` as `window`), m and "
-            "deg; total SAE = SAE_x + SAE_theta + SAE_psi over every 0.01 s step (m, rad); settled: the time from "
-            "which x, y, z, theta and psi all stay within their Table 2 limits to the end of the window. A run marked "
-            "\"= NAME\" has the same system as that run (the scenario changes nothing for its controller) and "
-            "was not run again.",
-            ""]
+                 footer: str, statistics: Mapping[tuple[str, str], dict] | None = None) -> Path:
+    """results/README.md: every table, each followed by the figures of its scenarios;
+    ``statistics``: the seed statistics of the random scenarios' runs by (scenario, controller)."""
+    by_key = {(j.scenario, j.controller): j for j in jobs if j.seed is None}
+    statistics = statistics or {}
+    text = ["# Results of `auv-cosim reproduce`", "", *README_INTRO, ""]
     for table in tables:
         present = [name for name in table.scenarios if name in bases]
-        rows, notes = [], []
+        rows, notes, stats = [], [], {}
         for name in present:
             for ctrl in CONTROLLERS:
                 job = by_key[(name, ctrl)]
@@ -243,6 +281,9 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
                 label = ctrl.upper() + (f" (= {source[0]} {source[1].upper()})" if job.same_as else "")
                 if "metrics" in s:
                     rows.append((name, label, s))
+                    if source in statistics:
+                        stats[(name, label)] = statistics[source]
+                    notes += verdict_notes(f"{name} {label}", s, statistics.get(source))
                 if s.get("failure"):
                     f = s["failure"]
                     notes.append(f"- {name} {label}: {f['component']} failed at t = {f['time_s']:.2f} s: "
@@ -257,8 +298,10 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
                     notes.append(f"- {name}: {trim_sentence(trim)} (`auv-cosim trim {name}`)")
             notes += [f"- {name} {label}: {authority_sentence(s['authority'])}"
                       for scen, label, s in rows if scen == name and s.get("authority")]
-        text += [f"## {table.title}", "", _scenario_table(rows), ""]
+        text += [f"## {table.title}", "", _scenario_table(rows, stats), ""]
         text += notes + ([""] if notes else []) + ([table.note, ""] if table.note else [])
+        text += ["Control quality over the same windows (what the actuators did, and the flight against the path):",
+                 "", _scenario_table(rows, quality=True), ""]
         for name in present:
             folder = out / f"{name}-compare"
             text += [f"### {name}: {bases[name].description}", "",
@@ -287,11 +330,11 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
 def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | None = None,
               scheduler: str | None = None, only: Sequence[str] | None = None,
               decimate: int = DEFAULT_DECIMATE, fmt: str = "png", tables: Sequence[Table] = TABLES,
-              load: Callable[[str], Scenario] = load_scenario) -> int:
+              load: Callable[[str], Scenario] = load_scenario, seeds: int = MAIN_JOB_SEEDS) -> int:
     """Run everything; returns 0, 1 if a run failed (its results are still written), or 128 +
     the signal number after SIGINT, SIGTERM or SIGHUP (the results so far are written).
     ``only`` restricts the job to these scenarios; ``workers`` None means
-    :func:`default_workers`."""
+    :func:`default_workers`; a random scenario's runs are judged over ``seeds`` seeds."""
     def say(text: str) -> None:
         if not quiet:
             print(text, file=sys.stderr, flush=True)
@@ -305,7 +348,8 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
         names = [n for n in names if n in only]
     workers = default_workers() if workers is None else workers
     start = time.perf_counter()
-    jobs, bases = plan(names, out, fmu_dir, decimate=decimate, fmt=fmt, load=load)  # bad input: before any file
+    jobs, bases = plan(names, out, fmu_dir, decimate=decimate, fmt=fmt, load=load,  # bad input: before any file
+                       seeds=seeds)
     # longest first, so that no worker is left with a long run at the end (the order of the
     # results does not depend on it)
     runs = sorted((j for j in jobs if j.run is not None), key=lambda j: -j.run.scenario.steps())
@@ -317,19 +361,34 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
             say(f"{j.scenario} {j.controller}: the same system as {' '.join(j.same_as)}; not run again")
     where = f"the Dask scheduler {scheduler}" if scheduler else (
         f"{workers} worker processes" if workers else "one process (serial)")
-    say(f"{len(runs)} runs of {len(names)} scenarios on {where}")
+    extra = sum(j.seed is not None for j in runs)
+    say(f"{len(runs)} runs of {len(names)} scenarios on {where}"
+        + (f" ({extra} of them other seeds of the random scenarios, for their statistics)" if extra else ""))
     counter = Counter([j.run.scenario.steps() for j in runs], say)
     summaries: dict[tuple[str, str], dict] = {}
     series: dict[tuple[str, str], TimeSeries] = {}
+    seed_runs: dict[tuple[str, str], dict[int, dict | None]] = {}
+    statistics: dict[tuple[str, str], dict] = {}
+    wanted = {}  # (scenario, controller) -> the seeds of its statistics
+    for j in jobs:
+        if j.seed is not None:
+            wanted.setdefault((j.scenario, j.controller), [bases[j.scenario].seed]).append(j.seed)
     failed = False
 
+    def statistics_when_complete(key: tuple[str, str]) -> None:
+        if key in wanted and key in summaries and len(seed_runs.get(key, {})) == len(wanted[key]) - 1:
+            runs_of = [summaries[key]] + [seed_runs[key][seed] for seed in wanted[key][1:]]
+            statistics[key] = seed_statistics(wanted[key], runs_of)
+            write_file(out / f"{key[0]}-compare" / key[1], "seeds.json", json.dumps(statistics[key], indent=1) + "\n")
+
     def compare_when_complete(name: str) -> None:
-        members = [j for j in jobs if j.scenario == name]
+        members = [j for j in jobs if j.scenario == name and j.seed is None]
         sources = {j.controller: j.same_as or (name, j.controller) for j in members}
-        if all(src in summaries for src in sources.values()):
+        if all(src in summaries and (src not in wanted or src in statistics) for src in sources.values()):
             text = write_comparison(out / f"{name}-compare", bases[name],
                                     {c: series[src] for c, src in sources.items() if src in series},
-                                    {c: summaries[src] for c, src in sources.items()}, fmt=fmt)
+                                    {c: summaries[src] for c, src in sources.items()}, fmt=fmt,
+                                    statistics={c: statistics[src] for c, src in sources.items() if src in statistics})
             if not quiet:
                 print(text, flush=True)
 
@@ -338,11 +397,15 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
         job = runs[k]
         counter(k, job.run.label, outcome)
         key = (job.scenario, job.controller)
-        summaries[key] = outcome.summary or {"failure": {"component": "task", "time_s": 0.0,
-                                                         "message": outcome.error}}
-        if getattr(outcome, "series", None) is not None:
-            series[key] = outcome.series
         failed |= outcome.error is not None
+        if job.seed is not None:
+            seed_runs.setdefault(key, {})[job.seed] = outcome.summary
+        else:
+            summaries[key] = outcome.summary or {"failure": {"component": "task", "time_s": 0.0,
+                                                             "message": outcome.error}}
+            if getattr(outcome, "series", None) is not None:
+                series[key] = outcome.series
+        statistics_when_complete(key)
         for name in dict.fromkeys(j.scenario for j in jobs if key in (j.same_as, (j.scenario, j.controller))):
             compare_when_complete(name)
 
@@ -357,7 +420,7 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
     footer = (f"{counter.done} of {len(runs)} runs ({len(jobs) - len(runs)} identical runs not repeated) in "
               f"{_clock(wall)} (wall) on {where}; CSV files keep one step in {decimate}. Disk use of the "
               f"results: {size / 1e6:.1f} MB.")
-    readme = write_readme(out, tables, bases, jobs, summaries, fmt, roll_figures, footer)
+    readme = write_readme(out, tables, bases, jobs, summaries, fmt, roll_figures, footer, statistics)
     state = "done" if stopped_by is None else f"interrupted by {signals.describe(stopped_by)}"
     if not quiet:
         print(f"{state}: {counter.done} of {len(runs)} runs in {_clock(wall)}; results in {out} "

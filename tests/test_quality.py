@@ -1,0 +1,148 @@
+"""Control quality and the verdict clean: the limit-cycle detector on signals of known shape,
+the actuator metrics, the errors against the path and the crab angles, and real runs of the
+closed loop in which the verdicts differ (the paper's MBC gains in a limit cycle, PID clean)."""
+import math
+
+import numpy as np
+import pytest
+
+from orchestrator.engine.timeseries import Signal, TimeSeries
+from orchestrator.report import quality
+from orchestrator.report.metrics import summarize
+from orchestrator.report.quality import (clean_verdict, format_quality_table, path_errors, sustained_oscillation,
+                                         turning_points)
+
+H = 0.01
+LIMITS = {"thrust": 1000.0, "stern": math.radians(25.0), "rudder": math.radians(25.0)}
+
+
+def _t(seconds):
+    return np.arange(0.0, seconds + H / 2, H)
+
+
+def test_turning_points_alternate_and_ignore_moves_under_the_hysteresis():
+    t = _t(20.0)
+    x = np.sin(2 * np.pi * t / 4.0) + 0.1 * np.sin(2 * np.pi * t / 0.3)  # period 4 s, ripple under 0.25
+    tp = turning_points(x, 0.25)
+    assert len(tp) == 10                                      # 5 maxima, 5 minima
+    assert np.all(np.diff(np.sign(np.diff(x[tp]))) != 0)      # alternately up and down
+    assert np.allclose(np.sort(np.abs(x[tp])), 1.0, atol=0.11)
+    assert turning_points(0.12 * np.sin(t), 0.25).size == 0                  # 0.24 from peak to peak
+
+
+def test_a_bang_bang_fin_is_a_sustained_oscillation():
+    t = _t(60.0)
+    stern = LIMITS["stern"] * np.sign(np.sin(2 * np.pi * t / 6.0))
+    osc = sustained_oscillation(t, stern, LIMITS["stern"])
+    assert osc["sustained"] and osc["swings"] >= 18
+    assert osc["amplitude"] == pytest.approx(LIMITS["stern"]) and osc["period_s"] == pytest.approx(6.0, abs=0.02)
+
+
+@pytest.mark.parametrize("what, signal", [
+    ("noise of +/-5 deg", lambda t: math.radians(5.0) * np.random.default_rng(1).uniform(-1, 1, t.size)),
+    ("one manoeuvre", lambda t: math.radians(25.0) * np.exp(-((t - 30.0) / 3.0) ** 2)),
+    ("two swings", lambda t: math.radians(20.0) * np.sin(2 * np.pi * t / 8.0) * (t < 8.0)),
+    ("a slow sway (swings of 15 s)", lambda t: math.radians(20.0) * np.sin(2 * np.pi * t / 30.0)),
+    ("a small fast oscillation (+/-5 deg)", lambda t: math.radians(5.0) * np.sin(2 * np.pi * t / 2.0)),
+])
+def test_what_is_not_a_limit_cycle(what, signal):
+    t = _t(60.0)
+    assert not sustained_oscillation(t, signal(t), LIMITS["stern"])["sustained"], what
+
+
+def test_three_periods_of_half_the_limit_are_the_threshold():
+    t = _t(60.0)
+    # three periods of a sine from zero have six turning points, five swings; four have seven swings
+    for amplitude, periods, sustained in ((0.26, 4.0, True), (0.24, 10.0, False), (0.3, 3.0, False)):
+        x = amplitude * np.sin(2 * np.pi * t / 5.0) * (t < periods * 5.0)
+        assert sustained_oscillation(t, x, 1.0)["sustained"] is sustained, (amplitude, periods)
+
+
+def _series(n, **columns):
+    names = ["time", "eta.x", "eta.y", "eta.z", "eta.phi", "eta.theta", "eta.psi", "eta_dot.x", "eta_dot.y",
+             "eta_dot.z", "path_ref.theta", "path_ref.psi", "cmd.thrust", "cmd.stern", "cmd.rudder", "act.thrust",
+             "act.stern", "act.rudder"]
+    s = TimeSeries([Signal(name, "") for name in names], n)
+    data = np.zeros((n, len(names)))
+    data[:, 0] = np.arange(n) * H
+    for name, value in columns.items():
+        data[:, names.index(name.replace("__", "."))] = value
+    for row in data:
+        s.append(row)
+    return s
+
+
+def test_actuator_metrics_count_the_limit_the_travel_and_the_peak():
+    n = 1001
+    stern = np.where(np.arange(n) < 100, LIMITS["stern"], 0.0)           # 100 of 1001 steps at the limit
+    rudder = np.radians(10.0) * np.sin(np.arange(n) * H * 2 * np.pi)       # 10 periods of +/-10 deg
+    s = _series(n, cmd__stern=stern, act__stern=0.995 * stern, cmd__rudder=rudder, act__rudder=rudder)
+    a = quality.actuator_quality(s, np.ones(n, dtype=bool), LIMITS)
+    assert a["stern"]["command_at_limit_percent"] == pytest.approx(100 * 100 / n)
+    assert a["stern"]["actual_at_limit_percent"] == pytest.approx(100 * 100 / n)
+    assert a["stern"]["total_variation"] == pytest.approx(LIMITS["stern"])
+    assert a["rudder"]["total_variation"] == pytest.approx(40 * math.radians(10.0), rel=1e-3)
+    assert a["rudder"]["peak"] == pytest.approx(math.radians(10.0), rel=1e-4) and a["rudder"]["command_at_limit_percent"] == 0
+    assert a["thrust"] == {"limit": 1000.0, "command_at_limit_percent": 0.0, "actual_at_limit_percent": 0.0,
+                           "total_variation": 0.0, "peak": 0.0, "rms": 0.0}
+
+
+def test_errors_against_the_path_and_the_crab_angles():
+    # heading 20 deg into a beam current, ground course along the path (x), climbing at 5 deg
+    n = 11
+    speed, climb = 1.5, math.radians(5.0)
+    s = _series(n, eta__psi=math.radians(-20.0), eta__theta=math.radians(7.0), path_ref__theta=climb,
+                eta_dot__x=speed * math.cos(climb), eta_dot__z=-speed * math.sin(climb))
+    e = path_errors(s)
+    assert np.allclose(np.degrees(e["psi_path"]), 20.0) and np.allclose(e["course"], 0.0, atol=1e-12)
+    assert np.allclose(np.degrees(e["crab_heading"]), -20.0) and np.allclose(np.degrees(e["crab_pitch"]), 2.0)
+    assert np.allclose(e["flight_path"], 0.0, atol=1e-12) and np.allclose(np.degrees(e["theta_path"]), -2.0)
+
+
+def test_clean_needs_every_criterion_and_says_which_failed():
+    good = {"failure": None, "diverged": False, "within_limits": True, "within_limits_per_dof": {},
+            "control_quality": {"roll": {"max_abs": math.radians(3.0), "limit": quality.ROLL_LIMIT, "within": True},
+                                "actuators": {c: {"command_at_limit_percent": 1.0} for c in LIMITS},
+                                "oscillation": {"cmd.stern": {"sustained": False}}}}
+    assert clean_verdict(good) == (True, [])
+    bad = {**good, "within_limits": False, "within_limits_per_dof": {"y": False, "z": True},
+           "control_quality": {**good["control_quality"],
+                               "roll": {"max_abs": math.radians(12.0), "limit": quality.ROLL_LIMIT, "within": False},
+                               "actuators": {**good["control_quality"]["actuators"],
+                                             "stern": {"command_at_limit_percent": 40.8}},
+                               "oscillation": {"cmd.stern": {"sustained": True, "amplitude": math.radians(25.0),
+                                                             "period_s": 6.3, "from_s": 117.0, "to_s": 181.0}}}}
+    clean, reasons = clean_verdict(bad)
+    assert not clean and reasons == ["beyond Table 2 (y)", "roll 12.0 deg beyond 10 deg",
+                                     "stern at its limit 40.8 % of the window",
+                                     "stern oscillates (+/-25 deg, period 6.3 s, 117-181 s)"]
+    assert clean_verdict({**good, "control_quality": None}) == (False, ["no control-quality metrics"])
+
+
+def _loop(name, controller, **gains):
+    from orchestrator.engine import inprocess
+    from orchestrator.engine.runner import inprocess_setup
+    from orchestrator.inputs.scenario import load_scenario
+    from orchestrator.report.results import actuator_limits
+    scenario = load_scenario(name).with_controller(controller).with_parameters(gains)
+    series = inprocess.run(inprocess_setup(scenario)).series
+    return summarize(series, scenario.evaluate_from, actuator_limits(scenario.system()))
+
+
+def test_the_papers_mbc_gains_limit_cycle_where_pid_is_clean():
+    """table2_guided with the MBC's paper gains (K_P 20, K_D 2 in pitch: unstable with the 0.2 s
+    fin lag, held only by saturation) is within Table 2 but not clean; PID is clean."""
+    paper = {"K_P.x": 16.0, "K_P.theta": 20.0, "K_P.psi": 20.0, "K_D.x": 4.0, "K_D.theta": 2.0, "K_D.psi": 10.0}
+    mbc = _loop("table2_guided", "mbc", **paper)
+    assert mbc["within_limits"] and not mbc["clean"]
+    osc = mbc["control_quality"]["oscillation"]["cmd.stern"]
+    assert osc["sustained"] and osc["amplitude"] > math.radians(20.0) and 4.0 < osc["period_s"] < 10.0
+    assert mbc["control_quality"]["actuators"]["stern"]["command_at_limit_percent"] > 20.0
+    pid = _loop("table2_guided", "pid")
+    assert pid["within_limits"] and pid["clean"], pid["clean_reasons"]
+    assert pid["control_quality"]["actuators"]["stern"]["total_variation"] < \
+        0.3 * mbc["control_quality"]["actuators"]["stern"]["total_variation"]
+    crab = pid["control_quality"]["against_path"]["crab_heading"]["mean"]
+    assert math.degrees(crab) == pytest.approx(-19.0, abs=1.0)   # asin(0.5144 / 1.5): into the beam current
+    rows = {line.split(" | ")[0]: line.split(" | ") for line in format_quality_table({"MBC": mbc, "PID": pid}).splitlines()}
+    assert "stern" in rows["| MBC"][3].split(", ") and "theta" in rows["| MBC"][3] and rows["| PID"][3] == "none"
