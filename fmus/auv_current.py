@@ -1,11 +1,11 @@
-"""OceanCurrent FMU: current velocity and white disturbances (models.current, design §4)."""
+"""OceanCurrent FMU: current velocity and white disturbances (auv_cosim.models.current, design §4)."""
 from __future__ import annotations
 
 
-from fmus.support import AuvSlave, Var, state_array, vector
-from models import current
-from models.current import CurrentParameters
-from models.kernels import CurrentKernel
+from auv_cosim.fmus.support import AuvSlave, Var, state_array, vector
+from auv_cosim.models import current
+from auv_cosim.models.current import CurrentParameters
+from auv_cosim.models.kernels import CurrentKernel
 
 _FIELDS = (("V_c", "mean current speed", "m/s"), ("alpha", "angle of attack of the current", "rad"),
            ("beta", "side-slip angle of the current", "rad"),

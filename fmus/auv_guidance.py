@@ -1,9 +1,9 @@
-"""Guidance FMU: line-of-sight path following and its reference filter (models.guidance)."""
+"""Guidance FMU: line-of-sight path following and its reference filter (auv_cosim.models.guidance)."""
 from __future__ import annotations
 
-from fmus.support import ETA, ETA_UNITS, AuvSlave, Var, actuated_reference, state_array, vector
-from models.guidance import GUIDANCE_LAWS, Guidance as GuidanceLaw, PlaneGuidance, ReferenceFilter
-from models.kernels import GuidanceKernel, floats
+from auv_cosim.fmus.support import ETA, ETA_UNITS, AuvSlave, Var, actuated_reference, state_array, vector
+from auv_cosim.models.guidance import GUIDANCE_LAWS, Guidance as GuidanceLaw, PlaneGuidance, ReferenceFilter
+from auv_cosim.models.kernels import GuidanceKernel, floats
 
 _PLANE = PlaneGuidance()
 _FILTER = ReferenceFilter()
@@ -96,7 +96,7 @@ class Guidance(AuvSlave):
         return {"state": list(self.state), "errors": self.out[9:12], "corrections": self.out[12:14]}
 
     def set_state(self, state):
-        from models.guidance import STATE_SIZE
+        from auv_cosim.models.guidance import STATE_SIZE
         vector_state = state_array(state, "state", (STATE_SIZE,))
         errors, corrections = state_array(state, "errors", (3,)), state_array(state, "corrections", (2,))
         self.state = vector_state.tolist()

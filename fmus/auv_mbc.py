@@ -1,10 +1,10 @@
 """MBC FMU: the model-based controller of the paper (eq. 13)."""
 from __future__ import annotations
 
-from fmus.controller import COMMON_PARAMETERS, ControllerSlave, gain_vector
-from fmus.support import ACTUATED, Var, vector
-from models.control import MBC as MBCLaw
-from models.control import MBCGains
+from auv_cosim.fmus.controller import COMMON_PARAMETERS, ControllerSlave, gain_vector
+from auv_cosim.fmus.support import ACTUATED, Var, vector
+from auv_cosim.models.control import MBC as MBCLaw
+from auv_cosim.models.control import MBCGains
 
 _G = MBCGains()
 

@@ -1,10 +1,10 @@
 """PID FMU: the paper's PID controller (eq. 28)."""
 from __future__ import annotations
 
-from fmus.controller import COMMON_PARAMETERS, ControllerSlave, gain_vector
-from fmus.support import ACTUATED, vector
-from models.control import PID as PIDLaw
-from models.control import PIDGains
+from auv_cosim.fmus.controller import COMMON_PARAMETERS, ControllerSlave, gain_vector
+from auv_cosim.fmus.support import ACTUATED, vector
+from auv_cosim.models.control import PID as PIDLaw
+from auv_cosim.models.control import PIDGains
 
 _G = PIDGains()
 

@@ -1,9 +1,9 @@
-"""Reference FMU: the trajectory as a function of time (models.trajectory)."""
+"""Reference FMU: the trajectory as a function of time (auv_cosim.models.trajectory)."""
 from __future__ import annotations
 
 
-from fmus.support import AuvSlave, Var, actuated_reference, vector
-from models.trajectory import TRAJECTORIES, get_trajectory, reference_floats
+from auv_cosim.fmus.support import AuvSlave, Var, actuated_reference, vector
+from auv_cosim.models.trajectory import TRAJECTORIES, get_trajectory, reference_floats
 
 class Reference(AuvSlave):
     """Desired path point and the path's own reference of the actuated states (x_d and the

@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from fmus.controller import COMMON_PARAMETERS, ControllerSlave, gain_vector
-from fmus.support import ACTUATED, Var, vector
-from models.control import SMC as SMCLaw
-from models.control import SMCGains
+from auv_cosim.fmus.controller import COMMON_PARAMETERS, ControllerSlave, gain_vector
+from auv_cosim.fmus.support import ACTUATED, Var, vector
+from auv_cosim.models.control import SMC as SMCLaw
+from auv_cosim.models.control import SMCGains
 
 _G = SMCGains()
 _FORM = next(f.default for f in dataclasses.fields(SMCLaw) if f.name == "form")

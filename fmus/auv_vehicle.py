@@ -1,17 +1,17 @@
-"""Vehicle FMU: the 6-DOF plant (models.plant) with its actuators (design §2, §3)."""
+"""Vehicle FMU: the 6-DOF plant (auv_cosim.models.plant) with its actuators (design §2, §3)."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
-from fmus.support import (ACTUATOR_FIELDS, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS,
-                          AuvSlave, Var, state_array, unset_parameter_set_values, vector)
-from models import plant
-from models.kernels import PlantKernel
-from models.dynamics import VehicleModel
-from models.kinematics import PITCH_LIMIT
-from models.parameters import ActuatorParameters, load_vehicle
+from auv_cosim.fmus.support import (ACTUATOR_FIELDS, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS,
+                                    AuvSlave, Var, state_array, unset_parameter_set_values, vector)
+from auv_cosim.models import plant
+from auv_cosim.models.kernels import PlantKernel
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.kinematics import PITCH_LIMIT
+from auv_cosim.models.parameters import ActuatorParameters, load_vehicle
 
 _START = SET_STARTS["plant"]
 #: A sub-step is at most this fraction of the plant's stable RK4 step (-): accuracy, not only

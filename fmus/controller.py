@@ -10,12 +10,12 @@ from __future__ import annotations
 import dataclasses
 
 
-from fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS, AuvSlave,
-                          Var, actuated_reference, state_array, unset_parameter_set_values, vector)
-from models.control import CommandMapping
-from models.dynamics import VehicleModel
-from models.kernels import controller_kernel
-from models.parameters import load_vehicle
+from auv_cosim.fmus.support import (ACTUATED, CMD, CMD_UNITS, ETA, ETA_UNITS, NU, NU_UNITS, SET_STARTS, AuvSlave,
+                                    Var, actuated_reference, state_array, unset_parameter_set_values, vector)
+from auv_cosim.models.control import CommandMapping
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.kernels import controller_kernel
+from auv_cosim.models.parameters import load_vehicle
 
 _MAP = CommandMapping()
 _START = SET_STARTS["model"]
@@ -118,7 +118,7 @@ class ControllerSlave(AuvSlave):
                         "saturated": [bool(v) for v in o.saturated]}}
 
     def set_state(self, state):
-        from models.control import ControlOutput
+        from auv_cosim.models.control import ControlOutput
         state_vector = state_array(state, "state", self.law.initial_state().shape)
         o = state.get("out")
         if not isinstance(o, dict):

@@ -65,10 +65,10 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 
 # Load every module of the physics package now: FMUs of one build share this copy, and
 # the folder it came from (the first FMU's extracted resources) may be removed later.
-from models import (actuators, control, current, dynamics, errors, guidance,  # noqa: F401
-                    integrator, kernels, kinematics, parameters, plant, roll, trajectory)
-from models.compiled import fallback_notice
-from models.errors import number_text
+from auv_cosim.models import (actuators, control, current, dynamics, errors, guidance,  # noqa: F401
+                              integrator, kernels, kinematics, parameters, plant, roll, trajectory)
+from auv_cosim.models.compiled import fallback_notice
+from auv_cosim.models.errors import number_text
 
 #: Unit definitions: name -> (SI base-unit exponents, display unit, factor to display).
 UNITS: dict[str, tuple[dict[str, int], str | None, float]] = {

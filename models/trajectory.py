@@ -17,7 +17,7 @@ Everything is closed-form: no numerical integration, no finite differences. At t
 ends of a bump or step the second x-derivative of the path jumps (so theta_ddot and
 psi_ddot jump); that is the trajectory as specified, it is not smoothed.
 
-Line-of-sight guidance on the cross-track errors is in :mod:`models.guidance`.
+Line-of-sight guidance on the cross-track errors is in :mod:`auv_cosim.models.guidance`.
 
 The formulas and the parameter values of the shipped trajectories (``fig4``,
 ``complex``, ``depth``) are documented in ``docs/trajectories.md``.

@@ -6,7 +6,7 @@ exit code 2, never a traceback.
 from __future__ import annotations
 
 if __name__ == "__main__":  # started as a script: take the signals before the imports below
-    from orchestrator.engine import signals as _signals
+    from auv_cosim.engine import signals as _signals
     _signals.install("startup")
 
 import argparse
@@ -17,9 +17,9 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from models.errors import ModelError, number_text
-from models.parameters import load_vehicle, vehicle_names
-from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
+from auv_cosim.models.errors import ModelError, number_text
+from auv_cosim.models.parameters import load_vehicle, vehicle_names
+from auv_cosim.models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
 from .studies import taguchi
 from .engine.build import BuildError
@@ -153,7 +153,7 @@ SSP_STOP_TIME = 200.0
 
 
 def _controllers(text: str) -> list[str]:
-    from models.control import CONTROLLERS
+    from auv_cosim.models.control import CONTROLLERS
     names = [c.strip() for c in text.split(",") if c.strip()]
     for name in names:
         if name not in CONTROLLERS:
@@ -566,7 +566,7 @@ def cmd_trim(args: argparse.Namespace) -> int:
     print(f"  limits: surfaces {deg * report['surface_limit']:.1f} deg, thrust {report['thrust_limit']:g} N; "
           f"{trim_verdict(report)}")
     if args.pitch_deg:
-        from models.trim import steady_trim_at_pitch
+        from auv_cosim.models.trim import steady_trim_at_pitch
         from .report.authority import SEARCH_BOUND
         model = inprocess_setup(scenario).plant
         print("  letting the depth go (the path's horizontal velocity kept), per pitch angle:")
@@ -641,8 +641,8 @@ def _vehicle_line(p) -> str:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from models.control import CONTROLLERS
-    from models.trajectory import TRAJECTORIES, get_trajectory
+    from auv_cosim.models.control import CONTROLLERS
+    from auv_cosim.models.trajectory import TRAJECTORIES, get_trajectory
     from .engine.system import CONTROLLER_FMUS
     from .inputs.scenario import load_scenario, scenario_names
     what = args.what
@@ -941,7 +941,7 @@ def entry() -> None:
     """The console script: run :func:`main`, then end the process at once.
 
     SIGINT, SIGTERM and SIGHUP stop a run between two steps and its partial results are
-    written (:mod:`orchestrator.engine.signals`); anywhere else they end the command with
+    written (:mod:`auv_cosim.engine.signals`); anywhere else they end the command with
     one line; the exit code is then 128 + the signal number. PythonFMU's binaries can
     corrupt the heap while the process tears down after they were used (upstream issue
     NTNU-IHB/PythonFMU#228: "free(): corrupted ... chunks" at exit, seen here about once

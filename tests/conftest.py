@@ -34,11 +34,11 @@ def pytest_sessionfinish(session, exitstatus):
 
 
 def pytest_unconfigure(config):
-    """End the test process at once after the report (see orchestrator.cli.entry): the
+    """End the test process at once after the report (see auv_cosim.cli.entry): the
     PythonFMU binaries loaded by the tests can corrupt the heap in the process teardown
     (upstream NTNU-IHB/PythonFMU#228), which would turn a passing run into exit code 134.
     The session's temporary folder is removed first."""
-    from orchestrator.engine.master import cleanup_extracted
+    from auv_cosim.engine.master import cleanup_extracted
     cleanup_extracted()
     if _SESSION["tmp"]:
         shutil.rmtree(_SESSION["tmp"], ignore_errors=True)
@@ -46,8 +46,8 @@ def pytest_unconfigure(config):
     sys.stderr.flush()
     os._exit(_EXIT_STATUS["code"])
 
-from models.dynamics import VehicleModel
-from models.parameters import load_vehicle
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.parameters import load_vehicle
 
 
 @pytest.fixture(scope="session")
@@ -70,9 +70,9 @@ def fig4_runs(model):
     """In-process fig4 runs of the three controllers with the paper's gains (Gauss-Seidel timing),
     the SMC in its default form (the full actuated rows) and, as ``smc_paper``, in the paper's
     literal eq. 11 block."""
-    from models.control import MBC, PID, SMC
-    from models.trajectory import get_trajectory
-    from orchestrator.engine.inprocess import LoopSetup, run
+    from auv_cosim.models.control import MBC, PID, SMC
+    from auv_cosim.models.trajectory import get_trajectory
+    from auv_cosim.engine.inprocess import LoopSetup, run
     traj = get_trajectory("fig4")
     laws = {"mbc": MBC(model=model), "pid": PID(model=model), "smc": SMC(model=model),
             "smc_paper": SMC(model=model, form="paper")}
@@ -82,7 +82,7 @@ def fig4_runs(model):
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     """The FMUs built once per test session into a temp folder."""
-    from orchestrator.engine.build import build_all
+    from auv_cosim.engine.build import build_all
     out = tmp_path_factory.mktemp("fmus")
     build_all(out)
     return out

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.engine import native
+from auv_cosim.engine import native
 
 HERE = Path(__file__).resolve().parent
 C_HOST = HERE / "native" / "c_host.c"
@@ -86,7 +86,7 @@ def vehicle_mbc_plan(fmu_dir: Path, folder: Path, steps: int) -> Plan:
     """Vehicle and MBC coupled, the MBC's reference the fig4 trajectory (tabled)."""
     from fmpy import read_model_description
 
-    from models.trajectory import get_trajectory, reference
+    from auv_cosim.models.trajectory import get_trajectory, reference
     units = []
     for label, name in (("vehicle", "Vehicle"), ("mbc", "MBC")):
         unzipped = extract(fmu_dir / f"{name}.fmu", folder / name)

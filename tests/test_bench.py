@@ -6,11 +6,11 @@ import zipfile
 
 import pytest
 
-from orchestrator.engine import native
-from orchestrator.engine.build import FMUS, built_binary
-from orchestrator.engine.master import CoSimulation, read_variables
-from orchestrator.inputs.scenario import load_scenario
-from orchestrator.studies import bench
+from auv_cosim.engine import native
+from auv_cosim.engine.build import FMUS, built_binary
+from auv_cosim.engine.master import CoSimulation, read_variables
+from auv_cosim.inputs.scenario import load_scenario
+from auv_cosim.studies import bench
 
 
 @pytest.fixture(scope="module")
@@ -109,8 +109,8 @@ def test_report_names_every_figure():
 
 
 def test_the_in_process_loop_runs_on_the_fmus_own_compiled_kernels(fmu_dir, tmp_path):
-    from orchestrator.engine import compile as kernel_compile
-    from orchestrator.engine.build import built_kernels
+    from auv_cosim.engine import compile as kernel_compile
+    from auv_cosim.engine.build import built_kernels
     if built_kernels(fmu_dir / "Vehicle.fmu") != kernel_compile.COMPILED:
         pytest.skip("the test FMUs carry no compiled kernels")
     timing, parts = bench.fmu_kernel_figures(fmu_dir / "Vehicle.fmu", 1)  # raises where they did not load

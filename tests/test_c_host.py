@@ -15,7 +15,7 @@ import pytest
 
 from native_support import (URI_FORMS, compile_c_host, minimal_env, parse_rows, run_in_fmpy,
                             vehicle_mbc_plan)
-from orchestrator.engine.build import built_binary
+from auv_cosim.engine.build import built_binary
 
 STEPS = 300
 RUNS = 20
@@ -35,7 +35,7 @@ def setup(fmu_dir, tmp_path_factory):
 
 def host_env_lines(fmu_dir: Path) -> dict[str, str]:
     """The variables ``auv-cosim host-env`` sets for this environment (sh syntax)."""
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "host-env", "--fmus", str(fmu_dir)],
+    proc = subprocess.run([sys.executable, "-m", "auv_cosim.cli", "host-env", "--fmus", str(fmu_dir)],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     env = {}

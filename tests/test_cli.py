@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from orchestrator.cli import main
+from auv_cosim.cli import main
 
 
 def test_roll_json_has_the_documented_shape(capsys):
@@ -44,7 +44,7 @@ def test_bad_input_is_one_line_and_exit_code_2(argv, message, capsys):
 def test_bad_parameter_file_through_the_installed_script(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[vehicle\n")
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "roll", "--vehicle", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "auv_cosim.cli", "roll", "--vehicle", str(bad)],
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "not valid TOML" in proc.stderr and "Traceback" not in proc.stderr

@@ -11,14 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from models.errors import number_text
-from orchestrator.cli import main
-from orchestrator.engine.timeseries import Signal, TimeSeries
-from orchestrator.inputs.scenario import load_scenario
+from auv_cosim.models.errors import number_text
+from auv_cosim.cli import main
+from auv_cosim.engine.timeseries import Signal, TimeSeries
+from auv_cosim.inputs.scenario import load_scenario
 
 
 def _cli(*args, cwd=None, **kwargs):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "auv_cosim.cli", *args], capture_output=True, text=True,
                           cwd=cwd, **kwargs)
 
 
@@ -139,7 +139,7 @@ def _tree(folder):
 
 
 def test_reproduce_on_two_workers_equals_serial_and_skips_identical_runs(fmu_dir, tmp_path, capsys):
-    from orchestrator.studies.reproduce import Table, reproduce
+    from auv_cosim.studies.reproduce import Table, reproduce
     tables = (Table("initial errors", ("fig10", "fig10_scaled")),)
     common = {"fmu_dir": fmu_dir, "tables": tables, "load": _shortened(6.0), "decimate": 1}
     serial, parallel = tmp_path / "serial", tmp_path / "parallel"
@@ -168,7 +168,7 @@ def test_reproduce_on_two_workers_equals_serial_and_skips_identical_runs(fmu_dir
 
 
 def test_reproduce_decimates_the_csv_but_not_the_summaries(fmu_dir, tmp_path):
-    from orchestrator.studies.reproduce import Table, reproduce
+    from auv_cosim.studies.reproduce import Table, reproduce
     common = {"fmu_dir": fmu_dir, "tables": (Table("t", ("fig8", "fig4")),), "load": _shortened(4.0),
               "workers": 0, "quiet": True, "only": ["fig8"]}
     assert reproduce(tmp_path / "full", decimate=1, **common) == 0
@@ -182,7 +182,7 @@ def test_reproduce_decimates_the_csv_but_not_the_summaries(fmu_dir, tmp_path):
 
 
 def test_reproduce_options_reach_the_main_job(monkeypatch, tmp_path):
-    import orchestrator.studies.reproduce as job
+    import auv_cosim.studies.reproduce as job
     seen = {}
     monkeypatch.setattr(job, "reproduce", lambda out, **kwargs: seen.update(out=out, **kwargs) or 0)
     assert main(["reproduce", "--out", str(tmp_path), "--workers", "3", "--only", "fig4", "fig8", "--decimate", "5",
@@ -206,7 +206,7 @@ def test_reproduce_refuses_an_unknown_scenario_before_writing(tmp_path, capsys):
 # --------------------------------------------------------------------------- sweep and tune
 
 def test_sweep_statistics_per_combination():
-    from orchestrator.studies.sweep import statistics
+    from auv_cosim.studies.sweep import statistics
     rows = [{"V_c": v, "seed": s, "total_sae": sae, "within_limits": ok, "diverged": bad, "error": err,
              **{f"window_max_{d}": 0.1 * s for d in ("x", "y", "z", "phi", "theta", "psi")}}
             for v, s, sae, ok, bad, err in ((0.2, 0, 10.0, True, False, ""), (0.2, 1, 14.0, True, False, ""),
@@ -243,8 +243,8 @@ def test_sweep_writes_a_column_per_factor_statistics_and_a_plot(fmu_dir, tmp_pat
 
 
 def _tune_result(outcomes, responses, confirmation_sae, predicted_sae):
-    from orchestrator.studies import taguchi
-    from orchestrator.studies.tune import PAPER_FACTORS, TuneResult
+    from auv_cosim.studies import taguchi
+    from auv_cosim.studies.tune import PAPER_FACTORS, TuneResult
     factors = PAPER_FACTORS["pid"]
     design = taguchi.design("L9", 3)
     analysis = taguchi.analyze(design, responses, goal="smaller", factor_names=[f.name for f in factors])
@@ -254,8 +254,8 @@ def _tune_result(outcomes, responses, confirmation_sae, predicted_sae):
 
 
 def test_tune_warns_at_range_edges_diverged_runs_and_a_far_prediction():
-    from orchestrator.studies.sweep import RunOutcome
-    from orchestrator.studies import taguchi
+    from auv_cosim.studies.sweep import RunOutcome
+    from auv_cosim.studies import taguchi
     ok = {"diverged": False}
     gone = {"diverged": True}                                          # e.g. turned round
     design = taguchi.design("L9", 3)
@@ -311,7 +311,7 @@ def test_a_bad_gain_is_one_clean_line(fmu_dir, tmp_path):
 def test_a_closed_pipe_ends_quietly():
     read, write = os.pipe()
     os.close(read)                                            # the reader has gone (| head)
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "list"], stdout=write, stderr=subprocess.PIPE,
+    proc = subprocess.run([sys.executable, "-m", "auv_cosim.cli", "list"], stdout=write, stderr=subprocess.PIPE,
                           text=True)
     os.close(write)
     assert proc.returncode == 141 and proc.stderr == ""
@@ -329,8 +329,8 @@ def test_roll_says_marginally_stable(capsys):
 
 
 def test_a_users_ctrl_c_is_called_an_interruption():
-    from orchestrator.cli import _failure_line
-    from orchestrator.engine.inprocess import Failure
+    from auv_cosim.cli import _failure_line
+    from auv_cosim.engine.inprocess import Failure
     line = _failure_line("fig4 with mbc", Failure("master", 12.34, "interrupted by the user (Ctrl-C)"), Path("r"))
     assert line == "auv-cosim: fig4 with mbc: interrupted by the user (Ctrl-C) at t = 12.34 s; results up to then in r"
     assert "failed" not in line

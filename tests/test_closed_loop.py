@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from models.control import MBC, PID, SMC
-from models.current import CurrentParameters
-from models.trajectory import get_trajectory
-from orchestrator.engine.inprocess import STEP_SIZE, LoopSetup, run
-from orchestrator.report.metrics import ATTITUDE_LIMIT, POSITION_LIMIT, summarize, tracking_errors
+from auv_cosim.models.control import MBC, PID, SMC
+from auv_cosim.models.current import CurrentParameters
+from auv_cosim.models.trajectory import get_trajectory
+from auv_cosim.engine.inprocess import STEP_SIZE, LoopSetup, run
+from auv_cosim.report.metrics import ATTITUDE_LIMIT, POSITION_LIMIT, summarize, tracking_errors
 
 
 def test_time_grid_is_the_step_index_times_h(fig4_runs):
@@ -83,7 +83,7 @@ def test_a_failing_plant_stops_the_run_and_keeps_the_record(model):
 
 
 def test_bad_duration_is_refused(model):
-    from models.errors import ParameterError
+    from auv_cosim.models.errors import ParameterError
     setup = LoopSetup(plant=model, controller=MBC(model=model), trajectory=get_trajectory("fig4"),
                       duration=1.005)
     with pytest.raises(ParameterError, match="not a whole number"):
@@ -98,8 +98,8 @@ def test_fig10_limit_cycle_and_the_bandwidth_scaling_remedy(model):
     # (+/-16 deg in the first minute, growing to divergence later); scaling each axis'
     # bandwidth to its actuator's authority makes it converge.
     import dataclasses
-    from orchestrator.engine.runner import inprocess_setup
-    from orchestrator.inputs.scenario import load_scenario
+    from auv_cosim.engine.runner import inprocess_setup
+    from auv_cosim.inputs.scenario import load_scenario
     base = dataclasses.replace(inprocess_setup(load_scenario("fig10")), duration=60.0)
     worst = {}
     for scaling in (False, True):

@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.engine import compile as kernel_compile
-from orchestrator.engine.build import (FMUS, MODELS, ROOT, build_all, build_info, built_kernels,
-                                       source_hash, validate)
-from orchestrator.engine.inprocess import run
-from orchestrator.engine.master import run_system
-from orchestrator.engine.runner import inprocess_setup
-from orchestrator.inputs.scenario import load_scenario, scenario_names
+from auv_cosim.engine import compile as kernel_compile
+from auv_cosim.engine.build import (FMUS, MODELS, build_all, build_info, built_kernels,
+                                    source_hash, validate)
+from auv_cosim.engine.inprocess import run
+from auv_cosim.engine.master import run_system
+from auv_cosim.engine.runner import inprocess_setup
+from auv_cosim.inputs.scenario import load_scenario, scenario_names
 
 pytestmark = pytest.mark.skipif(kernel_compile.unavailable() != "", reason=kernel_compile.unavailable())
 
@@ -31,6 +31,8 @@ FULL_LENGTH = ("fig4",)
 #: Bound of co-simulation against the in-process loop (as for the FMUs that run the source).
 INPROCESS_BOUND = 1e-12
 
+#: The name of the copies of the models package below (a top-level package, as in an FMU).
+COPY = "auv_models_copy"
 #: A kernel module the project does not have, compiled because it is in models/kernels: the
 #: cases where a C translation could differ from Python (each value printed as float.hex).
 PROBE = textwrap.dedent('''
@@ -134,31 +136,32 @@ def _python(code: str, path: Path, **kwargs) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def compiled_copy(tmp_path_factory):
-    """A copy of models/ with the probe module, its kernels compiled and installed in place."""
+    """A copy of models/ (as the top-level package :data:`COPY`, as in an FMU) with the probe
+    module, its kernels compiled and installed in place."""
     root = tmp_path_factory.mktemp("compiled_copy")
-    shutil.copytree(MODELS, root / "models", ignore=shutil.ignore_patterns("__pycache__"))
-    (root / "models" / "kernels" / "probe.py").write_text(PROBE)
-    (root / "models" / "kernels" / "probe_typed.py").write_text(TYPED_PROBE)
-    (root / "models" / "kernels" / "probe_typed.pxd").write_text(TYPED_PROBE_PXD)
-    kernels = kernel_compile.compile_kernels(root / "models", root / "out")
+    shutil.copytree(MODELS, root / COPY, ignore=shutil.ignore_patterns("__pycache__"))
+    (root / COPY / "kernels" / "probe.py").write_text(PROBE)
+    (root / COPY / "kernels" / "probe_typed.py").write_text(TYPED_PROBE)
+    (root / COPY / "kernels" / "probe_typed.pxd").write_text(TYPED_PROBE_PXD)
+    kernels = kernel_compile.compile_kernels(root / COPY, root / "out")
     assert kernels.failed == {}
-    kernel_compile.install(kernels, root / "models" / "kernels")
+    kernel_compile.install(kernels, root / COPY / "kernels")
     return root
 
 
 def _copy(compiled_copy: Path, tmp_path: Path) -> Path:
-    shutil.copytree(compiled_copy / "models", tmp_path / "models")
+    shutil.copytree(compiled_copy / COPY, tmp_path / COPY)
     return tmp_path
 
 
 LOADED = textwrap.dedent('''
     import importlib, json, pathlib, sys
-    import models.kernels
-    for source in sorted(pathlib.Path(models.kernels.__path__[0]).glob("*.py")):  # every module, also those
+    import auv_models_copy.kernels
+    for source in sorted(pathlib.Path(auv_models_copy.kernels.__path__[0]).glob("*.py")):  # every module, also those
         if source.stem != "__init__":                                           # the package does not import
-            importlib.import_module("models.kernels." + source.stem)
-    from models.compiled import fallback_notice
-    files = {n.rpartition(".")[2]: m.__file__ for n, m in sys.modules.items() if n.startswith("models.kernels.")}
+            importlib.import_module("auv_models_copy.kernels." + source.stem)
+    from auv_models_copy.compiled import fallback_notice
+    files = {n.rpartition(".")[2]: m.__file__ for n, m in sys.modules.items() if n.startswith("auv_models_copy.kernels.")}
     print(json.dumps({"files": files, "notice": fallback_notice()}))
 ''')
 
@@ -170,10 +173,10 @@ def _loaded(path: Path) -> dict:
 
 
 def test_the_compile_step_compiles_every_module_of_the_kernels_package(compiled_copy):
-    expected = sorted(p.stem for p in (compiled_copy / "models" / "kernels").glob("*.py")
+    expected = sorted(p.stem for p in (compiled_copy / COPY / "kernels").glob("*.py")
                       if p.name not in kernel_compile.NOT_COMPILED)
     assert {"probe", "probe_typed", "plant", "plant_forms"} <= set(expected) and "plant_codegen" not in expected
-    manifest = json.loads((compiled_copy / "models" / "kernels" / kernel_compile.MANIFEST).read_text())
+    manifest = json.loads((compiled_copy / COPY / "kernels" / kernel_compile.MANIFEST).read_text())
     assert manifest["modules"] == expected
     assert manifest["suffix"] == kernel_compile.extension_suffix()
     loaded = _loaded(compiled_copy)
@@ -188,8 +191,8 @@ def _probe_cases(compiled_copy: Path, module: str, args: tuple) -> tuple[dict, d
     """``cases(*args)`` of a probe module, compiled and from its source."""
     code = textwrap.dedent(f'''
         import importlib.util, json
-        import models.kernels.{module} as compiled
-        spec = importlib.util.spec_from_file_location("models.kernels.probe_source", "models/kernels/{module}.py")
+        import auv_models_copy.kernels.{module} as compiled
+        spec = importlib.util.spec_from_file_location("auv_models_copy.kernels.probe_source", "auv_models_copy/kernels/{module}.py")
         source = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(source)
         assert compiled.__file__.endswith(".so") and source.__file__.endswith(".py")
@@ -284,7 +287,7 @@ def _foreign(folder: Path, module: str) -> None:
 def test_a_compiled_module_that_cannot_load_falls_back_to_its_source_with_one_notice(
         compiled_copy, tmp_path, damage, reason, only_plant):
     root = _copy(compiled_copy, tmp_path)
-    damage(root / "models" / "kernels", "plant")
+    damage(root / COPY / "kernels", "plant")
     loaded = _loaded(root)
     assert loaded["files"]["plant"].endswith("plant.py")
     notice = loaded["notice"]
@@ -297,19 +300,19 @@ def test_a_compiled_module_that_cannot_load_falls_back_to_its_source_with_one_no
                                  f"{', '.join(sorted([*others, 'plant']))}: {reason}")
         assert all(f.endswith(".py") for f in others.values())
     assert notice.count(";") == 0
-    proc = _python("from models.kernels import plant; print(plant.PlantKernel.__name__)", root)
+    proc = _python("from auv_models_copy.kernels import plant; print(plant.PlantKernel.__name__)", root)
     assert proc.returncode == 0 and proc.stdout.strip() == "PlantKernel", proc.stderr
 
 
 def test_a_package_imported_again_keeps_one_finder_and_its_compiled_modules(compiled_copy):
     code = textwrap.dedent('''
         import json, sys
-        import models.kernels
-        for name in [n for n in sys.modules if n == "models" or n.startswith("models.")]:
+        import auv_models_copy.kernels
+        for name in [n for n in sys.modules if n == "auv_models_copy" or n.startswith("auv_models_copy.")]:
             del sys.modules[name]  # as a build does after importing a staged copy
-        import models.kernels
-        finders = [f for f in sys.meta_path if getattr(f, "kernels_package", None) == "models.kernels"]
-        print(json.dumps([len(finders), models.kernels.plant.__file__]))
+        import auv_models_copy.kernels
+        finders = [f for f in sys.meta_path if getattr(f, "kernels_package", None) == "auv_models_copy.kernels"]
+        print(json.dumps([len(finders), auv_models_copy.kernels.plant.__file__]))
     ''')
     proc = _python(code, compiled_copy)
     assert proc.returncode == 0, proc.stderr
@@ -319,8 +322,8 @@ def test_a_package_imported_again_keeps_one_finder_and_its_compiled_modules(comp
 
 def test_the_source_tree_has_no_manifest_and_loads_the_source():
     assert not (MODELS / "kernels" / kernel_compile.MANIFEST).exists()
-    from models import kernels
-    from models.compiled import fallback_notice
+    from auv_cosim.models import kernels
+    from auv_cosim.models.compiled import fallback_notice
     assert kernels.plant.__file__ == str(MODELS / "kernels" / "plant.py")
     assert fallback_notice() is None
 
@@ -356,8 +359,8 @@ def builds(tmp_path_factory):
     compiled = tmp_path_factory.mktemp("fmus_compiled")
     source = tmp_path_factory.mktemp("fmus_source")
     build_all(compiled)
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "build", "--no-compile", "--quiet", "--out",
-                           str(source)], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run([sys.executable, "-m", "auv_cosim.cli", "build", "--no-compile", "--quiet", "--out",
+                           str(source)], capture_output=True, text=True, cwd=source)
     assert proc.returncode == 0, proc.stderr
     return compiled, source
 
@@ -430,8 +433,8 @@ def test_an_fmu_whose_compiled_kernel_does_not_load_logs_one_notice_and_gives_th
         import dataclasses, json, sys
         from pathlib import Path
         import numpy as np
-        from orchestrator.engine.master import CoSimulation
-        from orchestrator.inputs.scenario import load_scenario
+        from auv_cosim.engine.master import CoSimulation
+        from auv_cosim.inputs.scenario import load_scenario
         scenario = dataclasses.replace(load_scenario("fig4"), duration=5.0)
         with CoSimulation(scenario.system(), Path({str(folder)!r})) as sim:
             result = sim.run(scenario.steps())
@@ -440,7 +443,7 @@ def test_an_fmu_whose_compiled_kernel_does_not_load_logs_one_notice_and_gives_th
         files = {{n: m.__file__ for n, m in sys.modules.items() if ".kernels." in n}}
         print(json.dumps({{"messages": messages, "files": files}}))
     ''')
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     notices = [(inst, status, text) for inst, msgs in out["messages"].items() for status, text in msgs

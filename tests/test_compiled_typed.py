@@ -10,15 +10,17 @@ import shutil
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from orchestrator.engine import compile as kernel_compile
-from orchestrator.engine.build import MODELS
-from orchestrator.engine.inprocess import run
-from orchestrator.engine.runner import inprocess_setup
-from orchestrator.inputs.scenario import load_scenario
+import auv_cosim
+from auv_cosim.engine import compile as kernel_compile
+from auv_cosim.engine.build import FMU_SOURCES, MODELS
+from auv_cosim.engine.inprocess import run
+from auv_cosim.engine.runner import inprocess_setup
+from auv_cosim.inputs.scenario import load_scenario
 
 pytestmark = pytest.mark.skipif(kernel_compile.unavailable() != "", reason=kernel_compile.unavailable())
 
@@ -43,14 +45,14 @@ RUNS = (
 RUN = textwrap.dedent('''
     import dataclasses, json, sys
     import numpy as np
-    from orchestrator.engine.inprocess import run
-    from orchestrator.engine.runner import inprocess_setup
-    from orchestrator.inputs.scenario import load_scenario
+    from auv_cosim.engine.inprocess import run
+    from auv_cosim.engine.runner import inprocess_setup
+    from auv_cosim.inputs.scenario import load_scenario
     sys.path.insert(0, {tests!r})
     from test_compiled_typed import RUNS, scenario
     data = {{name: np.asarray(run(inprocess_setup(scenario(*spec))).series.data) for name, *spec in RUNS}}
     np.savez({out!r}, **data)
-    files = {{n: m.__file__ for n, m in sys.modules.items() if n.startswith("models.kernels.")}}
+    files = {{n: m.__file__ for n, m in sys.modules.items() if n.startswith("auv_cosim.models.kernels.")}}
     print(json.dumps(files))
 ''')
 
@@ -70,17 +72,23 @@ def typed_modules() -> list[str]:
 
 @pytest.fixture(scope="module")
 def typed_copy(tmp_path_factory):
-    """A copy of models/ with the typed controller and guidance kernels compiled in place
-    (the plant's forms stay source here: the FMUs' test compares the compiled plant)."""
+    """A copy of the auv_cosim package whose models/ has the typed controller and guidance
+    kernels compiled in place (the plant's forms stay source here: the FMUs' test compares the
+    compiled plant)."""
     root = tmp_path_factory.mktemp("typed_copy")
-    shutil.copytree(MODELS, root / "models", ignore=shutil.ignore_patterns("__pycache__"))
-    package = root / "models"
+    top = Path(auv_cosim.__file__).resolve().parent
+    for source, target, nested in ((top, root / "auv_cosim", ("models", "fmus")),
+                                   (MODELS, root / "auv_cosim" / "models", ()),
+                                   (FMU_SOURCES, root / "auv_cosim" / "fmus", ())):
+        shutil.copytree(source, target, ignore=lambda folder, names, source=source, nested=nested: [
+            n for n in names if n == "__pycache__" or (Path(folder) == source and n in nested)])
+    package = root / "auv_cosim" / "models"
     names = [m for m in typed_modules() if m != "plant_forms"]
     kernel_compile.unavailable()  # sysconfig's variables read before the threads
     modules, failed = {}, {}
     for name in names:
-        path, why = kernel_compile.compile_module(package / "kernels" / f"{name}.py", f"models.kernels.{name}",
-                                                  root / "out")
+        path, why = kernel_compile.compile_module(package / "kernels" / f"{name}.py",
+                                                  f"auv_cosim.models.kernels.{name}", root / "out")
         if path is None:
             failed[name] = why
         else:
@@ -103,7 +111,7 @@ def test_typed_kernels_give_the_results_of_their_source_bit_for_bit(typed_copy, 
     assert proc.returncode == 0, proc.stderr
     files = json.loads(proc.stdout)
     for name in names:
-        assert files[f"models.kernels.{name}"].endswith(kernel_compile.extension_suffix())
+        assert files[f"auv_cosim.models.kernels.{name}"].endswith(kernel_compile.extension_suffix())
     typed = np.load(out)
     for name, *spec in RUNS:
         source = np.asarray(run(inprocess_setup(scenario(*spec))).series.data)

@@ -4,13 +4,13 @@ import math
 import numpy as np
 import pytest
 
-from models import plant
-from models.control import (MBC, PID, SMC, CommandMapping, MBCGains, PIDGains, SMCGains,
-                            controller_class, force_to_command)
-from models.dynamics import VehicleModel
-from models.errors import KinematicSingularityError, ParameterError
-from models.kinematics import J, J_dot, J_inv
-from models.parameters import ActuatorParameters
+from auv_cosim.models import plant
+from auv_cosim.models.control import (MBC, PID, SMC, CommandMapping, MBCGains, PIDGains, SMCGains,
+                                      controller_class, force_to_command)
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.errors import KinematicSingularityError, ParameterError
+from auv_cosim.models.kinematics import J, J_dot, J_inv
+from auv_cosim.models.parameters import ActuatorParameters
 
 #: Actuators that are ideal (no lag) and never saturate, for the exactness tests.
 IDEAL = ActuatorParameters(thrust_max=1e12, thrust_time_constant=0.0, surface_max=1e6,
@@ -50,7 +50,7 @@ def test_full_mbc_is_an_exact_inverse_of_the_model(ideal_model, rng):
 
 def test_paper_mbc_cancels_the_actuated_block_exactly(ideal_model, rng):
     # eq. 11/13: M^a eta_ddot^a + C^a eta_dot^a + D^a eta_dot^a + g^a = B^a f holds with f of eq. 13
-    from models.dynamics import earth_frame_terms
+    from auv_cosim.models.dynamics import earth_frame_terms
     ctrl = MBC(model=ideal_model)
     for _ in range(10):
         eta, nu = _state(rng)
@@ -209,7 +209,7 @@ def test_rows_form_keeps_the_coupling_with_the_measured_sway(model):
     eta = np.array([0, 0, 0, 0, 0, math.radians(11)])
     nu = np.array([1.5, -0.03, 0, 0, 0, 0.07])
     ref = (np.array([0, 0, math.radians(9)]), np.array([1.5, 0, 0.02]), np.zeros(3))
-    from models.dynamics import earth_frame_terms
+    from auv_cosim.models.dynamics import earth_frame_terms
     t = earth_frame_terms(model, eta, nu)
     rows = SMC(model=model, form="rows").command(eta, nu, *ref)
     paper = SMC(model=model, form="paper").command(eta, nu, *ref)
@@ -245,8 +245,8 @@ def test_bandwidth_scaling_keeps_a_large_error_within_the_actuator(model):
 
 
 def test_bandwidth_scaling_keeps_the_damping_ratio(model):
-    from models.control import _bandwidth_scale
-    from models.dynamics import earth_frame_terms
+    from auv_cosim.models.control import _bandwidth_scale
+    from auv_cosim.models.dynamics import earth_frame_terms
     eta, nu = np.zeros(6), np.array([1.5, 0, 0, 0, 0, 0])
     t = earth_frame_terms(model, eta, nu)
     P, G = t.J_inv.T[[0, 4, 5]], t.M_eta[np.ix_([0, 4, 5], [0, 4, 5])]
@@ -265,7 +265,7 @@ def _current(rng):
 
 
 def test_full_mbc_with_the_current_is_an_exact_inverse_of_the_plant_in_that_current(ideal_model, rng):
-    from models.kinematics import Rzyx
+    from auv_cosim.models.kinematics import Rzyx
     ctrl = MBC(model=ideal_model, form="full")
     K_P, K_D = np.array(ctrl.gains.K_P), np.array(ctrl.gains.K_D)
     checked = 0
@@ -317,7 +317,7 @@ def test_fins_reverse_when_the_water_comes_from_behind(model):
 
 def test_bandwidth_scaling_follows_the_servo_rate_for_large_errors_only(flatfish):
     import dataclasses
-    from models.control import surface_frequency_limit
+    from auv_cosim.models.control import surface_frequency_limit
     slow = VehicleModel.from_parameters(flatfish.replace(actuators=dataclasses.replace(
         flatfish.actuators, surface_rate_max=math.radians(25.0))))
     fast = VehicleModel.from_parameters(flatfish)

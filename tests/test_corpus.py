@@ -1,6 +1,6 @@
 """The hostile corpus: bad files, bad archives, bad folders, signals and bad cluster
 addresses, each given to the command line as a user gives it (a fresh process of
-``python -m orchestrator.cli``, under a timeout, so that a hang fails the case).
+``python -m auv_cosim.cli``, under a timeout, so that a hang fails the case).
 
 Every case must end in exit code 2 with one line on stderr and nothing created, or in a
 clean partial result (exit 128 + the signal, a summary marked interrupted); never a
@@ -25,14 +25,14 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.inputs.scenario import parse_scenario
-from orchestrator.interop.export import write_ssp
+from auv_cosim.inputs.scenario import parse_scenario
+from auv_cosim.interop.export import write_ssp
 
 TIMEOUT_S = 90.0
 
 
 def _cli(*args, timeout=TIMEOUT_S, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "auv_cosim.cli", *map(str, args)], capture_output=True,
                           text=True, timeout=timeout, **kwargs)
 
 
@@ -405,7 +405,7 @@ def test_ssp_archive(case, base_ssp, tmp_path):
 def test_a_deflate_bomb_is_refused_before_any_byte_is_extracted(tmp_path, monkeypatch):
     """A real deflate bomb (zeros), refused from the directory's sizes; the limit is lowered
     here so that the bomb stays small to build."""
-    from orchestrator.inputs import files
+    from auv_cosim.inputs import files
     bomb = tmp_path / "bomb.ssp"
     info = zipfile.ZipInfo("resources/zeros.bin")
     info.compress_type = zipfile.ZIP_DEFLATED
@@ -424,7 +424,7 @@ def test_ssp_values_read_per_the_schema(base_ssp, tmp_path):
     ssp = _rewrite(base_ssp, tmp_path / "ok.ssp", ssd=lambda t: _replace('<ssv:Boolean value="true"',
                                                                         '<ssv:Boolean value=" 1 "')(
         _replace('startTime="0.0"', 'startTime="1.0"')(_replace('stopTime="2.0"', 'stopTime="3.0"')(t))))
-    from orchestrator.interop.ssp_read import read_ssp_file
+    from auv_cosim.interop.ssp_read import read_ssp_file
     read = read_ssp_file(ssp, tmp_path / "x")
     assert read.system.component("controller").parameters["bandwidth_scaling"] is True
     assert (read.start_time, read.stop_time, read.steps) == (1.0, 3.0, 200)
@@ -478,7 +478,7 @@ def test_every_command_guards_its_out(command, tmp_path, scenario_file, fmu_dir,
 
 def test_two_processes_on_one_out(tmp_path, scenario_file, fmu_dir):
     out = tmp_path / "out"
-    first = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scenario_file(1000.0)),
+    first = subprocess.Popen([sys.executable, "-m", "auv_cosim.cli", "run", str(scenario_file(1000.0)),
                               "--fmus", str(fmu_dir), "--out", str(out), "--quiet"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -506,7 +506,7 @@ def test_a_full_disk_keeps_the_previous_results(tmp_path, scenario_file, fmu_dir
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
 
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(scenario_file(60.0)), "--fmus",
+    proc = subprocess.run([sys.executable, "-m", "auv_cosim.cli", "run", str(scenario_file(60.0)), "--fmus",
                            str(fmu_dir), "--out", str(out), "--quiet"], capture_output=True, text=True,
                           timeout=TIMEOUT_S, preexec_fn=limit)
     _clean(proc)
@@ -541,7 +541,7 @@ def test_a_signal_during_a_run_writes_a_partial_run(sig, code, tmp_path, scenari
     out = tmp_path / "out"
     env = {**os.environ, "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scenario_file(3000.0)), "--fmus",
+    proc = subprocess.Popen([sys.executable, "-m", "auv_cosim.cli", "run", str(scenario_file(3000.0)), "--fmus",
                              str(fmu_dir), "--out", str(out), "--quiet"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
     time.sleep(5.0)
@@ -574,7 +574,7 @@ def _wait_until_signals_are_taken(pid: int, timeout: float = 30.0) -> None:
 def test_ctrl_c_at_any_moment_of_start_up_is_one_line(delay, tmp_path, scenario_file, fmu_dir):
     """From the first line of the project's code on, during the imports and the start of the
     run (the interpreter's own start-up before that line is out of the project's reach)."""
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scenario_file(1000.0)), "--fmus",
+    proc = subprocess.Popen([sys.executable, "-m", "auv_cosim.cli", "run", str(scenario_file(1000.0)), "--fmus",
                              str(fmu_dir), "--out", str(tmp_path / "out"), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait_until_signals_are_taken(proc.pid)
@@ -591,7 +591,7 @@ def _interrupted_sweep(tmp_path: Path, scenario: Path, fmu_dir: Path, workers: i
     runs are on the machine), to the CLI alone or to its whole process group as a terminal's
     Ctrl-C does; return the process, its stderr lines and its sweep.json."""
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", str(scenario), "--vary",
+    proc = subprocess.Popen([sys.executable, "-m", "auv_cosim.cli", "sweep", str(scenario), "--vary",
                              "seed=" + ",".join(str(k) for k in range(1, runs + 1)), "--workers", str(workers),
                              "--fmus", str(fmu_dir), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=group)
@@ -631,8 +631,8 @@ def test_ctrl_c_to_the_process_group_of_a_dask_sweep(tmp_path, scenario_file, fm
 def test_a_signal_in_the_confirmation_run_reports_no_confirmation(tmp_path, fmu_dir, monkeypatch, capsys):
     """A real SIGINT arrives when the confirmation run starts: exit 130, the array's analysis
     is written, and no confirmation SAE is made up."""
-    from orchestrator import cli
-    from orchestrator.studies import sweep
+    from auv_cosim import cli
+    from auv_cosim.studies import sweep
     real = sweep.execute
 
     def execute(spec):
@@ -685,7 +685,7 @@ def test_a_scheduler_that_accepts_and_never_answers(tmp_path, scenario_file, fmu
 
 
 def test_more_workers_than_cores_are_capped_with_a_warning(tmp_path, scenario_file, fmu_dir):
-    from orchestrator.studies.cluster import usable_cores
+    from auv_cosim.studies.cluster import usable_cores
     proc = _cli("sweep", scenario_file(1.0), "--vary", "seed=1,2", "--workers", "64", "--fmus", fmu_dir,
                 "--out", tmp_path / "o", "--quiet")
     _clean(proc)

@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from models.control import MBC, PID
-from models.trajectory import get_trajectory
-from orchestrator.engine.inprocess import LoopSetup, run
-from orchestrator.engine.master import CoSimulation, MasterError, run_system
-from orchestrator.engine.system import Component, SystemDescription, SystemError_, standard_system
+from auv_cosim.models.control import MBC, PID
+from auv_cosim.models.trajectory import get_trajectory
+from auv_cosim.engine.inprocess import LoopSetup, run
+from auv_cosim.engine.master import CoSimulation, MasterError, run_system
+from auv_cosim.engine.system import Component, SystemDescription, SystemError_, standard_system
 
 STEPS = 20000  # fig4: 200 s at 0.01 s
 
@@ -124,7 +124,7 @@ def test_unknown_parameter_and_missing_fmu_are_refused(fmu_dir, tmp_path):
 
 
 def test_a_connection_with_mismatched_units_is_refused(fmu_dir):
-    from orchestrator.engine.system import Connection
+    from auv_cosim.engine.system import Connection
     comps = standard_system("mbc").components
     bad = SystemDescription(comps, (Connection("vehicle", "eta.theta", "controller", "eta.x"),))
     with pytest.raises(SystemError_, match=r"\[rad\] -> controller.eta.x \[m\]: units differ"):
@@ -132,7 +132,7 @@ def test_a_connection_with_mismatched_units_is_refused(fmu_dir):
 
 
 def test_a_connection_name_with_a_newline_is_refused_in_one_line(fmu_dir):
-    from orchestrator.engine.system import Connection
+    from auv_cosim.engine.system import Connection
     comps = standard_system("mbc").components
     bad = SystemDescription(comps, (Connection("controller", "\n", "vehicle", "cmd.thrust"),))
     with pytest.raises(SystemError_) as refused:
@@ -143,7 +143,7 @@ def test_a_connection_name_with_a_newline_is_refused_in_one_line(fmu_dir):
 def test_a_model_description_is_read_once_per_version_of_the_file(fmu_dir, tmp_path, monkeypatch):
     import os
     import shutil
-    from orchestrator.engine import master
+    from auv_cosim.engine import master
     fmu = tmp_path / "Vehicle.fmu"
     shutil.copyfile(fmu_dir / "Vehicle.fmu", fmu)
     reads = []

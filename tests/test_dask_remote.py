@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.engine.build import FMUS
+from auv_cosim.engine.build import FMUS
 
 #: The preload of the workers: the client's folder is out of reach (see the docstring).
 DENY = '''
@@ -123,7 +123,7 @@ def remote_cluster(tmp_path):
 
 
 def _sweep(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", "sweep", *map(str, args), "--quiet"], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "auv_cosim.cli", "sweep", *map(str, args), "--quiet"], cwd=cwd,
                           capture_output=True, text=True, timeout=600)
 
 
@@ -134,7 +134,7 @@ def _rows(folder: Path) -> list[dict]:
 
 def test_a_sweep_on_remote_workers_that_cannot_see_the_client_fmus(remote_cluster, fmu_dir, tmp_path):
     from distributed import Client
-    from orchestrator.studies import fmu_cache
+    from auv_cosim.studies import fmu_cache
     address, remote, client_fmus = remote_cluster
     shutil.copytree(fmu_dir, client_fmus)
     client_dir = client_fmus.parent
@@ -176,7 +176,7 @@ def test_a_sweep_on_remote_workers_that_cannot_see_the_client_fmus(remote_cluste
     # tune: the array and its confirmation on the same workers, equal to a serial tuning
     tuned = {}
     for how, option in (("remote", ["--scheduler", address]), ("serial", ["--workers", "0"])):
-        proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "tune", str(scen), "--controller", "pid",
+        proc = subprocess.run([sys.executable, "-m", "auv_cosim.cli", "tune", str(scen), "--controller", "pid",
                                *option, "--fmus", str(client_fmus), "--out", str(client_dir / f"tune-{how}"),
                                "--json"], cwd=client_dir, capture_output=True, text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr
@@ -193,7 +193,7 @@ def test_a_sweep_on_remote_workers_that_cannot_see_the_client_fmus(remote_cluste
 # --------------------------------------------------------------------------- the cache of a worker
 
 def test_the_cache_keeps_each_content_once_and_refuses_wrong_bytes(tmp_path):
-    from orchestrator.studies import fmu_cache
+    from auv_cosim.studies import fmu_cache
     root = tmp_path / "cache"
     a, b = b"first FMU", b"second FMU"
     path = fmu_cache.store(root, fmu_cache.digest_of(a), a)
@@ -220,13 +220,13 @@ def test_the_cache_keeps_each_content_once_and_refuses_wrong_bytes(tmp_path):
 
 
 def test_fmus_the_workers_cannot_take_are_one_error_naming_the_folder(fmu_dir):
-    from orchestrator.studies.sweep import BatchPool, RunSpec, SweepError
+    from auv_cosim.studies.sweep import BatchPool, RunSpec, SweepError
 
     class Refusing:  # a cluster whose workers cannot unpickle the plugin (no auv-cosim there)
         def register_plugin(self, plugin, name):
-            raise ModuleNotFoundError("No module named 'orchestrator'")
+            raise ModuleNotFoundError("No module named 'auv_cosim'")
 
     spec = RunSpec("one", object(), str(fmu_dir))
     with pytest.raises(SweepError, match=f"sending the FMUs of {fmu_dir} to the Dask workers failed: "
-                                         "ModuleNotFoundError: No module named 'orchestrator'"):
+                                         "ModuleNotFoundError: No module named 'auv_cosim'"):
         BatchPool(2)._ship(Refusing(), [spec])

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.engine import native
+from auv_cosim.engine import native
 
 PROBE = '''
 import math
@@ -138,7 +138,7 @@ def probe(tmp_path_factory):
     from fmpy import extract, read_model_description
     from pythonfmu.builder import FmuBuilder
 
-    from orchestrator.engine import build
+    from auv_cosim.engine import build
     if native.intended_binary() != native.NATIVE:
         pytest.skip("no C compiler: the FMUs carry PythonFMU's binary, which has no direct values")
     tmp = tmp_path_factory.mktemp("probe")

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from models import plant
-from models.dynamics import VehicleModel, coriolis_force, earth_frame_terms, m2c
-from models.errors import NonFiniteError, ParameterError
-from models.kinematics import J, J_dot, J_inv
+from auv_cosim.models import plant
+from auv_cosim.models.dynamics import VehicleModel, coriolis_force, earth_frame_terms, m2c
+from auv_cosim.models.errors import NonFiniteError, ParameterError
+from auv_cosim.models.kinematics import J, J_dot, J_inv
 
 
 def test_mass_matrix_is_symmetric_positive_definite(model):
@@ -92,7 +92,7 @@ def test_damping_dissipates_energy_at_cruise(model):
 def test_vehicle_drifting_with_the_current_feels_no_hydrodynamic_force(model):
     v_c = np.array([0.6, -0.3, 0.1])
     eta0 = np.array([0, 0, 0, 0, 0, 0.7])  # level: no restoring moment
-    from models.kinematics import Rzyx
+    from auv_cosim.models.kinematics import Rzyx
     nu0 = np.concatenate((Rzyx(*eta0[3:]).T @ v_c, np.zeros(3)))
     x = plant.initial_state(eta0, nu0)
     for _ in range(300):

@@ -1,12 +1,12 @@
-"""The robustness envelope (orchestrator.studies.envelope): grid, verdict and files."""
+"""The robustness envelope (auv_cosim.studies.envelope): grid, verdict and files."""
 import dataclasses
 import json
 import math
 
 import pytest
 
-from orchestrator.inputs.scenario import load_scenario
-from orchestrator.studies.envelope import Cell, envelope, within_up_to, write_envelope
+from auv_cosim.inputs.scenario import load_scenario
+from auv_cosim.studies.envelope import Cell, envelope, within_up_to, write_envelope
 
 
 def _cell(config, speed, direction, within):
@@ -41,7 +41,7 @@ def test_a_small_envelope_runs_through_the_fmus_and_writes_its_files(fmu_dir, tm
 
 
 def test_bad_grids_are_refused():
-    from orchestrator.studies.sweep import SweepError
+    from auv_cosim.studies.sweep import SweepError
     with pytest.raises(SweepError, match="speeds"):
         envelope({"a": load_scenario("fig4")}, None, speeds=(-1.0,))
     with pytest.raises(SweepError, match="directions"):

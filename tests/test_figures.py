@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 from matplotlib.patches import Rectangle
 
-from models.parameters import load_vehicle
-from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
-from orchestrator.engine.timeseries import Signal, TimeSeries
-from orchestrator.report.metrics import diverged, tracking_errors, window_bounds
-from orchestrator.report.plots import (FORMATS, PlotError, actuators_figure, break_wraps, errors_figure,
-                                       path_figure, plot_errors, roll_locus_figure, save_figure)
+from auv_cosim.models.parameters import load_vehicle
+from auv_cosim.models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
+from auv_cosim.engine.timeseries import Signal, TimeSeries
+from auv_cosim.report.metrics import diverged, tracking_errors, window_bounds
+from auv_cosim.report.plots import (FORMATS, PlotError, actuators_figure, break_wraps, errors_figure,
+                                    path_figure, plot_errors, roll_locus_figure, save_figure)
 
 DOFS = ("x", "y", "z", "phi", "theta", "psi")
 ANGLES = ("phi", "theta", "psi")
@@ -213,7 +213,7 @@ def test_an_unknown_figure_format_is_refused(tmp_path):
 
 
 def test_main_effects_show_the_gain_values_and_name_the_run():
-    from orchestrator.studies.taguchi import analyze, design, main_effects_figure
+    from auv_cosim.studies.taguchi import analyze, design, main_effects_figure
     levels = design("L9", 3)
     responses = [1.0 + row[0] + 0.1 * row[1] for row in levels]
     analysis = analyze(levels, responses, goal="smaller", factor_names=["kp", "kd", "ki"])

@@ -5,6 +5,7 @@ Each FMU is compared with the same ``models`` calls made in-process.
 """
 import json
 import math
+import re
 import subprocess
 import sys
 import textwrap
@@ -14,15 +15,16 @@ import pytest
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 
-from models import current, plant
-from models.control import MBC, PID, SMC
-from models.current import CurrentParameters
-from models.dynamics import VehicleModel
-from models.trajectory import get_trajectory, reference
-from orchestrator.engine.build import (FMUS, build_all, built_binary, built_hash, bundle_names, source_hash,
-                                       validate)
-from orchestrator.engine.master import Instance, _extract
-from orchestrator.engine.system import Component
+from auv_cosim.models import current, plant
+from auv_cosim.models.control import MBC, PID, SMC
+from auv_cosim.models.current import CurrentParameters
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.trajectory import get_trajectory, reference
+from auv_cosim.engine.build import (FMUS, build_all, built_binary, built_hash, bundle_names, source_hash,
+                                    validate)
+from auv_cosim.engine import build
+from auv_cosim.engine.master import Instance, _extract
+from auv_cosim.engine.system import Component
 
 H = 0.01
 
@@ -197,8 +199,8 @@ def test_reference_equals_the_trajectory_model(drive):
     {"lateral.law": "alos", "vertical.law": "ilos", "current_feedforward": True},
 ])
 def test_guidance_equals_the_guidance_law_bit_for_bit(drive, rng, params):
-    from fmus.auv_guidance import Guidance as GuidanceSlave
-    from models.guidance import PathReference
+    from auv_cosim.fmus.auv_guidance import Guidance as GuidanceSlave
+    from auv_cosim.models.guidance import PathReference
     d = drive("Guidance", parameters=params)
     slave = GuidanceSlave(instance_name="g")
     for name, value in params.items():
@@ -384,7 +386,7 @@ def test_fmus_run_in_a_fresh_process_from_their_bundled_models(fmu_dir, tmp_path
     script = textwrap.dedent(f"""
         import importlib.abc, importlib.machinery, json, sys
         from pathlib import Path
-        BLOCKED = {{"models", "fmus", "orchestrator"}}
+        BLOCKED = {{"auv_cosim", "models", "fmus", "orchestrator"}}
         class OnlyFromFMUs(importlib.abc.MetaPathFinder):
             def find_spec(self, name, path=None, target=None):
                 if name.split(".")[0] not in BLOCKED:
@@ -397,11 +399,12 @@ def test_fmus_run_in_a_fresh_process_from_their_bundled_models(fmu_dir, tmp_path
                     raise ModuleNotFoundError(f"{{name}} is only allowed from an FMU's resources")
                 return spec
         sys.meta_path.insert(0, OnlyFromFMUs())
-        try:
-            import models
-            raise SystemExit("the project is importable in the child")
-        except ModuleNotFoundError:
-            pass
+        for project in sorted(BLOCKED):
+            try:
+                __import__(project)
+                raise SystemExit(f"the project is importable in the child: {{project}}")
+            except ModuleNotFoundError:
+                pass
         from fmpy import simulate_fmu
         results = {{}}
         for name in {[spec.name for spec in FMUS]!r}:
@@ -430,7 +433,23 @@ def test_extracted_fmu_contains_its_own_copy_of_models_under_the_build_name(fmu_
     slaves = [p.name for p in resources.glob("auv_*.py")]
     assert slaves == [f"auv_mbc_{source_hash()[:10]}.py"]  # only its own slave
     code = (resources / names["fmus"] / "controller.py").read_text()
-    assert "from models" not in code and f"from {names['models']}.control import" in code
+    assert f"from {names['models']}.control import" in code and f"from {names['fmus']}.support import" in code
+    project = re.compile(r"^\s*(from|import) (auv_cosim|models|fmus|orchestrator)\b", re.MULTILINE)
+    bundled = sorted(resources.rglob("*.py"))
+    assert len(bundled) > 20 and [p.name for p in bundled if project.search(p.read_text())] == []
+
+
+def test_the_build_renames_the_bundled_imports_and_refuses_any_other_import_of_the_project(tmp_path):
+    names = {"models": "auv_models_0123456789", "fmus": "auv_fmus_0123456789"}
+    code = ("from auv_cosim.models.control import MBC\nimport auv_cosim.fmus.support as support\n"
+            "def f():\n    from auv_cosim.models import plant\n")
+    assert build._rename_imports(code, names, tmp_path / "x.py") == (
+        "from auv_models_0123456789.control import MBC\nimport auv_fmus_0123456789.support as support\n"
+        "def f():\n    from auv_models_0123456789 import plant\n")
+    for other in ("from auv_cosim import models\n", "x = 1\n    import auv_cosim.engine.build\n",
+                  "from auv_cosim.inputs import scenario\n"):
+        with pytest.raises(build.BuildError, match=r"x.py:\d imports auv_cosim other than"):
+            build._rename_imports(other, names, tmp_path / "x.py")
 
 
 # --------------------------------------------------------------------------- a second vehicle
@@ -447,8 +466,8 @@ def test_another_vehicle_with_flatfish_start_values_is_warned_about(drive, fmu, 
 
 
 def test_the_parameter_set_values_leave_no_warning(drive):
-    from fmus.support import parameter_set_values
-    from models.parameters import load_vehicle
+    from auv_cosim.fmus.support import parameter_set_values
+    from auv_cosim.models.parameters import load_vehicle
     values = parameter_set_values(load_vehicle("remus100"), "plant")
     d = drive("Vehicle", parameters={"vehicle": "remus100", **values})
     d.init()
@@ -456,7 +475,7 @@ def test_the_parameter_set_values_leave_no_warning(drive):
 
 
 def test_the_declared_start_values_are_the_shared_ones(fmu_dir):
-    from fmus.support import SET_STARTS
+    from auv_cosim.fmus.support import SET_STARTS
     for fmu, role in (("Vehicle", "plant"), ("MBC", "model"), ("PID", "model"), ("SMC", "model")):
         start = {v.name: v.start for v in read_model_description(str(fmu_dir / f"{fmu}.fmu")).modelVariables}
         for name, value in SET_STARTS[role].items():

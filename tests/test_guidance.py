@@ -1,4 +1,4 @@
-"""Line-of-sight guidance and its reference filter (models.guidance), in-process.
+"""Line-of-sight guidance and its reference filter (auv_cosim.models.guidance), in-process.
 
 A kinematic vehicle whose heading follows the guided yaw reference at once, at 1.5 m/s
 through the water, in a constant current: the laws' steady states are known in closed
@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from models.errors import ParameterError
-from models.guidance import (Guidance, GuidanceOutput, PathReference, PlaneGuidance, ReferenceFilter,
-                             track_errors)
+from auv_cosim.models.errors import ParameterError
+from auv_cosim.models.guidance import (Guidance, GuidanceOutput, PathReference, PlaneGuidance, ReferenceFilter,
+                                       track_errors)
 
 H = 0.01
 U = 1.5          # m/s, speed through the water

@@ -17,12 +17,12 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from orchestrator.engine.build import FMUS
-from orchestrator.engine.master import VariableInfo, read_variables, resolve_connections, run_system
-from orchestrator.engine.system import SystemDescription
-from orchestrator.engine.timeseries import TimeSeries
-from orchestrator.inputs.scenario import load_scenario
-from orchestrator.interop.export import PARAMETER_SET, SSD, SSV, read_ssp, write_osp, write_ssp
+from auv_cosim.engine.build import FMUS
+from auv_cosim.engine.master import VariableInfo, read_variables, resolve_connections, run_system
+from auv_cosim.engine.system import SystemDescription
+from auv_cosim.engine.timeseries import TimeSeries
+from auv_cosim.inputs.scenario import load_scenario
+from auv_cosim.interop.export import PARAMETER_SET, SSD, SSV, read_ssp, write_osp, write_ssp
 
 #: Simulated seconds per scenario: fig4 past t = 64 s, where libcosim's step (the difference of
 #: two time points) is already off by 9e-15 s; the others across their first transients.
@@ -205,7 +205,7 @@ def test_our_master_reads_the_ssp_back_exactly(case, fmu_dir, tmp_path):
 
 @pytest.mark.parametrize("case", ["fig13"], indirect=True)  # String and Boolean parameters
 def test_auv_cosim_run_of_the_ssp_equals_our_jacobi_run(case, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(case.ssp), "--coupling", "jacobi",
+    proc = subprocess.run([sys.executable, "-m", "auv_cosim.cli", "run", str(case.ssp), "--coupling", "jacobi",
                            "--quiet", "--out", str(tmp_path / "out")], capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     table = np.genfromtxt(tmp_path / "out" / "results.csv", delimiter=",", names=True, deletechars="")
@@ -271,16 +271,16 @@ def _rewrite(ssp: Path, target: Path, edit) -> Path:
 ])
 def test_bad_ssp_is_refused_by_run_naming_the_element(fig4_ssp, tmp_path, edit, message):
     bad = _rewrite(fig4_ssp, tmp_path / "bad.ssp", edit)
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(bad), "--quiet"],
+    proc = subprocess.run([sys.executable, "-m", "auv_cosim.cli", "run", str(bad), "--quiet"],
                           capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_an_input_with_two_sources_named_with_a_newline_is_refused_in_one_line():
-    from orchestrator.engine.system import Connection
-    from orchestrator.interop.export import ExportError
-    from orchestrator.interop.ssp_read import _one_source_per_input
+    from auv_cosim.engine.system import Connection
+    from auv_cosim.interop.export import ExportError
+    from auv_cosim.interop.ssp_read import _one_source_per_input
     twice = (Connection("controller", "cmd.thrust", "vehicle", "cmd\nthrust"),
              Connection("current", "v\tc", "vehicle", "cmd\nthrust"))
     with pytest.raises(ExportError) as refused:

@@ -10,14 +10,14 @@ import re
 import numpy as np
 import pytest
 
-from models import plant
-from models.control import MBC
-from models.kernels import COMMAND_RTOL, ETA_DOT_ULPS, MBCKernel, PlantKernel, ReferenceLaw, controller_kernel
-from models.kernels.mbc import KernelOutput
-from models.kinematics import J
-from orchestrator.engine.inprocess import SIGNALS, run
-from orchestrator.engine.runner import inprocess_setup
-from orchestrator.inputs.scenario import load_scenario
+from auv_cosim.models import plant
+from auv_cosim.models.control import MBC
+from auv_cosim.models.kernels import COMMAND_RTOL, ETA_DOT_ULPS, MBCKernel, PlantKernel, ReferenceLaw, controller_kernel
+from auv_cosim.models.kernels.mbc import KernelOutput
+from auv_cosim.models.kinematics import J
+from auv_cosim.engine.inprocess import SIGNALS, run
+from auv_cosim.engine.runner import inprocess_setup
+from auv_cosim.inputs.scenario import load_scenario
 
 #: The runs whose states the kernels are checked on (the first 100 s of each).
 SCENARIOS = ("fig4", "fig10", "fig11", "fig13", "table2", "fig4_guided", "fig13_guided")
@@ -142,8 +142,8 @@ def test_mbc_kernel_agrees_with_the_reference_within_its_bound_in_every_form(run
 
 
 def test_the_loop_and_the_fmus_use_the_kernels_and_the_reference_for_a_law_without_one(model):
-    from models.control import PID, SMC
-    from models.kernels import PIDKernel, SMCKernel
+    from auv_cosim.models.control import PID, SMC
+    from auv_cosim.models.kernels import PIDKernel, SMCKernel
 
     @dataclasses.dataclass(frozen=True, eq=False)
     class Custom(PID):  # a law of its own: no kernel
@@ -162,13 +162,13 @@ def test_the_loop_and_the_fmus_use_the_kernels_and_the_reference_for_a_law_witho
 
 
 def test_kernel_output_has_the_fields_of_the_reference_output():
-    from models.control import ControlOutput
+    from auv_cosim.models.control import ControlOutput
     assert KernelOutput._fields == tuple(f.name for f in dataclasses.fields(ControlOutput))
 
 
 @pytest.mark.parametrize("name", ("fig11", "fig13", "fig4_guided"))
 def test_the_runs_environment_is_the_references_to_the_bit(runs, name):
-    from models import current
+    from auv_cosim.models import current
     setup, data = runs[name]
     recorded = _cols(data, "current.u", "current.v", "current.w", *[f"disturbance.{c}" for c in "XYZKMN"])
     p = setup.current
@@ -182,8 +182,8 @@ def test_the_runs_environment_is_the_references_to_the_bit(runs, name):
 
 
 def test_current_kernel_with_gauss_markov_variation_and_ramp_is_the_reference_to_the_bit():
-    from models import current
-    from models.kernels.current import CurrentKernel
+    from auv_cosim.models import current
+    from auv_cosim.models.kernels.current import CurrentKernel
     p = current.CurrentParameters(V_c=0.8, alpha=0.5, beta=-0.4, sigma_V=0.1, sigma_alpha=0.05, sigma_beta=0.05,
                                   time_constant=20.0, force_amplitude=5.0, moment_amplitude=3.0, seed=7,
                                   ramp_time=10.0)

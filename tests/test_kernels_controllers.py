@@ -1,4 +1,4 @@
-"""The controllers' plain-float kernels against the matrix forms of ``models.control``: the
+"""The controllers' plain-float kernels against the matrix forms of ``auv_cosim.models.control``: the
 force-to-command mapping bit for bit, the PID and SMC laws (every form, with and without a
 current measurement, both vehicles) within their stated bound on the states of real runs,
 and the dispatch of every law to its kernel."""
@@ -9,11 +9,11 @@ import re
 import numpy as np
 import pytest
 
-from models.control import MBC, PID, SMC, CommandMapping, ControlError, solve_command
-from models.dynamics import VehicleModel
-from models.kernels import COMMAND_RTOL, MBCKernel, PIDKernel, SMCKernel, controller_kernel
-from models.kernels.mapping import CommandMap
-from models.parameters import load_vehicle
+from auv_cosim.models.control import MBC, PID, SMC, CommandMapping, ControlError, solve_command
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.kernels import COMMAND_RTOL, MBCKernel, PIDKernel, SMCKernel, controller_kernel
+from auv_cosim.models.kernels.mapping import CommandMap
+from auv_cosim.models.parameters import load_vehicle
 from test_kernels import SCENARIOS, runs  # noqa: F401 (the fixture: in-process runs of the scenarios, 100 s each)
 from test_kernels import _bits
 from test_kernels import _mbc_inputs as _inputs
@@ -58,8 +58,8 @@ def test_mapping_solve_is_the_reference_to_the_bit(vehicle_model, recompute):
 
 
 def test_mapping_projections_are_the_reference_force_to_command_on_its_rows(vehicle_model):
-    from models.control import force_to_command
-    from models.kinematics import jacobians
+    from auv_cosim.models.control import force_to_command
+    from auv_cosim.models.kinematics import jacobians
     mapping = CommandMapping()
     kernel = CommandMap(vehicle_model, mapping)
     rng = np.random.default_rng(5)
@@ -98,7 +98,7 @@ def test_mapping_refuses_what_the_reference_refuses_with_its_message(model):
 def _laws(model, mapping):
     """Every form of the PID and the SMC, the paper's gains and others (a large K_I, a thin
     boundary layer that the sliding variable leaves)."""
-    from models.control import PIDGains, SMCGains
+    from auv_cosim.models.control import PIDGains, SMCGains
     yield PID(model=model, mapping=mapping)
     yield PID(model=model, mapping=mapping, gains=PIDGains(K_P=(40.0, 60.0, 30.0), K_I=(5.0, 2.0, 3.0),
                                                            K_D=(80.0, 20.0, 50.0)))
@@ -168,9 +168,9 @@ def test_every_controller_kernel_is_dispatched_and_refuses_the_pitch_limit(model
 def test_bandwidth_scale_in_floats_is_the_reference_to_the_bit_where_p_tau_has_one_term(runs, name):
     """The paper's and the rows forms: each axis' authority P_i tau has one non-zero term, so
     the scale is the reference's to the bit; the full form (dense P rows): to rounding."""
-    from models.control import Measurement, _bandwidth_scale
-    from models.dynamics import earth_frame_terms
-    from models.kernels.mbc import BandwidthScale
+    from auv_cosim.models.control import Measurement, _bandwidth_scale
+    from auv_cosim.models.dynamics import earth_frame_terms
+    from auv_cosim.models.kernels.mbc import BandwidthScale
     setup, data = runs[name]
     eta, nu, ref, v_c = _inputs(data)
     model, mapping = setup.controller.model, setup.controller.mapping

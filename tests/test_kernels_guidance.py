@@ -1,4 +1,4 @@
-"""The guidance kernel (models.kernels.guidance) against models.guidance, to the bit: along
+"""The guidance kernel (auv_cosim.models.kernels.guidance) against auv_cosim.models.guidance, to the bit: along
 the guided runs that ship (the loop steps through the kernel; the reference replays each run
 from its record), and for every law, both planes, the feedforward, the ALOS projection and
 the saturated filter on the inputs of real runs."""
@@ -7,11 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from models.guidance import Guidance, PathReference, PlaneGuidance, ReferenceFilter
-from models.kernels.guidance import OUTPUT_SIZE, GuidanceKernel
-from orchestrator.engine.inprocess import SIGNALS, run
-from orchestrator.engine.runner import inprocess_setup
-from orchestrator.inputs.scenario import load_scenario
+from auv_cosim.models.guidance import Guidance, PathReference, PlaneGuidance, ReferenceFilter
+from auv_cosim.models.kernels.guidance import OUTPUT_SIZE, GuidanceKernel
+from auv_cosim.engine.inprocess import SIGNALS, run
+from auv_cosim.engine.runner import inprocess_setup
+from auv_cosim.inputs.scenario import load_scenario
 
 GUIDED = ("fig4_guided", "table2_guided", "fig11_guided", "fig13_guided", "servo_rate_guided")
 #: The runs whose inputs the variants are checked on: currents across the path (the flatfish and

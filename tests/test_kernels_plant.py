@@ -1,4 +1,4 @@
-"""The plant kernel's written-out forms (models.kernels.plant_forms): each shipped structure
+"""The plant kernel's written-out forms (auv_cosim.models.kernels.plant_forms): each shipped structure
 has one, the checked-in module is the generator's output, and a step through a form is the
 reference's step to the bit also where sums are zero (the sign of a zero), with and without
 a current, a disturbance and ideal actuators; a model without a form steps through the
@@ -10,12 +10,12 @@ import re
 import numpy as np
 import pytest
 
-from models import plant
-from models.dynamics import VehicleModel
-from models.kernels import PlantKernel
-from models.kernels import plant_codegen
-from models.kernels.plant import coefficients, is_positive_zero, structure
-from models.parameters import ActuatorParameters, load_vehicle
+from auv_cosim.models import plant
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.kernels import PlantKernel
+from auv_cosim.models.kernels import plant_codegen
+from auv_cosim.models.kernels.plant import coefficients, is_positive_zero, structure
+from auv_cosim.models.parameters import ActuatorParameters, load_vehicle
 
 #: (parameter set, C_A(nu_r)) -> the form its kernel steps with.
 SHIPPED = {("flatfish", True): "flatfish", ("flatfish", False): "flatfish",
@@ -32,7 +32,7 @@ def _model(vehicle, with_ca, **changes):
 
 def test_the_checked_in_forms_are_the_generators_output():
     assert plant_codegen.OUTPUT.read_text(encoding="utf-8") == plant_codegen.source(), \
-        "run python -m models.kernels.plant_codegen"
+        "run python -m auv_cosim.models.kernels.plant_codegen"
     assert plant_codegen.main(["--check"]) == 0
 
 

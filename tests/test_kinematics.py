@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from models.errors import KinematicSingularityError
-from models.kinematics import J, J_dot, J_inv, Rzyx, Smtrx, eta_dot, ssa
+from auv_cosim.models.errors import KinematicSingularityError
+from auv_cosim.models.kinematics import J, J_dot, J_inv, Rzyx, Smtrx, eta_dot, ssa
 
 
 def _random_eta(rng):

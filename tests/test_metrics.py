@@ -1,13 +1,13 @@
-"""Metrics of a run: evaluation window, Table 2 verdict, divergence, settling (orchestrator.report.metrics)."""
+"""Metrics of a run: evaluation window, Table 2 verdict, divergence, settling (auv_cosim.report.metrics)."""
 import math
 
 import numpy as np
 import pytest
 
-from orchestrator.engine.inprocess import SIGNALS
-from orchestrator.engine.timeseries import TimeSeries
-from orchestrator.report.metrics import (DIVERGED_ANGLE, DIVERGED_POSITION, evaluation_window, summarize,
-                                         window_bounds)
+from auv_cosim.engine.inprocess import SIGNALS
+from auv_cosim.engine.timeseries import TimeSeries
+from auv_cosim.report.metrics import (DIVERGED_ANGLE, DIVERGED_POSITION, evaluation_window, summarize,
+                                      window_bounds)
 
 H = 0.01
 
@@ -84,7 +84,7 @@ def test_no_window_gives_nulls_not_zeros():
 
 
 def test_the_table_reports_when_every_judged_error_has_settled():
-    from orchestrator.report.metrics import format_table, settled_by
+    from auv_cosim.report.metrics import format_table, settled_by
     base = {"window_metrics": {d: {"max_abs": 0.1} for d in ("x", "y", "z", "phi", "theta", "psi")},
             "total_sae": 1.0, "within_limits": True, "diverged": False}
     settled = {**base, "settling_time_s": {"x": 0.0, "y": 18.7, "z": 3.0, "phi": None, "theta": 6.6, "psi": 15.0}}

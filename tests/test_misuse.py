@@ -11,7 +11,7 @@ import subprocess
 import pytest
 
 from native_support import PROBE_TIMEOUT, compile_c_host, extract, minimal_env, run_probe
-from orchestrator.engine.build import FMUS, built_binary
+from auv_cosim.engine.build import FMUS, built_binary
 
 OK, DISCARD, ERROR = 0, 2, 3
 

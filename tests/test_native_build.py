@@ -16,9 +16,9 @@ from fmpy import read_model_description
 
 from native_support import (compile_c_host, minimal_env, parse_rows, run_in_fmpy, run_probe, extract,
                             vehicle_mbc_plan)
-from orchestrator.engine import native
-from orchestrator.engine.build import build_all, built_binary, source_hash, validate
-from orchestrator.engine.hostenv import host_environment, shell_lines
+from auv_cosim.engine import native
+from auv_cosim.engine.build import build_all, built_binary, source_hash, validate
+from auv_cosim.engine.hostenv import host_environment, shell_lines
 
 STOCK_LIBRARY = Path(pythonfmu.__file__).parent / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
 
@@ -89,7 +89,7 @@ def test_a_compiler_that_fails_falls_back_with_the_reason(tmp_path, monkeypatch)
 # --------------------------------------------------------------------------- host-env
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "auv_cosim.cli", *args], capture_output=True, text=True)
 
 
 def test_host_env_says_the_native_binary_needs_nothing(fmu_dir):

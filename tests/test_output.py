@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.report import output
-from orchestrator.report.output import LOCK, OutputError, WriteError, claim, staged
+from auv_cosim.report import output
+from auv_cosim.report.output import LOCK, OutputError, WriteError, claim, staged
 
 
 def _sha(path: Path) -> str:
@@ -41,7 +41,7 @@ def check_folder(folder: Path) -> dict | None:
 
 
 def _run(scenario: Path, out: Path, fmu_dir: Path, controller: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scenario), "--controller", controller,
+    return subprocess.Popen([sys.executable, "-m", "auv_cosim.cli", "run", str(scenario), "--controller", controller,
                              "--fmus", str(fmu_dir), "--out", str(out), "--quiet", "--force"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
@@ -158,7 +158,7 @@ def test_claim_refuses_another_run_and_a_busy_folder(tmp_path):
         claim(folder, record="tune.json", identity={"scenario": "s"})
     held = claim(folder, record="summary.json", identity={"scenario": "s", "controller": "mbc"})
     try:
-        holder = subprocess.run([sys.executable, "-c", "from orchestrator.report.output import claim; import sys; "
+        holder = subprocess.run([sys.executable, "-c", "from auv_cosim.report.output import claim; import sys; "
                                  f"claim({str(folder)!r})"], capture_output=True, text=True, timeout=60)
         assert holder.returncode == 1 and f"being written by another auv-cosim process (pid {os.getpid()})" in \
             holder.stderr

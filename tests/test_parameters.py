@@ -5,8 +5,8 @@ import tomllib
 
 import pytest
 
-from models.errors import ParameterError
-from models.parameters import DATA_DIR, load_vehicle, prime_exponent, vehicle_names
+from auv_cosim.models.errors import ParameterError
+from auv_cosim.models.parameters import DATA_DIR, load_vehicle, prime_exponent, vehicle_names
 
 
 def test_dimensional_roll_values_equal_the_paper(flatfish):

@@ -16,11 +16,11 @@ from fmpy.fmi1 import FMICallException
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from orchestrator.engine.inprocess import run
-from orchestrator.engine.master import CoSimulation, read_variables, run_system
-from orchestrator.engine.runner import inprocess_setup
-from orchestrator.inputs.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario, scenario_names
-from orchestrator.engine.system import Component
+from auv_cosim.engine.inprocess import run
+from auv_cosim.engine.master import CoSimulation, read_variables, run_system
+from auv_cosim.engine.runner import inprocess_setup
+from auv_cosim.inputs.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario, scenario_names
+from auv_cosim.engine.system import Component
 
 SECTIONS = ["scenario", "initial", "current", "guidance", "evaluation", "vehicle_parameters",
             "controller_parameters", "junk"]
@@ -89,7 +89,7 @@ FUZZ_REAL = [float("nan"), float("inf"), -float("inf"), -1.0, 0.0, 1e300]
 
 
 def _init_and_step(fmu_dir, fmu, name, value):
-    from orchestrator.engine.master import Instance
+    from auv_cosim.engine.master import Instance
     inst = Instance(Component("i", fmu, {name: value}), fmu_dir / f"{fmu}.fmu", True)
     try:
         s = inst.slave
@@ -175,7 +175,7 @@ def test_an_fmu_returning_discard_or_error_mid_run_stops_it_with_its_name(fmu_di
 
 def test_a_worker_killed_mid_sweep_loses_no_run(short_spec_factory):
     from distributed import Client, LocalCluster
-    from orchestrator.studies.sweep import RETRIES, execute
+    from auv_cosim.studies.sweep import RETRIES, execute
     specs = short_spec_factory(6)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=50) as cluster, Client(cluster) as client:
@@ -196,7 +196,7 @@ def test_a_worker_killed_mid_sweep_loses_no_run(short_spec_factory):
 
 @pytest.fixture
 def short_spec_factory(fmu_dir):
-    from orchestrator.studies.sweep import RunSpec
+    from auv_cosim.studies.sweep import RunSpec
 
     def make(n):
         base = parse_scenario({"scenario": {"name": "s", "duration": 200.0},
@@ -208,7 +208,7 @@ def short_spec_factory(fmu_dir):
 # --------------------------------------------------------------------------- determinism
 
 def _cli(*args, **kwargs):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "auv_cosim.cli", *args], capture_output=True, text=True,
                           **kwargs)
 
 
@@ -255,7 +255,7 @@ def test_ctrl_c_leaves_a_readable_partial_csv(fmu_dir, tmp_path):
     out = tmp_path / "interrupted"
     scen = tmp_path / "long.toml"  # 3000 s of simulated time: far longer than the 5 s wait on any machine
     scen.write_text('[scenario]\nname = "long"\nduration = 3000.0\n')
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scen), "--fmus", str(fmu_dir),
+    proc = subprocess.Popen([sys.executable, "-m", "auv_cosim.cli", "run", str(scen), "--fmus", str(fmu_dir),
                              "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     time.sleep(5.0)
@@ -274,8 +274,8 @@ def test_ctrl_c_leaves_a_readable_partial_csv(fmu_dir, tmp_path):
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(["flatfish", "remus100"]), st.data())
 def test_mutated_parameter_sets_are_valid_or_refused_with_one_clear_error(name, data):
-    from models.errors import ParameterError
-    from models.parameters import DATA_DIR, parse_vehicle
+    from auv_cosim.models.errors import ParameterError
+    from auv_cosim.models.parameters import DATA_DIR, parse_vehicle
     doc = tomllib.loads((DATA_DIR / f"{name}.toml").read_text())
 
     def paths(table, prefix=()):
@@ -305,7 +305,7 @@ def test_mutated_parameter_sets_are_valid_or_refused_with_one_clear_error(name, 
 def ssp_parts(fmu_dir, tmp_path_factory):
     """The SSD and FMUs of an exported short scenario with every parameter type."""
     import zipfile
-    from orchestrator.interop.export import write_ssp
+    from auv_cosim.interop.export import write_ssp
     scenario = parse_scenario({"scenario": {"name": "short", "duration": 2.0}, "controller_parameters": {"mbc": {"bandwidth_scaling": True}},
                                "current": {"V_c": 0.2}}, origin="short.toml")
     path = write_ssp(scenario.system(), fmu_dir, tmp_path_factory.mktemp("ssp") / "short.ssp", stop_time=2.0)
@@ -330,8 +330,8 @@ def test_mutated_ssp_documents_are_read_or_refused_with_one_clear_error(ssp_part
     import tempfile
     import zipfile
     from xml.etree import ElementTree as ET
-    from orchestrator.interop.export import ExportError
-    from orchestrator.interop.ssp_read import MAX_STEPS, read_ssp_file
+    from auv_cosim.interop.export import ExportError
+    from auv_cosim.interop.ssp_read import MAX_STEPS, read_ssp_file
     text, fmus = ssp_parts
     root = ET.fromstring(text)
     elements = list(root.iter())
@@ -374,7 +374,7 @@ def test_a_vanished_extraction_folder_is_extracted_again(fmu_dir, tmp_path):
     """What a cleaner of a shared /tmp does under a running session: the FMUs' extracted
     folders disappear; the next run extracts them again and runs."""
     import shutil
-    from orchestrator.engine import master
+    from auv_cosim.engine import master
     scenario = dataclasses.replace(load_scenario("fig4"), duration=0.5)
     assert run_system(scenario.system(), fmu_dir, scenario.steps()).failure is None
     folders = set(master._EXTRACTED.values())

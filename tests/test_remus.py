@@ -16,14 +16,14 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from models import plant
-from models.control import CommandMapping, force_to_command
-from models.dynamics import VehicleModel
-from models.errors import ParameterError
-from models.kinematics import J_inv
-from models.parameters import load_vehicle, parse_vehicle
-from models.roll import eigenvalue_locus
-from orchestrator.cli import main
+from auv_cosim.models import plant
+from auv_cosim.models.control import CommandMapping, force_to_command
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.errors import ParameterError
+from auv_cosim.models.kinematics import J_inv
+from auv_cosim.models.parameters import load_vehicle, parse_vehicle
+from auv_cosim.models.roll import eigenvalue_locus
+from auv_cosim.cli import main
 
 #: Prestero 2001: thrust at 1500 rpm (N), the propeller torque there (N m), axial drag (kg/m).
 X_PROP, K_PROP, X_UU = 3.86, -0.543, -1.62

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from models.roll import (PAPER_BUOYANCY_EXCESS_MASS, eigenvalue_locus, is_stable,
-                         roll_matrix, verdict)
+from auv_cosim.models.roll import (PAPER_BUOYANCY_EXCESS_MASS, eigenvalue_locus, is_stable,
+                                   roll_matrix, verdict)
 
 
 @pytest.fixture(scope="module")

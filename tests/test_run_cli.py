@@ -5,11 +5,11 @@ import sys
 
 import pytest
 
-from orchestrator.cli import main
+from auv_cosim.cli import main
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "auv_cosim.cli", *args], capture_output=True, text=True)
 
 
 @pytest.fixture(scope="module")

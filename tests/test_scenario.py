@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from orchestrator.inputs.scenario import ScenarioError, load_scenario, parse_scenario, scenario_names
+from auv_cosim.inputs.scenario import ScenarioError, load_scenario, parse_scenario, scenario_names
 
 
 def test_the_paper_cases_are_shipped():

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.engine import native, stepper
-from orchestrator.engine.master import CoSimulation, MasterError, run_system
-from orchestrator.inputs.scenario import load_scenario
+from auv_cosim.engine import native, stepper
+from auv_cosim.engine.master import CoSimulation, MasterError, run_system
+from auv_cosim.inputs.scenario import load_scenario
 
 pytestmark = pytest.mark.skipif(native.compiler() is None, reason="no C compiler")
 
@@ -103,7 +103,7 @@ def test_the_c_run_loop_reports_progress_and_rows_as_the_step_loop(fmu_dir):
 def test_a_non_finite_output_stops_the_c_run_loop_as_the_step_loop(fmu_dir, tmp_path):
     """A do-nothing FMU outputs what it holds: an output set to NaN after the start is a
     non-finite output after the next step, which the loops must catch the same way."""
-    from orchestrator.studies.bench import build_floor_fmus
+    from auv_cosim.studies.bench import build_floor_fmus
     system = load_scenario("fig4").system()
     build_floor_fmus(fmu_dir, tmp_path, [c.fmu for c in system.components])
 

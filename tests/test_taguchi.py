@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.studies.taguchi import (
+from auv_cosim.studies.taguchi import (
     PAPER_SN_OFFSET_DB,
     TaguchiAnalysis,
     TaguchiError,

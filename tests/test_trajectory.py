@@ -1,4 +1,4 @@
-"""Tests of models.trajectory (design §5): speed profile, path shapes, references."""
+"""Tests of auv_cosim.models.trajectory (design §5): speed profile, path shapes, references."""
 from __future__ import annotations
 
 import math
@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from models.errors import ParameterError
-from models.trajectory import (
+from auv_cosim.models.errors import ParameterError
+from auv_cosim.models.trajectory import (
     TRAJECTORIES,
     ActuatedReference,
     Shape,

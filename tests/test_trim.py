@@ -1,13 +1,13 @@
-"""Steady trim as an authority bound (models.trim) and its report over a run (orchestrator.report.authority)."""
+"""Steady trim as an authority bound (auv_cosim.models.trim) and its report over a run (auv_cosim.report.authority)."""
 import math
 
 import numpy as np
 import pytest
 
-from models.current import current_velocity
-from models.dynamics import VehicleModel
-from models.parameters import load_vehicle
-from models.trim import steady_forces, steady_trim
+from auv_cosim.models.current import current_velocity
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.parameters import load_vehicle
+from auv_cosim.models.trim import steady_forces, steady_trim
 
 PATH_SPEED = np.array([1.5, 0.0, 0.0])  # m/s over ground along the path
 
@@ -58,9 +58,9 @@ def test_fig13_current_cannot_be_held_by_remus_fins(remus_model):
 
 
 def test_the_authority_report_samples_the_window(flatfish_model):
-    from orchestrator.engine.inprocess import SIGNALS
-    from orchestrator.engine.timeseries import TimeSeries
-    from orchestrator.report.authority import authority_bound
+    from auv_cosim.engine.inprocess import SIGNALS
+    from auv_cosim.engine.timeseries import TimeSeries
+    from auv_cosim.report.authority import authority_bound
     n = 2001
     s = TimeSeries(SIGNALS, n)
     index = {sig.name: i for i, sig in enumerate(SIGNALS)}
@@ -78,7 +78,7 @@ def test_the_authority_report_samples_the_window(flatfish_model):
 
 
 def test_the_trim_command_gives_the_verdict(capsys):
-    from orchestrator.cli import main
+    from auv_cosim.cli import main
     assert main(["trim", "fig13"]) == 0
     assert "beyond the limits: no controller can hold this flight" in capsys.readouterr().out
     assert main(["trim", "fig11", "--json"]) == 0
@@ -89,7 +89,7 @@ def test_the_trim_command_gives_the_verdict(capsys):
 
 
 def test_in_the_fig13_current_remus_can_only_fly_nose_down_and_sinking(remus_model):
-    from models.trim import steady_trim_at_pitch
+    from auv_cosim.models.trim import steady_trim_at_pitch
     v_c = current_velocity(0.8, math.radians(30.0), math.radians(30.0))
     level, w_level = steady_trim_at_pitch(remus_model, PATH_SPEED, v_c, 0.0, surface_bound=math.radians(60.0))
     assert level.solved and not level.within_limits and w_level > 0.2  # level: the stern would need ~20 deg
@@ -100,8 +100,8 @@ def test_in_the_fig13_current_remus_can_only_fly_nose_down_and_sinking(remus_mod
 
 
 def test_the_main_job_notes_a_trim_only_where_it_says_something():
-    from orchestrator.inputs.scenario import load_scenario
-    from orchestrator.report.authority import scenario_trim, trim_matters, trim_sentence
+    from auv_cosim.inputs.scenario import load_scenario
+    from auv_cosim.report.authority import scenario_trim, trim_matters, trim_sentence
     still = scenario_trim(load_scenario("fig4"))
     assert not trim_matters(still)  # still water, neutral buoyancy: every trim is zero
     beam = scenario_trim(load_scenario("table2"))
@@ -115,17 +115,17 @@ def test_the_main_job_notes_a_trim_only_where_it_says_something():
 
 def _inprocess_result(name: str, duration: float):
     import dataclasses
-    from orchestrator.engine.inprocess import run
-    from orchestrator.engine.master import MasterResult
-    from orchestrator.engine.runner import inprocess_setup
-    from orchestrator.inputs.scenario import load_scenario
+    from auv_cosim.engine.inprocess import run
+    from auv_cosim.engine.master import MasterResult
+    from auv_cosim.engine.runner import inprocess_setup
+    from auv_cosim.inputs.scenario import load_scenario
     scenario = dataclasses.replace(load_scenario(name), duration=duration)
     loop = run(inprocess_setup(scenario))
     return scenario, MasterResult(loop.series, loop.steps, loop.steps_done, loop.wall_s, "gauss-seidel", loop.failure)
 
 
 def test_the_main_job_bounds_the_authority_of_runs_that_leave_the_limits_in_a_current():
-    from orchestrator.report.authority import authority_sentence, run_authority
+    from auv_cosim.report.authority import authority_sentence, run_authority
     scenario, result = _inprocess_result("fig13_guided", 70.0)  # window 60-70 s: the fins cannot hold it
     bound = run_authority(scenario, result)
     assert bound is not None and bound["samples"] == 6 and bound["beyond_limit_percent"] > 0.0
@@ -136,10 +136,10 @@ def test_the_main_job_bounds_the_authority_of_runs_that_leave_the_limits_in_a_cu
 
 
 def test_a_run_that_leaves_the_limits_carries_its_trim_and_the_main_job_reuses_it(tmp_path, monkeypatch):
-    from orchestrator.inputs.scenario import load_scenario
-    from orchestrator.report.authority import run_trim, scenario_trim
-    from orchestrator.report.results import summary_of
-    from orchestrator.studies import reproduce
+    from auv_cosim.inputs.scenario import load_scenario
+    from auv_cosim.report.authority import run_trim, scenario_trim
+    from auv_cosim.report.results import summary_of
+    from auv_cosim.studies import reproduce
     scenario, result = _inprocess_result("fig13_guided", 70.0)
     summary = summary_of(scenario, result)
     trim = run_trim(scenario, result, summary)

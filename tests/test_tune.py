@@ -6,10 +6,10 @@ import sys
 
 import pytest
 
-from orchestrator.inputs.scenario import load_scenario, parse_scenario
-from orchestrator.studies.sweep import (RunOutcome, SweepError, parse_vary, run_batch, sweep_specs,
+from auv_cosim.inputs.scenario import load_scenario, parse_scenario
+from auv_cosim.studies.sweep import (RunOutcome, SweepError, parse_vary, run_batch, sweep_specs,
                                 vary_scenario)
-from orchestrator.studies.tune import PAPER_FACTORS, Factor, TuneError, choose_array, load_levels, response, tune
+from auv_cosim.studies.tune import PAPER_FACTORS, Factor, TuneError, choose_array, load_levels, response, tune
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +28,7 @@ def test_paper_factors_pick_the_paper_arrays():
 
 def test_tuning_on_a_local_cluster_equals_the_serial_tuning(short, fmu_dir, monkeypatch):
     from contextlib import contextmanager
-    from orchestrator.studies import cluster
+    from auv_cosim.studies import cluster
     real, clients, batches = cluster.batch_client, [], []
 
     @contextmanager
@@ -71,10 +71,10 @@ def test_one_pool_keeps_its_workers_and_what_they_prepared_across_batches(short,
     import signal
 
     import dask
-    from orchestrator.engine import master
-    from orchestrator.studies import cluster
-    from orchestrator.studies import fmu_cache
-    from orchestrator.studies.sweep import BatchInterrupted, BatchPool
+    from auv_cosim.engine import master
+    from auv_cosim.studies import cluster
+    from auv_cosim.studies import fmu_cache
+    from auv_cosim.studies.sweep import BatchInterrupted, BatchPool
     specs = sweep_specs(short.with_parameters(current={"force_amplitude": 20.0}), parse_vary(["seed=1,2,3"]), 1,
                         fmu_dir)
     serial = run_batch(specs, workers=0)
@@ -149,7 +149,7 @@ def test_levels_file(tmp_path):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "auv_cosim.cli", *args], capture_output=True, text=True)
 
 
 def test_tune_and_sweep_commands(tmp_path, fmu_dir):

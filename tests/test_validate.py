@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.inputs.scenario import load_scenario
-from orchestrator.interop.export import write_osp, write_ssp
+from auv_cosim.cli import main
+from auv_cosim.inputs.scenario import load_scenario
+from auv_cosim.interop.export import write_osp, write_ssp
 
 SCENARIO = "fig13"  # String and Boolean parameters, parameters that differ from the start values
 
@@ -124,7 +124,7 @@ def test_unusable_paths_are_one_line_and_exit_2(tmp_path, capsys, make, message)
 
 def test_the_console_script_on_a_text_file_named_like_an_fmu(tmp_path):
     path = _text_file(tmp_path, "Vehicle.fmu")
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "validate", str(path)],
+    proc = subprocess.run([sys.executable, "-m", "auv_cosim.cli", "validate", str(path)],
                           capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 2
     assert proc.stderr == f"auv-cosim: error: {path}: not an FMU: not a zip archive\n" and proc.stdout == ""

@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from fmus.auv_current import OceanCurrent
-from fmus.auv_vehicle import Vehicle
-from fmus.support import FmiRefusal
+from auv_cosim.fmus.auv_current import OceanCurrent
+from auv_cosim.fmus.auv_vehicle import Vehicle
+from auv_cosim.fmus.support import FmiRefusal
 from native_support import extract, run_probe
-from orchestrator.engine.build import built_binary
+from auv_cosim.engine.build import built_binary
 
 
 def started(cls=Vehicle):

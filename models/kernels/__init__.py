@@ -4,11 +4,11 @@ per law. The Vehicle and controller FMUs and the in-process loop all step throug
 so that co-simulation and in-process runs stay identical.
 
 ``plant``: the plant's derivative, RK4 step and outputs (bit-identical to
-:func:`models.plant.step`); ``mbc``, ``pid``, ``smc``: the three control laws, every form
-(to rounding, see :data:`models.kernels.mbc.COMMAND_RTOL`), on the shared ``actuated``
+:func:`auv_cosim.models.plant.step`); ``mbc``, ``pid``, ``smc``: the three control laws, every form
+(to rounding, see :data:`auv_cosim.models.kernels.mbc.COMMAND_RTOL`), on the shared ``actuated``
 (the earth-frame terms of the actuated rows) and ``mapping`` (the force-to-command mapping,
-bit-identical to :func:`models.control.solve_command`); ``current``: the current and the
-white disturbances (bit-identical to :mod:`models.current`). A law without a kernel runs
+bit-identical to :func:`auv_cosim.models.control.solve_command`); ``current``: the current and the
+white disturbances (bit-identical to :mod:`auv_cosim.models.current`). A law without a kernel runs
 its reference through :class:`ReferenceLaw`, which has the kernels' interface.
 """
 from __future__ import annotations

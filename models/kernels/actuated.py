@@ -2,7 +2,7 @@
 model at the measured state, in plain floats: the kinematics, the tracking errors and the
 earth-frame terms of the actuated rows (eq. 6-7, 11).
 
-The reference forms the 6x6 matrices of :func:`models.dynamics.earth_frame_terms` and takes
+The reference forms the 6x6 matrices of :func:`auv_cosim.models.dynamics.earth_frame_terms` and takes
 their actuated rows; here only what those rows need is evaluated, as products of vectors:
 
 * ``P = S_a J^-T`` has the rows [R_0, 0], [0, t_1] and [0, t_2] (t_k: column k + 1 of T^-1),
@@ -72,8 +72,8 @@ class Frame:
     # ------------------------------------------------------------------ kinematics and errors
     def measure(self, eta: Sequence[float], nu: Sequence[float], eta_d: Sequence[float], eta_d_dot: Sequence[float],
                 v_c: Sequence[float] | None) -> Measured:
-        """The kinematics of a measurement (:class:`models.control.Measurement`) and the errors
-        (:func:`models.control.tracking_errors`): returns
+        """The kinematics of a measurement (:class:`auv_cosim.models.control.Measurement`) and the errors
+        (:func:`auv_cosim.models.control.tracking_errors`): returns
 
         (cphi, sphi, cth, sth, tth, sec, R, eta_dot, nu_r, v_r, e, e_dot)
 
@@ -108,7 +108,7 @@ class Frame:
     def t_dot(self, cphi: float, sphi: float, sth: float, tth: float, sec: float, p: float, q: float, r: float
               ) -> tuple[float, float, float, float, float, float]:
         """The non-zero entries (0,1), (0,2), (1,1), (1,2), (2,1), (2,2) of T_dot
-        (:func:`models.kinematics.jacobians`)."""
+        (:func:`auv_cosim.models.kinematics.jacobians`)."""
         phi_dot = p + (sphi * q + cphi * r) * tth
         theta_dot = cphi * q - sphi * r
         sec2 = sec * sec
@@ -117,14 +117,14 @@ class Frame:
                 cphi * sec * phi_dot + sphi * sth * sec2 * theta_dot, -sphi * sec * phi_dot + cphi * sth * sec2 * theta_dot)
 
     def restoring_force(self, cphi: float, sphi: float, cth: float, sth: float) -> tuple[float, ...]:
-        """g(eta) (:meth:`models.dynamics.VehicleModel.restoring_force`)."""
+        """g(eta) (:meth:`auv_cosim.models.dynamics.VehicleModel.restoring_force`)."""
         wb, n_wb, n_y, z_, x_, n_x, y_ = self.restoring
         return (wb * sth, n_wb * cth * sphi, n_wb * cth * cphi, n_y * cth * cphi + z_ * cth * sphi,
                 z_ * sth + x_ * cth * cphi, n_x * cth * sphi - y_ * sth)
 
     # ------------------------------------------------------------------ model terms
     def damping_times(self, nu_r: Sequence[float], w: Sequence[float]) -> list[float]:
-        """D(nu_r) w (:meth:`models.dynamics.VehicleModel.damping_matrix` times w): per row, the
+        """D(nu_r) w (:meth:`auv_cosim.models.dynamics.VehicleModel.damping_matrix` times w): per row, the
         linear, then the quadratic, then the product terms subtracted from 0.0, as the reference."""
         n0, n1, n2 = nu_r[0], nu_r[1], nu_r[2]
         U = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)

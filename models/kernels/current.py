@@ -1,4 +1,4 @@
-"""The ocean current and the white disturbances (:mod:`models.current`) in plain floats:
+"""The ocean current and the white disturbances (:mod:`auv_cosim.models.current`) in plain floats:
 the same operations in the same order (bit-identical, tested), the same random numbers
 from the same generator."""
 from __future__ import annotations
@@ -15,7 +15,7 @@ _LOW, _RANGE = -1.0, 2.0
 
 
 class CurrentKernel:
-    """One :class:`~models.current.CurrentParameters` in floats: deviations, draws and the
+    """One :class:`~auv_cosim.models.current.CurrentParameters` in floats: deviations, draws and the
     environment as lists."""
 
     __slots__ = ("params", "_phi_cache", "_sigma")
@@ -27,14 +27,14 @@ class CurrentKernel:
 
     @staticmethod
     def draw(rng: np.random.Generator) -> list[float]:
-        """:func:`models.current.draw`: 6 uniforms on [-1, 1), then 3 standard normals. The
+        """:func:`auv_cosim.models.current.draw`: 6 uniforms on [-1, 1), then 3 standard normals. The
         uniforms are numpy's ``uniform(low, high)``, ``low + (high - low) * random()``, formed
         here from ``random()`` (the same doubles of the same generator; cheaper to call)."""
         return ([_LOW + _RANGE * d for d in rng.random(N_DISTURBANCE).tolist()]
                 + rng.standard_normal(N_GAUSS_MARKOV).tolist())
 
     def advance(self, deviation: Sequence[float], draws: Sequence[float], h: float) -> list[float]:
-        """:func:`models.current.advance`: the deviations one step of length h later."""
+        """:func:`auv_cosim.models.current.advance`: the deviations one step of length h later."""
         cache = self._phi_cache
         if cache is None or cache[0] != h:
             phi = math.exp(-h / self.params.time_constant)
@@ -44,7 +44,7 @@ class CurrentKernel:
         return [phi * deviation[i] + s[i] * root * draws[N_DISTURBANCE + i] for i in range(N_GAUSS_MARKOV)]
 
     def environment(self, deviation: Sequence[float], draws: Sequence[float], t: float | None = None) -> list[float]:
-        """:func:`models.current.environment` as one list: [v_c_e (3), tau_d (6)]."""
+        """:func:`auv_cosim.models.current.environment` as one list: [v_c_e (3), tau_d (6)]."""
         p = self.params
         V = max(p.V_c + deviation[0], 0.0)
         if t is not None and t < p.ramp_time:

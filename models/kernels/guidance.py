@@ -1,12 +1,12 @@
-"""The line-of-sight guidance (:mod:`models.guidance`) in plain floats: every law (none, los,
+"""The line-of-sight guidance (:mod:`auv_cosim.models.guidance`) in plain floats: every law (none, los,
 ilos, alos), the crab-angle feedforward and the reference filter, with the reference's
 operations in the reference's order (bit-identical, tested on the states of real runs).
 
 The path reference is one sequence of 12 floats, ``[eta_d (3), eta_d_dot (3), eta_d_ddot (3),
-p_d (3)]`` (the Reference FMU's outputs, :func:`models.trajectory.reference_floats`); an
+p_d (3)]`` (the Reference FMU's outputs, :func:`auv_cosim.models.trajectory.reference_floats`); an
 evaluation is one list of 14 floats, ``[eta_d (3), eta_d_dot (3), eta_d_ddot (3), errors
 (x_e, y_e, z_e), corrections (theta, psi)]`` (the Guidance FMU's outputs); the state is the
-8 floats of :data:`models.guidance.STATE_SIZE` in the reference's layout.
+8 floats of :data:`auv_cosim.models.guidance.STATE_SIZE` in the reference's layout.
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ OUTPUT_SIZE = 14
 
 
 def track_errors(dx: float, dy: float, dz: float, theta_p: float, psi_p: float) -> tuple[float, float, float]:
-    """:func:`models.guidance.track_errors` of the offset (dx, dy, dz) = p - p_d (m)."""
+    """:func:`auv_cosim.models.guidance.track_errors` of the offset (dx, dy, dz) = p - p_d (m)."""
     cpsi, spsi = math.cos(psi_p), math.sin(psi_p)
     cth, sth = math.cos(theta_p), math.sin(theta_p)
     a = cpsi * dx + spsi * dy
@@ -28,7 +28,7 @@ def track_errors(dx: float, dy: float, dz: float, theta_p: float, psi_p: float) 
 
 
 class _Plane:
-    """One :class:`~models.guidance.PlaneGuidance` in floats."""
+    """One :class:`~auv_cosim.models.guidance.PlaneGuidance` in floats."""
 
     __slots__ = ("law", "lookahead", "sigma", "gamma", "max_estimate", "max_correction")
 
@@ -66,7 +66,7 @@ class _Plane:
 
 
 class GuidanceKernel:
-    """One :class:`~models.guidance.Guidance` in floats: states and evaluations as lists."""
+    """One :class:`~auv_cosim.models.guidance.Guidance` in floats: states and evaluations as lists."""
 
     __slots__ = ("law", "_lateral", "_vertical", "_filter", "_feedforward", "_min_speed", "_active",
                  "_vertical_on", "_lateral_on")

@@ -1,8 +1,8 @@
 """The force-to-command mapping shared by the three controllers, in plain floats.
 
-:func:`models.control.force_to_command` (the documented reference) solves ``P tau(f) = t``
+:func:`auv_cosim.models.control.force_to_command` (the documented reference) solves ``P tau(f) = t``
 for ``f = [T, delta_s, delta_r]`` by Newton's method on the three projected rows and
-saturates the result; its float core :func:`models.control.solve_command` is evaluated
+saturates the result; its float core :func:`auv_cosim.models.control.solve_command` is evaluated
 here with the same operations in the same order (bit-identical, tested), written out
 without per-call closures, lists or loops over the three rows.
 
@@ -27,7 +27,7 @@ Command = tuple[list[float], list[float], list[bool]]
 
 def _solve3(a: float, b: float, c: float, d: float, e: float, f: float, g: float, h: float, i: float,
             r0: float, r1: float, r2: float) -> tuple[float, float, float] | None:
-    """:func:`models.control._solve3` on the rows (a, b, c), (d, e, f), (g, h, i): Cramer's
+    """:func:`auv_cosim.models.control._solve3` on the rows (a, b, c), (d, e, f), (g, h, i): Cramer's
     rule, None where the system is singular."""
     co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * co0 + b * co1 + c * co2
@@ -55,7 +55,7 @@ def _solve3(a: float, b: float, c: float, d: float, e: float, f: float, g: float
 
 def _start_surface(d: float, l0: float, l1: float, l2: float, q0: float, q1: float, q2: float) -> float:
     """The Newton start of one surface: moved to where the a d + b d|d| of the row it acts
-    on most gives what the linear solution's a d gives (see :func:`models.control.solve_command`)."""
+    on most gives what the linear solution's a d gives (see :func:`auv_cosim.models.control.solve_command`)."""
     lin, quad = l0, q0  # the row where the surface acts most (the first of equals)
     if abs(l1) > abs(lin):
         lin, quad = l1, q1
@@ -81,7 +81,7 @@ def _full_row(qq: float, row: Sequence[float], C: Sequence[Sequence[float]]) -> 
 
 
 class CommandMap:
-    """:func:`models.control.force_to_command` for one controller model and mapping, in floats."""
+    """:func:`auv_cosim.models.control.force_to_command` for one controller model and mapping, in floats."""
 
     __slots__ = ("_arm", "_arm0", "_C", "_floor2", "_tol", "_iterations", "_recompute", "_t_max", "_s_max")
 
@@ -98,7 +98,7 @@ class CommandMap:
         self._t_max, self._s_max = act.thrust_max, act.surface_max
 
     def pressure(self, u: float, relative: bool) -> float:
-        """q = u_eff |u_eff| at :func:`models.control.effective_speed` of u."""
+        """q = u_eff |u_eff| at :func:`auv_cosim.models.control.effective_speed` of u."""
         if relative:
             x = u * u
             u_eff = math.copysign(math.sqrt(x if not self._floor2 > x else self._floor2), u)
@@ -141,7 +141,7 @@ class CommandMap:
 
     def solve(self, p00: float, p10: float, p20: float, row0: Sequence[float], row1: Sequence[float],
               row2: Sequence[float], target: Vector3, u: float) -> Command:
-        """:func:`models.control.solve_command`: the rows ``p_i0 T + sum_s (a_is delta_s +
+        """:func:`auv_cosim.models.control.solve_command`: the rows ``p_i0 T + sum_s (a_is delta_s +
         b_is delta_s|delta_s| + c_is delta_s^2) = target_i`` (``row_i = (a_s, a_r, b_s, b_r,
         c_s, c_r)``) solved and saturated; ``u`` names the speed in errors."""
         t0, t1, t2 = target

@@ -1,9 +1,9 @@
-"""The model-based controller (:class:`models.control.MBC`, eq. 13) in plain floats.
+"""The model-based controller (:class:`auv_cosim.models.control.MBC`, eq. 13) in plain floats.
 
 The same law as the reference, every form (``paper``, ``rows``, ``full``), both damping
 velocities, with and without a current measurement; the matrix products of the reference
 are replaced by products of vectors that use only what the actuated rows need: the
-``paper`` and ``rows`` forms through :class:`models.kernels.actuated.Frame` (shared with the
+``paper`` and ``rows`` forms through :class:`auv_cosim.models.kernels.actuated.Frame` (shared with the
 SMC), ``full`` with ``P = (J M^-1)^a`` from the rows of M^-1 and (J_dot nu)^a row by row.
 
 The order of the floating-point operations differs from the reference's matrix products
@@ -11,9 +11,9 @@ The order of the floating-point operations differs from the reference's matrix p
 reference to rounding, not to the bit: the tests bound the difference on the states of
 real runs by :data:`COMMAND_RTOL` relative to the command's limits. ``bandwidth_scaling``
 (a saturation remedy that is off by default) is :class:`BandwidthScale`, the reference's
-:func:`models.control._bandwidth_scale` in floats (bit-identical in the paper's and the
+:func:`auv_cosim.models.control._bandwidth_scale` in floats (bit-identical in the paper's and the
 ``rows`` forms, to rounding in ``full``). The force-to-command mapping is the controllers'
-shared :class:`models.kernels.mapping.CommandMap`.
+shared :class:`auv_cosim.models.kernels.mapping.CommandMap`.
 """
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ _IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))  #: G of the ful
 
 class KernelOutput(NamedTuple):
     """One evaluation of a control law in floats (the fields of
-    :class:`models.control.ControlOutput`, as sequences of three)."""
+    :class:`auv_cosim.models.control.ControlOutput`, as sequences of three)."""
 
     f: Sequence[float]
     f_raw: Sequence[float]
@@ -46,7 +46,7 @@ class KernelOutput(NamedTuple):
 
 
 class BandwidthScale:
-    """:func:`models.control._bandwidth_scale` (the MBC's ``bandwidth_scaling``) in floats.
+    """:func:`auv_cosim.models.control._bandwidth_scale` (the MBC's ``bandwidth_scaling``) in floats.
 
     The authority of each axis' own actuator at full deflection either way, P_i tau(+-f_i),
     is q times a constant vector of the model plus the thrust part, both bound here once;
@@ -133,7 +133,7 @@ class BandwidthScale:
 
 
 class MBCKernel(Memoryless):
-    """:class:`models.control.MBC` (and its model) in floats; ``command`` as the law's."""
+    """:class:`auv_cosim.models.control.MBC` (and its model) in floats; ``command`` as the law's."""
 
     __slots__ = ("law", "_frame", "_M_C", "_M_RB", "_M_A_C", "_K_P", "_K_D", "_full", "_rows",
                  "_desired", "_scaling", "_map")
@@ -155,7 +155,7 @@ class MBCKernel(Memoryless):
     def command(self, eta: Sequence[float], nu: Sequence[float], eta_d: Sequence[float],
                 eta_d_dot: Sequence[float], eta_d_ddot: Sequence[float], state: Any = None,
                 v_c: Sequence[float] | None = None) -> KernelOutput:
-        """:meth:`models.control.TrackingController.command` of the MBC, in floats."""
+        """:meth:`auv_cosim.models.control.TrackingController.command` of the MBC, in floats."""
         frame = self._frame
         m = frame.measure(eta, nu, eta_d, eta_d_dot, v_c)
         cphi, sphi, cth, sth, tth, sec, R, eta_dot, nu_r, v_r, e, e_dot = m
@@ -224,7 +224,7 @@ class MBCKernel(Memoryless):
         return [[r0[0], r0[1], r0[2], 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, *t1], [0.0, 0.0, 0.0, *t2]]
 
     def _full_inverse_terms(self, nu, nu_r, current: bool, g) -> tuple[float, ...]:
-        """n(eta, nu) of models.control._full_inverse_terms: M nu_dot = tau - n."""
+        """n(eta, nu) of auv_cosim.models.control._full_inverse_terms: M nu_dot = tau - n."""
         frame = self._frame
         if not current:
             c = _coriolis(self._M_C, *nu)

@@ -1,12 +1,12 @@
-"""The PID controller (:class:`models.control.PID`, eq. 28) in plain floats.
+"""The PID controller (:class:`auv_cosim.models.control.PID`, eq. 28) in plain floats.
 
 ``B_eta^a f = K_P e + K_D e_dot + K_I z`` with the integral z of the errors as the state,
 advanced by forward Euler (z[n+1] = z[n] + h e[n]), and the controllers' force-to-command
-mapping :class:`models.kernels.mapping.CommandMap` for ``P = S_a J^-T``. The law, the
+mapping :class:`auv_cosim.models.kernels.mapping.CommandMap` for ``P = S_a J^-T``. The law, the
 errors and the integral are the reference's operations in its order; only the measured
 ``eta_dot`` (three sums that the reference takes with BLAS, where a fused multiply-add may
 round once instead of twice) and the mapping's projection ``P C`` can differ by rounding:
-the command agrees with the reference within :data:`models.kernels.mbc.COMMAND_RTOL`
+the command agrees with the reference within :data:`auv_cosim.models.kernels.mbc.COMMAND_RTOL`
 relative to the actuator limits on the states of real runs (tested).
 """
 from __future__ import annotations
@@ -24,7 +24,7 @@ _TWO_PI = 2.0 * math.pi  #: the period of ssa (rad)
 
 
 class PIDKernel:
-    """:class:`models.control.PID` (and its model) in floats; ``command`` and ``advance`` as the law's."""
+    """:class:`auv_cosim.models.control.PID` (and its model) in floats; ``command`` and ``advance`` as the law's."""
 
     __slots__ = ("law", "_map", "_K_P", "_K_I", "_K_D")
 
@@ -48,7 +48,7 @@ class PIDKernel:
     def command(self, eta: Sequence[float], nu: Sequence[float], eta_d: Sequence[float],
                 eta_d_dot: Sequence[float], eta_d_ddot: Sequence[float], state: Sequence[float] | None = None,
                 v_c: Sequence[float] | None = None) -> KernelOutput:
-        """:meth:`models.control.TrackingController.command` of the PID, in floats."""
+        """:meth:`auv_cosim.models.control.TrackingController.command` of the PID, in floats."""
         theta, psi = eta[4], eta[5]
         u, v, w, _, q, r = nu
         cth = check_pitch(theta)

@@ -1,11 +1,11 @@
-"""The plant step in plain floats: :func:`models.plant.step` (derivative, RK4, actuators)
+"""The plant step in plain floats: :func:`auv_cosim.models.plant.step` (derivative, RK4, actuators)
 and the Vehicle's outputs, without numpy in the per-step path.
 
-The state is a list of 15 floats ``[eta (6), nu (6), a (3)]`` as in :mod:`models.plant`.
+The state is a list of 15 floats ``[eta (6), nu (6), a (3)]`` as in :mod:`auv_cosim.models.plant`.
 Every operation is the reference's, in the reference's order, so that a step gives the
-same bits as :func:`models.plant.step` (checked on the states of real runs by the tests).
+same bits as :func:`auv_cosim.models.plant.step` (checked on the states of real runs by the tests).
 A model of a shipped structure steps through a written-out form of the same step
-(:mod:`models.kernels.plant_forms`, written by :mod:`models.kernels.plant_codegen`: the
+(:mod:`auv_cosim.models.kernels.plant_forms`, written by :mod:`auv_cosim.models.kernels.plant_codegen`: the
 loops unrolled, the products of +0.0 coefficients left out without changing a bit); any
 other model, and any step in which a form meets an infinity or a refusal, goes through
 :meth:`PlantKernel.derivative` and its RK4 step, the reference's operations one by one.
@@ -74,7 +74,7 @@ def structure(model: VehicleModel) -> tuple[tuple[tuple[int, ...], ...], ...]:
 
 
 def written_form(model: VehicleModel) -> tuple[str, Callable[..., list[float]], tuple[float, ...]] | None:
-    """The form of :mod:`models.kernels.plant_forms` that fits the model and leaves out the
+    """The form of :mod:`auv_cosim.models.kernels.plant_forms` that fits the model and leaves out the
     most products: (name, step, its coefficients), or None (the model steps through
     :meth:`PlantKernel.derivative`)."""
     table, shape = coefficients(model), structure(model)
@@ -92,7 +92,7 @@ def written_form(model: VehicleModel) -> tuple[str, Callable[..., list[float]], 
 
 
 def _check_finite(what: str, values: Sequence[float]) -> None:
-    """:func:`models.plant.check_finite` on a sequence of floats."""
+    """:func:`auv_cosim.models.plant.check_finite` on a sequence of floats."""
     if math.isfinite(sum(values)):
         return  # the cheap test first; a sum that overflows falls through to the check of each
     for i, v in enumerate(values):
@@ -101,7 +101,7 @@ def _check_finite(what: str, values: Sequence[float]) -> None:
 
 
 class PlantKernel:
-    """One plant (a :class:`~models.dynamics.VehicleModel`) stepped in plain floats."""
+    """One plant (a :class:`~auv_cosim.models.dynamics.VehicleModel`) stepped in plain floats."""
 
     __slots__ = ("model", "_M_inv", "_M_C", "_M_RB", "_M_A_C", "_M_A_lin", "_rows", "_arm", "_surfaces",
                  "_restoring", "_limits", "_tau_thrust", "_tau_surface", "_rate_max", "_ideal", "_any_ideal",
@@ -127,7 +127,7 @@ class PlantKernel:
                        act.surface_time_constant == 0.0)
         self._any_ideal = any(self._ideal)
         found = written_form(model)
-        #: the name of the written-out form the step runs (:mod:`models.kernels.plant_forms`), or None
+        #: the name of the written-out form the step runs (:mod:`auv_cosim.models.kernels.plant_forms`), or None
         self.form = None if found is None else found[0]
         self._form_step = None if found is None else found[1]
         self._form_coefficients = None if found is None else found[2]
@@ -135,12 +135,12 @@ class PlantKernel:
     # ------------------------------------------------------------------ derivative
     def derivative(self, x: Sequence[float], c_sat: Sequence[float], current: Sequence[float] | None,
                    tau_d: Sequence[float] | None) -> list[float]:
-        """x_dot of :func:`models.plant.derivative`, as a list."""
+        """x_dot of :func:`auv_cosim.models.plant.derivative`, as a list."""
         _, _, _, phi, theta, psi, u, v, w, p, q, r, thrust, d_s, d_r = x
         cth = check_pitch(theta)
         cphi, sphi, sth = math.cos(phi), math.sin(phi), math.sin(theta)
         cpsi, spsi = math.cos(psi), math.sin(psi)
-        # R(Theta) row by row (models.kinematics.rotation_rows)
+        # R(Theta) row by row (auv_cosim.models.kinematics.rotation_rows)
         R0, R1, R2 = cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth
         R3, R4, R5 = spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi
         R6, R7, R8 = -sth, cth * sphi, cth * cphi
@@ -184,7 +184,7 @@ class PlantKernel:
         g4 = z_ * sth + x_ * cth * cphi
         g5 = n_x * cth * sphi - y_ * sth
         nu_dot = _mv6(self._M_inv, (rhs[0] - g0, rhs[1] - g1, rhs[2] - g2, rhs[3] - g3, rhs[4] - g4, rhs[5] - g5))
-        a0 = a1 = a2 = 0.0  # models.actuators.actuator_rate
+        a0 = a1 = a2 = 0.0  # auv_cosim.models.actuators.actuator_rate
         if self._tau_thrust > 0.0:
             a0 = (c_sat[0] - thrust) / self._tau_thrust
         if self._tau_surface > 0.0:
@@ -209,7 +209,7 @@ class PlantKernel:
     # ------------------------------------------------------------------ step
     def step(self, x: Sequence[float], cmd: Sequence[float], h: float, v_c_e: Sequence[float] | None = None,
              tau_d: Sequence[float] | None = None) -> list[float]:
-        """:func:`models.plant.step`: one RK4 step of length h; returns the new state (a list)."""
+        """:func:`auv_cosim.models.plant.step`: one RK4 step of length h; returns the new state (a list)."""
         _check_finite("command", cmd)
         if v_c_e is not None:
             _check_finite("current velocity", v_c_e)
@@ -257,7 +257,7 @@ class PlantKernel:
     # ------------------------------------------------------------------ outputs
     @staticmethod
     def eta_dot(x: Sequence[float]) -> list[float]:
-        """eta_dot = J(eta) nu (:func:`models.plant.outputs_eta_dot`, see :data:`ETA_DOT_ULPS`)."""
+        """eta_dot = J(eta) nu (:func:`auv_cosim.models.plant.outputs_eta_dot`, see :data:`ETA_DOT_ULPS`)."""
         return PlantKernel.outputs(x)[12:18]
 
     @staticmethod

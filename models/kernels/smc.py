@@ -1,4 +1,4 @@
-"""The sliding-mode controller (:class:`models.control.SMC`, eq. 29) in plain floats.
+"""The sliding-mode controller (:class:`auv_cosim.models.control.SMC`, eq. 29) in plain floats.
 
 The same law as the reference, both forms (``rows``, the default, and ``paper``), with and
 without a current measurement:
@@ -6,12 +6,12 @@ without a current measurement:
     s = e_dot + lambda e, eta_r_dot = eta_d_dot + lambda e, eta_r_ddot = eta_d_ddot + lambda e_dot,
     tau^a = M^a eta_r_ddot + (C^a + D^a) eta_r_dot + K_s s + K sat(s / phi),
 
-with the earth-frame terms of the actuated rows from :class:`models.kernels.actuated.Frame`
+with the earth-frame terms of the actuated rows from :class:`auv_cosim.models.kernels.actuated.Frame`
 (shared with the MBC) and the controllers' force-to-command mapping
-:class:`models.kernels.mapping.CommandMap`. The element-wise parts are the reference's
+:class:`auv_cosim.models.kernels.mapping.CommandMap`. The element-wise parts are the reference's
 operations in its order; the matrix products are taken in another order than the
 reference's BLAS products, so the command agrees to rounding (bounded, like the MBC's, by
-:data:`models.kernels.mbc.COMMAND_RTOL` relative to the actuator limits on the states of
+:data:`auv_cosim.models.kernels.mbc.COMMAND_RTOL` relative to the actuator limits on the states of
 real runs).
 """
 from __future__ import annotations
@@ -25,7 +25,7 @@ from .mbc import KernelOutput
 
 
 class SMCKernel(Memoryless):
-    """:class:`models.control.SMC` (and its model) in floats; ``command`` as the law's."""
+    """:class:`auv_cosim.models.control.SMC` (and its model) in floats; ``command`` as the law's."""
 
     __slots__ = ("law", "_frame", "_map", "_lam", "_phi", "_K_s", "_K", "_rows")
 
@@ -42,7 +42,7 @@ class SMCKernel(Memoryless):
     def command(self, eta: Sequence[float], nu: Sequence[float], eta_d: Sequence[float],
                 eta_d_dot: Sequence[float], eta_d_ddot: Sequence[float], state: Any = None,
                 v_c: Sequence[float] | None = None) -> KernelOutput:
-        """:meth:`models.control.TrackingController.command` of the SMC, in floats."""
+        """:meth:`auv_cosim.models.control.TrackingController.command` of the SMC, in floats."""
         frame = self._frame
         m = frame.measure(eta, nu, eta_d, eta_d_dot, v_c)
         cphi, sphi, cth, sth, tth, sec, R, _, nu_r, _, e, e_dot = m

@@ -1,19 +1,19 @@
 """Build the FMUs with PythonFMU, cached by source hash, and validate them with fmpy.
 
-Each FMU bundles its slave module, the ``fmus`` support package and the ``models``
-package in its resources, under names unique to the build (see :func:`bundle_names`),
-so that it runs on any Python 3 with numpy, independent of this project being
-installed, and never picks up another copy of the code. Options: no external tool needed (``needsExecutionTool
+Each FMU bundles its slave module, the ``auv_cosim.fmus`` support package and the
+``auv_cosim.models`` package in its resources, under names unique to the build (see
+:func:`bundle_names`), so that it runs on any Python 3 with numpy, independent of this
+project being installed, and never picks up another copy of the code. Options: no external tool needed (``needsExecutionTool
 = false``), FMU state get/set and serialisation. The hash of the sources goes into
 ``resources/build_info.json``; a build is skipped while the hash is unchanged.
 
-The binary: the project's own FMI layer (:mod:`orchestrator.engine.native`), compiled once
+The binary: the project's own FMI layer (:mod:`auv_cosim.engine.native`), compiled once
 per build and put in place of PythonFMU's prebuilt library under the same name; where it
 cannot be compiled, PythonFMU's binary stays and the build warns (``binary`` in
 build_info.json says which one an FMU carries).
 
 The kernels (``models/kernels``): compiled with Cython once per build where it is
-installed (:mod:`orchestrator.engine.compile`) and carried next to their source in each
+installed (:mod:`auv_cosim.engine.compile`) and carried next to their source in each
 FMU, which falls back to the source where they cannot load; ``kernels`` in
 build_info.json says which modules are compiled and for which Python. Without Cython or a
 compiler the FMUs run the source and the build warns; ``compiled=False`` skips the step.
@@ -34,12 +34,18 @@ from xml.etree import ElementTree
 
 import pythonfmu
 
+import auv_cosim.fmus
+import auv_cosim.models
+
 from . import compile as kernel_compile
 from . import native
 
-ROOT = Path(__file__).resolve().parents[2]
-FMU_SOURCES = ROOT / "fmus"
-MODELS = ROOT / "models"
+#: The folders of the two packages an FMU bundles (``auv_cosim.fmus`` and ``auv_cosim.models``,
+#: the repository's fmus/ and models/), wherever they are installed.
+FMU_SOURCES = Path(auv_cosim.fmus.__file__).resolve().parent
+MODELS = Path(auv_cosim.models.__file__).resolve().parent
+#: The name under which each folder's files go into the source hash.
+_HASHED = ((FMU_SOURCES, "fmus"), (MODELS, "models"))
 DEFAULT_OUT = Path("build") / "fmus"
 BUILD_INFO = "resources/build_info.json"
 
@@ -83,9 +89,9 @@ def source_hash(kernels: str | None = None) -> str:
     digest.update(Path(native.__file__).read_bytes())
     digest.update(native.signature())
     digest.update(kernel_compile.signature(kernels or kernel_compile.intended_kernels()))
-    for folder in (FMU_SOURCES, MODELS):
+    for folder, name in _HASHED:
         for path in _package_files(folder):
-            digest.update(path.relative_to(ROOT).as_posix().encode())
+            digest.update(f"{name}/{path.relative_to(folder).as_posix()}".encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()
 
@@ -116,7 +122,12 @@ def built_kernels(fmu: Path) -> str:
     return kernels.get("kind", kernel_compile.PYTHON) if isinstance(kernels, dict) else kernel_compile.PYTHON
 
 
-_IMPORT = re.compile(r"^(\s*)(from|import) (models|fmus)(?=[\s.])", re.MULTILINE)
+#: An import of one of the two bundled packages (``auv_cosim.models``, ``auv_cosim.fmus``):
+#: renamed to the build's package (see :func:`bundle_names`).
+_IMPORT = re.compile(r"^(\s*)(from|import) auv_cosim\.(models|fmus)(?=[\s.])", re.MULTILINE)
+#: Any import of the project's namespace left after the renaming: the bundled code must run
+#: where the project is not installed (a ``from auv_cosim import models`` would not be renamed).
+_PROJECT_IMPORT = re.compile(r"^\s*(from|import) auv_cosim\b", re.MULTILINE)
 
 
 def bundle_names(digest: str) -> dict[str, str]:
@@ -143,8 +154,14 @@ for _name in {packages!r}:
 """
 
 
-def _rename_imports(text: str, names: dict[str, str]) -> str:
-    return _IMPORT.sub(lambda m: f"{m.group(1)}{m.group(2)} {names[m.group(3)]}", text)
+def _rename_imports(text: str, names: dict[str, str], where: Path) -> str:
+    renamed = _IMPORT.sub(lambda m: f"{m.group(1)}{m.group(2)} {names[m.group(3)]}", text)
+    left = _PROJECT_IMPORT.search(renamed)
+    if left is not None:
+        line = renamed.count("\n", 0, left.start()) + 1
+        raise BuildError(f"{where.name}:{line} imports auv_cosim other than as auv_cosim.models or "
+                         "auv_cosim.fmus; an FMU cannot bundle that")
+    return renamed
 
 
 def _stage_package(folder: Path, target: Path, names: dict[str, str], skip: frozenset[str] = frozenset()) -> None:
@@ -155,7 +172,7 @@ def _stage_package(folder: Path, target: Path, names: dict[str, str], skip: froz
         staged = target / path.relative_to(folder)
         staged.parent.mkdir(parents=True, exist_ok=True)
         if path.suffix == ".py":
-            staged.write_text(_rename_imports(path.read_text(), names))
+            staged.write_text(_rename_imports(path.read_text(), names, path))
         else:
             shutil.copy2(path, staged)
 
@@ -171,7 +188,7 @@ def _stage(staging: Path, spec: FmuSpec, digest: str,
     if kernels is not None and kernels.modules:
         kernel_compile.install(kernels, staging / names["models"] / Path(kernel_compile.KERNELS).parent)
     script = staging / f"{spec.module}_{digest[:10]}.py"
-    code = _rename_imports((FMU_SOURCES / f"{spec.module}.py").read_text(), names)
+    code = _rename_imports((FMU_SOURCES / f"{spec.module}.py").read_text(), names, FMU_SOURCES / f"{spec.module}.py")
     future = "from __future__ import annotations\n"
     if future not in code:
         raise BuildError(f"{spec.module}.py must start with {future.strip()!r}")
@@ -253,7 +270,7 @@ _COMPILED_DIR: list[tempfile.TemporaryDirectory] = []
 
 def compile_kernels(digest: str, log=None) -> kernel_compile.CompiledKernels:
     """Compile the kernels of a build (its source hash) from their staged source, once per
-    process; a line to ``log`` (without one, a :class:`~orchestrator.engine.compile.
+    process; a line to ``log`` (without one, a :class:`~auv_cosim.engine.compile.
     KernelCompileWarning`) says which stay Python source."""
     kernels = _COMPILED.get(digest)
     if kernels is None or not all(path.is_file() for path in kernels.modules.values()):
@@ -293,11 +310,11 @@ def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str,
     """Build the FMUs (all, or ``names``) into ``out``; unchanged ones are skipped.
 
     The native layer is compiled once for the FMUs that need building; if that is not
-    possible they keep PythonFMU's binary, with a :class:`~orchestrator.engine.native.
+    possible they keep PythonFMU's binary, with a :class:`~auv_cosim.engine.native.
     NativeBuildWarning` (and a line to ``log``) that says why. The kernels are compiled
     once too (``compiled=False``: not at all; None: as the FMUs in ``out`` are while their
     sources are unchanged, compiled for a new build); where they cannot be, the FMUs run their
-    Python source, with a line to ``log`` or else a :class:`~orchestrator.engine.compile.
+    Python source, with a line to ``log`` or else a :class:`~auv_cosim.engine.compile.
     KernelCompileWarning`.
     """
     out = Path(out)

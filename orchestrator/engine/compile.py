@@ -21,7 +21,7 @@ Every module in ``models/kernels`` except the package's ``__init__`` and the gen
 the compiler refuses stays pure Python and the build says why. The compiled modules go into the
 staged package of the build under its own names (they are compiled from the staged sources,
 whose imports name the build's packages), next to a manifest (:data:`MANIFEST`) that
-:mod:`models.compiled` reads when the FMU loads: where a compiled module cannot load (another
+:mod:`auv_cosim.models.compiled` reads when the FMU loads: where a compiled module cannot load (another
 platform or Python, a missing or broken file) the source next to it runs instead and the FMU
 logs one notice.
 """
@@ -39,7 +39,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from models.compiled import MANIFEST
+from auv_cosim.models.compiled import MANIFEST
 
 from . import native
 
@@ -73,7 +73,7 @@ class CompiledKernels:
     failed: dict[str, str] = field(default_factory=dict)
 
     def manifest(self) -> dict:
-        """The manifest written next to the compiled modules (see :mod:`models.compiled`)."""
+        """The manifest written next to the compiled modules (see :mod:`auv_cosim.models.compiled`)."""
         return {"modules": sorted(self.modules), "suffix": extension_suffix(), "platform": sysconfig.get_platform(),
                 "python": sys.implementation.cache_tag, "cython": cython_version()}
 
@@ -199,7 +199,7 @@ def compile_module(source: Path, module: str, out: Path) -> tuple[Path | None, s
 
 def compile_kernels(package: Path, out: Path) -> CompiledKernels:
     """Compile the kernel modules of a staged ``models`` package (the folder named as the
-    build's package, see :func:`orchestrator.engine.build.bundle_names`) into ``out``.
+    build's package, see :func:`auv_cosim.engine.build.bundle_names`) into ``out``.
 
     Nothing is compiled where :func:`unavailable` says why (every module is then in
     ``failed`` with that reason); the modules are translated and compiled in parallel.

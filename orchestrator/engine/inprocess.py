@@ -34,14 +34,14 @@ from typing import Callable
 
 import numpy as np
 
-from models import plant
-from models.kernels import CurrentKernel, GuidanceKernel, PlantKernel, controller_kernel, floats
-from models.control import TrackingController
-from models.current import CurrentParameters, initial_deviation, make_generator
-from models.dynamics import VehicleModel
-from models.errors import ModelError, ParameterError, number_text
-from models.guidance import Guidance
-from models.trajectory import Trajectory, reference_floats
+from auv_cosim.models import plant
+from auv_cosim.models.kernels import CurrentKernel, GuidanceKernel, PlantKernel, controller_kernel, floats
+from auv_cosim.models.control import TrackingController
+from auv_cosim.models.current import CurrentParameters, initial_deviation, make_generator
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.errors import ModelError, ParameterError, number_text
+from auv_cosim.models.guidance import Guidance
+from auv_cosim.models.trajectory import Trajectory, reference_floats
 
 from .timeseries import Signal, TimeSeries
 

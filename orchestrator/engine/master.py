@@ -14,7 +14,7 @@ OceanCurrent, Reference, Guidance, controller, each on the newest outputs of the
 
 So the command applied over [t_n, t_n+1] is computed from the measurement and the
 reference of t_n: no step of delay, exactly the in-process loop
-(:mod:`orchestrator.engine.inprocess`). Initialization Mode computes c_0 from eta_0 the same
+(:mod:`auv_cosim.engine.inprocess`). Initialization Mode computes c_0 from eta_0 the same
 way (outputs are calculated from the inputs there).
 
 Jacobi (what OSP libcosim does) steps every component on the outputs of t_n: the
@@ -38,7 +38,7 @@ from typing import Callable
 
 import numpy as np
 
-from models.errors import number_text
+from auv_cosim.models.errors import number_text
 
 from . import signals
 from . import stepper as _stepper
@@ -353,7 +353,7 @@ class CoSimulation:
         self._current: Instance | None = None  # the instance whose call is being made (for failures)
         lib, why = _stepper.library() if stepper == "auto" else (None, "the Python step was asked for")
         self._c_step = None if lib is None else _stepper.CStep(lib, self._plan, self.Y, coupling)
-        #: How a step is made: "c" (:mod:`orchestrator.engine.stepper`) or "python"; and why not in C.
+        #: How a step is made: "c" (:mod:`auv_cosim.engine.stepper`) or "python"; and why not in C.
         self.stepper, self.stepper_note = ("c", "") if self._c_step is not None else ("python", why)
 
     # ------------------------------------------------------------------ phases
@@ -430,7 +430,7 @@ class CoSimulation:
 
         SIGINT, SIGTERM and SIGHUP must not raise inside an FMU (a Python exception in the
         middle of PythonFMU's C++ call crashes the process): they are noted
-        (:func:`orchestrator.engine.signals.deferred`) and the run stops between two steps.
+        (:func:`auv_cosim.engine.signals.deferred`) and the run stops between two steps.
         """
         h = self.system.step_size
         series = TimeSeries(self.signals, steps // record_every + 1)
@@ -484,7 +484,7 @@ class CoSimulation:
     def _run_chunk(self, t0: float, h: float, first: int, count: int, record_every: int,
                    rows: np.ndarray) -> tuple[int, int, tuple[int, str, int] | None | str]:
         """Steps ``first`` .. ``first + count - 1`` in one call of the C step
-        (:meth:`orchestrator.engine.stepper.CStep.run`)."""
+        (:meth:`auv_cosim.engine.stepper.CStep.run`)."""
         return self._c_step.run(self._row, t0, h, first, count, record_every, rows)
 
     def _run_chunks(self, steps, h, record_every, series, progress, progress_every, received, t0):

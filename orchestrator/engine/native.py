@@ -24,8 +24,10 @@ import sysconfig
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-SOURCE = ROOT / "fmus" / "native" / "fmi2_python.c"
+import auv_cosim.fmus
+
+#: The layer's C source: package data of ``auv_cosim.fmus`` (the repository's fmus/native/).
+SOURCE = Path(auv_cosim.fmus.__file__).resolve().parent / "native" / "fmi2_python.c"
 #: Where the library reads the recorded locations and the GUID (in the FMU's resources).
 CONFIG_NAME = "fmi2_python.cfg"
 #: The binary an FMU carries, as recorded in its build_info.json.

@@ -5,7 +5,7 @@ limit, an unknown trajectory, a parameter file that is a FIFO) is refused before
 is loaded and before any result folder is created.
 
 The same configured slaves give the in-process loop its models
-(:func:`orchestrator.engine.runner.inprocess_setup`). Components of FMUs the project
+(:func:`auv_cosim.engine.runner.inprocess_setup`). Components of FMUs the project
 does not build (in an SSP file of another origin) are left to their FMU.
 """
 from __future__ import annotations
@@ -30,7 +30,7 @@ def slave_class(fmu: str) -> type | None:
     """The slave class of one of the project's FMUs (by model name), or None."""
     for spec in FMUS:
         if spec.name == fmu:
-            return getattr(importlib.import_module(f"fmus.{spec.module}"), spec.name)
+            return getattr(importlib.import_module(f"auv_cosim.fmus.{spec.module}"), spec.name)
     return None
 
 

@@ -18,7 +18,7 @@ signal is taken:
 After the first :class:`Interrupted`, later signals are only recorded (the code that
 handles it is not interrupted again); a third signal ends the process at once (for a
 write that takes too long); what is on disk then is still consistent (see
-:mod:`orchestrator.report.output`).
+:mod:`auv_cosim.report.output`).
 
 Used as a library (without :func:`install`), :func:`deferred` puts recording handlers in
 place for its duration in the main thread and restores the previous ones afterwards.

@@ -5,11 +5,11 @@ step) and a gather of each instance's inputs; the C step makes the same calls in
 order with the same buffers, in one ctypes call per step. It only moves values between
 the FMUs' buffers, so results are bit-identical to the Python step. The library is
 compiled once per machine and source version with the system compiler
-(:func:`orchestrator.engine.native.compiler`) into the user's cache folder
+(:func:`auv_cosim.engine.native.compiler`) into the user's cache folder
 (``$XDG_CACHE_HOME/auv-cosim``, else ``~/.cache/auv-cosim``; a temporary folder of the
 process where that cannot be written) and loaded with ctypes. Where there is no compiler or
 the library does not compile or load, :func:`library` says why and the master steps from
-Python (:attr:`orchestrator.engine.master.CoSimulation.stepper` says which).
+Python (:attr:`auv_cosim.engine.master.CoSimulation.stepper` says which).
 """
 from __future__ import annotations
 
@@ -124,7 +124,7 @@ def address(obj: object) -> int | None:
 
 
 class CStep:
-    """The C step over the plans of a :class:`~orchestrator.engine.master.CoSimulation`
+    """The C step over the plans of a :class:`~auv_cosim.engine.master.CoSimulation`
     (the instances' prepared functions and buffers, and the output vector Y they write into)."""
 
     def __init__(self, lib: ctypes.CDLL, plans: list[tuple], Y: np.ndarray, coupling: str) -> None:

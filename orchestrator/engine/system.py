@@ -97,7 +97,7 @@ def connect_by_name(components: tuple[Component, ...],
     return tuple(connections)
 
 
-#: Component names of the standard system, in Gauss-Seidel order (see orchestrator.engine.master).
+#: Component names of the standard system, in Gauss-Seidel order (see auv_cosim.engine.master).
 VEHICLE, CURRENT, REFERENCE, GUIDANCE, CONTROLLER = "vehicle", "current", "reference", "guidance", "controller"
 CONTROLLER_FMUS = {"mbc": "MBC", "pid": "PID", "smc": "SMC"}
 

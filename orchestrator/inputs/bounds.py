@@ -28,7 +28,7 @@ MAX_TEXT_CHARS = 1000
 #: Longest String parameter of an FMU (characters), e.g. the path of a parameter file.
 MAX_STRING_PARAMETER_CHARS = 4096
 #: Largest magnitude of a numeric FMU parameter override (SI units). The FMUs check each
-#: value's own range when they are configured (:mod:`orchestrator.engine.preflight`).
+#: value's own range when they are configured (:mod:`auv_cosim.engine.preflight`).
 MAX_PARAMETER_MAGNITUDE = 1e9
 
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")

@@ -1,7 +1,7 @@
 """Input files: regular files only, bounded in size, read as UTF-8 TOML, and archives
 extracted within limits.
 
-The reading itself is in :mod:`models.files` (the FMUs read parameter files with it
+The reading itself is in :mod:`auv_cosim.models.files` (the FMUs read parameter files with it
 too); this module adds the limits of archives (SSP files, FMUs): the number of members,
 the size of each member and of all together, checked against the archive's directory
 before anything is extracted and again while extracting (a member that inflates beyond
@@ -17,8 +17,8 @@ import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
 
-from models.files import (MAX_INPUT_BYTES, MAX_TOML_DEPTH, InputFileError, read_input_file, read_text_file,
-                          read_toml_file)
+from auv_cosim.models.files import (MAX_INPUT_BYTES, MAX_TOML_DEPTH, InputFileError, read_input_file, read_text_file,
+                                    read_toml_file)
 
 #: Largest archive file (SSP, FMU) (bytes): the exported SSP of this project is about 4 MB.
 MAX_ARCHIVE_BYTES = 256 << 20

@@ -18,11 +18,11 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from fmus.support import parameter_set_values as fmu_set_values
-from models.control import CONTROLLERS
-from models.errors import ParameterError, number_text
-from models.parameters import load_vehicle
-from models.trajectory import TRAJECTORIES
+from auv_cosim.fmus.support import parameter_set_values as fmu_set_values
+from auv_cosim.models.control import CONTROLLERS
+from auv_cosim.models.errors import ParameterError, number_text
+from auv_cosim.models.parameters import load_vehicle
+from auv_cosim.models.trajectory import TRAJECTORIES
 
 from ..engine.system import SystemDescription, standard_system
 from . import bounds
@@ -115,8 +115,8 @@ class Scenario:
         vehicle given no velocity starts drifting with the water."""
         if not self.drift:
             return tuple(self.initial_velocity)
-        from models.current import CurrentParameters
-        from models.kinematics import Rzyx
+        from auv_cosim.models.current import CurrentParameters
+        from auv_cosim.models.kinematics import Rzyx
         p = CurrentParameters(**self.current)
         v_c = p.mean_velocity * (0.0 if p.ramp_time > 0.0 else 1.0)
         eta0 = self.initial_pose()
@@ -126,13 +126,13 @@ class Scenario:
     def initial_pose(self) -> tuple[float, ...]:
         """eta0: the desired pose at t = 0 (path point, level, path tangent) minus the
         initial tracking error, eta(0) = eta_d(0) - eta_tilde(0) (the paper's error sign)."""
-        from models.trajectory import get_trajectory, reference
+        from auv_cosim.models.trajectory import get_trajectory, reference
         r = reference(get_trajectory(self.trajectory), 0.0)
         desired = (r.path[0], r.path[1], r.path[2], 0.0, r.eta_d[1], r.eta_d[2])
         return tuple(float(a - b) for a, b in zip(desired, self.initial_error))
 
     def steps(self, step_size: float = 0.01) -> int:
-        from models.trajectory import get_trajectory
+        from auv_cosim.models.trajectory import get_trajectory
         duration = self.duration if self.duration is not None else get_trajectory(self.trajectory).speed.duration
         return round(duration / step_size)
 
@@ -345,7 +345,7 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
 def _guidance(origin: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     """The Guidance FMU parameters of the [guidance] table: ``law`` and the plane keys apply
     to both planes, [guidance.lateral] and [guidance.vertical] override them per plane."""
-    from models.guidance import GUIDANCE_LAWS
+    from auv_cosim.models.guidance import GUIDANCE_LAWS
     gui = _table(origin, doc, "guidance", {"law", "current_feedforward"} | set(_GUIDANCE_PLANE)
                  | set(_GUIDANCE_FILTER) | set(_PLANES))
 

@@ -141,7 +141,7 @@ def _parameter_value(where: str, fmu: Path, variables: dict[str, VariableInfo], 
                      typed: ET.Element | None, ns: str) -> Any:
     """The value of a parameter binding: ``typed`` is its ``<Real value="...">`` (or Integer,
     Boolean, String) element in namespace ``ns``; the FMU must have that parameter of that type.
-    The value is read by its XML Schema type (:func:`orchestrator.interop.ssp_read.typed_value`)."""
+    The value is read by its XML Schema type (:func:`auv_cosim.interop.ssp_read.typed_value`)."""
     from .ssp_read import typed_value
     var = variables.get(name)
     if var is None or var.causality != "parameter":
@@ -152,7 +152,7 @@ def _parameter_value(where: str, fmu: Path, variables: dict[str, VariableInfo], 
 
 
 def __getattr__(name: str) -> Any:
-    """``read_ssp`` lives in :mod:`orchestrator.interop.ssp_read` (imported on first use)."""
+    """``read_ssp`` lives in :mod:`auv_cosim.interop.ssp_read` (imported on first use)."""
     if name in ("read_ssp", "read_ssp_file"):
         from . import ssp_read
         return getattr(ssp_read, name)

@@ -3,7 +3,7 @@ this master cannot run as the file says, with one line naming the file and the e
 
 Checked before anything runs: the archive (a regular file, its member count and
 uncompressed size before extracting, no encrypted members, no unknown compression, no
-member outside the target folder: :func:`orchestrator.inputs.files.extract_archive`);
+member outside the target folder: :func:`auv_cosim.inputs.files.extract_archive`);
 the SSD (at most 16 MiB, well-formed XML without a DTD or entities); every component
 (an FMU in the archive's ``resources/``); every parameter (a parameter of its FMU, of the
 declared type, in the lexical space of its XML Schema type: ``xs:double``, ``xs:int``,
@@ -212,7 +212,7 @@ def _experiment(root: ET.Element, where: str) -> tuple[float, float, float]:
 
 
 def read_ssp_file(path: Path, extract_to: Path) -> SspFile:
-    """Read an .ssp archive written by :func:`orchestrator.interop.export.write_ssp` (or of
+    """Read an .ssp archive written by :func:`auv_cosim.interop.export.write_ssp` (or of
     the same subset of SSP 1.0), extracting it into ``extract_to`` (see the module docstring)."""
     path, extract_to = Path(path), Path(extract_to)
     where = path.name

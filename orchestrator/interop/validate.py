@@ -9,7 +9,7 @@ What is checked:
 * a folder of FMUs: every ``*.fmu`` in it, as above;
 * an OSP folder (one holding ``OspSystemStructure.xml``): every FMU that a Simulator
   names, as above; the Simulators, initial values and connections as
-  :func:`~orchestrator.interop.export.read_osp` reads them (the FMUs are in the folder,
+  :func:`~auv_cosim.interop.export.read_osp` reads them (the FMUs are in the folder,
   the initial values are parameters of the declared type, the connections join outputs to
   inputs of the same unit); every ``<FMU>_OspModelDescription.xml`` names variables of its
   FMU with their units;

@@ -3,7 +3,7 @@ velocities that really occurred?
 
 For every sampled instant of the evaluation window the vehicle's earth-frame velocity
 relative to the water, v_r = (x_dot, y_dot, z_dot) - v_c, is taken from the record and
-the steady trim at that relative velocity is solved (:func:`models.trim.steady_trim`,
+the steady trim at that relative velocity is solved (:func:`auv_cosim.models.trim.steady_trim`,
 surfaces allowed to 60 deg so that the needed deflection is known even beyond the
 limit). Where the needed stern or rudder angle exceeds the vehicle's limit, no
 controller can hold that flight: the path's depth (stern) or heading (rudder) cannot
@@ -16,8 +16,8 @@ from typing import Mapping
 
 import numpy as np
 
-from models.dynamics import VehicleModel
-from models.trim import steady_trim
+from auv_cosim.models.dynamics import VehicleModel
+from auv_cosim.models.trim import steady_trim
 
 from ..engine.timeseries import TimeSeries
 from .metrics import evaluation_window
@@ -75,8 +75,8 @@ def scenario_trim(scenario) -> dict[str, object]:
     """:func:`path_trim` of a scenario: its vehicle holding a straight path at the
     trajectory's cruise speed (m/s) in the scenario's mean current, with the scenario's
     vehicle parameters. JSON-ready, with the scenario's name, vehicle and path speed."""
-    from models.current import CurrentParameters
-    from models.trajectory import get_trajectory
+    from auv_cosim.models.current import CurrentParameters
+    from auv_cosim.models.trajectory import get_trajectory
     from ..engine.runner import inprocess_setup
     speed = get_trajectory(scenario.trajectory).speed.U_max
     current = CurrentParameters(**{**scenario.current, "seed": scenario.seed}).mean_velocity

@@ -24,7 +24,7 @@ from typing import Mapping
 
 import numpy as np
 
-from models.kinematics import ssa
+from auv_cosim.models.kinematics import ssa
 
 from ..engine.timeseries import TimeSeries
 

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
-from models.files import InputFileError, read_text_file
+from auv_cosim.models.files import InputFileError, read_text_file
 
 from ..engine import signals
 

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
-from models.roll import RollEigenvalues
+from auv_cosim.models.roll import RollEigenvalues
 
 from ..engine.timeseries import TimeSeries
 from .metrics import DOFS, diverged as errors_diverged, limit_of, tracking_errors, window_bounds
@@ -139,7 +139,7 @@ def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
     """Tracking error of each DOF over time, one line per run (the paper's Fig. 5/7/9/10/11/13).
 
     ``window`` is the evaluation window (s) that the summary's maxima use, shaded; None
-    takes the cruise part of the first run (:func:`~orchestrator.report.metrics.window_bounds`).
+    takes the cruise part of the first run (:func:`~auv_cosim.report.metrics.window_bounds`).
     ``diverged`` flags runs (None for a run: judged from its errors); the scale follows
     the runs that did not diverge, or all runs if every one did. The region beyond the
     Table 2 limits is shaded; a panel whose scale does not reach them says so.
@@ -389,7 +389,7 @@ def roll_locus_figure(locus: Sequence[RollEigenvalues], title: str = "") -> Figu
 
 def sweep_figure(rows: Sequence[Mapping[str, object]], factors: Sequence[str], *,
                  response: str = "total_sae", label: str = "total SAE (m, rad)", title: str = "") -> Figure:
-    """Statistics per combination of a sweep (rows of :func:`~orchestrator.studies.sweep.statistics`):
+    """Statistics per combination of a sweep (rows of :func:`~auv_cosim.studies.sweep.statistics`):
     the mean with +/- one standard deviation as a bar and the range (min to max) as a thin line."""
     fig = _figure((max(6.0, 0.9 * len(rows) + 2.5), 4.8))
     ax = fig.add_subplot()

@@ -43,7 +43,7 @@ def has_tracking_signals(series: TimeSeries) -> bool:
 def actuator_limits(system: SystemDescription) -> dict[str, float] | None:
     """The saturation limits (N, rad) that the system's Vehicle FMU applies: its
     parameter values, or the FMU's start values; None without a vehicle component."""
-    from fmus.support import SET_STARTS
+    from auv_cosim.fmus.support import SET_STARTS
     try:
         given = system.component(VEHICLE).parameters
     except SystemError_:
@@ -117,7 +117,7 @@ def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, 
               extra: Mapping[str, object] | None = None, summary: Mapping[str, object] | None = None) -> dict:
     """Write CSV (every ``csv_every``-th row), units, summary (``summary``, or computed from
     every recorded row; with ``extra`` entries added) and the figures of one run in ``fmt``,
-    committed at once, the summary last (:func:`orchestrator.report.output.staged`);
+    committed at once, the summary last (:func:`auv_cosim.report.output.staged`);
     returns the summary. ``system`` (default: the scenario's) gives the actuator limits."""
     with staged(folder, record="summary.json") as stage:
         result.series.write_csv(stage.path("results.csv"), every=csv_every)

@@ -6,7 +6,7 @@ batch (``run_batch`` on its own) and once with one cluster for all batches (a
 ``BatchPool``; code from before it has only the first, run it with ``PYTHONPATH`` set to
 such a checkout to compare). Usage::
 
-    python -m orchestrator.studies.batch_cost --fmus build/fmus [--workers 2] [--batches 5]
+    python -m auv_cosim.studies.batch_cost --fmus build/fmus [--workers 2] [--batches 5]
 """
 from __future__ import annotations
 
@@ -16,10 +16,10 @@ import statistics
 import time
 from pathlib import Path
 
-from orchestrator.engine.build import build_all
-from orchestrator.inputs.scenario import parse_scenario
-from orchestrator.studies import sweep
-from orchestrator.studies.sweep import RunSpec, run_batch
+from auv_cosim.engine.build import build_all
+from auv_cosim.inputs.scenario import parse_scenario
+from auv_cosim.studies import sweep
+from auv_cosim.studies.sweep import RunSpec, run_batch
 
 
 def specs(fmu_dir: Path, runs: int, duration_s: float) -> list[RunSpec]:

@@ -8,7 +8,7 @@ user waits). Loading and instantiating the FMUs is not part of a timed run.
 
 (a) fig4 with the MBC through the FMU co-simulation (Gauss-Seidel): per-step cost and
     real-time factor (RTF = simulated time / time); where the master steps in C
-    (:mod:`orchestrator.engine.stepper`), also with its step from Python;
+    (:mod:`auv_cosim.engine.stepper`), also with its step from Python;
 (b) the same closed loop in-process without FMI, on the project's kernels (Python source)
     and, where the FMUs carry compiled kernels, also on the FMUs' own kernels (their models
     package run in-process, in a fresh process); the overhead ratio is (a) over the
@@ -30,7 +30,7 @@ user waits). Loading and instantiating the FMUs is not part of a timed run.
     apart (the cold batch less the warm one); the efficiency is speed-up / workers;
 (f) the cost per step of each part: the plant, each controller, the reference, the
     guidance and the current, through the matrix forms of ``models`` and through the
-    plain-float kernels that the FMUs run (``models.kernels``), from their source and, where
+    plain-float kernels that the FMUs run (``auv_cosim.models.kernels``), from their source and, where
     the FMUs carry them, compiled (in the fresh process of (b));
 (g) peak memory of a 200 s run and of a 2-hour mission (720,000 steps, every 100th
     recorded), each in a fresh process.
@@ -130,8 +130,9 @@ def time_inprocess(setup: Any) -> tuple[float, float]:
     return spent
 
 
-#: Run in a fresh process: the in-process loop of fig4 on the ``models`` package of an FMU
-#: (argv: the FMU's resources folder, the package's name there, repeats); prints a Timing.
+#: Run in a fresh process: the in-process loop of fig4 on the ``models`` package of an FMU,
+#: put in place of ``auv_cosim.models`` (argv: the FMU's resources folder, the package's name
+#: there, repeats); prints a Timing.
 _INPROCESS_ON_FMU_KERNELS = """
 import dataclasses, importlib, json, pkgutil, sys
 resources, package, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3])
@@ -140,17 +141,19 @@ root = importlib.import_module(package)
 for info in pkgutil.walk_packages(root.__path__, package + "."):
     if not info.name.endswith(".plant_codegen"):  # the generator of plant_forms is never run
         importlib.import_module(info.name)
+import auv_cosim
 for name in [n for n in sys.modules if n == package or n.startswith(package + ".")]:
-    sys.modules["models" + name[len(package):]] = sys.modules[name]  # the project's code runs on them
-from models.compiled import fallback_notice
-from orchestrator.engine.runner import inprocess_setup
-from orchestrator.inputs.scenario import load_scenario
-from orchestrator.studies.bench import STEPS, least, part_costs_us, time_inprocess
+    sys.modules["auv_cosim.models" + name[len(package):]] = sys.modules[name]  # the project's code runs on them
+auv_cosim.models = sys.modules["auv_cosim.models"]
+from auv_cosim.models.compiled import fallback_notice
+from auv_cosim.engine.runner import inprocess_setup
+from auv_cosim.inputs.scenario import load_scenario
+from auv_cosim.studies.bench import STEPS, least, part_costs_us, time_inprocess
 setup = inprocess_setup(load_scenario("fig4"))
 timing = least(lambda: time_inprocess(setup), repeat, STEPS)
 parts = {k: v for k, v in part_costs_us(setup, repeat).items() if "(models)" not in k} if "--parts" in sys.argv else {}
 print(json.dumps({**dataclasses.asdict(timing), "notice": fallback_notice(), "parts": parts,
-                  "plant_forms": sys.modules["models.kernels.plant_forms"].__file__}))
+                  "plant_forms": sys.modules["auv_cosim.models.kernels.plant_forms"].__file__}))
 """
 
 
@@ -283,7 +286,7 @@ def floor_source(name: str, variables: Sequence[tuple[str, str, str, Any]]) -> s
 
 
 def build_floor_fmus(fmu_dir: Path, out: Path, names: Sequence[str] | None = None) -> dict[str, Path]:
-    """Do-nothing FMUs into ``out`` for the FMUs of :data:`~orchestrator.engine.build.FMUS`
+    """Do-nothing FMUs into ``out`` for the FMUs of :data:`~auv_cosim.engine.build.FMUS`
     (or ``names``) built in ``fmu_dir``, each with the binary its real FMU carries."""
     from pythonfmu.builder import FmuBuilder
     from ..engine import build, native
@@ -401,10 +404,10 @@ def per_call_us(call: Callable[[], object], repeat: int, n: int = PART_CALLS) ->
 
 def part_costs_us(setup: Any, repeat: int) -> dict[str, float]:
     """CPU us per call of each part at a representative cruise state."""
-    from models import current, kernels, plant
-    from models.control import MBC, PID, SMC
-    from models.guidance import Guidance, PathReference, PlaneGuidance
-    from models.trajectory import reference, reference_floats
+    from auv_cosim.models import current, kernels, plant
+    from auv_cosim.models.control import MBC, PID, SMC
+    from auv_cosim.models.guidance import Guidance, PathReference, PlaneGuidance
+    from auv_cosim.models.trajectory import reference, reference_floats
     model, traj = setup.plant, setup.trajectory
     x = plant.initial_state(np.array([30.0, 0.5, 0.2, 0.01, 0.05, 0.1]),
                             np.array([1.5, 0.02, 0.01, 0.005, 0.01, 0.01]), np.array([120.0, 0.1, -0.1]))
@@ -461,8 +464,8 @@ def _child_peak_rss_mb(duration: float, record_every: int, fmu_dir: Path) -> flo
     """
     code = (
         "import dataclasses, resource\n"
-        "from orchestrator.inputs.scenario import load_scenario\n"
-        "from orchestrator.engine.master import run_system\n"
+        "from auv_cosim.inputs.scenario import load_scenario\n"
+        "from auv_cosim.engine.master import run_system\n"
         f"s = dataclasses.replace(load_scenario('fig4'), duration={duration!r})\n"
         f"r = run_system(s.system(), {str(fmu_dir)!r}, s.steps(), record_every={record_every})\n"
         "assert r.failure is None, r.failure\n"

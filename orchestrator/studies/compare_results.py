@@ -1,8 +1,8 @@
 """Run every shipped scenario with every controller through the FMUs of one source tree
 and compare the results.csv files with those of another run of this script, value by value.
 
-    python -m orchestrator.studies.compare_results run OUT [--scenarios a,b] [--controllers mbc,pid,smc]
-    python -m orchestrator.studies.compare_results compare OLD NEW
+    python -m auv_cosim.studies.compare_results run OUT [--scenarios a,b] [--controllers mbc,pid,smc]
+    python -m auv_cosim.studies.compare_results compare OLD NEW
 
 ``run`` uses the project importable from the working directory (run it from the source
 tree to measure, e.g. with PYTHONPATH=. from an exported older commit); each run's folder
@@ -20,9 +20,9 @@ import numpy as np
 
 
 def _run(out: Path, scenarios: list[str] | None, controllers: list[str]) -> int:
-    from orchestrator.engine.build import build_all
-    from orchestrator.engine.master import run_system
-    from orchestrator.inputs.scenario import load_scenario
+    from auv_cosim.engine.build import build_all
+    from auv_cosim.engine.master import run_system
+    from auv_cosim.inputs.scenario import load_scenario
     fmu_dir = out / "fmus"
     build_all(fmu_dir)
     names = scenarios or sorted(p.stem for p in (Path("orchestrator") / "scenarios").glob("*.toml"))

@@ -6,7 +6,7 @@ flows along the path, 90 deg across it from port, 180 deg against it) and an opt
 angle of attack alpha (a vertical component). Per cell the record gives the largest
 cross-track error (max |y - y_d| and |z - z_d|) and the largest pitch or yaw error over the
 scenario's evaluation window, and whether the run stays within Table 2. The batch runs on
-Dask like every sweep (:func:`orchestrator.studies.sweep.run_batch`).
+Dask like every sweep (:func:`auv_cosim.studies.sweep.run_batch`).
 
 The envelope of a configuration is the largest current speed up to which every direction
 of the grid stays within Table 2 (all the grid's smaller speeds too).
@@ -104,7 +104,7 @@ def within_up_to(cells: Sequence[Cell], config: str) -> float | None:
 
 def write_envelope(cells: Sequence[Cell], folder: Path, *, scenario: str, fmt: str = "png") -> dict:
     """envelope.csv, the polar maps and envelope.json (the record, last), committed at once
-    (:func:`orchestrator.report.output.staged`); returns the JSON document."""
+    (:func:`auv_cosim.report.output.staged`); returns the JSON document."""
     with staged(folder, record="envelope.json") as stage:
         return _write_envelope(cells, stage, scenario, fmt)
 

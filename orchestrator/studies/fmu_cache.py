@@ -178,7 +178,7 @@ def client_folders(specs: Sequence[Any]) -> list[str]:
 
 
 def shipped_names() -> list[str]:
-    """The FMUs a batch sends: every FMU of the build (:data:`orchestrator.engine.build.FMUS`),
+    """The FMUs a batch sends: every FMU of the build (:data:`auv_cosim.engine.build.FMUS`),
     so that the content sent does not depend on the batch (each goes to a worker once)."""
     from ..engine.build import FMUS
     return [spec.name for spec in FMUS]

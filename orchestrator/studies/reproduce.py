@@ -25,8 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
-from models.parameters import load_vehicle
-from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
+from auv_cosim.models.parameters import load_vehicle
+from auv_cosim.models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
 from ..engine import signals
 from ..engine.build import build_all

@@ -3,7 +3,7 @@
 Each run is one task that loads its own FMU instances in a worker process (every FMU
 holds the GIL, so the workers are processes, one thread each). A local cluster is
 started by default; ``scheduler`` connects to an existing one instead. The FMUs go to the
-workers with the work (:mod:`orchestrator.studies.fmu_cache`): a worker needs neither the
+workers with the work (:mod:`auv_cosim.studies.fmu_cache`): a worker needs neither the
 client's FMU folder nor a shared file system. One :class:`BatchPool` keeps one cluster
 for all the batches of a command. A task never raises: a
 failed run comes back as an outcome with its error, and the others' results are kept;
@@ -26,7 +26,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from models.errors import number_text
+from auv_cosim.models.errors import number_text
 
 from ..inputs import bounds
 from ..inputs.scenario import Scenario
@@ -98,12 +98,12 @@ class BatchPool:
     """Where the batches of one command run: in this process one after the other
     (``workers=0`` and no ``scheduler``), or on one Dask cluster for all of them.
 
-    The cluster (:mod:`orchestrator.studies.cluster`: a local cluster of ``workers``
+    The cluster (:mod:`auv_cosim.studies.cluster`: a local cluster of ``workers``
     processes, or the one at ``scheduler``) is started or connected at the first batch
     and kept until :meth:`close`, so that its fixed cost (start, the workers' imports and
     FMU extraction, close) is paid once per command: its workers stay the same processes
     from batch to batch and keep what they prepared. The FMUs travel to the workers
-    (:mod:`orchestrator.studies.fmu_cache`), each content once per worker; a task never
+    (:mod:`auv_cosim.studies.fmu_cache`), each content once per worker; a task never
     reads the client's FMU folder. From the first batch on a cluster until :meth:`close`,
     SIGINT, SIGTERM and SIGHUP are only recorded: the batch running then, or the next one,
     stops with :class:`BatchInterrupted`; one that arrives after the last batch stays

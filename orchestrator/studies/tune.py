@@ -1,7 +1,7 @@
 """Taguchi robust tuning of a controller by co-simulation (design §8, paper Annexure A.2).
 
 The factors (gains) and their levels span an orthogonal array; every row is one run of
-the scenario through the FMUs (in parallel on Dask, :mod:`orchestrator.studies.sweep`), the
+the scenario through the FMUs (in parallel on Dask, :mod:`auv_cosim.studies.sweep`), the
 response is the paper's total SAE (x + theta + psi, m and rad, over all 0.01 s points),
 the analysis of means picks the best level per factor (smaller-is-better S/N), and a
 confirmation run at those levels is compared with Taguchi's additive prediction and with
@@ -225,7 +225,7 @@ def tune(scenario: Scenario, factors: Sequence[Factor], fmu_dir: Path, *, worker
          scheduler: str | None = None, progress: Callable[[int, int], None] | None = None,
          quiet: bool = False) -> TuneResult:
     """Run the orthogonal array of the factors, analyse it, and confirm the best levels;
-    the array and the confirmation run on one cluster (:class:`~orchestrator.studies.
+    the array and the confirmation run on one cluster (:class:`~auv_cosim.studies.
     sweep.BatchPool`).
 
     A signal during the array raises :class:`BatchInterrupted` (with the finished runs); a
@@ -270,7 +270,7 @@ def write_tune(result: TuneResult, folder: Path, identity: Mapping[str, Any] | N
                fmt: str = "png") -> None:
     """tune_runs.csv, the main-effects plot (``main_effects.<fmt>``: mean S/N over the gain
     values of each factor) and tune.json (the record, last; ``identity`` goes into it),
-    committed at once (:func:`orchestrator.report.output.staged`)."""
+    committed at once (:func:`auv_cosim.report.output.staged`)."""
     with staged(folder, record="tune.json") as stage:
         write_rows_csv(stage.path("tune_runs.csv"), result.table())
         taguchi.main_effects_plot(result.analysis, stage.path(f"main_effects.{fmt}"),
