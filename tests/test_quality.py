@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.engine.timeseries import Signal, TimeSeries
-from orchestrator.report import quality
-from orchestrator.report.metrics import summarize
-from orchestrator.report.quality import (clean_verdict, format_quality_table, path_errors, sustained_oscillation,
+from auv_cosim.engine.timeseries import Signal, TimeSeries
+from auv_cosim.report import quality
+from auv_cosim.report.metrics import summarize
+from auv_cosim.report.quality import (clean_verdict, format_quality_table, path_errors, sustained_oscillation,
                                          turning_points)
 
 H = 0.01
@@ -120,10 +120,10 @@ def test_clean_needs_every_criterion_and_says_which_failed():
 
 
 def _loop(name, controller, **gains):
-    from orchestrator.engine import inprocess
-    from orchestrator.engine.runner import inprocess_setup
-    from orchestrator.inputs.scenario import load_scenario
-    from orchestrator.report.results import actuator_limits
+    from auv_cosim.engine import inprocess
+    from auv_cosim.engine.runner import inprocess_setup
+    from auv_cosim.inputs.scenario import load_scenario
+    from auv_cosim.report.results import actuator_limits
     scenario = load_scenario(name).with_controller(controller).with_parameters(gains)
     series = inprocess.run(inprocess_setup(scenario)).series
     return summarize(series, scenario.evaluate_from, actuator_limits(scenario.system()))

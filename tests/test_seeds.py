@@ -8,9 +8,9 @@ import sys
 
 import pytest
 
-from orchestrator.inputs.scenario import load_scenario
-from orchestrator.studies import reproduce
-from orchestrator.studies.seeds import SeedError, extra_seed_specs, is_random, seed_statistics, seeds_of
+from auv_cosim.inputs.scenario import load_scenario
+from auv_cosim.studies import reproduce
+from auv_cosim.studies.seeds import SeedError, extra_seed_specs, is_random, seed_statistics, seeds_of
 
 
 def test_the_random_scenarios_are_those_with_disturbances():
@@ -68,7 +68,7 @@ def test_the_main_job_runs_the_other_seeds_of_random_scenarios_only(tmp_path):
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "auv_cosim.cli", *args], capture_output=True, text=True, cwd=cwd)
 
 
 def test_run_with_seeds_equals_each_seed_run_alone(fmu_dir, tmp_path):

@@ -6,10 +6,10 @@ import sys
 
 import pytest
 
-from orchestrator.inputs.scenario import load_scenario, parse_scenario
-from orchestrator.studies.sweep import (RunOutcome, SweepError, parse_vary, run_batch, sweep_specs,
+from auv_cosim.inputs.scenario import load_scenario, parse_scenario
+from auv_cosim.studies.sweep import (RunOutcome, SweepError, parse_vary, run_batch, sweep_specs,
                                 vary_scenario)
-from orchestrator.studies.tune import PAPER_FACTORS, Factor, TuneError, choose_array, load_levels, response, tune
+from auv_cosim.studies.tune import PAPER_FACTORS, Factor, TuneError, choose_array, load_levels, response, tune
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +28,7 @@ def test_paper_factors_pick_the_paper_arrays():
 
 def test_tuning_on_a_local_cluster_equals_the_serial_tuning(short, fmu_dir, monkeypatch):
     from contextlib import contextmanager
-    from orchestrator.studies import cluster
+    from auv_cosim.studies import cluster
     real, clients, batches = cluster.batch_client, [], []
 
     @contextmanager
@@ -73,10 +73,10 @@ def test_one_pool_keeps_its_workers_and_what_they_prepared_across_batches(short,
     import signal
 
     import dask
-    from orchestrator.engine import master
-    from orchestrator.studies import cluster
-    from orchestrator.studies import fmu_cache
-    from orchestrator.studies.sweep import BatchInterrupted, BatchPool
+    from auv_cosim.engine import master
+    from auv_cosim.studies import cluster
+    from auv_cosim.studies import fmu_cache
+    from auv_cosim.studies.sweep import BatchInterrupted, BatchPool
     specs = sweep_specs(short.with_parameters(current={"force_amplitude": 20.0}), parse_vary(["seed=1,2,3"]), 1,
                         fmu_dir)
     serial = run_batch(specs, workers=0)
@@ -151,7 +151,7 @@ def test_levels_file(tmp_path):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "auv_cosim.cli", *args], capture_output=True, text=True)
 
 
 def test_tune_and_sweep_commands(tmp_path, fmu_dir):
@@ -178,7 +178,7 @@ def test_tune_and_sweep_commands(tmp_path, fmu_dir):
 
 
 def test_default_levels_are_multipliers_of_the_scenarios_own_gains():
-    from orchestrator.studies.tune import AROUND_LEVELS, around_factors
+    from auv_cosim.studies.tune import AROUND_LEVELS, around_factors
     pid = around_factors(load_scenario("fig4_guided").with_controller("pid"))
     assert [f.name for f in pid] == ["kp_att", "kd_att", "kp_x", "kd_x"] and choose_array(pid) == "L9"
     assert pid[0].values(1) == {"K_P.theta": 9000.0, "K_P.psi": 9000.0}      # the scenario's 18000 N m/rad x 0.5
@@ -191,7 +191,7 @@ def test_default_levels_are_multipliers_of_the_scenarios_own_gains():
 
 
 def test_the_effort_objective_counts_the_window_sae_the_travel_and_the_time_at_the_limit():
-    from orchestrator.studies.tune import row_response
+    from auv_cosim.studies.tune import row_response
     actuators = {"thrust": {"limit": 1000.0, "total_variation": 2000.0, "command_at_limit_percent": 0.0},
                  "stern": {"limit": 0.5, "total_variation": 5.0, "command_at_limit_percent": 10.0},
                  "rudder": {"limit": 0.5, "total_variation": 1.0, "command_at_limit_percent": 0.0}}
@@ -207,7 +207,7 @@ def test_the_effort_objective_counts_the_window_sae_the_travel_and_the_time_at_t
 
 
 def test_tuning_on_two_scenarios_runs_every_row_on_each(short, fmu_dir):
-    from orchestrator.studies.tune import around_factors
+    from auv_cosim.studies.tune import around_factors
     other = parse_scenario({"scenario": {"name": "other", "trajectory": "fig8", "duration": 25.0, "controller": "pid"}},
                            origin="other.toml")
     result = tune([short, other], around_factors(short), fmu_dir, workers=0, objective="sae+effort",

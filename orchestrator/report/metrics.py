@@ -24,7 +24,7 @@ from typing import Mapping
 
 import numpy as np
 
-from models.kinematics import ssa
+from auv_cosim.models.kinematics import ssa
 
 from ..engine.timeseries import TimeSeries
 from .quality import clean_verdict, control_quality
@@ -129,7 +129,7 @@ def summarize(series: TimeSeries, from_s: float | None = None,
               limits: Mapping[str, float] | None = None) -> dict[str, object]:
     """The metrics part of a run summary (JSON-ready, SI units; see the module docstring).
     With the actuator ``limits`` (N, rad per channel) also the control quality over the
-    window and the verdict ``clean`` (:mod:`orchestrator.report.quality`)."""
+    window and the verdict ``clean`` (:mod:`auv_cosim.report.quality`)."""
     errors = tracking_errors(series)
     t = series["time"]
     window = evaluation_window(series, from_s)
@@ -198,7 +198,7 @@ def format_table(summaries: Mapping[str, Mapping[str, object]],
                  statistics: Mapping[str, Mapping[str, object]] | None = None) -> str:
     """A Markdown table of the window's max |error|, total SAE, the time by which every
     judged error has settled within its limit, the verdicts within Table 2 and clean per
-    run (deg for angles). A run with seed ``statistics`` (:func:`orchestrator.studies.seeds.
+    run (deg for angles). A run with seed ``statistics`` (:func:`auv_cosim.studies.seeds.
     seed_statistics`) is named by its seed and followed by the median and the worst over its
     seeds, the median row with the counts of seeds within and clean."""
     head = ("| run | max abs x (m) | y (m) | z (m) | phi (deg) | theta (deg) | psi (deg) "

@@ -44,7 +44,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from models.kinematics import ssa
+from auv_cosim.models.kinematics import ssa
 
 from ..engine.timeseries import TimeSeries
 

@@ -6,7 +6,7 @@ from typing import Any, Mapping
 
 def tune_text(result: Any, report: Mapping[str, Any]) -> str:
     """The table of a tuning's array runs, its best levels and gains, and its confirmation
-    (``result``: a :class:`orchestrator.studies.tune.TuneResult`, ``report`` its dict)."""
+    (``result``: a :class:`auv_cosim.studies.tune.TuneResult`, ``report`` its dict)."""
     names = [f.name for f in result.factors]
     several = len(result.scenarios) > 1
     lines = [f"{result.array} on {', '.join(result.scenarios)}; levels: {result.levels_from}",

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
-from models.parameters import load_vehicle
-from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
+from auv_cosim.models.parameters import load_vehicle
+from auv_cosim.models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
 from ..engine import signals
 from ..engine.build import build_all
@@ -166,7 +166,7 @@ def plan(names: Sequence[str], out: Path, fmu_dir: Path, *, decimate: int, fmt: 
          load: Callable[[str], Scenario] = load_scenario, seeds: int = MAIN_JOB_SEEDS
          ) -> tuple[list[_Job], dict[str, Scenario]]:
     """The runs of the scenarios with every controller; a run whose system equals an
-    earlier one's points to it instead. A random scenario's run (:func:`~orchestrator.
+    earlier one's points to it instead. A random scenario's run (:func:`~auv_cosim.
     studies.seeds.is_random`) is followed by the runs of its next ``seeds - 1`` seeds."""
     jobs, bases, seen = [], {}, []
     for name in names:

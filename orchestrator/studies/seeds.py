@@ -5,7 +5,7 @@ A scenario is random when its current has white disturbances or a Gauss-Markov v
 ..., s + N - 1 (s: the scenario's own seed) are summarised by :func:`seed_statistics`:
 per degree of freedom the median and the worst (largest) of the window's max |error|, the
 same for the total SAE and the settling time, and how many seeds stay within Table 2 and
-how many are clean (:func:`orchestrator.report.quality.clean_verdict`). The run of the
+how many are clean (:func:`auv_cosim.report.quality.clean_verdict`). The run of the
 scenario's own seed is the one whose files and figures are written; the other seeds feed
 only the statistics.
 """

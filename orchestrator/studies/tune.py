@@ -2,7 +2,7 @@
 
 The factors (gains) and their levels span an orthogonal array; every row is run on each
 of the given scenarios through the FMUs (in parallel on Dask,
-:mod:`orchestrator.studies.sweep`): the scenarios are the noise conditions of the robust
+:mod:`auv_cosim.studies.sweep`): the scenarios are the noise conditions of the robust
 design. A row's S/N is the mean of its smaller-is-better S/N (eq. 35) on each scenario,
 -20 log10 of the geometric mean of its responses, so that every scenario weighs the same
 whatever the size of its errors. The response is the objective:
@@ -358,7 +358,7 @@ def tune(scenarios: Scenario | Sequence[Scenario], factors: Sequence[Factor], fm
          quiet: bool = False, objective: str = "sae", levels_from: str = "") -> TuneResult:
     """Run the orthogonal array of the factors on every scenario, analyse it, and confirm the
     best levels; the array and the confirmation run on one cluster
-    (:class:`~orchestrator.studies.sweep.BatchPool`).
+    (:class:`~auv_cosim.studies.sweep.BatchPool`).
 
     A signal during the array raises :class:`BatchInterrupted` (with the finished runs); a
     signal during the confirmation, or between the two, leaves ``confirmation`` None."""
@@ -415,7 +415,7 @@ def write_tune(result: TuneResult, folder: Path, identity: Mapping[str, Any] | N
                fmt: str = "png") -> None:
     """tune_runs.csv, the main-effects plot (``main_effects.<fmt>``: mean S/N over the gain
     values of each factor) and tune.json (the record, last; ``identity`` goes into it),
-    committed at once (:func:`orchestrator.report.output.staged`)."""
+    committed at once (:func:`auv_cosim.report.output.staged`)."""
     with staged(folder, record="tune.json") as stage:
         write_rows_csv(stage.path("tune_runs.csv"), result.table())
         taguchi.main_effects_plot(result.analysis, stage.path(f"main_effects.{fmt}"),
