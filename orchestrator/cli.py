@@ -23,6 +23,7 @@ from models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
 from .studies import taguchi
 from .engine.build import BuildError
+from .engine.controller_fmu import ControllerFmuError
 from .engine.hostenv import HostEnvError
 from .interop.export import ExportError
 from .engine.master import MasterError
@@ -152,15 +153,30 @@ EXIT_RUN_FAILED = 1
 SSP_STOP_TIME = 200.0
 
 
-def _controllers(text: str) -> list[str]:
+def _controllers(text: str, *, others: bool = False) -> list[str]:
+    """The controllers of ``--controllers`` (none allowed where ``others``: controller FMUs)."""
     from models.control import CONTROLLERS
     names = [c.strip() for c in text.split(",") if c.strip()]
     for name in names:
         if name not in CONTROLLERS:
             raise CliError(f"--controllers: unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
-    if not names:
+    if not names and not others:
         raise CliError("--controllers: give at least one controller")
     return names
+
+
+def _controller_fmus(scenario, args) -> list:
+    """The checked ``--controller-fmu`` files of ``run`` or ``compare`` (the FMUs built first:
+    the check reads the other components' outputs)."""
+    from .engine.build import build_all
+    from .engine.controller_fmu import check_controller_fmu
+    given = args.controller_fmu or []
+    if isinstance(given, str):
+        given = [given]
+    if not given:
+        return []
+    build_all(Path(args.fmus))
+    return [check_controller_fmu(path, scenario.system(), Path(args.fmus)) for path in given]
 
 
 def _default_folder(name: str, coupling: str) -> Path:
@@ -205,24 +221,36 @@ def _claim_run(scenario, args, folder: Path, system=None) -> None:
           identity={"scenario": scenario.name, "controller": scenario.controller, "coupling": args.coupling})
 
 
-def _run_one(scenario, args, folder: Path) -> tuple[dict, object, object]:
-    """Run a scenario with the command line's start values and write its folder; returns
-    the summary, the result and the system that ran."""
+def _run_one(scenario, args, folder: Path, controller_fmu=None) -> tuple[dict, object, object]:
+    """Run a scenario (with ``controller_fmu``, a checked controller FMU, in the controller's
+    place) with the command line's start values and write its folder; returns the summary,
+    the result and the system that ran."""
+    import contextlib
+    import dataclasses
     from .engine.build import build_all
-    from .engine.runner import run_scenario
+    from .engine.controller_fmu import fmu_folder, with_controller_fmu
+    from .engine.master import run_system
     from .inputs.overrides import apply_start_values
     from .report.results import Progress, write_run
     build_all(Path(args.fmus))
-    system, start_values = apply_start_values(scenario.system(), Path(args.fmus), args.start_value or [])
-    _claim_run(scenario, args, folder, system)
-    bar = Progress(f"{scenario.name} {scenario.controller}", enabled=not args.quiet)
-    try:
-        result = run_scenario(scenario, fmu_dir=Path(args.fmus), coupling=args.coupling,
-                              record_every=args.decimate, progress=bar, system=system)
-    finally:
-        bar.close()
-    summary = write_run(folder, scenario, result, fmt=args.format, system=system,
-                        extra={"start_values": start_values} if start_values else None)
+    system, fmu_dir, extra = scenario.system(), Path(args.fmus), {}
+    with contextlib.ExitStack() as stack:
+        if controller_fmu is not None:  # the run is named after the FMU
+            system = with_controller_fmu(system, controller_fmu)
+            fmu_dir = stack.enter_context(fmu_folder(system, fmu_dir, controller_fmu))
+            scenario = dataclasses.replace(scenario, controller=controller_fmu.name)
+            extra["controller_fmu"] = str(controller_fmu.path)
+        system, start_values = apply_start_values(system, fmu_dir, args.start_value or [])
+        _claim_run(scenario, args, folder, system)
+        bar = Progress(f"{scenario.name} {scenario.controller}", enabled=not args.quiet)
+        try:
+            result = run_system(system, fmu_dir, scenario.steps(), coupling=args.coupling,
+                                record_every=args.decimate, progress=bar)
+        finally:
+            bar.close()
+    if start_values:
+        extra["start_values"] = start_values
+    summary = write_run(folder, scenario, result, fmt=args.format, system=system, extra=extra or None)
     if result.failure is not None:
         print(_failure_line(f"{scenario.name} with {scenario.controller}", result.failure, folder), file=sys.stderr)
     return summary, result, system
@@ -251,8 +279,9 @@ def _run_ssp(args: argparse.Namespace) -> int:
     from .report.metrics import format_table
     from .report.output import claim
     from .report.results import Progress, write_run
-    if args.controller:
-        raise CliError("--controller does not apply to an .ssp file: its components are fixed")
+    if args.controller or args.controller_fmu:
+        option = "--controller" if args.controller else "--controller-fmu"
+        raise CliError(f"{option} does not apply to an .ssp file: its components are fixed")
     path = Path(args.scenario)
     folder = Path(args.out) if args.out else _default_folder(safe_name(path.stem), args.coupling)
     with tempfile.TemporaryDirectory(prefix="auv_ssp_") as tmp:
@@ -293,16 +322,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     if str(args.scenario).endswith(".ssp"):
         return _run_ssp(args)
     scenario = _with_stop_time(load_scenario(args.scenario), args.stop_time)
+    if args.controller and args.controller_fmu:
+        raise CliError("give --controller or --controller-fmu, not both")
     if args.controller:
         scenario = scenario.with_controller(args.controller)
-    folder = Path(args.out) if args.out else _default_folder(f"{scenario.name}-{scenario.controller}", args.coupling)
-    summary, result, _ = _run_one(scenario, args, folder)
+    custom = _controller_fmus(scenario, args)
+    name = custom[0].name if custom else scenario.controller
+    folder = Path(args.out) if args.out else _default_folder(f"{scenario.name}-{name}", args.coupling)
+    summary, result, _ = _run_one(scenario, args, folder, custom[0] if custom else None)
     if args.json:
         print(json.dumps(summary, indent=1))
     elif not args.quiet:
         from .report.metrics import format_table
         if "metrics" in summary:
-            print(format_table({scenario.controller.upper(): summary}))
+            print(format_table({name.upper(): summary}))
         print(f"results in {folder}")
     return _exit_code(result)
 
@@ -319,14 +352,27 @@ def cmd_compare(args: argparse.Namespace) -> int:
     base = _with_stop_time(load_scenario(args.scenario), args.stop_time)
     from .report.output import claim
     folder = Path(args.out) if args.out else _default_folder(f"{base.name}-compare", args.coupling)
-    names = _controllers(args.controllers)
+    names = _controllers(args.controllers, others=bool(args.controller_fmu))
+    custom = _controller_fmus(base, args)
+    runs = [(name, base.with_controller(name), None) for name in names] + [(c.name, base, c) for c in custom]
+    seen: dict[str, str] = {}
+    for name, _, _ in runs:  # each run has its folder, named by its controller
+        if name.lower() in seen:
+            raise CliError(f"compare: two runs named {name!r} (--controllers and --controller-fmu); "
+                           "give the FMU another file name")
+        seen[name.lower()] = name
     claim(folder)
-    for name in names:  # every run's parameters and folder before the first run
-        _claim_run(base.with_controller(name), args, folder / name)
+    import dataclasses
+    from .engine.controller_fmu import with_controller_fmu
+    for name, scenario, fmu in runs:  # every run's parameters and folder before the first run
+        if fmu is None:
+            _claim_run(scenario, args, folder / name)
+        else:
+            _claim_run(dataclasses.replace(scenario, controller=name), args, folder / name,
+                       with_controller_fmu(scenario.system(), fmu))
     summaries, series, code, system = {}, {}, 0, None
-    for name in names:
-        scenario = base.with_controller(name)
-        summary, result, system = _run_one(scenario, args, folder / name)
+    for name, scenario, fmu in runs:
+        summary, result, system = _run_one(scenario, args, folder / name, fmu)
         summaries[name], series[name] = summary, result.series
         code = max(code, _exit_code(result))
         if result.interrupted_by is not None:
@@ -774,6 +820,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run one scenario through the FMU co-simulation")
     p.add_argument("scenario", help="a shipped scenario name (fig4, fig10, ...), a TOML file or an .ssp file")
     p.add_argument("--controller", choices=("mbc", "pid", "smc"), help="override the scenario's controller")
+    p.add_argument("--controller-fmu", metavar="FILE.fmu", help="run your own controller FMU in the controller's "
+                   "place (outputs cmd.thrust, cmd.stern, cmd.rudder; inputs by name: eta.*, nu.*, ref.*, ...)")
     p.add_argument("--out", help="output folder (default: results/<scenario>-<controller>)")
     run_options(p)
     p.set_defaults(func=cmd_run)
@@ -854,7 +902,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", help="run several controllers on one scenario: one table, one figure")
     p.add_argument("scenario", help="a shipped scenario name or a TOML file")
-    p.add_argument("--controllers", default="mbc,pid,smc", help="comma-separated (default: mbc,pid,smc)")
+    p.add_argument("--controllers", default="mbc,pid,smc", help="comma-separated (default: mbc,pid,smc; may be "
+                   "empty with --controller-fmu)")
+    p.add_argument("--controller-fmu", action="append", metavar="FILE.fmu", help="also run your own controller "
+                   "FMU in the controller's place (repeatable; see run --controller-fmu)")
     p.add_argument("--out", help="output folder (default: results/<scenario>-compare)")
     run_options(p)
     p.set_defaults(func=cmd_compare)
@@ -917,7 +968,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError,
-            ExportError, SweepError, TuneError, OutputError, HostEnvError, StartValueError, PlotError) as exc:
+            ExportError, SweepError, TuneError, OutputError, HostEnvError, StartValueError, PlotError,
+            ControllerFmuError) as exc:
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except WriteError as exc:

@@ -291,7 +291,9 @@ def _interrupted(received: list[int], t: float) -> Failure:
 
 def resolve_connections(system: SystemDescription, fmu_dir: Path, *, validate: bool = True
                         ) -> SystemDescription:
-    """Fill in the connections by the naming rule if the description has none, and check them."""
+    """Fill in the connections by the naming rule if the description has none, and check them:
+    an output to an input of the same unit (an end that declares no unit, as PythonFMU's
+    variables, is taken to be in the unit of the other end)."""
     variables = {}
     for comp in system.components:
         _, v = read_variables(Path(fmu_dir) / f"{comp.fmu}.fmu", validate=validate)
@@ -306,7 +308,7 @@ def resolve_connections(system: SystemDescription, fmu_dir: Path, *, validate: b
             raise SystemError_(f"connection source {source} is not an output")
         if dst is None or dst.causality != "input":
             raise SystemError_(f"connection target {target} is not an input")
-        if src.unit != dst.unit:
+        if src.unit and dst.unit and src.unit != dst.unit:
             raise SystemError_(f"connection {source} [{src.unit}] -> {target} [{dst.unit}]: units differ")
     return SystemDescription(system.components, tuple(connections), system.step_size)
 

@@ -15,7 +15,8 @@ limits (+/-2 m, +/-5 deg) over the window, in x, y, z, theta and psi (roll is no
 actuated and is reported on its own); whether the run diverged (an angle error beyond
 90 deg or a position error beyond 50 m at any time); the settling time per DOF (null
 when the error never stays inside its band up to the end of the window); percent of
-the steps with a saturated command.
+the steps with a saturated command (null for a controller without ``saturation.*``
+outputs).
 """
 from __future__ import annotations
 
@@ -141,7 +142,8 @@ def summarize(series: TimeSeries, from_s: float | None = None) -> dict[str, obje
         after = window & (t >= (settling[d] if settling[d] is not None else np.inf))
         residual[d] = oscillation(t[after], errors[d][after]) if after.any() else None
     applied = slice(0, max(series.rows - 1, 0))  # the last row's command is not applied
-    saturation = {c: float(100.0 * np.mean(series[f"saturation.{c}"][applied])) if series.rows > 1 else None
+    saturation = {c: float(100.0 * np.mean(series[f"saturation.{c}"][applied]))
+                  if series.rows > 1 and f"saturation.{c}" in series else None
                   for c in ("thrust", "stern", "rudder")}
     bounds = window_bounds(series, from_s)
     return {
