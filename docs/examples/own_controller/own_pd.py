@@ -2,49 +2,61 @@
 co-simulation FMU written with PythonFMU alone.
 
 It does not import auv-cosim: a controller only has to declare the variables of the
-controller interface, and the co-simulation connects every input to the output of the same
-name in another component. This one reads
+controller interface, and the co-simulation connects every input to the output of the
+same name in another component (here: the Vehicle's eta.*, eta_dot.*, nu.u and the
+Guidance's ref.*, ref_dot.*). Its outputs cmd.thrust, cmd.stern and cmd.rudder drive the
+Vehicle. Everything is in SI units (m, rad, s, N); PythonFMU declares no units, and the
+co-simulation takes a variable without a unit to be in the unit of the one it connects to.
 
-    eta.x, eta.theta, eta.psi            measured position (m) and attitude (rad), earth frame
-    eta_dot.x, eta_dot.theta, eta_dot.psi  their time derivatives (m/s, rad/s)
-    nu.u                                 measured surge speed (m/s)
-    ref.x, ref.theta, ref.psi            the reference of the actuated states (m, rad)
-    ref_dot.x, ref_dot.theta, ref_dot.psi  its time derivative (m/s, rad/s)
+The law: three decoupled PD loops on the actuated states x, theta and psi,
 
-and writes
+    thrust = drag * U |U| + K_P.x e_x + K_D.x e_x_dot           (U = ref_dot.x)
+    M      = K_P.theta e_theta + K_D.theta e_theta_dot          (pitch moment asked for, N m)
+    N      = K_P.psi e_psi + K_D.psi e_psi_dot                  (yaw moment asked for, N m)
 
-    cmd.thrust (N), cmd.stern (rad), cmd.rudder (rad)
+with e = ref - measured (angle errors wrapped into (-pi, pi]) and e_dot = ref_dot - eta_dot.
+A linearised fin map turns the moments into fin angles, M = fin.M_stern u_e^2 stern and
+N = fin.N_rudder u_e^2 rudder, u_e the measured surge speed floored at fin.speed_floor;
+then the thrust is limited to +/- thrust_max and the fins to +/- fin_max.
 
-all in SI units (PythonFMU declares no units; the co-simulation takes an input or output
-without a unit to be in the unit of the variable it connects to).
+The defaults are the flat fish's: drag 50.8 N s2/m2 (its straight-line surge drag,
+X'_u|u| + X'_u of the paper's Table 3 times 1/2 rho L^2 = 10125 kg/m), fin.M_stern -78.4 and
+fin.N_rudder -222.3 N m s2/(rad m2) (M'_ds and N'_dr times 1/2 rho L^3 = 45562.5 kg), limits
+1000 N and 25 deg. Nothing else of the vehicle's model is used: no Coriolis, damping or
+restoring terms, no feed-forward of the reference's acceleration, no cross coupling, no
+current.
 
-The law: three decoupled PD loops on the actuated states x, theta and psi.
-
-    thrust = drag * ref_dot.x |ref_dot.x|  +  K_P.x e_x  +  K_D.x e_x_dot
-    M      = K_P.theta e_theta + K_D.theta e_theta_dot      (the pitch moment asked for, N m)
-    N      = K_P.psi   e_psi   + K_D.psi   e_psi_dot        (the yaw moment asked for, N m)
-
-with e = ref - measured (e_psi wrapped into (-pi, pi]). The moments are turned into fin
-angles through a linearised fin map, M = fin.M_stern u_e |u_e| stern and N = fin.N_rudder
-u_e |u_e| rudder, with u_e the surge speed floored at fin.speed_floor; then everything is
-saturated (thrust within +/- thrust_max, fins within +/- fin_max). The defaults are the flat fish's:
-drag 50.8 N s2/m2 (its straight-line surge drag X_u|u| + X_u of Table 3, 1/2 rho L^2
-(3.68e-3 + 1.34e-3)), fin.M_stern -78.4 and fin.N_rudder -222.3 N m s2/(rad m2) (M'_ds and
-N'_dr of Table 3 times 1/2 rho L^3), limits 1000 N and 25 deg. Nothing else of the vehicle's
-model is used: no Coriolis, damping or restoring terms, no feed-forward of the reference's
-acceleration, no cross coupling.
-
-Build it with:  pythonfmu build -f own_pd.py
+Build:  pythonfmu build -f own_pd.py        (writes OwnPD.fmu)
+Run:    auv-cosim run fig4 --controller-fmu OwnPD.fmu
 """
 import math
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.default_experiment import DefaultExperiment
 
-INPUTS = ("eta.x", "eta.theta", "eta.psi", "eta_dot.x", "eta_dot.theta", "eta_dot.psi", "nu.u",
-          "ref.x", "ref.theta", "ref.psi", "ref_dot.x", "ref_dot.theta", "ref_dot.psi")
-OUTPUTS = ("cmd.thrust", "cmd.stern", "cmd.rudder")
-#: Parameters with their defaults (SI units) and what they are.
+#: Inputs: name -> description (unit).
+INPUTS = {
+    "eta.x": "measured north position, m",
+    "eta.theta": "measured pitch angle, rad",
+    "eta.psi": "measured yaw angle, rad",
+    "eta_dot.x": "its rate of change, m/s",
+    "eta_dot.theta": "its rate of change, rad/s",
+    "eta_dot.psi": "its rate of change, rad/s",
+    "nu.u": "measured surge speed, m/s",
+    "ref.x": "reference north position, m",
+    "ref.theta": "reference pitch angle, rad",
+    "ref.psi": "reference yaw angle, rad",
+    "ref_dot.x": "its rate of change, m/s",
+    "ref_dot.theta": "its rate of change, rad/s",
+    "ref_dot.psi": "its rate of change, rad/s",
+}
+#: Outputs: name -> description (unit).
+OUTPUTS = {
+    "cmd.thrust": "commanded thrust, N",
+    "cmd.stern": "commanded stern-plane angle, rad",
+    "cmd.rudder": "commanded rudder angle, rad",
+}
+#: Parameters: name -> (default, description (unit)).
 PARAMETERS = {
     "K_P.x": (1800.0, "surge stiffness, N/m"),
     "K_D.x": (3600.0, "surge damping, N s/m"),
@@ -53,21 +65,12 @@ PARAMETERS = {
     "K_P.psi": (18000.0, "yaw stiffness, N m/rad"),
     "K_D.psi": (27000.0, "yaw damping, N m s/rad"),
     "drag": (50.8, "surge drag coefficient of the thrust feed-forward, N s2/m2"),
-    "fin.M_stern": (-78.4, "pitch moment per stern angle and u|u|, N m s2/(rad m2)"),
-    "fin.N_rudder": (-222.3, "yaw moment per rudder angle and u|u|, N m s2/(rad m2)"),
-    "fin.speed_floor": (0.3, "the fin map's lowest surge speed, m/s"),
+    "fin.M_stern": (-78.4, "pitch moment per stern angle and u^2, N m s2/(rad m2)"),
+    "fin.N_rudder": (-222.3, "yaw moment per rudder angle and u^2, N m s2/(rad m2)"),
+    "fin.speed_floor": (0.3, "lowest surge speed of the fin map, m/s"),
     "thrust_max": (1000.0, "thrust limit, N"),
     "fin_max": (math.radians(25.0), "fin angle limit, rad"),
 }
-
-
-def _wrap(angle):
-    """The angle in (-pi, pi]."""
-    return angle - 2.0 * math.pi * math.ceil((angle - math.pi) / (2.0 * math.pi))
-
-
-def _clip(value, low, high):
-    return min(max(value, low), high)
 
 
 class OwnPD(Fmi2Slave):
@@ -82,14 +85,14 @@ class OwnPD(Fmi2Slave):
         self.values = {}
         for name, (start, text) in PARAMETERS.items():
             self._declare(name, start, Fmi2Causality.parameter, Fmi2Variability.fixed, text)
-        for name in INPUTS:
-            self._declare(name, 0.0, Fmi2Causality.input, Fmi2Variability.continuous, "SI units")
-        for name in OUTPUTS:
-            self._declare(name, 0.0, Fmi2Causality.output, Fmi2Variability.continuous, "SI units")
+        for name, text in INPUTS.items():
+            self._declare(name, 0.0, Fmi2Causality.input, Fmi2Variability.continuous, text)
+        for name, text in OUTPUTS.items():
+            self._declare(name, 0.0, Fmi2Causality.output, Fmi2Variability.continuous, text)
 
     def _declare(self, name, start, causality, variability, description):
-        """A Real variable held in ``self.values`` (PythonFMU's getters and setters, so that
-        the dotted names need no attributes)."""
+        """A Real variable kept in ``self.values`` (getter and setter given, so that the
+        dotted names need no attributes of the same name)."""
         self.values[name] = start
         self.register_variable(Real(name, causality=causality, variability=variability, description=description,
                                     getter=lambda: self.values[name],
@@ -99,23 +102,37 @@ class OwnPD(Fmi2Slave):
         self._command()  # the first command, from the initial measurement
 
     def do_step(self, current_time, step_size):
-        self._command()  # the inputs are those at the end of the step
+        self._command()  # from the inputs the host set for the end of this step
         return True
 
     def _command(self):
-        v = self.values
-        e_x = v["ref.x"] - v["eta.x"]
-        e_x_dot = v["ref_dot.x"] - v["eta_dot.x"]
-        e_theta = _wrap(v["ref.theta"] - v["eta.theta"])
-        e_theta_dot = v["ref_dot.theta"] - v["eta_dot.theta"]
-        e_psi = _wrap(v["ref.psi"] - v["eta.psi"])
-        e_psi_dot = v["ref_dot.psi"] - v["eta_dot.psi"]
-        u_ref = v["ref_dot.x"]
-        thrust = v["drag"] * u_ref * abs(u_ref) + v["K_P.x"] * e_x + v["K_D.x"] * e_x_dot
-        pitch_moment = v["K_P.theta"] * e_theta + v["K_D.theta"] * e_theta_dot
-        yaw_moment = v["K_P.psi"] * e_psi + v["K_D.psi"] * e_psi_dot
-        u = max(v["nu.u"], v["fin.speed_floor"])
-        fin_max = v["fin_max"]
-        v["cmd.thrust"] = _clip(thrust, -v["thrust_max"], v["thrust_max"])
-        v["cmd.stern"] = _clip(pitch_moment / (v["fin.M_stern"] * u * u), -fin_max, fin_max)
-        v["cmd.rudder"] = _clip(yaw_moment / (v["fin.N_rudder"] * u * u), -fin_max, fin_max)
+        self.values.update(zip(OUTPUTS, command(self.values)))
+
+
+def command(v):
+    """The law: (cmd.thrust, cmd.stern, cmd.rudder) in N and rad from the values ``v`` of the
+    inputs and parameters by name (a plain function, so that it can be tested on its own)."""
+    e_x = v["ref.x"] - v["eta.x"]
+    e_x_dot = v["ref_dot.x"] - v["eta_dot.x"]
+    e_theta = _wrap(v["ref.theta"] - v["eta.theta"])
+    e_theta_dot = v["ref_dot.theta"] - v["eta_dot.theta"]
+    e_psi = _wrap(v["ref.psi"] - v["eta.psi"])
+    e_psi_dot = v["ref_dot.psi"] - v["eta_dot.psi"]
+    u_ref = v["ref_dot.x"]
+    thrust = v["drag"] * u_ref * abs(u_ref) + v["K_P.x"] * e_x + v["K_D.x"] * e_x_dot
+    pitch_moment = v["K_P.theta"] * e_theta + v["K_D.theta"] * e_theta_dot
+    yaw_moment = v["K_P.psi"] * e_psi + v["K_D.psi"] * e_psi_dot
+    u = max(v["nu.u"], v["fin.speed_floor"])
+    fin_max = v["fin_max"]
+    return (_clip(thrust, -v["thrust_max"], v["thrust_max"]),
+            _clip(pitch_moment / (v["fin.M_stern"] * u * u), -fin_max, fin_max),
+            _clip(yaw_moment / (v["fin.N_rudder"] * u * u), -fin_max, fin_max))
+
+
+def _wrap(angle):
+    """The angle in (-pi, pi]."""
+    return angle - 2.0 * math.pi * math.ceil((angle - math.pi) / (2.0 * math.pi))
+
+
+def _clip(value, low, high):
+    return min(max(value, low), high)
