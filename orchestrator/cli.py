@@ -355,12 +355,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     names = _controllers(args.controllers, others=bool(args.controller_fmu))
     custom = _controller_fmus(base, args)
     runs = [(name, base.with_controller(name), None) for name in names] + [(c.name, base, c) for c in custom]
-    seen: dict[str, str] = {}
-    for name, _, _ in runs:  # each run has its folder, named by its controller
+    seen: set[str] = set()
+    for name, _, _ in runs:  # each run has its folder, named by its controller (an FMU by its file)
         if name.lower() in seen:
-            raise CliError(f"compare: two runs named {name!r} (--controllers and --controller-fmu); "
-                           "give the FMU another file name")
-        seen[name.lower()] = name
+            raise CliError(f"compare: two runs named {name!r}; give each controller once and each "
+                           "--controller-fmu a file name of its own")
+        seen.add(name.lower())
     claim(folder)
     import dataclasses
     from .engine.controller_fmu import with_controller_fmu
@@ -910,7 +910,7 @@ def build_parser() -> argparse.ArgumentParser:
     run_options(p)
     p.set_defaults(func=cmd_compare)
 
-    p = sub.add_parser("build", help="build the six FMUs (skipped while their sources are unchanged)")
+    p = sub.add_parser("build", help="build the seven FMUs (skipped while their sources are unchanged)")
     p.add_argument("--out", default=str(Path("build") / "fmus"), help="output folder (default: build/fmus)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
     p.add_argument("--quiet", action="store_true", help="only print the FMU paths")

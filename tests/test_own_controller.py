@@ -160,9 +160,12 @@ def test_an_unusable_controller_fmu_is_one_line_naming_it_and_nothing_is_written
     assert not (tmp_path / "out").exists()
 
 
-def test_controller_fmu_does_not_mix_with_controller_or_an_ssp(own_fmu, tmp_path):
+def test_controller_fmu_does_not_mix_with_controller_twice_or_with_an_ssp(own_fmu, fmu_dir, tmp_path):
     proc = _auv_cosim("run", "fig4", "--controller", "pid", "--controller-fmu", str(own_fmu), cwd=tmp_path)
     assert proc.returncode == 2 and "give --controller or --controller-fmu, not both" in proc.stderr
+    proc = _auv_cosim("compare", "fig4", "--controller-fmu", str(own_fmu), "--controller-fmu", str(own_fmu),
+                      "--fmus", str(fmu_dir), cwd=tmp_path)
+    assert proc.returncode == 2 and "two runs named 'OwnPD'" in proc.stderr
     (tmp_path / "x.ssp").write_bytes(b"")
     proc = _auv_cosim("run", "x.ssp", "--controller-fmu", str(own_fmu), cwd=tmp_path)
     assert proc.returncode == 2 and "--controller-fmu does not apply to an .ssp file" in proc.stderr
