@@ -60,7 +60,8 @@ def test_each_panel_is_scaled_to_the_runs_own_errors(ramp):
         lo, hi = panels[dof].get_ylim()
         assert lo <= shown.min() and shown.max() <= hi, dof
         # the scale follows the data: not the +/-2 m or +/-5 deg band, not wider than a margin
-        span = max(shown.max() - shown.min(), 0.02 * (2.0 if dof in "xyz" else 5.0) * 2)
+        limit = 2.0 if dof in "xyz" else 10.0 if dof == "phi" else 5.0  # roll: the project's limit
+        span = max(shown.max() - shown.min(), 0.02 * limit * 2)
         assert hi - lo <= 1.3 * span, (dof, lo, hi)
 
 
@@ -104,6 +105,20 @@ def test_the_evaluation_window_is_shaded_and_the_limit_bands_are_in_the_legend(r
     bands = [p for p in _axes_by_dof(fig)["x"].patches if "Table 2" in p.get_label()]
     edges = sorted(round(v, 9) for p in bands for v in (p.get_y(), p.get_y() + p.get_height()) if abs(v) <= 2.0)
     assert edges == [-2.0, 2.0]
+
+
+def test_the_roll_panel_shades_the_projects_roll_limit_not_table_2(ramp):
+    t, speed = ramp
+    fig = errors_figure({"MBC": synthetic(t, {"phi": math.radians(12.0) * np.sin(t)}, speed)})
+    roll = _axes_by_dof(fig)["phi"]
+    bands = [p for p in roll.patches if "beyond" in p.get_label()]
+    assert bands and all("roll limit" in p.get_label() and "Table 2" not in p.get_label() for p in bands)
+    edges = sorted(round(v, 9) for p in bands for v in (p.get_y(), p.get_y() + p.get_height()) if abs(v) <= 10.0)
+    assert edges == [-10.0, 10.0]
+    labels = [text.get_text() for text in fig.legends[0].get_texts()]
+    assert any("roll limit +/-10 deg" in label for label in labels)
+    pitch = [p.get_label() for p in _axes_by_dof(fig)["theta"].patches if "beyond" in p.get_label()]
+    assert pitch and all("Table 2 limit +/-5 deg" in label for label in pitch)
 
 
 def test_a_diverged_run_does_not_flatten_the_others(fig4_runs):

@@ -8,7 +8,7 @@ files carry no creation date, so the same data give the same file.
 What the figures show:
 
 * tracking errors: six panels (x, y, z, roll, pitch, yaw), the evaluation window
-  shaded, the Table 2 limits as bands named in the legend, angle errors in (-180, 180]
+  shaded, the Table 2 limits (roll: this project's limit) as bands named in the legend, angle errors in (-180, 180]
   deg with the line broken where the error wraps. The scale follows the runs that did
   not diverge; a diverged run is drawn dashed, clipped at that scale and marked where
   it leaves it (a triangle on the edge), and the legend says so;
@@ -30,6 +30,7 @@ from auv_cosim.models.roll import RollEigenvalues
 
 from ..engine.timeseries import TimeSeries
 from .metrics import DOFS, diverged as errors_diverged, limit_of, tracking_errors, window_bounds
+from .quality import ROLL_LIMIT
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -142,7 +143,8 @@ def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
     takes the cruise part of the first run (:func:`~auv_cosim.report.metrics.window_bounds`).
     ``diverged`` flags runs (None for a run: judged from its errors); the scale follows
     the runs that did not diverge, or all runs if every one did. The region beyond the
-    Table 2 limits is shaded; a panel whose scale does not reach them says so.
+    Table 2 limits (for roll, which Table 2 does not limit, this project's roll limit) is
+    shaded; a panel whose scale does not reach them says so.
     """
     first = next(iter(runs.values()))
     if window is None:
@@ -156,7 +158,9 @@ def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
     for ax, dof in zip(axes, DOFS):
         angle = _UNIT[dof] == "deg"
         scale = 180.0 / math.pi if angle else 1.0
-        lim = scale * limit_of(dof)
+        roll = dof == "phi"  # not actuated: judged against the project's roll limit, not Table 2
+        lim = scale * (ROLL_LIMIT if roll else limit_of(dof))
+        name = "this project's roll limit" if roll else "the Table 2 limit"
         drawn = {}
         for label, series in runs.items():
             t, e = series["time"], scale * tracking_errors(series)[dof]
@@ -181,17 +185,17 @@ def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
         far = 2.0 * (abs(view[0]) + abs(view[1]) + lim)
         for low, high in ((lim, far), (-far, -lim)):
             band = ax.axhspan(low, high, **_BAND, zorder=0.5,
-                              label=f"beyond the Table 2 limit +/-{lim:g} {_UNIT[dof]}")
-        handles["band deg" if angle else "band m"] = band
+                              label=f"beyond {name} +/-{lim:g} {_UNIT[dof]}")
+        handles["band roll" if roll else "band deg" if angle else "band m"] = band
         ax.set_ylim(*view)
         if -lim < view[0] and view[1] < lim:
-            ax.set_title(f"Table 2 limit +/-{lim:g} {_UNIT[dof]} beyond this scale", loc="right", fontsize=7,
+            ax.set_title(f"{'Roll limit of this project' if roll else 'Table 2 limit'} +/-{lim:g} {_UNIT[dof]} beyond this scale", loc="right", fontsize=7,
                          color="tab:red", pad=2)
         ax.set_ylabel(f"{_LABEL[dof]} error ({_UNIT[dof]})")
         ax.grid(True, lw=0.3)
     for ax in (axes[2], axes[5]):
         ax.set_xlabel("time (s)")
-    order = [label for label in runs] + [k for k in ("window", "band m", "band deg") if k in handles]
+    order = [label for label in runs] + [k for k in ("window", "band m", "band deg", "band roll") if k in handles]
     fig.legend([handles[k] for k in order], [handles[k].get_label() for k in order],
                loc="outside lower center", ncols=min(len(order), 3), fontsize=8)
     fig.suptitle(title or "Tracking errors")
