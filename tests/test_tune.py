@@ -208,7 +208,7 @@ def test_the_effort_objective_counts_the_window_sae_the_travel_and_the_time_at_t
 
 def test_tuning_on_two_scenarios_runs_every_row_on_each(short, fmu_dir):
     from auv_cosim.studies.tune import around_factors
-    other = parse_scenario({"scenario": {"name": "other", "trajectory": "fig8", "duration": 25.0, "controller": "pid"}},
+    other = parse_scenario({"scenario": {"name": "other", "trajectory": "depth", "duration": 25.0, "controller": "pid"}},
                            origin="other.toml")
     result = tune([short, other], around_factors(short), fmu_dir, workers=0, objective="sae+effort",
                   levels_from="around")
@@ -225,9 +225,14 @@ def test_tuning_on_two_scenarios_runs_every_row_on_each(short, fmu_dir):
 
 def test_tune_says_where_its_levels_come_from(tmp_path, fmu_dir):
     scen = tmp_path / "short.toml"
-    scen.write_text('[scenario]\nname = "short"\nduration = 5.0\n')
+    scen.write_text('[scenario]\nname = "short"\nduration = 5.0\n')  # the reference is still speeding up
     proc = _cli("tune", str(scen), "--controller", "pid", "--workers", "0", "--fmus", str(fmu_dir),
                 "--out", str(tmp_path / "t"), "--objective", "sae+effort")
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    assert "every run of the array failed on short: run 1: no evaluation window" in proc.stderr
+    scen.write_text('[scenario]\nname = "short"\nduration = 25.0\n')  # at cruise speed around 12-13 s
+    proc = _cli("tune", str(scen), "--controller", "pid", "--workers", "0", "--fmus", str(fmu_dir),
+                "--out", str(tmp_path / "t"), "--objective", "sae+effort", "--force")
     assert proc.returncode == 0, proc.stderr
     assert "levels: multipliers (0.5, 1, 2) of the gains of short" in proc.stderr
     assert "objective: SAE (x + theta + psi) + actuator effort" in proc.stderr

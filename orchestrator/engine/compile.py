@@ -169,19 +169,31 @@ def typed_power_hazards(text: str) -> list[str]:
             if isinstance(node, (ast.BinOp, ast.AugAssign)) and isinstance(node.op, ast.Pow)]
 
 
-def compile_module(source: Path, module: str, out: Path) -> tuple[Path | None, str]:
-    """Compile one module (its full dotted name ``module``) into ``out``; returns
-    (the extension module, "") or (None, why not)."""
+def refusal(source: Path) -> str:
+    """Why a kernel module is not compiled ("" where it may be): numbers written in the source
+    that Cython would evaluate in C (:func:`c_constant_hazards`), or powers in a module that a
+    ``.pxd`` types (:func:`typed_power_hazards`)."""
     text = source.read_text()
     hazards = c_constant_hazards(text)
     if hazards:
-        return None, (f"{source.name} computes with numbers written in the source ({'; '.join(hazards)}), which "
-                      "Cython evaluates in C: write the result, or compute it from a named constant")
+        return (f"{source.name} computes with numbers written in the source ({'; '.join(hazards)}), which "
+                "Cython evaluates in C: write the result, or compute it from a named constant")
     declarations = source.with_suffix(".pxd")
     powers = typed_power_hazards(text) if declarations.is_file() else []
     if powers:
-        return None, (f"{source.name} is typed by {declarations.name} and raises to a power ({'; '.join(powers)}), "
-                      "which Cython computes in C on typed doubles, not as Python does: use math.pow or a product")
+        return (f"{source.name} is typed by {declarations.name} and raises to a power ({'; '.join(powers)}), "
+                "which Cython computes in C on typed doubles, not as Python does: use math.pow or a product")
+    return ""
+
+
+def compile_module(source: Path, module: str, out: Path, *, checked: bool = False) -> tuple[Path | None, str]:
+    """Compile one module (its full dotted name ``module``) into ``out``; returns
+    (the extension module, "") or (None, why not). ``checked``: :func:`refusal` was already
+    asked (by the caller's thread: CPython 3.11's ``ast.parse`` is not safe in several
+    threads at once, it can fail with "AST constructor recursion depth mismatch")."""
+    why = "" if checked else refusal(source)
+    if why:
+        return None, why
     c_file = out / f"{module}.c"
     target = out / module.replace(".", "_") / (source.stem + extension_suffix())
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -211,8 +223,11 @@ def compile_kernels(package: Path, out: Path) -> CompiledKernels:
     out.mkdir(parents=True, exist_ok=True)
     names = {s.stem: f"{package.name}.{s.parent.relative_to(package).as_posix().replace('/', '.')}.{s.stem}"
              for s in sources}
-    with ThreadPoolExecutor(max_workers=max(1, min(len(sources), os.cpu_count() or 1))) as pool:
-        results = dict(zip(names, pool.map(lambda s: compile_module(s, names[s.stem], out), sources)))
+    results = {s.stem: (None, why) for s in sources if (why := refusal(s))}  # ast in this thread only
+    allowed = [s for s in sources if s.stem not in results]
+    with ThreadPoolExecutor(max_workers=max(1, min(len(allowed), os.cpu_count() or 1))) as pool:
+        results.update(zip((s.stem for s in allowed),
+                           pool.map(lambda s: compile_module(s, names[s.stem], out, checked=True), allowed)))
     return CompiledKernels(modules={n: path for n, (path, _) in results.items() if path is not None},
                            failed={n: why for n, (path, why) in results.items() if path is None})
 

@@ -196,10 +196,30 @@ def response(outcome: RunOutcome, steps: int, objective: str = "sae") -> float:
     return value
 
 
+def unusable(outcome: RunOutcome, objective: str = "sae") -> str:
+    """Why a run gives no response under ``objective`` (see :func:`response`)."""
+    if outcome.error is not None:
+        return outcome.error
+    s = outcome.summary
+    if not s or "metrics" not in s:
+        return "no result"
+    if objective == "sae+effort" and not s.get("window"):
+        return ("no evaluation window (the reference never reaches its cruise speed; the objective sae+effort "
+                "is taken over the window)")
+    return "no response"
+
+
+#: Smallest response a row's geometric mean takes (a perfect run, SAE 0, would give log(0)).
+_TINY_RESPONSE = 1e-300
+
+
 def row_response(values: Sequence[float]) -> float:
     """One array row's response over its scenarios: their geometric mean, whose
-    smaller-is-better S/N (eq. 35, one value) is the mean of the row's S/N on each scenario."""
-    return math.exp(sum(math.log(max(v, 1e-300)) for v in values) / len(values))
+    smaller-is-better S/N (eq. 35, one value) is the mean of the row's S/N on each scenario;
+    one scenario's response is its own."""
+    if len(values) == 1:
+        return float(values[0])
+    return math.exp(sum(math.log(max(v, _TINY_RESPONSE)) for v in values) / len(values))
 
 
 @dataclass(frozen=True, eq=False)
@@ -386,7 +406,7 @@ def _tune(scenarios: tuple[Scenario, ...], factors: Sequence[Factor], fmu_dir: P
         finite = [r for r in flat[j::n] if math.isfinite(r)]
         if not finite:
             raise TuneError(f"every run of the array failed on {scen.name}: "
-                            + "; ".join(f"{o.label}: {o.error}" for o in outcomes[j::n]))
+                            + "; ".join(f"{o.label}: {unusable(o, objective)}" for o in outcomes[j::n]))
         stand_in.append(10.0 * max(finite))
     responses = _rows([r if math.isfinite(r) else stand_in[k % n] for k, r in enumerate(flat)], n)
     analysis = taguchi.analyze(design, [row_response(r) for r in responses], goal="smaller",
