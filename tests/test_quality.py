@@ -61,7 +61,7 @@ def test_three_periods_of_half_the_limit_are_the_threshold():
 def _series(n, **columns):
     names = ["time", "eta.x", "eta.y", "eta.z", "eta.phi", "eta.theta", "eta.psi", "eta_dot.x", "eta_dot.y",
              "eta_dot.z", "path_ref.theta", "path_ref.psi", "cmd.thrust", "cmd.stern", "cmd.rudder", "act.thrust",
-             "act.stern", "act.rudder"]
+             "act.stern", "act.rudder", "nu.u", "current.u", "current.v", "current.w"]
     s = TimeSeries([Signal(name, "") for name in names], n)
     data = np.zeros((n, len(names)))
     data[:, 0] = np.arange(n) * H
@@ -84,7 +84,7 @@ def test_actuator_metrics_count_the_limit_the_travel_and_the_peak():
     assert a["rudder"]["total_variation"] == pytest.approx(40 * math.radians(10.0), rel=1e-3)
     assert a["rudder"]["peak"] == pytest.approx(math.radians(10.0), rel=1e-4) and a["rudder"]["command_at_limit_percent"] == 0
     assert a["thrust"] == {"limit": 1000.0, "command_at_limit_percent": 0.0, "actual_at_limit_percent": 0.0,
-                           "total_variation": 0.0, "peak": 0.0, "rms": 0.0}
+                           "total_variation": 0.0, "peak": 0.0, "rms": 0.0, "water_speed_at_limit": None}
 
 
 def test_errors_against_the_path_and_the_crab_angles():
@@ -99,6 +99,24 @@ def test_errors_against_the_path_and_the_crab_angles():
     assert np.allclose(e["flight_path"], 0.0, atol=1e-12) and np.allclose(np.degrees(e["theta_path"]), -2.0)
 
 
+def test_the_water_relative_speed_and_where_a_fin_sits_at_its_limit():
+    # a 1 m/s current along +x (earth); the vehicle heads along x at 1.5 m/s over ground, then turns
+    # to fly with its nose down 30 deg into a 0.5 m/s downward current
+    n = 200
+    u = np.full(n, 1.5)
+    theta = np.where(np.arange(n) < 100, 0.0, math.radians(-30.0))
+    current_w = np.where(np.arange(n) < 100, 0.0, 0.5)
+    stern = np.where(np.arange(n) < 100, 0.0, LIMITS["stern"])  # at its limit in the second half only
+    s = _series(n, nu__u=u, eta__theta=theta, current__u=1.0, current__w=current_w, cmd__stern=stern,
+                act__stern=stern)
+    u_r = quality.water_speed(s)
+    expected_late = 1.5 - (math.cos(math.radians(-30.0)) * 1.0 - math.sin(math.radians(-30.0)) * 0.5)
+    assert u_r[:100] == pytest.approx(0.5) and u_r[100:] == pytest.approx(expected_late)
+    a = quality.actuator_quality(s, np.ones(n, dtype=bool), LIMITS)
+    assert a["stern"]["water_speed_at_limit"] == pytest.approx(expected_late)
+    assert a["rudder"]["water_speed_at_limit"] is None
+
+
 def test_clean_needs_every_criterion_and_says_which_failed():
     good = {"failure": None, "diverged": False, "within_limits": True, "within_limits_per_dof": {},
             "control_quality": {"roll": {"max_abs": math.radians(3.0), "limit": quality.ROLL_LIMIT, "within": True},
@@ -109,12 +127,15 @@ def test_clean_needs_every_criterion_and_says_which_failed():
            "control_quality": {**good["control_quality"],
                                "roll": {"max_abs": math.radians(12.0), "limit": quality.ROLL_LIMIT, "within": False},
                                "actuators": {**good["control_quality"]["actuators"],
-                                             "stern": {"command_at_limit_percent": 40.8}},
+                                             "stern": {"command_at_limit_percent": 40.8,
+                                                       "water_speed_at_limit": 0.42}},
+                               "water_speed": {"median": 1.31, "min": 0.2},
                                "oscillation": {"cmd.stern": {"sustained": True, "amplitude": math.radians(25.0),
                                                              "period_s": 6.3, "from_s": 117.0, "to_s": 181.0}}}}
     clean, reasons = clean_verdict(bad)
     assert not clean and reasons == ["beyond Table 2 (y)", "roll 12.0 deg beyond 10 deg",
-                                     "stern at its limit 40.8 % of the window",
+                                     "stern at its limit 40.8 % of the window (through the water at 0.42 m/s "
+                                     "there, 1.31 m/s over the window)",
                                      "stern oscillates (+/-25 deg, period 6.3 s, 117-181 s)"]
     assert clean_verdict({**good, "control_quality": None}) == (False, ["no control-quality metrics"])
 

@@ -10,7 +10,11 @@ Actuators, per channel (thrust, stern, rudder), over the window:
   rate limit) is within 1 % of the limit;
 - ``total_variation``: sum of |cmd[n+1] - cmd[n]| (N or rad): how far the command
   travelled; a limit cycle between the stops travels two full ranges per period;
-- ``peak``, ``rms`` of the command (N or rad).
+- ``peak``, ``rms`` of the command (N or rad);
+- ``water_speed_at_limit``: the median water-relative surge speed u_r over the steps at
+  the limit (m/s; the fins' force grows with u_r |u_r|, so a fin at its limit at a low u_r
+  lacks authority rather than gain margin); ``water_speed`` beside the actuators gives its
+  median and minimum over the window.
 
 Sustained oscillation (the limit-cycle detector), per command and per attitude error
 (theta, psi against the guidance's command): the signal divided by its scale (the
@@ -125,24 +129,48 @@ def sustained_oscillation(t: np.ndarray, x: np.ndarray, scale: float) -> dict[st
             "from_s": float(t[tp[first]]), "to_s": float(t[tp[best_end + 1]])}
 
 
+def water_speed(series: TimeSeries) -> np.ndarray:
+    """The water-relative surge speed u_r = u - u_c (m/s, eq. 32) at every recorded point,
+    u_c the body-x component of the earth-frame current: cos(theta) cos(psi) V_x +
+    cos(theta) sin(psi) V_y - sin(theta) V_z (the first row of R(Theta)^T, eq. 4; roll does
+    not enter it). The fins' force grows with u_r |u_r|: where u_r is small they have
+    little authority. Without current signals, u."""
+    u = series["nu.u"]
+    if "current.u" not in series:
+        return u
+    theta, psi = series["eta.theta"], series["eta.psi"]
+    u_c = (np.cos(theta) * np.cos(psi) * series["current.u"] + np.cos(theta) * np.sin(psi) * series["current.v"]
+           - np.sin(theta) * series["current.w"])
+    return u - u_c
+
+
+def _median_or_none(values: np.ndarray) -> float | None:
+    return float(np.median(values)) if values.size else None
+
+
 def actuator_quality(series: TimeSeries, window: np.ndarray, limits: Mapping[str, float]
-                     ) -> dict[str, dict[str, float]]:
+                     ) -> dict[str, dict[str, float | None]]:
     """Per channel: shares at the limit (command and actual), total variation, peak and
-    RMS of the command over the window (see the module docstring)."""
+    RMS of the command over the window, and the median water-relative surge speed
+    (:func:`water_speed`) over the steps at the limit (None: never at the limit); see the
+    module docstring."""
     out = {}
+    u_r = water_speed(series)[window]
     for c in CHANNELS:
         cmd = series[f"cmd.{c}"][window]
         act = series[f"act.{c}"][window]
         limit = float(limits[c])
         if cmd.size == 0:
             out[c] = {"limit": limit, "command_at_limit_percent": 0.0, "actual_at_limit_percent": 0.0,
-                      "total_variation": 0.0, "peak": 0.0, "rms": 0.0}
+                      "total_variation": 0.0, "peak": 0.0, "rms": 0.0, "water_speed_at_limit": None}
             continue
+        at_limit = np.abs(cmd) >= COMMAND_AT_LIMIT * limit
         out[c] = {"limit": limit,
-                  "command_at_limit_percent": float(100.0 * np.mean(np.abs(cmd) >= COMMAND_AT_LIMIT * limit)),
+                  "command_at_limit_percent": float(100.0 * np.mean(at_limit)),
                   "actual_at_limit_percent": float(100.0 * np.mean(np.abs(act) >= ACTUAL_AT_LIMIT * limit)),
                   "total_variation": float(np.sum(np.abs(np.diff(cmd)))),
-                  "peak": float(np.max(np.abs(cmd))), "rms": float(math.sqrt(np.mean(cmd * cmd)))}
+                  "peak": float(np.max(np.abs(cmd))), "rms": float(math.sqrt(np.mean(cmd * cmd))),
+                  "water_speed_at_limit": _median_or_none(u_r[at_limit])}
     return out
 
 
@@ -179,8 +207,10 @@ def control_quality(series: TimeSeries, window: np.ndarray, limits: Mapping[str,
     against_path = {name: _extremes(e[window]) for name, e in path_errors(series).items()} \
         if "path_ref.theta" in series else None
     roll = float(np.max(np.abs(series["eta.phi"][window]))) if window.any() else 0.0
+    u_r = water_speed(series)[window]
     return {"actuators": actuator_quality(series, window, limits), "oscillation": oscillations,
             "against_path": against_path,
+            "water_speed": {"median": _median_or_none(u_r), "min": float(u_r.min()) if u_r.size else None},
             "roll": {"max_abs": roll, "limit": ROLL_LIMIT, "within": bool(roll <= ROLL_LIMIT)}}
 
 
@@ -202,9 +232,13 @@ def clean_verdict(summary: Mapping[str, object]) -> tuple[bool, list[str]]:
     roll = quality["roll"]
     if not roll["within"]:
         reasons.append(f"roll {math.degrees(roll['max_abs']):.1f} deg beyond {math.degrees(roll['limit']):.0f} deg")
+    speed = (quality.get("water_speed") or {}).get("median")
     for c, a in quality["actuators"].items():
         if a["command_at_limit_percent"] > SATURATION_LIMIT_PERCENT:
-            reasons.append(f"{c} at its limit {a['command_at_limit_percent']:.1f} % of the window")
+            there = a.get("water_speed_at_limit")
+            where = "" if there is None or speed is None else (
+                f" (through the water at {there:.2f} m/s there, {speed:.2f} m/s over the window)")
+            reasons.append(f"{c} at its limit {a['command_at_limit_percent']:.1f} % of the window{where}")
     for name, osc in quality["oscillation"].items():
         if osc["sustained"]:
             unit, scale = ("N", 1.0) if name == "cmd.thrust" else ("deg", 180.0 / math.pi)
@@ -264,4 +298,4 @@ def format_quality_table(summaries: Mapping[str, Mapping[str, object]]) -> str:
 
 
 __all__ = ["format_quality_table", "verdict_notes", "ROLL_LIMIT", "SATURATION_LIMIT_PERCENT", "control_quality", "clean_verdict", "sustained_oscillation",
-           "turning_points", "actuator_quality", "path_errors", "CHANNELS"]
+           "turning_points", "actuator_quality", "path_errors", "water_speed", "CHANNELS"]
