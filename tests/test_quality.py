@@ -167,3 +167,17 @@ def test_the_papers_mbc_gains_limit_cycle_where_pid_is_clean():
     assert math.degrees(crab) == pytest.approx(-19.0, abs=1.0)   # asin(0.5144 / 1.5): into the beam current
     rows = {line.split(" | ")[0]: line.split(" | ") for line in format_quality_table({"MBC": mbc, "PID": pid}).splitlines()}
     assert "stern" in rows["| MBC"][3].split(", ") and "theta" in rows["| MBC"][3] and rows["| PID"][3] == "none"
+
+
+def test_the_notes_name_why_a_run_is_not_clean_and_group_the_seeds_reasons():
+    from auv_cosim.report.quality import verdict_notes
+    summary = {"clean": False, "clean_reasons": ["stern at its limit 7.3 % of the window"]}
+    per_seed = [{"seed": k, "clean": k > 3,
+                 "clean_reasons": [] if k > 3 else [f"stern at its limit {6 + k / 10:.1f} % of the window (at 0.9 m/s)",
+                                                    "thrust oscillates (+/-4.5 N, period 1.0 s, 80-99 s)"]
+                 + (["beyond Table 2 (y)"] if k == 2 else [])} for k in range(1, 11)]
+    notes = verdict_notes("fig11_guided MBC", summary, {"runs": 10, "per_seed": per_seed})
+    assert notes == ["- fig11_guided MBC: not clean: stern at its limit 7.3 % of the window",
+                     "- fig11_guided MBC, 10 seeds: 3 not clean (seed 1, 2, 3): stern at its limit (3 seeds, 6.1 to "
+                     "6.3 %); thrust oscillates (3 seeds, 4.5 N); beyond Table 2 (y) (1 seed)"]
+    assert verdict_notes("x", {"clean": True}, {"runs": 2, "per_seed": per_seed[5:7]}) == []

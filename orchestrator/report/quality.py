@@ -44,6 +44,7 @@ than :data:`SATURATION_LIMIT_PERCENT` of the window, and no sustained oscillatio
 from __future__ import annotations
 
 import math
+import re
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -258,10 +259,39 @@ def verdict_notes(label: str, summary: Mapping[str, object],
     if statistics is not None:
         bad = [p for p in statistics["per_seed"] if not p["clean"]]
         if bad:
-            notes.append(f"- {label}, {statistics['runs']} seeds: not clean with seed "
-                         + ", ".join(f"{p['seed']} ({'; '.join(p['clean_reasons'])})" for p in bad[:5])
-                         + (f", and {len(bad) - 5} more" if len(bad) > 5 else ""))
+            seeds = ", ".join(str(p["seed"]) for p in bad[:SEEDS_NAMED]) + (
+                f" and {len(bad) - SEEDS_NAMED} more" if len(bad) > SEEDS_NAMED else "")
+            notes.append(f"- {label}, {statistics['runs']} seeds: {len(bad)} not clean (seed {seeds}): "
+                         + "; ".join(_reason_counts(p["clean_reasons"] for p in bad)))
     return notes
+
+
+#: Seeds named in a note on the seed statistics, at most.
+SEEDS_NAMED = 5
+_NUMBER = re.compile(r"(?<!Table )(\d+(?:\.\d+)?)(?: (%|deg|N)(?!\w))?")
+
+
+def _reason_counts(reasons_per_seed) -> list[str]:
+    """The reasons of several seeds grouped by kind (the phrase before its first number),
+    each with the number of seeds and the range of its first number ("stern at its limit
+    (20 seeds, 6.7-7.9)")."""
+    kinds: dict[str, list[float | None]] = {}
+    units: dict[str, str] = {}
+    for reasons in reasons_per_seed:
+        for reason in reasons:
+            match = _NUMBER.search(reason)
+            kind = (reason[:match.start()] if match else reason).rstrip(" (+/-")
+            kinds.setdefault(kind, []).append(float(match.group(1)) if match else None)
+            if match and match.group(2):
+                units[kind] = " " + match.group(2)
+    out = []
+    for kind, values in kinds.items():
+        known = [v for v in values if v is not None]
+        unit = units.get(kind, "")
+        span = "" if not known else (f", {min(known):g}{unit}" if min(known) == max(known)
+                                     else f", {min(known):g} to {max(known):g}{unit}")
+        out.append(f"{kind} ({len(values)} seed{'s' if len(values) > 1 else ''}{span})")
+    return out
 
 
 def format_quality_table(summaries: Mapping[str, Mapping[str, object]]) -> str:
