@@ -14,13 +14,22 @@ actuator limits, no controller can hold that flight: the trim is an authority bo
 that depends only on the vehicle, the relative velocity and the limits.
 
 The solution is found by bounded least squares (scipy, imported when called) from a
-few starting attitudes; the surfaces may be allowed beyond their limits
+few starting attitudes (the multistart); the surfaces may be allowed beyond their limits
 (``surface_bound``) to tell how far beyond the limit the flight would need them.
+
+A warm start replaces the multistart where it solves the equations: one least-squares
+start from a nearby trim (:func:`steady_trims`, continuation along a sequence of
+velocities) or from the attitude that heads into the flow (:func:`flow_start`); only where
+that start leaves a residual the full multistart runs. The trim is equivariant in yaw: the
+restoring force g(eta) does not depend on psi, so the trim at a relative velocity turned by
+d_psi about the vertical is the same commands at the heading psi + d_psi (what
+:func:`turned_start` uses to carry a trim along a turning path).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -31,8 +40,20 @@ from .kinematics import Rzyx
 TRIM_TOLERANCE = 1e-6
 #: Bound of the attitude search: |phi| <= 60 deg, |theta| <= 80 deg, |psi| <= 90 deg (rad).
 _ATTITUDE_BOUNDS = (math.radians(60.0), math.radians(80.0), math.radians(90.0))
-#: Starting pitch and yaw angles of the search (rad).
+#: Starting pitch and yaw angles of the multistart (rad).
 _STARTS = tuple((math.radians(th), math.radians(ps)) for th in (-30.0, 0.0, 30.0) for ps in (-40.0, 0.0, 40.0))
+#: Least-squares starts of the full multistart (-).
+MULTISTART_STARTS = len(_STARTS)
+#: Distance kept from a bound by a start that is clipped into the box (rad, N).
+_START_MARGIN = 1e-9
+#: Residual (N, N m) at which the warm start's Newton iteration stops: well within TRIM_TOLERANCE.
+_NEWTON_TOLERANCE = 1e-4 * TRIM_TOLERANCE
+#: Residual evaluations the warm start's Newton iteration may take (-).
+_NEWTON_EVALS = 40
+#: Residual evaluations a warm start's Levenberg-Marquardt solve may take (-; it needs about 40 where it converges).
+_LM_EVALS = 300
+#: Relative step of the forward-difference Jacobian (-): about the square root of the float epsilon.
+_FD_STEP = 1.5e-8
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,6 +65,7 @@ class Trim:
     attitude: np.ndarray   #: [phi, theta, psi]
     residual: float        #: norm of the unbalanced force and moment (N, N m)
     within_limits: bool    #: a solution with every command within the vehicle's limits
+    starts: int = MULTISTART_STARTS  #: least-squares starts it took (1: a warm start that solved)
 
     @property
     def solved(self) -> bool:
@@ -61,32 +83,182 @@ def steady_forces(model: VehicleModel, command: np.ndarray, attitude: np.ndarray
             - model.restoring_force(np.array([0.0, 0.0, 0.0, phi, theta, psi])))
 
 
-def steady_trim(model: VehicleModel, v_r: np.ndarray, *, surface_bound: float | None = None) -> Trim:
+def _search_box(model: VehicleModel, surface_bound: float | None) -> tuple[np.ndarray, np.ndarray, float]:
+    """Bounds of z = [T, delta_s, delta_r, phi, theta, psi] and the residual's scale (N)."""
+    act = model.params.actuators
+    bound = act.surface_max if surface_bound is None else float(surface_bound)
+    scale = max(1.0, float(model.params.W)) * 1e-3  # N: balance the equations' sizes
+    lower = np.array([-act.thrust_max, -bound, -bound, *(-a for a in _ATTITUDE_BOUNDS)])
+    return lower, -lower, scale
+
+
+def _least_squares(residual, z0: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    """One bounded least-squares solve of ``residual`` from ``z0`` (scipy's trust-region reflective)."""
+    from scipy.optimize import least_squares
+    return least_squares(residual, z0, bounds=(lower, upper), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+
+
+def _judged(model: VehicleModel, z: np.ndarray, v_r: np.ndarray, starts: int) -> Trim:
+    act = model.params.actuators
+    command, attitude = z[:3].copy(), z[3:].copy()
+    residual = float(np.linalg.norm(steady_forces(model, command, attitude, v_r)))
+    within = residual <= TRIM_TOLERANCE and abs(command[0]) <= act.thrust_max and \
+        max(abs(command[1]), abs(command[2])) <= act.surface_max * (1.0 + 1e-9)
+    return Trim(command=command, attitude=attitude, residual=residual, within_limits=bool(within), starts=starts)
+
+
+def flow_start(v_r: np.ndarray, *, backward: bool = False) -> np.ndarray:
+    """A start [T, delta_s, delta_r, phi, theta, psi] for a trim at the relative velocity
+    ``v_r`` (earth frame, m/s): no command, level in roll, the body x axis along the flow
+    (theta = atan2(-w, |(u, v)|), psi = atan2(v, u); z down, so a sinking flight is nose
+    down), or with ``backward`` against it (-theta, psi + pi: a vehicle moving tail first)."""
+    v = np.asarray(v_r, dtype=float)
+    theta, psi = math.atan2(-v[2], math.hypot(v[0], v[1])), math.atan2(v[1], v[0])
+    if backward:
+        theta, psi = -theta, math.remainder(psi + math.pi, 2.0 * math.pi)
+    return np.array([0.0, 0.0, 0.0, 0.0, theta, psi])
+
+
+def _heading(v: np.ndarray) -> float:
+    return math.atan2(float(v[1]), float(v[0]))
+
+
+def turned_start(trim: Trim, v_r_from: np.ndarray, v_r_to: np.ndarray) -> np.ndarray:
+    """A start for the trim at ``v_r_to`` from the ``trim`` at ``v_r_from``: its commands and
+    attitude with the heading turned as much as the flow's heading turned (yaw equivariance;
+    exact when only the flow's direction in the horizontal plane changed)."""
+    turn = math.remainder(_heading(np.asarray(v_r_to)) - _heading(np.asarray(v_r_from)), 2.0 * math.pi)
+    return np.concatenate((trim.command, trim.attitude + np.array([0.0, 0.0, turn])))
+
+
+def _fd_jacobian(residual: Callable[[np.ndarray], np.ndarray], z: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Forward-difference Jacobian of ``residual`` at ``z`` (where it is ``f``)."""
+    jac = np.empty((f.size, z.size))
+    for i in range(z.size):
+        h = _FD_STEP * max(1.0, abs(float(z[i])))
+        dz = z.copy()
+        dz[i] += h
+        jac[:, i] = (residual(dz) - f) / (dz[i] - z[i])
+    return jac
+
+
+def _newton(residual: Callable[[np.ndarray], np.ndarray], z: np.ndarray, jac: np.ndarray | None, tolerance: float
+            ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Newton's method on the square system residual(z) = 0 from ``z``, with the Jacobian
+    ``jac`` carried over from a nearby solution where given (a chord step while the residual
+    keeps halving, the forward-difference Jacobian of the current point once it does not).
+    Returns (root, the last Jacobian), or (None, None) where it does not reach ``tolerance``
+    within :data:`_NEWTON_EVALS` evaluations."""
+    f = residual(z)
+    evals, fresh = 1, False
+    if jac is None:
+        jac, fresh = _fd_jacobian(residual, z, f), True
+        evals += z.size
+    while evals <= _NEWTON_EVALS:
+        norm = float(np.linalg.norm(f))
+        if norm <= tolerance:
+            return z, jac
+        try:
+            trial = z - np.linalg.solve(jac, f)
+        except np.linalg.LinAlgError:
+            trial = None
+        f_trial = None if trial is None else residual(trial)
+        evals += trial is not None
+        if f_trial is not None and np.all(np.isfinite(f_trial)) and np.linalg.norm(f_trial) <= 0.5 * norm:
+            z, f = trial, f_trial
+        elif fresh:
+            break
+        else:
+            jac, fresh = _fd_jacobian(residual, z, f), True
+            evals += z.size
+    return None, None
+
+
+def _in_box(z: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
+    """``z`` with its angles wrapped to (-pi, pi] where it then lies in the search box; else None."""
+    z = np.concatenate((z[:3], [math.remainder(float(a), 2.0 * math.pi) for a in z[3:]]))
+    return z if np.all((z >= lower) & (z <= upper)) else None
+
+
+def _steady_trim(model: VehicleModel, v_r: np.ndarray, surface_bound: float | None, starts: Sequence[np.ndarray],
+                 jac: np.ndarray | None = None) -> tuple[Trim, np.ndarray | None]:
+    """:func:`steady_trim`, and the Jacobian of the warm start's last Newton step (None:
+    no Newton step solved); ``jac``: a Jacobian to start Newton's method from the first
+    start with."""
+    lower, upper, scale = _search_box(model, surface_bound)
+    v_r = np.asarray(v_r, dtype=float)
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        return steady_forces(model, z[:3], z[3:], v_r) / scale
+
+    margin = _START_MARGIN * np.maximum(1.0, upper)
+    for tried, start in enumerate(starts, 1):
+        z0 = np.clip(np.asarray(start, dtype=float), lower + margin, upper - margin)
+        root, found = _newton(residual, z0, jac if tried == 1 else None, _NEWTON_TOLERANCE / scale)
+        if root is not None and (z := _in_box(root, lower, upper)) is not None:
+            trim = _judged(model, z, v_r, tried)
+            if trim.solved:
+                return trim, found
+        from scipy.optimize import least_squares  # Levenberg-Marquardt: where Newton's steps do not converge
+        sol = least_squares(residual, z0, method="lm", x_scale="jac", xtol=1e-14, ftol=1e-14, gtol=1e-14,
+                            max_nfev=_LM_EVALS)
+        if (z := _in_box(sol.x, lower, upper)) is not None:
+            trim = _judged(model, z, v_r, tried)
+            if trim.solved:
+                return trim, None
+    best = None
+    for theta0, psi0 in _STARTS:
+        sol = _least_squares(residual, np.array([0.0, 0.0, 0.0, 0.0, theta0, psi0]), lower, upper)
+        if best is None or sol.cost < best.cost:
+            best = sol
+    return _judged(model, best.x, v_r, len(starts) + MULTISTART_STARTS), None
+
+
+def steady_trim(model: VehicleModel, v_r: np.ndarray, *, surface_bound: float | None = None,
+                starts: Sequence[np.ndarray] = ()) -> Trim:
     """The steady flight at the earth-frame relative velocity ``v_r`` (m/s).
 
     ``surface_bound`` (rad): the largest surface angle the search may use; the vehicle's
     own limit by default. With a larger bound the solution shows how much deflection the
     flight needs; ``within_limits`` always judges against the vehicle's own limits.
-    """
-    from scipy.optimize import least_squares
 
-    act = model.params.actuators
-    bound = act.surface_max if surface_bound is None else float(surface_bound)
-    scale = max(1.0, float(model.params.W)) * 1e-3  # N: balance the equations' sizes
-    lower = np.array([-act.thrust_max, -bound, -bound, *(-a for a in _ATTITUDE_BOUNDS)])
-    upper = -lower
-    best = None
-    for theta0, psi0 in _STARTS:
-        z0 = np.array([0.0, 0.0, 0.0, 0.0, theta0, psi0])
-        sol = least_squares(lambda z: steady_forces(model, z[:3], z[3:], v_r) / scale, z0,
-                            bounds=(lower, upper), xtol=1e-14, ftol=1e-14, gtol=1e-14)
-        if best is None or sol.cost < best.cost:
-            best = sol
-    command, attitude = best.x[:3].copy(), best.x[3:].copy()
-    residual = float(np.linalg.norm(steady_forces(model, command, attitude, v_r)))
-    within = residual <= TRIM_TOLERANCE and abs(command[0]) <= act.thrust_max and \
-        max(abs(command[1]), abs(command[2])) <= act.surface_max * (1.0 + 1e-9)
-    return Trim(command=command, attitude=attitude, residual=residual, within_limits=bool(within))
+    Without ``starts`` the full multistart (:data:`MULTISTART_STARTS` starting attitudes,
+    bounded least squares, the solution of least cost). With ``starts`` (each [T, delta_s,
+    delta_r, phi, theta, psi], clipped into the search box; e.g. :func:`flow_start`,
+    :func:`turned_start`) warm starts first, in order: from each, Newton's method on the six
+    equations in six unknowns, then Levenberg-Marquardt where Newton does not converge; the
+    first root that lies in the search box (angles taken modulo 2 pi) and solves the
+    equations (residual within :data:`TRIM_TOLERANCE`) is the trim. Only where none gives
+    one the full multistart runs.
+    """
+    return _steady_trim(model, v_r, surface_bound, starts)[0]
+
+
+def warm_starts(v_r: np.ndarray, previous: tuple[Trim, np.ndarray] | None = None) -> list[np.ndarray]:
+    """The warm starts of the trim at ``v_r`` (m/s): a ``previous`` (trim, its relative
+    velocity) turned with the flow (:func:`turned_start`) where given, then the flow's own
+    attitude forward and backward (:func:`flow_start`)."""
+    own = [flow_start(v_r), flow_start(v_r, backward=True)]
+    return own if previous is None else [turned_start(previous[0], previous[1], v_r), *own]
+
+
+def steady_trims(model: VehicleModel, velocities: Sequence[np.ndarray], *,
+                 surface_bound: float | None = None) -> list[Trim]:
+    """:func:`steady_trim` at each relative velocity of a sequence (m/s) by continuation:
+    from the last solved trim turned with the flow, Newton's method starting with that
+    trim's Jacobian, then from the flow's attitude (:func:`warm_starts`); the full
+    multistart only where no warm start solves."""
+    trims: list[Trim] = []
+    base: tuple[Trim, np.ndarray] | None = None
+    jac = None
+    for v in velocities:
+        v = np.asarray(v, dtype=float)
+        trim, found = _steady_trim(model, v, surface_bound, warm_starts(v, base), jac if base else None)
+        if trim.solved:
+            base = (trim, v)
+            jac = found if found is not None else None
+        trims.append(trim)
+    return trims
 
 
 def steady_trim_at_pitch(model: VehicleModel, path_velocity: np.ndarray, current: np.ndarray, theta: float, *,

@@ -17,7 +17,7 @@ from typing import Mapping
 import numpy as np
 
 from auv_cosim.models.dynamics import VehicleModel
-from auv_cosim.models.trim import steady_trim
+from auv_cosim.models.trim import steady_trim, steady_trims, warm_starts
 
 from ..engine.timeseries import TimeSeries
 from .metrics import evaluation_window
@@ -44,15 +44,13 @@ def authority_bound(series: TimeSeries, model: VehicleModel, from_s: float | Non
     step = max(1, int(round(every_s / max(float(t[1] - t[0]), 1e-12)))) if t.size > 1 else 1
     rows = rows[::step]
     limit = model.params.actuators.surface_max
-    stern, rudder, beyond = [], [], 0
-    for i in rows:
-        v_r = np.array([series["eta_dot.x"][i] - series["current.u"][i],
-                        series["eta_dot.y"][i] - series["current.v"][i],
-                        series["eta_dot.z"][i] - series["current.w"][i]])
-        trim = steady_trim(model, v_r, surface_bound=SEARCH_BOUND)
-        stern.append(float(trim.command[1]))
-        rudder.append(float(trim.command[2]))
-        beyond += not trim.within_limits
+    velocities = [np.array([series["eta_dot.x"][i] - series["current.u"][i],
+                            series["eta_dot.y"][i] - series["current.v"][i],
+                            series["eta_dot.z"][i] - series["current.w"][i]]) for i in rows]
+    trims = steady_trims(model, velocities, surface_bound=SEARCH_BOUND)
+    stern = [float(trim.command[1]) for trim in trims]
+    rudder = [float(trim.command[2]) for trim in trims]
+    beyond = sum(not trim.within_limits for trim in trims)
     return {"surface_limit": limit, "samples": int(rows.size),
             "stern_needed": [min(stern), max(stern)], "rudder_needed": [min(rudder), max(rudder)],
             "beyond_limit_percent": 100.0 * beyond / rows.size}
@@ -64,7 +62,7 @@ def path_trim(model: VehicleModel, path_velocity: np.ndarray, current: np.ndarra
     the commands and attitude needed (surfaces searched to 60 deg) and whether they are
     within the vehicle's limits (SI units: N, rad)."""
     v_r = np.asarray(path_velocity, dtype=float) - np.asarray(current, dtype=float)
-    trim = steady_trim(model, v_r, surface_bound=SEARCH_BOUND)
+    trim = steady_trim(model, v_r, surface_bound=SEARCH_BOUND, starts=warm_starts(v_r))
     return {"relative_velocity": v_r.tolist(), "thrust": float(trim.command[0]),
             "stern": float(trim.command[1]), "rudder": float(trim.command[2]),
             "attitude": trim.attitude.tolist(), "solved": trim.solved, "within_limits": trim.within_limits,

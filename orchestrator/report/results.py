@@ -6,13 +6,14 @@ written also when a component fails: it holds the rows up to the failure.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 import time
 from pathlib import Path
 
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Callable, ContextManager, Mapping
 
 from ..engine.master import MasterResult
 from ..engine.system import VEHICLE, SystemDescription, SystemError_
@@ -25,6 +26,13 @@ from .plots import plot_commands, plot_errors, plot_path_3d
 
 #: Signals that the tracking metrics and the figures need.
 TRACKING_SIGNALS = ("eta.x", "path.x", "ref.theta", "ref_dot.x", "act.thrust", "cmd.thrust")
+
+#: A measure of a kind of work: ``with timer("figures"): ...`` (e.g. a :class:`auv_cosim.studies.costs.Stopwatch`).
+Timer = Callable[[str], ContextManager[None]]
+
+
+def _timed(timer: Timer | None, kind: str) -> ContextManager[None]:
+    return contextlib.nullcontext() if timer is None else timer(kind)
 
 
 @dataclass(frozen=True)
@@ -120,11 +128,13 @@ class Progress:
 
 def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, *, plots: bool = True,
               fmt: str = "png", system: SystemDescription | None = None, csv_every: int = 1,
-              extra: Mapping[str, object] | None = None, summary: Mapping[str, object] | None = None) -> dict:
+              extra: Mapping[str, object] | None = None, summary: Mapping[str, object] | None = None,
+              timer: Timer | None = None) -> dict:
     """Write CSV (every ``csv_every``-th row), units, summary (``summary``, or computed from
     every recorded row; with ``extra`` entries added) and the figures of one run in ``fmt``,
     committed at once, the summary last (:func:`auv_cosim.report.output.staged`);
-    returns the summary. ``system`` (default: the scenario's) gives the actuator limits."""
+    returns the summary. ``system`` (default: the scenario's) gives the actuator limits;
+    ``timer("figures")``, where given, measures the drawing of the figures."""
     with staged(folder, record="summary.json") as stage:
         result.series.write_csv(stage.path("results.csv"), every=csv_every)
         result.series.write_units(stage.path("units.json"))
@@ -133,9 +143,10 @@ def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, 
             label = scenario.controller.upper()
             if system is None and isinstance(scenario, Scenario):
                 system = scenario.system()
-            write_plots(stage.dir, {label: result.series}, title=f"{scenario.name}, {label}", fmt=fmt,
-                        limits=actuator_limits(system) if system is not None else None,
-                        diverged={label: summary.get("diverged")}, window=window_of(summary))
+            with _timed(timer, "figures"):
+                write_plots(stage.dir, {label: result.series}, title=f"{scenario.name}, {label}", fmt=fmt,
+                            limits=actuator_limits(system) if system is not None else None,
+                            diverged={label: summary.get("diverged")}, window=window_of(summary))
         stage.write_record(summary)
     return summary
 
@@ -167,19 +178,21 @@ def comparison_text(scenario: Scenario, summaries: Mapping[str, Mapping[str, obj
 
 def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSeries],
                      summaries: dict[str, dict], *, fmt: str = "png", system: SystemDescription | None = None,
-                     statistics: Mapping[str, Mapping[str, object]] | None = None) -> str:
+                     statistics: Mapping[str, Mapping[str, object]] | None = None, timer: Timer | None = None) -> str:
     """The comparison table (comparison.md, :func:`comparison_text`) and figures of several
     controllers on one scenario; ``system`` (default: the scenario's) gives the actuator
-    limits; ``statistics``: seed statistics by controller."""
+    limits; ``statistics``: seed statistics by controller; ``timer("figures")``, where
+    given, measures the drawing of the figures."""
     text = comparison_text(scenario, summaries, statistics)
     with staged(folder) as stage:
         stage.write_text("comparison.md", text)
         plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1 and has_tracking_signals(s)}
         if plotted:
-            write_plots(stage.dir, plotted, title=scenario.name, fmt=fmt,
-                        limits=actuator_limits(scenario.system() if system is None else system),
-                        diverged={name.upper(): summaries.get(name, {}).get("diverged") for name in runs},
-                        window=next((window_of(s) for s in summaries.values() if window_of(s)), None))
+            with _timed(timer, "figures"):
+                write_plots(stage.dir, plotted, title=scenario.name, fmt=fmt,
+                            limits=actuator_limits(scenario.system() if system is None else system),
+                            diverged={name.upper(): summaries.get(name, {}).get("diverged") for name in runs},
+                            window=next((window_of(s) for s in summaries.values() if window_of(s)), None))
     return text
 
 

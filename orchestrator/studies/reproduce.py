@@ -40,6 +40,7 @@ from ..report.authority import (authority_sentence, run_authority, run_trim, sce
                                 trim_sentence)
 from ..report.plots import plot_roll_locus
 from ..report.results import summary_of, write_comparison, write_run
+from .costs import CostModel, RunShape, Stopwatch, costs_sentence, time_left
 from .seeds import MAIN_JOB_SEEDS, extra_seed_specs, is_random, seed_statistics
 from .sweep import BatchInterrupted, RunOutcome, RunSpec, run_batch
 
@@ -125,32 +126,39 @@ class ReproduceRun(RunSpec):
 
 @dataclass(frozen=True)
 class ReproduceOutcome(RunOutcome):
-    """A run's outcome and its record thinned for the comparison figures."""
+    """A run's outcome, its record thinned for the comparison figures, and where its time
+    went (:meth:`~auv_cosim.studies.costs.Stopwatch.as_dict`)."""
 
     series: TimeSeries | None = None
+    costs: dict | None = None
 
 
 def run_and_write(spec: ReproduceRun) -> ReproduceOutcome:
     """Run one scenario and write its folder (CSV, units, summary, figures); in a worker
     or in this process. Never raises: an error comes back in the outcome."""
     start = time.perf_counter()
+    watch = Stopwatch()
     try:
         # the FMUs were built by the client (a worker runs them from its cache, never builds)
-        result = run_system(spec.scenario.system(), Path(spec.fmu_dir), spec.scenario.steps(),
-                            coupling=spec.coupling)
-        summary = summary_of(spec.scenario, result)
+        with watch("runs"):
+            result = run_system(spec.scenario.system(), Path(spec.fmu_dir), spec.scenario.steps(),
+                                coupling=spec.coupling)
+            summary = summary_of(spec.scenario, result)
         error = None if result.failure is None else str(result.failure)
         if not spec.write:
-            return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start)
-        trim = run_trim(spec.scenario, result, summary)  # could any controller hold the path, its flight?
-        authority = None if trim is None else run_authority(spec.scenario, result, summary, trim)
+            return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start, costs=watch.as_dict())
+        with watch("authority"):
+            trim = run_trim(spec.scenario, result, summary)  # could any controller hold the path, its flight?
+            authority = None if trim is None else run_authority(spec.scenario, result, summary, trim)
         extra = {key: value for key, value in (("trim", trim), ("authority", authority)) if value is not None}
-        summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate,
-                            summary=summary, extra=extra)
-        series = result.series.every(max(1, math.ceil(result.series.rows / COMPARISON_POINTS)))
-        return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start, series)
+        with watch("files"):
+            summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate,
+                                summary=summary, extra=extra, timer=watch)
+            series = result.series.every(max(1, math.ceil(result.series.rows / COMPARISON_POINTS)))
+        return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start, series, watch.as_dict())
     except Exception as exc:  # noqa: BLE001 - a task reports, never raises
-        return ReproduceOutcome(spec.label, None, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
+        return ReproduceOutcome(spec.label, None, f"{type(exc).__name__}: {exc}", time.perf_counter() - start,
+                                costs=watch.as_dict())
 
 
 @dataclass(frozen=True)
@@ -195,23 +203,33 @@ def _clock(seconds: float) -> str:
 
 
 class Counter:
-    """The overall counter: runs done of all, elapsed time and an estimate of the rest
-    (from the simulated steps done so far, so that long and short runs count fairly)."""
+    """The overall counter: runs done of all, elapsed time and an estimate of the rest from
+    a cost model of each kind of work (:class:`~auv_cosim.studies.costs.CostModel`: the
+    steps of each run, whether it writes files and figures, whether it may need the
+    authority bound), learnt from the runs done so far. ``history`` keeps (elapsed, left)
+    at each run done (s)."""
 
-    def __init__(self, steps: Sequence[int], say: Callable[[str], None]) -> None:
-        self.steps, self.say = list(steps), say
-        self.total_steps = sum(self.steps)
-        self.done_steps, self.done = 0, 0
+    def __init__(self, shapes: Sequence[RunShape], say: Callable[[str], None]) -> None:
+        self.shapes, self.say = list(shapes), say
+        self.model = CostModel()
+        self.finished: set[int] = set()
+        self.done = 0
+        self.history: list[tuple[float, float]] = []
         self.start = time.perf_counter()
 
     def __call__(self, k: int, label: str, outcome: RunOutcome) -> None:
         self.done += 1
-        self.done_steps += self.steps[k]
+        self.finished.add(k)
+        costs = getattr(outcome, "costs", None)
+        if costs:
+            self.model.observe(self.shapes[k], costs["wall_s"])
         elapsed = time.perf_counter() - self.start
-        left = elapsed * (self.total_steps - self.done_steps) / self.done_steps if self.done_steps else 0.0
+        left = time_left(self.model, [self.shapes[i] for i in self.finished],
+                         [shape for i, shape in enumerate(self.shapes) if i not in self.finished], elapsed)
+        self.history.append((elapsed, left))
         status = f"FAILED: {outcome.error}" if outcome.error else f"{outcome.wall_s:.1f} s"
-        width = len(str(len(self.steps)))
-        self.say(f"[{self.done:{width}d}/{len(self.steps)}] {label}: {status}; elapsed {_clock(elapsed)}, "
+        width = len(str(len(self.shapes)))
+        self.say(f"[{self.done:{width}d}/{len(self.shapes)}] {label}: {status}; elapsed {_clock(elapsed)}, "
                  f"left about {_clock(left)}")
 
 
@@ -219,7 +237,7 @@ def _folder_size(folder: Path) -> int:
     return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
 
 
-def _roll(out: Path, fmt: str) -> list[tuple[str, Path]]:
+def _roll(out: Path, fmt: str, watch: Stopwatch) -> list[tuple[str, Path]]:
     (out / "roll").mkdir(parents=True, exist_ok=True)
     figures = []
     for vehicle, stem, title in (("flatfish", "roll", "flat-fish, the paper's values, Fig. 3"),
@@ -228,11 +246,25 @@ def _roll(out: Path, fmt: str) -> list[tuple[str, Path]]:
         if vehicle == "flatfish":
             params = params.with_buoyancy_excess(PAPER_BUOYANCY_EXCESS_MASS)
         report, locus = roll_report(params)
-        (out / "roll" / f"{stem}.json").write_text(json.dumps(report, indent=1) + "\n")
-        figures.append((f"Roll zero dynamics ({title})",
-                        plot_roll_locus(locus, out / "roll" / f"{stem}_locus.{fmt}",
-                                        title=f"Roll zero dynamics ({title})")))
+        with watch("files"):
+            (out / "roll" / f"{stem}.json").write_text(json.dumps(report, indent=1) + "\n")
+        with watch("figures"):
+            figures.append((f"Roll zero dynamics ({title})",
+                            plot_roll_locus(locus, out / "roll" / f"{stem}_locus.{fmt}",
+                                            title=f"Roll zero dynamics ({title})")))
     return figures
+
+
+def run_shapes(runs: Sequence[_Job], bases: Mapping[str, Scenario], watch: Stopwatch
+               ) -> tuple[list[RunShape], dict[str, dict]]:
+    """What each run's cost depends on (:class:`~auv_cosim.studies.costs.RunShape`), and the
+    steady trim of every scenario with a run that writes (:func:`scenario_trim`, timed as
+    authority work): a run may need the authority bound where that trim says something."""
+    with watch("authority"):
+        trims = {name: scenario_trim(bases[name]) for name in dict.fromkeys(j.scenario for j in runs if j.run.write)}
+    shapes = [RunShape(j.run.scenario.steps(), j.controller, j.run.write,
+                       j.run.write and trim_matters(trims[j.scenario])) for j in runs]
+    return shapes, trims
 
 
 def _figure_links(out: Path, title: str, paths: Sequence[Path]) -> list[str]:
@@ -262,9 +294,11 @@ def _scenario_table(rows: Sequence[tuple[str, str, dict]], stats: Mapping[tuple[
 
 def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario], jobs: Sequence[_Job],
                  summaries: dict[tuple[str, str], dict], fmt: str, roll_figures: Sequence[tuple[str, Path]],
-                 footer: str, statistics: Mapping[tuple[str, str], dict] | None = None) -> Path:
+                 footer: str, statistics: Mapping[tuple[str, str], dict] | None = None,
+                 trims: Mapping[str, Mapping[str, object]] | None = None) -> Path:
     """results/README.md: every table, each followed by the figures of its scenarios;
-    ``statistics``: the seed statistics of the random scenarios' runs by (scenario, controller)."""
+    ``statistics``: the seed statistics of the random scenarios' runs by (scenario, controller);
+    ``trims``: scenario trims solved already (:func:`scenario_trim`, by scenario)."""
     by_key = {(j.scenario, j.controller): j for j in jobs if j.seed is None}
     statistics = statistics or {}
     text = ["# Results of `auv-cosim reproduce`", "", *README_INTRO, ""]
@@ -293,7 +327,7 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
         for name in present:  # could any controller hold the path there? (a steady trim)
             if any(s.get("within_limits") is False for scen, _, s in rows if scen == name):
                 trim = next((s["trim"] for scen, _, s in rows if scen == name and s.get("trim")), None) \
-                    or scenario_trim(bases[name])  # the runs' workers solved it
+                    or (trims or {}).get(name) or scenario_trim(bases[name])  # the runs' workers solved it
                 if trim_matters(trim):
                     notes.append(f"- {name}: {trim_sentence(trim)} (`auv-cosim trim {name}`)")
             notes += [f"- {name} {label}: {authority_sentence(s['authority'])}"
@@ -327,6 +361,21 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
     return write_file(out, "README.md", "\n".join(text))
 
 
+def job_timing(watch: Stopwatch, task_costs: Stopwatch, process_cpu_s: float, wall_s: float, where: str, *,
+               in_process: bool, eta: Sequence[tuple[float, float]]) -> dict[str, object]:
+    """timing.json: per kind the CPU seconds (``cpu_s``) and the busy wall seconds (``busy_s``)
+    of this process (``watch``) and of the runs (``task_costs``) summed; ``other_cpu_s``, the
+    CPU time of this process outside them (the runs count in it where they ran here,
+    ``in_process``); the job's wall time; ``eta``: (elapsed, estimated time left) in s at
+    each run done."""
+    total = Stopwatch()
+    total.add(watch.as_dict())
+    total.add(task_costs.as_dict())
+    measured_here = sum((total if in_process else watch).cpu_s.values())
+    return {"wall_s": wall_s, "where": where, "cpu_s": total.cpu_s, "busy_s": total.wall_s,
+            "other_cpu_s": process_cpu_s - measured_here, "eta": [list(pair) for pair in eta]}
+
+
 def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | None = None,
               scheduler: str | None = None, only: Sequence[str] | None = None,
               decimate: int = DEFAULT_DECIMATE, fmt: str = "png", tables: Sequence[Table] = TABLES,
@@ -347,15 +396,17 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
                                 f"{', '.join(names)})")
         names = [n for n in names if n in only]
     workers = default_workers() if workers is None else workers
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
+    watch = Stopwatch()  # this process's work; the runs report theirs
     jobs, bases = plan(names, out, fmu_dir, decimate=decimate, fmt=fmt, load=load,  # bad input: before any file
                        seeds=seeds)
     # longest first, so that no worker is left with a long run at the end (the order of the
     # results does not depend on it)
     runs = sorted((j for j in jobs if j.run is not None), key=lambda j: -j.run.scenario.steps())
     claim(out)  # created, writable and locked before anything runs
-    build_all(fmu_dir, log=say)
-    roll_figures = _roll(out, fmt)
+    with watch("build"):
+        build_all(fmu_dir, log=say)
+    roll_figures = _roll(out, fmt, watch)
     for j in jobs:
         if j.same_as:
             say(f"{j.scenario} {j.controller}: the same system as {' '.join(j.same_as)}; not run again")
@@ -364,7 +415,9 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
     extra = sum(j.seed is not None for j in runs)
     say(f"{len(runs)} runs of {len(names)} scenarios on {where}"
         + (f" ({extra} of them other seeds of the random scenarios, for their statistics)" if extra else ""))
-    counter = Counter([j.run.scenario.steps() for j in runs], say)
+    shapes, trims = run_shapes(runs, bases, watch)
+    counter = Counter(shapes, say)
+    task_costs = Stopwatch()  # the runs' own, summed over the workers
     summaries: dict[tuple[str, str], dict] = {}
     series: dict[tuple[str, str], TimeSeries] = {}
     seed_runs: dict[tuple[str, str], dict[int, dict | None]] = {}
@@ -379,16 +432,20 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
         if key in wanted and key in summaries and len(seed_runs.get(key, {})) == len(wanted[key]) - 1:
             runs_of = [summaries[key]] + [seed_runs[key][seed] for seed in wanted[key][1:]]
             statistics[key] = seed_statistics(wanted[key], runs_of)
-            write_file(out / f"{key[0]}-compare" / key[1], "seeds.json", json.dumps(statistics[key], indent=1) + "\n")
+            with watch("files"):
+                write_file(out / f"{key[0]}-compare" / key[1], "seeds.json",
+                           json.dumps(statistics[key], indent=1) + "\n")
 
     def compare_when_complete(name: str) -> None:
         members = [j for j in jobs if j.scenario == name and j.seed is None]
         sources = {j.controller: j.same_as or (name, j.controller) for j in members}
         if all(src in summaries and (src not in wanted or src in statistics) for src in sources.values()):
-            text = write_comparison(out / f"{name}-compare", bases[name],
-                                    {c: series[src] for c, src in sources.items() if src in series},
-                                    {c: summaries[src] for c, src in sources.items()}, fmt=fmt,
-                                    statistics={c: statistics[src] for c, src in sources.items() if src in statistics})
+            with watch("files"):
+                text = write_comparison(out / f"{name}-compare", bases[name],
+                                        {c: series[src] for c, src in sources.items() if src in series},
+                                        {c: summaries[src] for c, src in sources.items()}, fmt=fmt, timer=watch,
+                                        statistics={c: statistics[src] for c, src in sources.items()
+                                                    if src in statistics})
             if not quiet:
                 print(text, flush=True)
 
@@ -396,6 +453,7 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
         nonlocal failed
         job = runs[k]
         counter(k, job.run.label, outcome)
+        task_costs.add(getattr(outcome, "costs", None) or {})
         key = (job.scenario, job.controller)
         failed |= outcome.error is not None
         if job.seed is not None:
@@ -420,15 +478,21 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
     footer = (f"{counter.done} of {len(runs)} runs ({len(jobs) - len(runs)} identical runs not repeated) in "
               f"{_clock(wall)} (wall) on {where}; CSV files keep one step in {decimate}. Disk use of the "
               f"results: {size / 1e6:.1f} MB.")
-    readme = write_readme(out, tables, bases, jobs, summaries, fmt, roll_figures, footer, statistics)
+    with watch("files"):
+        readme = write_readme(out, tables, bases, jobs, summaries, fmt, roll_figures, footer, statistics, trims)
+    timing = job_timing(watch, task_costs, time.process_time() - cpu_start, time.perf_counter() - start,
+                        where, in_process=not (workers or scheduler), eta=counter.history)
+    write_file(out, "timing.json", json.dumps(timing, indent=1) + "\n")
     state = "done" if stopped_by is None else f"interrupted by {signals.describe(stopped_by)}"
     if not quiet:
         print(f"{state}: {counter.done} of {len(runs)} runs in {_clock(wall)}; results in {out} "
               f"({size / 1e6:.1f} MB; tables and figures: {readme})", file=sys.stderr, flush=True)
+        print(costs_sentence(timing["cpu_s"], timing["other_cpu_s"], timing["wall_s"], where), file=sys.stderr,
+              flush=True)
     if stopped_by is not None:
         return signals.exit_code(stopped_by)
     return 1 if failed else 0
 
 
 __all__ = ["TABLES", "Table", "CONTROLLERS", "DEFAULT_DECIMATE", "reproduce", "plan", "run_and_write",
-           "scenario_names", "default_workers", "write_readme"]
+           "scenario_names", "default_workers", "write_readme", "run_shapes", "job_timing", "Counter"]
