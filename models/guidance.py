@@ -40,6 +40,19 @@ closes those loops through the pitch and yaw references:
   ``ref = path + x_f``, ``ref_dot = path_dot + x_f'``, ``ref_ddot = path_ddot + x_f''``,
   never a finite difference.
 
+Two modes (:data:`GUIDANCE_MODES`):
+
+* ``trajectory`` (the default): the path point p_d is the trajectory's time-parametrised
+  point x_d(t) (the Reference FMU's), so the along-path speed is the trajectory's;
+* ``path``, path following with a speed law of its own (:class:`PathFollowing`; the law
+  itself is :mod:`auv_cosim.models.kernels.path`): the path point is the vehicle's
+  projection onto the geometric path (the path parameter, the path's x, advances with the
+  projection, not with time), and the along-path ground speed is the speed law's
+  commanded U_d(t); the LOS laws above then act on the errors at the projection, where
+  the along-track error is zero and y_e, z_e are the cross- and vertical-track
+  distances. The along-track lag is the arc length by which the vehicle's projection
+  trails a point that moves along the path at U_d(t) from the start.
+
 Timing (the same as the controllers'): :meth:`Guidance.evaluate` gives the reference of
 t_n from the state of t_n and the measurement of t_n; :meth:`Guidance.advance`
 integrates the state over one step with the errors and corrections of t_n (forward
@@ -55,6 +68,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ParameterError, number_text
+from .trajectory import Trajectory
 
 #: The guidance laws of a plane.
 GUIDANCE_LAWS = ("none", "los", "ilos", "alos")
@@ -80,13 +94,22 @@ FILTER_ACCEL_DEFAULT = math.radians(1.0)
 #: Default smallest along-path speed through the water of the crab feedforward (m/s).
 FEEDFORWARD_MIN_SPEED_DEFAULT = 0.5
 
+#: The modes of the guidance: track the trajectory's time-parametrised point, or follow the path.
+GUIDANCE_MODES = ("trajectory", "path")
+#: Default commanded ground speed along the path of path following (m/s): the paper's cruise speed.
+PATH_SPEED_DEFAULT = 1.5
+#: Default duration of the speed law's raised-cosine ramp from its start speed (s): the paper's ramp.
+PATH_SPEED_RAMP_DEFAULT = 20.0
+#: Largest commanded ground speed along the path (m/s): far above any vehicle of this kind.
+PATH_SPEED_MAX = 20.0
+
 #: Layout of the guidance state vector.
 STATE_SIZE = 8
 _INT_H, _INT_V = 0, 1            # ILOS integral (s) or ALOS estimate (rad), per plane
 _FILTER_H, _FILTER_V = 2, 5      # filter states (x_f, x_f', x_f'') of the corrections
 
-__all__ = ["GUIDANCE_LAWS", "PlaneGuidance", "ReferenceFilter", "Guidance", "GuidanceOutput",
-           "PathReference", "track_errors", "STATE_SIZE"]
+__all__ = ["GUIDANCE_LAWS", "GUIDANCE_MODES", "PlaneGuidance", "ReferenceFilter", "Guidance", "GuidanceOutput",
+           "PathFollowing", "PathReference", "track_errors", "STATE_SIZE"]
 
 
 def _real(owner: str, name: str, value: object, *, positive: bool = False, nonnegative: bool = False,
@@ -187,6 +210,34 @@ class ReferenceFilter:
         return x_next, v_next, a_next
 
 
+@dataclass(frozen=True)
+class PathFollowing:
+    """Path following: the geometric path of a trajectory (its shapes; its speed profile is
+    not used) and the speed law, a commanded ground speed along the path that rises from
+    ``speed_start`` to ``speed`` along a raised-cosine ramp of ``speed_ramp`` seconds:
+    ``U_d(t) = U_0 + (U - U_0) (1 - cos(pi t / T)) / 2`` for 0 <= t < T, ``U`` after
+    (``U_0`` before t = 0)."""
+
+    path: Trajectory                               #: whose geometric path is followed
+    speed: float = PATH_SPEED_DEFAULT              #: U, ground speed along the path (m/s)
+    speed_start: float = 0.0                       #: U_0 at t = 0 (m/s)
+    speed_ramp: float = PATH_SPEED_RAMP_DEFAULT    #: T (s)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.path, Trajectory):
+            raise ParameterError(f"guidance.trajectory = {self.path!r}: must be a Trajectory")
+        set_ = object.__setattr__
+        set_(self, "speed", _real("guidance", "speed", self.speed, positive=True))
+        if self.speed > PATH_SPEED_MAX:
+            raise ParameterError(f"guidance.speed = {number_text(self.speed)}: must be at most "
+                                 f"{number_text(PATH_SPEED_MAX)} m/s")
+        set_(self, "speed_start", _real("guidance", "speed_start", self.speed_start, nonnegative=True))
+        if self.speed_start > PATH_SPEED_MAX:
+            raise ParameterError(f"guidance.speed_start = {number_text(self.speed_start)}: must be at most "
+                                 f"{number_text(PATH_SPEED_MAX)} m/s")
+        set_(self, "speed_ramp", _real("guidance", "speed_ramp", self.speed_ramp, positive=True))
+
+
 @dataclass(frozen=True, eq=False)
 class PathReference:
     """What the path gives at one time: the point p_d and the reference of the actuated
@@ -229,13 +280,21 @@ class Guidance:
     filter: ReferenceFilter = field(default_factory=ReferenceFilter)
     current_feedforward: bool = False          #: feed the crab angles forward from a measured current
     feedforward_min_speed: float = FEEDFORWARD_MIN_SPEED_DEFAULT  #: U_min of the feedforward (m/s)
+    path_following: PathFollowing | None = None  #: the ``path`` mode; None: ``trajectory``
 
     def __post_init__(self) -> None:
         if not isinstance(self.current_feedforward, (bool, np.bool_)):
             raise ParameterError(f"guidance.current_feedforward = {self.current_feedforward!r}: must be a bool")
+        if self.path_following is not None and not isinstance(self.path_following, PathFollowing):
+            raise ParameterError(f"guidance.path_following = {self.path_following!r}: must be a PathFollowing")
         object.__setattr__(self, "current_feedforward", bool(self.current_feedforward))
         object.__setattr__(self, "feedforward_min_speed",
                            _real("guidance", "feedforward_min_speed", self.feedforward_min_speed, positive=True))
+
+    @property
+    def mode(self) -> str:
+        """``path`` with path following, ``trajectory`` otherwise (:data:`GUIDANCE_MODES`)."""
+        return "trajectory" if self.path_following is None else "path"
 
     @property
     def active(self) -> bool:

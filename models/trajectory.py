@@ -46,6 +46,7 @@ __all__ = [
     "path_axis_array",
     "reference",
     "reference_floats",
+    "path_point_floats",
     "reference_arrays",
     "fig4_trajectory",
     "complex_trajectory",
@@ -400,7 +401,15 @@ def reference_floats(traj: Trajectory, t: float) -> list[float]:
     t = float(t)
     if not math.isfinite(t):
         raise ParameterError(f"reference: time t must be finite, got {t!r}")
-    x, xd, xdd = traj.speed.evaluate(t)
+    return path_point_floats(traj, *traj.speed.evaluate(t))
+
+
+def path_point_floats(traj: Trajectory, x: float, xd: float, xdd: float) -> list[float]:
+    """The 12 floats of :func:`reference_floats` at the path point of earth x = ``x`` (m)
+    passed with the speed ``xd`` = dx/dt (m/s) and the acceleration ``xdd`` (m/s^2) of its
+    x coordinate: the path point, the tangent angles and their time derivatives by the
+    chain rule (the reference of a path point that moves otherwise than by the speed
+    profile, e.g. the projection of the vehicle in path following)."""
     y, y1, y2, y3 = path_axis(traj.lateral, x)
     z, z1, z2, z3 = path_axis(traj.vertical, x)
     th, th1, th2 = _tangent_angle(0.0 - z1, 0.0 - z2, 0.0 - z3)  # g = -z'

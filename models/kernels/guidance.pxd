@@ -26,6 +26,7 @@ cdef class GuidanceKernel:
     cdef public tuple _filter
     cdef public bint _feedforward, _active, _vertical_on, _lateral_on
     cdef public double _min_speed
+    cdef public object _path
 
     @cython.locals(theta_p=cython.double, psi_p=cython.double, c_a=cython.double, c_x=cython.double,
                    c_v=cython.double, u_p=cython.double, u_a=cython.double)

@@ -7,16 +7,32 @@ p_d (3)]`` (the Reference FMU's outputs, :func:`auv_cosim.models.trajectory.refe
 evaluation is one list of 14 floats, ``[eta_d (3), eta_d_dot (3), eta_d_ddot (3), errors
 (x_e, y_e, z_e), corrections (theta, psi)]`` (the Guidance FMU's outputs); the state is the
 8 floats of :data:`auv_cosim.models.guidance.STATE_SIZE` in the reference's layout.
+
+The whole Guidance, as the FMU and the in-process loop step it (:meth:`GuidanceKernel.start`,
+:meth:`GuidanceKernel.step`), in either mode: its state is the 8 floats above and the 2 of
+path following (:mod:`auv_cosim.models.kernels.path`; zeros in trajectory tracking), and its
+outputs are the 20 floats of :data:`OUTPUTS`: the evaluation, the along-track lag (m; in
+trajectory tracking ``-x_e``, the distance by which the vehicle trails the trajectory's point
+along its tangent), the path point the errors are measured from (m) and the path's tangent
+angles there (rad): the trajectory's point in trajectory tracking, the vehicle's projection
+in path following, whose path reference replaces the Reference FMU's.
 """
 from __future__ import annotations
 
 import math
 from typing import Sequence
 
-from ..guidance import Guidance, PlaneGuidance
+from ..guidance import STATE_SIZE, Guidance, PlaneGuidance
+from .path import PATH_STATE_SIZE, PathFollowingKernel
 
 #: Length of an evaluation (:meth:`GuidanceKernel.evaluate`).
 OUTPUT_SIZE = 14
+#: The Guidance's outputs (:meth:`GuidanceKernel.start`, :meth:`GuidanceKernel.step`), in order.
+OUTPUTS = (tuple(f"ref{d}.{c}" for d in ("", "_dot", "_ddot") for c in ("x", "theta", "psi"))
+           + ("track.along", "track.cross", "track.vertical", "los.theta", "los.psi", "track.lag",
+              "point.x", "point.y", "point.z", "point.theta", "point.psi"))
+#: Length of the Guidance's state (:meth:`GuidanceKernel.start`): line of sight, then path following.
+GUIDANCE_STATE_SIZE = STATE_SIZE + PATH_STATE_SIZE
 
 
 def track_errors(dx: float, dy: float, dz: float, theta_p: float, psi_p: float) -> tuple[float, float, float]:
@@ -69,10 +85,11 @@ class GuidanceKernel:
     """One :class:`~auv_cosim.models.guidance.Guidance` in floats: states and evaluations as lists."""
 
     __slots__ = ("law", "_lateral", "_vertical", "_filter", "_feedforward", "_min_speed", "_active",
-                 "_vertical_on", "_lateral_on")
+                 "_vertical_on", "_lateral_on", "_path")
 
     def __init__(self, law: Guidance) -> None:
         self.law = law
+        self._path = None if law.path_following is None else PathFollowingKernel(law.path_following)
         self._lateral, self._vertical = _Plane(law.lateral), _Plane(law.vertical)
         f = law.filter
         self._filter = (f.omega, 2.0 * f.zeta + 1.0, f.rate_max, f.accel_max)
@@ -145,5 +162,42 @@ class GuidanceKernel:
                 *self._filter_step(state[2], state[3], state[4], c_psi, h),
                 *self._filter_step(state[5], state[6], state[7], c_theta, h)]
 
+    def _outputs(self, state: Sequence[float], eta: Sequence[float], path: Sequence[float],
+                 v_c: Sequence[float] | None, lag: float | None) -> list[float]:
+        """The Guidance's outputs (:data:`OUTPUTS`) from the evaluation on ``path``."""
+        out = self.evaluate(state, eta, path, v_c)
+        out.append(0.0 - out[9] if lag is None else lag)
+        out += path[9:12]
+        out.append(path[1])
+        out.append(path[2])
+        return out
 
-__all__ = ["OUTPUT_SIZE", "GuidanceKernel", "track_errors"]
+    def start(self, eta: Sequence[float], path: Sequence[float] | None, v_c: Sequence[float] | None,
+              t: float) -> tuple[list[float], list[float]]:
+        """The Guidance at its start time t (s): its state and its outputs (:data:`OUTPUTS`), from
+        the measured pose, the path reference of the Reference (``path``; not used in path
+        following) and the measured current."""
+        follower = self._path
+        if follower is None:
+            state = self.initial_state(eta, path, v_c)
+            return state + [0.0, 0.0], self._outputs(state, eta, path, v_c, None)
+        path_state = follower.initial_state(eta)
+        path, lag = follower.reference(path_state, t)
+        state = self.initial_state(eta, path, v_c)
+        return state + path_state, self._outputs(state, eta, path, v_c, lag)
+
+    def step(self, state: Sequence[float], out: Sequence[float], h: float, eta: Sequence[float],
+             path: Sequence[float] | None, v_c: Sequence[float] | None, t: float) -> tuple[list[float], list[float]]:
+        """The Guidance one step of length h later, at time t (s): the line-of-sight state
+        advanced with the errors and corrections of ``out`` (the outputs at the start of the
+        step), the projection moved to the measured pose, and the outputs there."""
+        los = self.advance(state[0:STATE_SIZE], out, h)
+        follower = self._path
+        if follower is None:
+            return los + [0.0, 0.0], self._outputs(los, eta, path, v_c, None)
+        path_state = follower.follow(state[STATE_SIZE:GUIDANCE_STATE_SIZE], eta)
+        path, lag = follower.reference(path_state, t)
+        return los + path_state, self._outputs(los, eta, path, v_c, lag)
+
+
+__all__ = ["GUIDANCE_STATE_SIZE", "OUTPUTS", "OUTPUT_SIZE", "GuidanceKernel", "track_errors"]

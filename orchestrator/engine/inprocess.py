@@ -5,7 +5,9 @@ at every communication point t_n = n h, with the plant state x_n,
 
 1. the environment gives the current and disturbance held over [t_n, t_n+1];
 2. the path reference is evaluated at t_n (time only);
-3. the guidance corrects it from the measured eta_n and its state g_n;
+3. the guidance corrects it from the measured eta_n and its state g_n (in path following
+   it replaces it by the path reference at the projection of eta_n, with the speed law
+   of t_n);
 4. the controller computes the command c_n from the measurement (eta_n, nu_n), the
    guided reference of t_n, its state z_n and (if it measures the current) the current
    of step 1;
@@ -77,6 +79,8 @@ SIGNALS: tuple[Signal, ...] = (
     + _actuated("ref")
     + tuple(Signal(f"track.{d}", "m") for d in ("along", "cross", "vertical"))
     + tuple(Signal(f"los.{d}", "rad") for d in ("theta", "psi"))
+    + (Signal("track.lag", "m"),)
+    + tuple(Signal(f"point.{d}", u) for d, u in zip(("x", "y", "z", "theta", "psi"), ("m",) * 3 + ("rad",) * 2))
     + tuple(Signal(f"cmd.{c}", u) for c, u in zip(_CMD, _ACT_UNITS))
     + tuple(Signal(f"saturation.{c}", "") for c in _CMD)
 )
@@ -168,9 +172,9 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
         row[1:22] = vehicle.outputs(x)
         row[22:31] = env
         row[31:43] = path  # [eta_d, eta_d_dot, eta_d_ddot, p_d]
-        row[43:57] = ref  # [eta_d, eta_d_dot, eta_d_ddot, errors, corrections]
-        row[57:60] = out.f
-        row[60:63] = out.saturated
+        row[43:63] = ref  # the Guidance's outputs (auv_cosim.models.kernels.guidance.OUTPUTS)
+        row[63:66] = out.f
+        row[66:69] = out.saturated
         series.append(row)
 
     def command(xm, r, e, z):
@@ -185,8 +189,7 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
         stage = "Reference"
         path = reference_floats(traj, 0.0)
         stage = "Guidance"
-        g = guide.initial_state(x[0:6], path, env[0:3])
-        ref = guide.evaluate(g, x[0:6], path, env[0:3])
+        g, ref = guide.start(x[0:6], path, env[0:3], 0.0)
         stage = ctrl.name.upper()
         z = law.initial_state()
         out = command(x, ref, env, z)
@@ -207,8 +210,7 @@ def run(setup: LoopSetup, *, coupling: str = "gauss-seidel", record_every: int =
                 path_next = reference_floats(traj, t_next)
                 measured, path_seen, env_seen = (x_next, path_next, env_next) if gauss_seidel else (x, path, env)
                 stage = "Guidance"
-                g = guide.advance(g, ref, h)
-                ref_next = guide.evaluate(g, measured[0:6], path_seen, env_seen[0:3])
+                g, ref_next = guide.step(g, ref, h, measured[0:6], path_seen, env_seen[0:3], t_next)
                 stage = ctrl.name.upper()
                 z = law.advance(z, out, h)
                 out = command(measured, ref_next if gauss_seidel else ref, env_seen, z)

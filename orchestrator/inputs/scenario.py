@@ -21,6 +21,7 @@ from typing import Any, Mapping
 from auv_cosim.fmus.support import parameter_set_values as fmu_set_values
 from auv_cosim.models.control import CONTROLLERS
 from auv_cosim.models.errors import ParameterError, number_text
+from auv_cosim.models.guidance import GUIDANCE_MODES, PATH_SPEED_MAX
 from auv_cosim.models.parameters import load_vehicle
 from auv_cosim.models.trajectory import TRAJECTORIES
 
@@ -74,6 +75,20 @@ class Scenario:
             fields[name] = dict(fields[name])
         fields["controller_parameters"] = {k: dict(v) for k, v in fields["controller_parameters"].items()}
         return (_rebuild_scenario, (fields,))
+
+    @property
+    def path_following(self) -> bool:
+        """Whether the guidance follows the path at a speed of its own (``mode = "path"``)."""
+        return self.guidance.get("mode") == "path"
+
+    def path_speed(self) -> float:
+        """The ground speed along the path (m/s): the speed law's in path following, the
+        trajectory's cruise speed otherwise."""
+        from auv_cosim.models.guidance import PATH_SPEED_DEFAULT
+        from auv_cosim.models.trajectory import get_trajectory
+        if self.path_following:
+            return float(self.guidance.get("speed", PATH_SPEED_DEFAULT))
+        return get_trajectory(self.trajectory).speed.U_max
 
     def with_parameters(self, controller_parameters: Mapping[str, Any] | None = None,
                         vehicle_parameters: Mapping[str, Any] | None = None, **fields: Any) -> "Scenario":
@@ -243,6 +258,10 @@ _GUIDANCE_PLANE = {"lookahead": ("lookahead", 1.0), "sigma": ("sigma", 1.0), "ga
 _GUIDANCE_FILTER = {"filter_omega": ("filter.omega", 1.0), "filter_zeta": ("filter.zeta", 1.0),
                     "rate_max_deg": ("filter.rate_max", _DEG), "accel_max_deg": ("filter.accel_max", _DEG),
                     "feedforward_min_speed": ("feedforward_min_speed", 1.0)}
+#: [guidance] keys of the speed law of path following (mode = "path"): FMU name, (minimum, maximum).
+_GUIDANCE_SPEED = {"speed": ("speed", {"positive": True, "maximum": PATH_SPEED_MAX}),
+                   "speed_start": ("speed_start", {"minimum": 0.0, "maximum": PATH_SPEED_MAX}),
+                   "speed_ramp": ("speed_ramp", {"positive": True, "maximum": bounds.MAX_DURATION_S})}
 _PLANES = ("lateral", "vertical")
 _EVALUATION = {"from_s"}
 
@@ -302,7 +321,7 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
         if key in cur:
             current[target] = _number(origin, "current", key, cur[key], **bounds.CURRENT[key]) * factor
 
-    guidance = _guidance(origin, doc)
+    guidance = _guidance(origin, doc, trajectory)
     ev = _table(origin, doc, "evaluation", _EVALUATION)
     evaluate_from = None
     if "from_s" in ev:
@@ -342,12 +361,14 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
                     current_aware=current_aware, drift=drift, evaluate_from=evaluate_from)
 
 
-def _guidance(origin: str, doc: Mapping[str, Any]) -> dict[str, Any]:
+def _guidance(origin: str, doc: Mapping[str, Any], trajectory: str) -> dict[str, Any]:
     """The Guidance FMU parameters of the [guidance] table: ``law`` and the plane keys apply
-    to both planes, [guidance.lateral] and [guidance.vertical] override them per plane."""
+    to both planes, [guidance.lateral] and [guidance.vertical] override them per plane;
+    ``mode = "path"`` follows the scenario's trajectory's path with the speed law of the
+    ``speed`` keys (which only that mode takes)."""
     from auv_cosim.models.guidance import GUIDANCE_LAWS
-    gui = _table(origin, doc, "guidance", {"law", "current_feedforward"} | set(_GUIDANCE_PLANE)
-                 | set(_GUIDANCE_FILTER) | set(_PLANES))
+    gui = _table(origin, doc, "guidance", {"law", "current_feedforward", "mode"} | set(_GUIDANCE_PLANE)
+                 | set(_GUIDANCE_FILTER) | set(_GUIDANCE_SPEED) | set(_PLANES))
 
     def plane_keys(table: Mapping[str, Any], section: str) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -380,6 +401,17 @@ def _guidance(origin: str, doc: Mapping[str, Any]) -> dict[str, Any]:
             raise ScenarioError(f"{origin}: guidance.current_feedforward = {gui['current_feedforward']!r}: "
                                 "must be true or false")
         params["current_feedforward"] = gui["current_feedforward"]
+    mode = _string(origin, "guidance", "mode", gui.get("mode", "trajectory"))
+    if mode not in GUIDANCE_MODES:
+        raise ScenarioError(f"{origin}: guidance.mode = {mode!r}: unknown (known: {', '.join(GUIDANCE_MODES)})")
+    for key, (name, limits) in _GUIDANCE_SPEED.items():
+        if key in gui:
+            if mode != "path":
+                raise ScenarioError(f"{origin}: guidance.{key}: only path following has a speed law of its own "
+                                    f"(mode = \"path\"; this scenario tracks the trajectory)")
+            params[name] = _number(origin, "guidance", key, gui[key], **limits)
+    if mode == "path":
+        params.update(mode=mode, trajectory=trajectory)
     return params
 
 

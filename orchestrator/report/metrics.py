@@ -1,7 +1,12 @@
 """Tracking errors and metrics of a recorded run (design §7).
 
 Errors per DOF at every communication point, SI units (m, rad):
-``x, y, z``: path point minus position (the paper's surge, sway, heave errors);
+``x, y, z``: path point minus position (the paper's surge, sway, heave errors); in path
+following (the guidance's ``path`` mode, where the along-path speed is the speed law's and
+not the trajectory's) ``x`` is the along-track lag (``track.lag``: how far the vehicle's
+projection trails the speed law's point along the path; reported, never judged) and ``y``,
+``z`` are the cross- and vertical-track distances from the path (minus ``track.cross`` and
+``track.vertical``: desired minus actual, as the other errors);
 ``phi``: 0 minus roll (roll is not actuated; its reference is level);
 ``theta, psi``: reference minus attitude, wrapped to (-pi, pi] (the reference the
 controller is given: the path's, or the guided one).
@@ -11,12 +16,13 @@ communication points t_0 ... t_N), RMS, max |error|, final error; the same over 
 evaluation window, by default the cruise part (reference speed at least 1 m/s), from
 a later time where the scenario says so (runs that start with errors or in a current
 are judged after their transient); whether the errors stay within the paper's Table 2
-limits (+/-2 m, +/-5 deg) over the window, in x, y, z, theta and psi (roll is not
-actuated and is reported on its own); whether the run diverged (an angle error beyond
+limits (+/-2 m, +/-5 deg) over the window, in x, y, z, theta and psi (in path following
+y, z, theta and psi: :func:`judged_dofs`; roll is not actuated and is reported on its own); whether the run diverged (an angle error beyond
 90 deg or a position error beyond 50 m at any time); the settling time per DOF (null
 when the error never stays inside its band up to the end of the window); percent of
 the steps with a saturated command (null for a controller without ``saturation.*``
-outputs).
+outputs); in path following also the along-track lag and the vehicle's speed along the
+path over the window (:func:`path_following_metrics`).
 """
 from __future__ import annotations
 
@@ -33,6 +39,11 @@ from .quality import clean_verdict, control_quality
 DOFS = ("x", "y", "z", "phi", "theta", "psi")
 #: The DOFs that ``within_limits`` judges: the controlled ones and the path's (not the roll).
 JUDGED_DOFS = ("x", "y", "z", "theta", "psi")
+#: The DOFs judged in path following: the cross- and vertical-track distances and the attitude
+#: (the along-track lag is reported apart: the speed law, not a time law, sets the position along the path).
+PATH_JUDGED_DOFS = ("y", "z", "theta", "psi")
+#: The DOFs of the total SAE in path following (the paper's sum has x, theta, psi).
+PATH_SAE_DOFS = ("y", "z", "theta", "psi")
 #: The paper's Table 2: allowable position tracking error (m).
 POSITION_LIMIT = 2.0
 #: The paper's Table 2: allowable attitude tracking error (rad).
@@ -50,12 +61,21 @@ SUMMARY_UNITS = {"position": "m", "angle": "rad", "time": "s", "sae": "m or rad 
                  "saturation": "percent of steps"}
 
 
-def tracking_errors(series: TimeSeries) -> dict[str, np.ndarray]:
+def judged_dofs(path_following: bool = False) -> tuple[str, ...]:
+    """The DOFs that ``within_limits`` judges: :data:`PATH_JUDGED_DOFS` in path following,
+    :data:`JUDGED_DOFS` otherwise."""
+    return PATH_JUDGED_DOFS if path_following else JUDGED_DOFS
+
+
+def tracking_errors(series: TimeSeries, path_following: bool = False) -> dict[str, np.ndarray]:
     """Error arrays per DOF (see module docstring)."""
+    if path_following:
+        position = {"x": series["track.lag"].copy(), "y": 0.0 - series["track.cross"],
+                    "z": 0.0 - series["track.vertical"]}
+    else:
+        position = {d: series[f"path.{d}"] - series[f"eta.{d}"] for d in ("x", "y", "z")}
     return {
-        "x": series["path.x"] - series["eta.x"],
-        "y": series["path.y"] - series["eta.y"],
-        "z": series["path.z"] - series["eta.z"],
+        **position,
         "phi": ssa(-series["eta.phi"]),
         "theta": ssa(series["ref.theta"] - series["eta.theta"]),
         "psi": ssa(series["ref.psi"] - series["eta.psi"]),
@@ -126,12 +146,35 @@ def diverged(errors: Mapping[str, np.ndarray]) -> bool:
     return False
 
 
+def path_following_metrics(series: TimeSeries, window: np.ndarray) -> dict[str, object]:
+    """Over the window of a path-following run: the along-track lag (m; max |lag|, mean,
+    final) and the vehicle's speed (m/s; mean, min, max): over the ground along the path
+    tangent at its projection (``point.theta``, ``point.psi``), and through the water."""
+    if not window.any():
+        return {"along_track_lag": None, "ground_speed_along_path": None, "water_speed": None}
+    lag = series["track.lag"][window]
+    theta, psi = series["point.theta"][window], series["point.psi"][window]
+    velocity = [series[f"eta_dot.{d}"][window] for d in ("x", "y", "z")]
+    along = (velocity[0] * np.cos(theta) * np.cos(psi) + velocity[1] * np.cos(theta) * np.sin(psi)
+             - velocity[2] * np.sin(theta))
+    water = np.sqrt(sum((v - series[f"current.{c}"][window]) ** 2 for v, c in zip(velocity, "uvw")))
+
+    def spread(v: np.ndarray) -> dict[str, float]:
+        return {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())}
+    return {"along_track_lag": {"max_abs": float(np.max(np.abs(lag))), "mean": float(lag.mean()),
+                                "final": float(lag[-1])},
+            "ground_speed_along_path": spread(along), "water_speed": spread(water)}
+
+
 def summarize(series: TimeSeries, from_s: float | None = None,
-              limits: Mapping[str, float] | None = None) -> dict[str, object]:
+              limits: Mapping[str, float] | None = None, path_following: bool = False) -> dict[str, object]:
     """The metrics part of a run summary (JSON-ready, SI units; see the module docstring).
     With the actuator ``limits`` (N, rad per channel) also the control quality over the
-    window and the verdict ``clean`` (:mod:`auv_cosim.report.quality`)."""
-    errors = tracking_errors(series)
+    window and the verdict ``clean`` (:mod:`auv_cosim.report.quality`). ``path_following``:
+    the run's guidance follows the path with a speed law (judged by :func:`judged_dofs`)."""
+    errors = tracking_errors(series, path_following)
+    judged = judged_dofs(path_following)
+    sae_dofs = PATH_SAE_DOFS if path_following else ACTUATED_DOFS
     t = series["time"]
     window = evaluation_window(series, from_s)
     has_window = bool(window.any())
@@ -157,14 +200,19 @@ def summarize(series: TimeSeries, from_s: float | None = None,
                                                + ("" if from_s is None else f", from t = {from_s:g} s")},
         "metrics": metrics,
         "window_metrics": window_metrics,
-        "total_sae": float(sum(metrics[d]["sae"] for d in ACTUATED_DOFS)),
-        "within_limits": bool(has_window and all(within[d] for d in JUDGED_DOFS)),
+        "mode": "path" if path_following else "trajectory",
+        "judged_dofs": list(judged),
+        "total_sae": float(sum(metrics[d]["sae"] for d in sae_dofs)),
+        "total_sae_dofs": list(sae_dofs),
+        "within_limits": bool(has_window and all(within[d] for d in judged)),
         "within_limits_per_dof": within,
         "diverged": diverged(errors),
         "settling_time_s": settling,
         "window_oscillation": residual,
         "saturation_percent": saturation,
     }
+    if path_following:
+        summary["path_following"] = path_following_metrics(series, window)
     if limits is not None:
         summary["control_quality"] = control_quality(series, window, limits, errors)
         summary["clean"], summary["clean_reasons"] = clean_verdict(summary)
@@ -172,11 +220,11 @@ def summarize(series: TimeSeries, from_s: float | None = None,
 
 
 def settled_by(summary: Mapping[str, object]) -> float | None:
-    """The time (s) from which every judged error (x, y, z, theta, psi) stays within its
-    Table 2 limit to the end of the window: the largest of their settling times; None
-    if one of them never settles."""
+    """The time (s) from which every judged error (x, y, z, theta, psi; in path following
+    y, z, theta, psi) stays within its Table 2 limit to the end of the window: the largest of
+    their settling times; None if one of them never settles."""
     settling = summary.get("settling_time_s") or {}
-    times = [settling.get(d) for d in JUDGED_DOFS]
+    times = [settling.get(d) for d in summary.get("judged_dofs", JUDGED_DOFS)]
     return None if any(s is None for s in times) else float(max(times))
 
 
@@ -188,10 +236,14 @@ def _clean_cell(s: Mapping[str, object]) -> str:
     return "-" if "clean" not in s else ("yes" if s["clean"] else "no")
 
 
-def _error_cells(max_abs: Mapping[str, float | None] | None) -> list[str]:
+def _error_cells(max_abs: Mapping[str, float | None] | None, path_following: bool = False) -> list[str]:
+    """The table's cells of the errors; in path following the x cell is the along-track lag,
+    marked ``lag`` (reported, not judged)."""
     if max_abs is None:
         return ["-"] * 6
     cells = [("-" if max_abs[d] is None else f"{max_abs[d]:.3f}") for d in ("x", "y", "z")]
+    if path_following and max_abs["x"] is not None:
+        cells[0] = f"lag {cells[0]}"
     cells += [("-" if max_abs[d] is None else f"{math.degrees(max_abs[d]):.2f}") for d in ("phi", "theta", "psi")]
     return cells
 
@@ -202,14 +254,16 @@ def format_table(summaries: Mapping[str, Mapping[str, object]],
     judged error has settled within its limit, the verdicts within Table 2 and clean per
     run (deg for angles). A run with seed ``statistics`` (:func:`auv_cosim.studies.seeds.
     seed_statistics`) is named by its seed and followed by the median and the worst over its
-    seeds, the median row with the counts of seeds within and clean."""
+    seeds, the median row with the counts of seeds within and clean. In a path-following run
+    the x column holds the along-track lag, marked ``lag`` (not judged)."""
     head = ("| run | max abs x (m) | y (m) | z (m) | phi (deg) | theta (deg) | psi (deg) "
             "| total SAE | settled (s) | within Table 2 | clean |")
     lines = [head, "|" + "---|" * 11]
     statistics = statistics or {}
     for name, s in summaries.items():
         wm = s["window_metrics"]
-        cells = _error_cells(None if wm["x"] is None else {d: wm[d]["max_abs"] for d in DOFS})
+        follows = s.get("mode") == "path"
+        cells = _error_cells(None if wm["x"] is None else {d: wm[d]["max_abs"] for d in DOFS}, follows)
         settled = settled_by(s)
         stats = statistics.get(name)
         label = name if stats is None else f"{name}, seed {stats['seeds'][0]}"
@@ -223,7 +277,7 @@ def format_table(summaries: Mapping[str, Mapping[str, object]],
             row = stats[how]
             counts = (f"{stats['within_limits']} of {n}", f"{stats['clean']} of {n}") if how == "median" else ("-", "-")
             sae = "-" if row["total_sae"] is None else f"{row['total_sae']:.1f}"
-            lines.append(f"| {name}, {n} seeds: {how} | " + " | ".join(_error_cells(row["window_max_abs"]))
+            lines.append(f"| {name}, {n} seeds: {how} | " + " | ".join(_error_cells(row["window_max_abs"], follows))
                          + f" | {sae} | " + ("not settled" if row["settled_s"] is None else f"{row['settled_s']:.1f}")
                          + f" | {counts[0]} | {counts[1]} |")
     return "\n".join(lines)

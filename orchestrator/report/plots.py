@@ -7,8 +7,9 @@ files carry no creation date, so the same data give the same file.
 
 What the figures show:
 
-* tracking errors: six panels (x, y, z, roll, pitch, yaw), the evaluation window
-  shaded, the Table 2 limits (roll: this project's limit) as bands named in the legend, angle errors in (-180, 180]
+* tracking errors: six panels (x, y, z, roll, pitch, yaw; in path following the
+  along-track lag, which has no limit, and the cross- and vertical-track errors in
+  place of x, y, z), the evaluation window shaded, the Table 2 limits (roll: this project's limit) as bands named in the legend, angle errors in (-180, 180]
   deg with the line broken where the error wraps. The scale follows the runs that did
   not diverge; a diverged run is drawn dashed, clipped at that scale and marked where
   it leaves it (a triangle on the edge), and the legend says so;
@@ -43,6 +44,9 @@ DPI = 150
 _UNIT = {"x": "m", "y": "m", "z": "m", "phi": "deg", "theta": "deg", "psi": "deg"}
 _LABEL = {"x": "surge x", "y": "sway y", "z": "heave z", "phi": "roll phi",
           "theta": "pitch theta", "psi": "yaw psi"}
+#: The position panels' labels in path following (the x panel: the along-track lag, not judged).
+_PATH_LABEL = {"x": "along-track lag (m), not judged", "y": "cross-track error (m)",
+               "z": "vertical-track error (m)"}
 _COLORS = {"MBC": "tab:blue", "PID": "tab:orange", "SMC": "tab:purple"}
 _CYCLE = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:cyan", "tab:olive")
 _BAND = {"color": "tab:red", "alpha": 0.10, "lw": 0}
@@ -102,10 +106,11 @@ def break_wraps(t: np.ndarray, angle_deg: np.ndarray) -> tuple[np.ndarray, np.nd
     return np.insert(t.astype(float), jumps, np.nan), np.insert(angle_deg.astype(float), jumps, np.nan)
 
 
-def _diverged_flags(runs: Mapping[str, TimeSeries], diverged: Mapping[str, bool | None] | None) -> dict[str, bool]:
+def _diverged_flags(runs: Mapping[str, TimeSeries], diverged: Mapping[str, bool | None] | None,
+                    path_following: bool = False) -> dict[str, bool]:
     given = diverged or {}
-    return {label: bool(given[label]) if given.get(label) is not None else errors_diverged(tracking_errors(series))
-            for label, series in runs.items()}
+    return {label: bool(given[label]) if given.get(label) is not None
+            else errors_diverged(tracking_errors(series, path_following)) for label, series in runs.items()}
 
 
 def _span(values: Sequence[np.ndarray], min_half: float) -> tuple[float, float]:
@@ -136,8 +141,10 @@ def _run_label(label: str, diverged: bool) -> str:
 
 def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
                   window: tuple[float, float] | None = None,
-                  diverged: Mapping[str, bool | None] | None = None) -> Figure:
+                  diverged: Mapping[str, bool | None] | None = None, path_following: bool = False) -> Figure:
     """Tracking error of each DOF over time, one line per run (the paper's Fig. 5/7/9/10/11/13).
+    ``path_following``: the runs follow the path with a speed law (the x panel shows the
+    along-track lag, without a limit; y and z the cross- and vertical-track errors).
 
     ``window`` is the evaluation window (s) that the summary's maxima use, shaded; None
     takes the cruise part of the first run (:func:`~auv_cosim.report.metrics.window_bounds`).
@@ -149,7 +156,7 @@ def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
     first = next(iter(runs.values()))
     if window is None:
         window = window_bounds(first)
-    flags = _diverged_flags(runs, diverged)
+    flags = _diverged_flags(runs, diverged, path_following)
     scaled = [label for label in runs if not flags[label]] or list(runs)
     colors = run_colors(list(runs))
     fig = _figure((11, 8.2))
@@ -159,11 +166,12 @@ def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
         angle = _UNIT[dof] == "deg"
         scale = 180.0 / math.pi if angle else 1.0
         roll = dof == "phi"  # not actuated: judged against the project's roll limit, not Table 2
+        lag = path_following and dof == "x"  # the along-track lag: reported, no limit
         lim = scale * (ROLL_LIMIT if roll else limit_of(dof))
         name = "this project's roll limit" if roll else "the Table 2 limit"
         drawn = {}
         for label, series in runs.items():
-            t, e = series["time"], scale * tracking_errors(series)[dof]
+            t, e = series["time"], scale * tracking_errors(series, path_following)[dof]
             drawn[label] = break_wraps(t, e) if angle else (t, e)
         view = _span([drawn[label][1] for label in scaled], _MIN_SPAN * lim)
         if angle:  # wrapped errors never pass +/-180 deg
@@ -183,15 +191,17 @@ def errors_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
             handles["window"] = ax.axvspan(*window, **_WINDOW, zorder=0,
                                            label=f"evaluation window {window[0]:g} to {window[1]:g} s")
         far = 2.0 * (abs(view[0]) + abs(view[1]) + lim)
-        for low, high in ((lim, far), (-far, -lim)):
-            band = ax.axhspan(low, high, **_BAND, zorder=0.5,
-                              label=f"beyond {name} +/-{lim:g} {_UNIT[dof]}")
-        handles["band roll" if roll else "band deg" if angle else "band m"] = band
+        if not lag:
+            for low, high in ((lim, far), (-far, -lim)):
+                band = ax.axhspan(low, high, **_BAND, zorder=0.5,
+                                  label=f"beyond {name} +/-{lim:g} {_UNIT[dof]}")
+            handles["band roll" if roll else "band deg" if angle else "band m"] = band
         ax.set_ylim(*view)
-        if -lim < view[0] and view[1] < lim:
+        if not lag and -lim < view[0] and view[1] < lim:
             ax.set_title(f"{'Roll limit of this project' if roll else 'Table 2 limit'} +/-{lim:g} {_UNIT[dof]} beyond this scale", loc="right", fontsize=7,
                          color="tab:red", pad=2)
-        ax.set_ylabel(f"{_LABEL[dof]} error ({_UNIT[dof]})")
+        ax.set_ylabel(_PATH_LABEL[dof] if path_following and dof in _PATH_LABEL
+                      else f"{_LABEL[dof]} error ({_UNIT[dof]})")
         ax.grid(True, lw=0.3)
     for ax in (axes[2], axes[5]):
         ax.set_xlabel("time (s)")
@@ -235,17 +245,20 @@ _VIEW_ELEVATION_DEG, _VIEW_AZIMUTH_DEG = 22.0, -70.0
 
 
 def path_figure(runs: Mapping[str, TimeSeries], title: str = "", *,
-                diverged: Mapping[str, bool | None] | None = None) -> Figure:
+                diverged: Mapping[str, bool | None] | None = None, path_following: bool = False) -> Figure:
     """Desired path and each run's path (the paper's Fig. 4/6): 3-D view, x-y plan and x-z
-    elevation, equal scale on every axis, start (circle) and end (square) of each run.
+    elevation, equal scale on every axis, start (circle) and end (square) of each run. The
+    desired path is the trajectory's point over time, or in path following (``path_following``)
+    the path points the first run was projected onto (the path as far as it went).
 
     NED axes: x north, y east, z down; the 3-D view is turned so that depth points down
     and the frame stays right-handed, the plan view is seen from above. The views frame
     the desired path and the runs that did not diverge; a diverged run is clipped there.
     """
     first = next(iter(runs.values()))
-    desired = (first["path.x"], first["path.y"], first["path.z"])
-    flags = _diverged_flags(runs, diverged)
+    where = "point" if path_following else "path"
+    desired = (first[f"{where}.x"], first[f"{where}.y"], first[f"{where}.z"])
+    flags = _diverged_flags(runs, diverged, path_following)
     tracks = {label: (s["eta.x"], s["eta.y"], s["eta.z"]) for label, s in runs.items()}
     box = _box([desired] + [tracks[label] for label in runs if not flags[label]])
     colors = run_colors(list(runs))

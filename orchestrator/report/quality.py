@@ -194,7 +194,7 @@ def clean_verdict(summary: Mapping[str, object]) -> tuple[bool, list[str]]:
         reasons.append("diverged")
     if not summary.get("within_limits"):
         per = summary.get("within_limits_per_dof") or {}
-        out = [d for d in ("x", "y", "z", "theta", "psi") if per.get(d) is False]
+        out = [d for d in summary.get("judged_dofs", ("x", "y", "z", "theta", "psi")) if per.get(d) is False]
         reasons.append("beyond Table 2" + (f" ({', '.join(out)})" if out else ""))
     quality = summary.get("control_quality")
     if not isinstance(quality, Mapping):

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Mapping
 
 from ..engine.master import MasterResult
-from ..engine.system import VEHICLE, SystemDescription, SystemError_
+from ..engine.system import GUIDANCE, VEHICLE, SystemDescription, SystemError_
 from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario
 from .metrics import format_table, summarize
@@ -55,6 +55,17 @@ def actuator_limits(system: SystemDescription) -> dict[str, float] | None:
     return {"thrust": float(p["actuators.thrust_max"]), "stern": surface, "rudder": surface}
 
 
+def follows_path(system: SystemDescription | None) -> bool:
+    """Whether the system's Guidance follows the path with a speed law of its own (its
+    parameter ``mode`` is ``path``); False without a guidance component."""
+    if system is None:
+        return False
+    try:
+        return system.component(GUIDANCE).parameters.get("mode") == "path"
+    except SystemError_:
+        return False
+
+
 def window_of(summary: Mapping[str, object]) -> tuple[float, float] | None:
     """The evaluation window (s) of a run summary, None if it has none."""
     window = summary.get("window")
@@ -64,11 +75,13 @@ def window_of(summary: Mapping[str, object]) -> tuple[float, float] | None:
 def write_plots(folder: Path, runs: Mapping[str, TimeSeries], *, title: str, fmt: str = "png",
                 limits: Mapping[str, float] | None = None,
                 diverged: Mapping[str, bool | None] | None = None,
-                window: tuple[float, float] | None = None) -> list[Path]:
-    """errors, path3d and actuators figures of the runs in ``fmt`` (png, svg, pdf)."""
+                window: tuple[float, float] | None = None, path_following: bool = False) -> list[Path]:
+    """errors, path3d and actuators figures of the runs in ``fmt`` (png, svg, pdf);
+    ``path_following``: the runs follow the path with a speed law."""
     return [plot_errors(runs, folder / f"errors.{fmt}", title=f"{title}: tracking errors", window=window,
-                        diverged=diverged),
-            plot_path_3d(runs, folder / f"path3d.{fmt}", title=f"{title}: path", diverged=diverged),
+                        diverged=diverged, path_following=path_following),
+            plot_path_3d(runs, folder / f"path3d.{fmt}", title=f"{title}: path", diverged=diverged,
+                         path_following=path_following),
             plot_commands(runs, folder / f"actuators.{fmt}", title=f"{title}: actuators, command and actual",
                           limits=limits)]
 
@@ -92,7 +105,7 @@ def summary_of(scenario: Scenario | RunInfo, result: MasterResult, system: Syste
         if system is None and isinstance(scenario, Scenario):
             system = scenario.system()
         limits = actuator_limits(system) if system is not None else None
-        summary.update(summarize(series, scenario.evaluate_from, limits))
+        summary.update(summarize(series, scenario.evaluate_from, limits, follows_path(system)))
     return summary
 
 
@@ -135,7 +148,8 @@ def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, 
                 system = scenario.system()
             write_plots(stage.dir, {label: result.series}, title=f"{scenario.name}, {label}", fmt=fmt,
                         limits=actuator_limits(system) if system is not None else None,
-                        diverged={label: summary.get("diverged")}, window=window_of(summary))
+                        diverged={label: summary.get("diverged")}, window=window_of(summary),
+                        path_following=follows_path(system))
         stage.write_record(summary)
     return summary
 
@@ -153,12 +167,19 @@ def comparison_text(scenario: Scenario, summaries: Mapping[str, Mapping[str, obj
              for line in verdict_notes(name.upper(), s, statistics.get(name))]
     window = "the cruise part (reference speed >= 1 m/s)" + (
         "" if scenario.evaluate_from is None else f" from t = {scenario.evaluate_from:g} s")
+    follows = any(s.get("mode") == "path" for s in judged.values())
+    judged_text = ("y, z (the cross- and vertical-track distances from the path) within 2 m and theta, psi within "
+                   "5 deg (against the commanded attitude) there; x is the along-track lag behind the speed law's "
+                   "point (path following: reported, not judged)" if follows else
+                   "x, y, z within 2 m and theta, psi within 5 deg (against the commanded attitude) there")
+    sae_text = "SAE_y + SAE_z + SAE_theta + SAE_psi" if follows else "SAE_x + SAE_theta + SAE_psi"
     return (f"# {scenario.name}: {scenario.description}\n\nMaximum |error| over {window}; within Table 2: "
-            f"x, y, z within 2 m and theta, psi within 5 deg (against the commanded attitude) there; clean: within "
+            f"{judged_text}; clean: within "
             f"Table 2, roll within {math.degrees(ROLL_LIMIT):.0f} deg (this project's limit), no command at its "
             f"limit for more than {SATURATION_LIMIT_PERCENT:g} % of the window and no sustained oscillation; total "
-            f"SAE = SAE_x + SAE_theta + SAE_psi over the whole run (m, rad); settled: the time from which x, y, z, "
-            f"theta and psi all stay within those limits to the end of the window.\n\n"
+            f"SAE = {sae_text} over the whole run (m, rad); settled: the time from which "
+            f"{'y, z' if follows else 'x, y, z'}, theta and psi all stay within those limits to the end of the "
+            f"window.\n\n"
             + table + "\n" + ("\n" + "\n".join(notes) + "\n" if notes else "")
             + ("\n" + "\n".join(failures) + "\n" if failures else "")
             + "\nControl quality over the window (the command's share at its limit, its travel, the attitude "
@@ -176,12 +197,13 @@ def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSerie
         stage.write_text("comparison.md", text)
         plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1 and has_tracking_signals(s)}
         if plotted:
-            write_plots(stage.dir, plotted, title=scenario.name, fmt=fmt,
-                        limits=actuator_limits(scenario.system() if system is None else system),
+            system = scenario.system() if system is None else system
+            write_plots(stage.dir, plotted, title=scenario.name, fmt=fmt, limits=actuator_limits(system),
                         diverged={name.upper(): summaries.get(name, {}).get("diverged") for name in runs},
-                        window=next((window_of(s) for s in summaries.values() if window_of(s)), None))
+                        window=next((window_of(s) for s in summaries.values() if window_of(s)), None),
+                        path_following=follows_path(system))
     return text
 
 
 __all__ = ["summary_of", "Progress", "OutputError", "write_run", "write_comparison", "format_table",
-           "RunInfo", "actuator_limits", "has_tracking_signals", "write_plots", "TRACKING_SIGNALS"]
+           "RunInfo", "actuator_limits", "follows_path", "has_tracking_signals", "write_plots", "TRACKING_SIGNALS"]
