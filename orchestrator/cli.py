@@ -642,17 +642,20 @@ def cmd_trim(args: argparse.Namespace) -> int:
     import numpy as np
     from .engine.runner import inprocess_setup
     from .inputs.scenario import load_scenario
-    from .report.authority import scenario_trim, trim_verdict
+    from .report.authority import scenario_speed_range, scenario_trim, speed_range_lines, trim_verdict
     scenario = load_scenario(args.scenario)
     report = scenario_trim(scenario)
+    speeds = None if args.no_speed_range else scenario_speed_range(scenario)
     speed, current = report["path_speed"], np.array(report["current"])
     if args.json:
-        print(json.dumps(report, indent=1))
+        print(json.dumps({**report, **({} if speeds is None else {"speed_range": {
+            k: v for k, v in speeds.items() if k not in report}})}, indent=1))
         return 0
     deg = 180.0 / math.pi
     phi, theta, psi = (deg * a for a in report["attitude"])
-    print(f"{scenario.name}: {scenario.vehicle} holding a straight path at {speed:g} m/s in the scenario's mean "
-          f"current, relative velocity (" + ", ".join(f"{v:.3f}" for v in report["relative_velocity"]) + ") m/s")
+    which = "the speed law's speed" if scenario.path_following else "the trajectory's cruise speed"
+    print(f"{scenario.name}: {scenario.vehicle} holding a straight path at {speed:g} m/s ({which}) in the scenario's "
+          f"mean current, relative velocity (" + ", ".join(f"{v:.3f}" for v in report["relative_velocity"]) + ") m/s")
     print(f"  needs thrust {report['thrust']:.1f} N, stern {deg * report['stern']:.2f} deg, rudder "
           f"{deg * report['rudder']:.2f} deg at roll {phi:.2f}, pitch {theta:.2f}, yaw {psi:.2f} deg")
     print(f"  limits: surfaces {deg * report['surface_limit']:.1f} deg, thrust {report['thrust_limit']:g} N; "
@@ -668,6 +671,8 @@ def cmd_trim(args: argparse.Namespace) -> int:
             state = "within the limits" if trim.within_limits else "beyond the limits"
             print(f"    pitch {theta_deg:6.1f} deg: stern {deg * trim.command[1]:7.2f} deg, rudder "
                   f"{deg * trim.command[2]:6.2f} deg, vertical speed {w:+.2f} m/s (down +): {state}")
+    if speeds is not None:
+        print("\n".join("  " + line for line in speed_range_lines(speeds)))
     return 0
 
 
@@ -941,8 +946,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_envelope)
 
     p = sub.add_parser("trim", help="the steady flight that holds the scenario's straight path in its current: "
-                       "the commands it needs against the actuator limits (an authority bound)")
+                       "the commands it needs against the actuator limits (an authority bound), and the range of "
+                       "ground speeds along the path at which it can be held")
     p.add_argument("scenario", help="a shipped scenario name or a TOML file")
+    p.add_argument("--no-speed-range", action="store_true", help="only the flight at the scenario's speed, not "
+                   "the range of speeds along the straight line and the path's tangents (about 20 s)")
     p.add_argument("--pitch-deg", metavar="LIST", help="also the steady flights at these pitch angles that keep "
                    "the horizontal path but let the depth go (comma-separated, deg)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -8,6 +8,13 @@ surfaces allowed to 60 deg so that the needed deflection is known even beyond th
 limit). Where the needed stern or rudder angle exceeds the vehicle's limit, no
 controller can hold that flight: the path's depth (stern) or heading (rudder) cannot
 be kept there by any control law with these actuators.
+
+Speed range of a scenario's path (:func:`scenario_speed_range`): the ground speeds along
+the path at which the steady flight in the scenario's mean current is within the actuator
+limits (:func:`auv_cosim.models.trim.speed_envelope`), along the straight line of earth x
+and along the path's extreme tangents (:func:`path_tangents`), each held as a straight
+flight (quasi-steady: the turn rates of the path's curvature are left out), and the speeds
+that hold all of them.
 """
 from __future__ import annotations
 
@@ -17,7 +24,8 @@ from typing import Mapping
 import numpy as np
 
 from auv_cosim.models.dynamics import VehicleModel
-from auv_cosim.models.trim import steady_trim
+from auv_cosim.models.trim import ENVELOPE_SURFACE_BOUND, ENVELOPE_TOLERANCE, SpeedBand, speed_envelope, steady_trim
+from auv_cosim.models.trajectory import Trajectory, path_axis_array
 
 from ..engine.timeseries import TimeSeries
 from .metrics import evaluation_window
@@ -28,6 +36,10 @@ SEARCH_BOUND = math.radians(60.0)
 TRIM_NOTE_MIN_DEFLECTION = math.radians(0.05)
 #: Time between the sampled instants of the window (s).
 SAMPLE_EVERY_S = 2.0
+#: Spacing of the path points whose tangents :func:`path_tangents` looks at (m).
+TANGENT_SPACING = 0.5
+#: Two tangents closer than this in pitch and yaw are one (rad).
+TANGENT_SAME = 1e-6
 
 
 def authority_bound(series: TimeSeries, model: VehicleModel, from_s: float | None = None,
@@ -73,15 +85,124 @@ def path_trim(model: VehicleModel, path_velocity: np.ndarray, current: np.ndarra
 
 def scenario_trim(scenario) -> dict[str, object]:
     """:func:`path_trim` of a scenario: its vehicle holding a straight path at the
-    trajectory's cruise speed (m/s) in the scenario's mean current, with the scenario's
-    vehicle parameters. JSON-ready, with the scenario's name, vehicle and path speed."""
+    trajectory's cruise speed (in path following: the speed law's; m/s) in the scenario's
+    mean current, with the scenario's vehicle parameters. JSON-ready, with the scenario's
+    name, vehicle and path speed."""
     from auv_cosim.models.current import CurrentParameters
-    from auv_cosim.models.trajectory import get_trajectory
     from ..engine.runner import inprocess_setup
-    speed = get_trajectory(scenario.trajectory).speed.U_max
+    speed = scenario.path_speed()
     current = CurrentParameters(**{**scenario.current, "seed": scenario.seed}).mean_velocity
     return {"scenario": scenario.name, "vehicle": scenario.vehicle, "path_speed": speed,
             "current": [float(c) for c in current], **path_trim(inprocess_setup(scenario).plant, np.array([speed, 0.0, 0.0]), current)}
+
+
+def path_tangents(traj: Trajectory) -> list[dict[str, float]]:
+    """The tangents of the trajectory's path (over earth x from 0 to the trajectory's
+    distance, sampled every :data:`TANGENT_SPACING`) at which its pitch angle theta_p, its
+    yaw angle psi_p, their sum or their difference is largest or smallest, each once: the
+    directions that bound those the path flies. Each is ``{"x", "theta", "psi"}`` (m, rad)."""
+    x = np.arange(0.0, traj.speed.distance + TANGENT_SPACING, TANGENT_SPACING)
+    theta = np.arctan(-path_axis_array(traj.vertical, x)[1])
+    psi = np.arctan(path_axis_array(traj.lateral, x)[1])
+    picked: list[dict[str, float]] = []
+    for values in (theta, psi, theta + psi, theta - psi):
+        for k in (int(np.argmax(values)), int(np.argmin(values))):
+            if not any(abs(p["theta"] - theta[k]) <= TANGENT_SAME and abs(p["psi"] - psi[k]) <= TANGENT_SAME
+                       for p in picked):
+                picked.append({"x": float(x[k]), "theta": float(theta[k]), "psi": float(psi[k])})
+    return picked
+
+
+def tangent_direction(theta: float, psi: float) -> np.ndarray:
+    """The unit tangent of a path at pitch theta and yaw psi (earth frame, z down)."""
+    return np.array([math.cos(theta) * math.cos(psi), math.cos(theta) * math.sin(psi), -math.sin(theta)])
+
+
+def _band(band: SpeedBand) -> dict[str, object]:
+    """A speed band as JSON (m/s; the commands at its ends, N and rad)."""
+    def ends(k: int) -> list[float]:
+        return [float(band.low_trim.command[k]), float(band.high_trim.command[k])]
+    return {"low": band.low, "high": band.high, "verdict": band.verdict, "thrust": ends(0), "stern": ends(1),
+            "rudder": ends(2), "roll": [float(band.low_trim.attitude[0]), float(band.high_trim.attitude[0])]}
+
+
+def _intersect(a: list[list[float]], b: list[list[float]]) -> list[list[float]]:
+    """The intersection of two unions of closed intervals."""
+    out = []
+    for lo_a, hi_a in a:
+        for lo_b, hi_b in b:
+            lo, hi = max(lo_a, lo_b), min(hi_a, hi_b)
+            if lo <= hi:
+                out.append([lo, hi])
+    return out
+
+
+def speed_range(model: VehicleModel, traj: Trajectory, current: np.ndarray) -> dict[str, object]:
+    """The ground speeds along the path of ``traj`` at which ``model`` holds a steady flight
+    within its actuator limits in the constant ``current`` (JSON-ready, SI units): per
+    direction (the straight line of earth x, and each of :func:`path_tangents`) the speed
+    bands with their verdicts, and ``holdable``, the speeds within the limits along the
+    straight line and along every tangent ([low, high] pairs, m/s; within the boundaries'
+    tolerance)."""
+    straight = {"x": None, "theta": 0.0, "psi": 0.0}
+    tangents = path_tangents(traj)
+    results = []
+    solved: dict[tuple[float, float], list[SpeedBand]] = {}
+    for tangent in [straight] + tangents:
+        key = (tangent["theta"], tangent["psi"])
+        if key not in solved:
+            solved[key] = speed_envelope(model, tangent_direction(*key), current)
+        bands = solved[key]
+        results.append({**tangent, "bands": [_band(b) for b in bands],
+                        "holdable": [[b.low, b.high] for b in bands if b.holdable]})
+    holdable = results[0]["holdable"]
+    for tangent in results[1:]:
+        holdable = _intersect(holdable, tangent["holdable"])
+    act = model.params.actuators
+    return {"straight": results[0], "tangents": results[1:], "holdable": holdable,
+            "limits": {"thrust": act.thrust_max, "surface": act.surface_max},
+            "scanned": [results[0]["bands"][0]["low"], results[0]["bands"][-1]["high"]],
+            "tolerance": ENVELOPE_TOLERANCE, "surface_search_bound": ENVELOPE_SURFACE_BOUND}
+
+
+def scenario_speed_range(scenario) -> dict[str, object]:
+    """:func:`speed_range` of a scenario's path in its mean current, with its vehicle
+    parameters (JSON-ready, with the scenario's name, vehicle, current and path speed)."""
+    from auv_cosim.models.current import CurrentParameters
+    from auv_cosim.models.trajectory import get_trajectory
+    from ..engine.runner import inprocess_setup
+    current = CurrentParameters(**{**scenario.current, "seed": scenario.seed}).mean_velocity
+    return {"scenario": scenario.name, "vehicle": scenario.vehicle, "path_speed": scenario.path_speed(),
+            "current": [float(c) for c in current],
+            **speed_range(inprocess_setup(scenario).plant, get_trajectory(scenario.trajectory), current)}
+
+
+def _speeds_text(intervals: list[list[float]]) -> str:
+    """Speed intervals in words (m/s, to the millimetre per second)."""
+    return " and ".join(f"{lo:.3f} to {hi:.3f} m/s" for lo, hi in intervals) if intervals else "none"
+
+
+def speed_range_lines(report: Mapping[str, object]) -> list[str]:
+    """The lines of the trim command on :func:`scenario_speed_range` (degrees at this edge)."""
+    deg = _degrees_text
+    limits = report["limits"]
+    lines = [f"ground speeds along the path at which a steady flight is within the limits (thrust "
+             f"{limits['thrust']:g} N, fins {deg(limits['surface'])} deg; scanned {report['scanned'][0]:g} to "
+             f"{report['scanned'][1]:g} m/s, boundaries to {report['tolerance'] * 1000:g} mm/s):"]
+    straight = report["straight"]
+    lines.append(f"  straight along x: {_speeds_text(straight['holdable'])}")
+    for band in straight["bands"]:
+        if band["verdict"] != "within the limits":
+            needs = ""
+            if band["verdict"].startswith(("stern", "rudder")):
+                k = "rudder" if band["verdict"].startswith("rudder") else "stern"
+                needs = f" (needs {deg(band[k][0])} to {deg(band[k][1])} deg)"
+            lines.append(f"    {band['low']:.3f} to {band['high']:.3f} m/s: {band['verdict']}{needs}")
+    for tangent in report["tangents"]:
+        lines.append(f"  tangent at x = {tangent['x']:g} m (pitch {deg(tangent['theta'])} deg, yaw "
+                     f"{deg(tangent['psi'])} deg): {_speeds_text(tangent['holdable'])}")
+    lines.append(f"  every tangent of the path (quasi-steady): {_speeds_text(report['holdable'])}")
+    return lines
 
 
 def _degrees_text(angle: object) -> str:
