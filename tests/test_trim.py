@@ -80,8 +80,10 @@ def test_the_authority_report_samples_the_window(flatfish_model):
 def test_the_trim_command_gives_the_verdict(capsys):
     from auv_cosim.cli import main
     assert main(["trim", "fig13"]) == 0
-    assert "beyond the limits: no controller can hold this flight" in capsys.readouterr().out
-    assert main(["trim", "fig11", "--json"]) == 0
+    text = capsys.readouterr().out
+    assert "beyond the limits: no controller can hold this flight" in text
+    assert "straight along x: 1.887 to 3.129 m/s" in text and "every tangent of the path" in text
+    assert main(["trim", "fig11", "--json", "--no-speed-range"]) == 0
     import json
     report = json.loads(capsys.readouterr().out)
     assert report["within_limits"] is True and report["vehicle"] == "flatfish"
@@ -153,3 +155,87 @@ def test_a_run_that_leaves_the_limits_carries_its_trim_and_the_main_job_reuses_i
     summaries = {(j.scenario, j.controller): {**summary, "trim": trim} for j in jobs}
     text = reproduce.write_readme(tmp_path, [table], bases, jobs, summaries, "png", [], "").read_text()
     assert "stern -25.2 deg" in text and "no controller can hold this flight" in text
+
+
+# --------------------------------------------------------------------------- the speed range of a path
+
+FIG13_CURRENT = (0.8, math.radians(30.0), math.radians(30.0))  # V_c (m/s), alpha, beta (rad)
+
+
+def _direction(theta, psi):
+    return np.array([math.cos(theta) * math.cos(psi), math.cos(theta) * math.sin(psi), -math.sin(theta)])
+
+
+def _boundary_speed(model, direction, v_c, fixed, value, guess):
+    """Independent steady-state solve (scipy's fsolve, MINPACK's hybrid method, on steady_forces):
+    the ground speed U along ``direction`` at which the steady flight has the command ``fixed``
+    (0 thrust, 1 stern) exactly at ``value``; unknowns the other two commands, the attitude and U."""
+    from scipy.optimize import fsolve
+    free = [k for k in range(3) if k != fixed]
+
+    def equations(z):
+        command = np.empty(3)
+        command[fixed], command[free] = value, z[0:2]
+        return steady_forces(model, command, z[2:5], z[5] * direction - v_c)
+    z, info, ok, message = fsolve(equations, guess, full_output=True, xtol=1e-13)
+    assert ok == 1, message
+    assert np.linalg.norm(equations(z)) < 1e-8
+    return z[5]
+
+
+def test_the_speed_envelope_of_fig13_matches_an_independent_solve_at_its_boundaries(remus_model):
+    from auv_cosim.models.trim import ENVELOPE_TOLERANCE, VERDICTS, speed_envelope
+    v_c = current_velocity(*FIG13_CURRENT)
+    limit = remus_model.params.actuators.surface_max
+    thrust = remus_model.params.actuators.thrust_max
+    straight = _direction(0.0, 0.0)
+    bands = speed_envelope(remus_model, straight, v_c)
+    holdable = [b for b in bands if b.holdable]
+    assert len(holdable) == 1
+    low, high = holdable[0].low, holdable[0].high
+    # guesses: the level, heading-into-the-current flight of the paper's speeds
+    stern_at_limit = _boundary_speed(remus_model, straight, v_c, 1, -limit, [1.7, 0.0, 0.0, 0.2, -0.3, 1.9])
+    thrust_at_limit = _boundary_speed(remus_model, straight, v_c, 0, thrust, [-0.06, 0.0, -0.2, 0.1, -0.2, 3.1])
+    assert low == pytest.approx(stern_at_limit, abs=ENVELOPE_TOLERANCE)
+    assert high == pytest.approx(thrust_at_limit, abs=ENVELOPE_TOLERANCE)
+    assert 1.8 < low < 2.0 and 3.0 < high < 3.2  # 1.39 m/s through the water at the low end
+    below = [b for b in bands if b.high < low]
+    assert [b.verdict for b in below][-1] == VERDICTS[1] and below[0].verdict == VERDICTS[5]
+    assert bands[-1].verdict == VERDICTS[4]
+    # the paper's 1.5 m/s: the stern would need -25.2 deg
+    needed = next(b for b in bands if b.low <= 1.5 <= b.high)
+    assert needed.verdict == VERDICTS[1]
+    trim = steady_trim(remus_model, 1.5 * straight - v_c, surface_bound=math.radians(60.0))
+    assert math.degrees(trim.command[1]) == pytest.approx(-25.16, abs=0.01)
+
+
+def test_the_trim_command_reports_the_path_s_holdable_speeds_and_fig13_path_flies_inside_them(capsys):
+    import json
+    from auv_cosim.cli import main
+    from auv_cosim.engine.runner import inprocess_setup
+    from auv_cosim.inputs.scenario import load_scenario
+    from auv_cosim.report.authority import speed_range_lines
+    scenario = load_scenario("fig13_path")
+    model = inprocess_setup(scenario).plant
+    v_c = current_velocity(*FIG13_CURRENT)
+    assert main(["trim", "fig13_path", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["path_speed"] == 2.5 and report["within_limits"] is True  # the flight at the speed law's speed
+    speeds = report["speed_range"]
+    tangents = {(round(math.degrees(t["theta"]), 1), round(math.degrees(t["psi"]), 1)): t for t in speeds["tangents"]}
+    assert set(tangents) == {(8.9, 0.0), (-8.9, 0.0), (0.0, 11.1), (0.0, -11.1)}  # the Fig. 4 path's extremes
+    limit = model.params.actuators.surface_max
+    # the turn to starboard sets the lowest speed, the turn to port the highest: solved independently
+    starboard = tangents[(0.0, 11.1)]
+    port = tangents[(0.0, -11.1)]
+    low = _boundary_speed(model, _direction(starboard["theta"], starboard["psi"]), v_c, 1, -limit,
+                          [1.7, 0.0, 0.0, 0.2, -0.1, 2.0])
+    high = _boundary_speed(model, _direction(port["theta"], port["psi"]), v_c, 0, model.params.actuators.thrust_max,
+                           [-0.06, 0.0, -0.2, 0.1, -0.4, 3.0])
+    [[every_low, every_high]] = speeds["holdable"]
+    assert every_low == pytest.approx(low, abs=speeds["tolerance"])
+    assert every_high == pytest.approx(high, abs=speeds["tolerance"])
+    assert every_low < scenario.path_speed() < every_high
+    text = "\n".join(speed_range_lines(speeds))  # what the command prints (test_the_trim_command_gives_the_verdict)
+    assert f"every tangent of the path (quasi-steady): {every_low:.3f} to {every_high:.3f} m/s" in text
+    assert "stern beyond its limit (needs -60.0 to -13.6 deg)" in text and "thrust beyond its limit" in text

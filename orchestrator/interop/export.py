@@ -182,6 +182,7 @@ def _osp_groups(variables: dict[str, VariableInfo]) -> list[tuple[str, str, list
     add("Force", "disturbance_force", ["disturbance.X", "disturbance.Y", "disturbance.Z"])
     add("Torque", "disturbance_torque", ["disturbance.K", "disturbance.M", "disturbance.N"])
     add("LinearDisplacement", "path", ["path.x", "path.y", "path.z"])
+    add("LinearDisplacement", "point", ["point.x", "point.y", "point.z"])
     return groups
 
 

@@ -59,14 +59,18 @@ TABLES: tuple[Table, ...] = (
                                     "fig13", "table2", "servo_rate")),
     Table("Recommended configurations", ("fig4_guided", "fig6_guided", "fig8_guided", "fig10_guided",
                                          "servo_rate_guided", "table2_guided", "fig11_guided", "fig13_still_guided",
-                                         "fig13_guided"),
+                                         "fig13_guided", "fig13_path"),
           "The same paths, currents and vehicles with what this project recommends: adaptive or integral "
           "line-of-sight guidance through the Guidance FMU (y and z fed back, the heading and pitch commands "
           "rate- and acceleration-limited), current-aware controllers (an ideal current measurement; the model "
           "terms and the fin mapping at the water-relative velocity), a start that drifts with the current, the "
           "MBC's exact model inverse (`form = \"full\"`) with bandwidth scaling, the SMC's full actuated rows, "
-          "and PID and SMC gains tuned with `auv-cosim tune` (levels in `orchestrator/levels/`). Each scenario "
-          "file says what it sets and why."),
+          "and PID and SMC gains tuned with `auv-cosim tune` (levels in `orchestrator/levels/`). `fig13_path` is "
+          "fig13_guided in path following: the Fig. 4 path followed at 2.5 m/s over ground, a speed at which "
+          "`auv-cosim trim fig13_path` finds a steady flight within the fins' limits along every tangent of the "
+          "path, instead of the trajectory's 1.5 m/s, at which the stern would need -25 deg; there x is the "
+          "along-track lag (marked `lag`, not judged) and y, z are the cross- and vertical-track distances. Each "
+          "scenario file says what it sets and why."),
 )
 CONTROLLERS = ("mbc", "pid", "smc")
 #: What the tables of results/README.md show.
@@ -74,7 +78,9 @@ README_INTRO = (
     "Maximum |error| over each run's evaluation window (the cruise part, reference speed >= 1 m/s, from the "
     "scenario's `evaluation.from_s` where it has one; in `summary.json` as `window`), m and deg: x, y, z against "
     "the path point, theta and psi against the attitude the controller is commanded (the guidance's, or the path "
-    "tangent without guidance), roll against level. Total SAE = SAE_x + SAE_theta + SAE_psi over every 0.01 s step "
+    "tangent without guidance), roll against level; in path following x is the along-track lag behind the speed "
+    "law's point (marked `lag`, reported, not judged) and y, z are the cross- and vertical-track distances. Total "
+    "SAE = SAE_x + SAE_theta + SAE_psi (path following: SAE_y + SAE_z + SAE_theta + SAE_psi) over every 0.01 s step "
     "(m, rad). Settled: the time from which x, y, z, theta and psi all stay within their Table 2 limits to the end "
     "of the window. Within Table 2: x, y, z within 2 m and theta, psi within 5 deg over the window. Clean: within "
     f"Table 2, the roll within {math.degrees(ROLL_LIMIT):.0f} deg (this project's limit; the paper gives none for "
