@@ -135,7 +135,7 @@ def _path_following(p) -> PathFollowing | None:
     """The path following of the parameters, None in trajectory mode."""
     mode = p["mode"]
     if mode not in GUIDANCE_MODES:
-        raise ValueError(f"mode = {mode!r}: must be one of {', '.join(GUIDANCE_MODES)}")
+        raise ValueError(f"guidance.mode = {mode!r}: must be one of {', '.join(GUIDANCE_MODES)}")
     if mode == "trajectory":
         return None
     return PathFollowing(path=get_trajectory(p["trajectory"]), speed=float(p["speed"]),

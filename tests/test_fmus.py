@@ -303,6 +303,8 @@ def test_two_vehicle_instances_keep_independent_state(drive, model):
     ("Vehicle", {"nu0.u": 1.0}, {"cmd.thrust": 150.0, "cmd.rudder": 0.1, "current.u": 0.3}),
     ("OceanCurrent", {"V_c": 0.5, "sigma_V": 0.1, "force_amplitude": 50.0, "seed": 3}, {}),
     ("PID", {}, {"eta.x": -1.0, "nu.u": 1.0, "ref.psi": 0.1, "ref_dot.x": 1.0}),
+    ("Guidance", {"mode": "path", "speed": 2.0, "lateral.law": "ilos", "vertical.law": "los"},
+     {"eta.x": 85.0, "eta.y": 1.0, "eta.z": -0.5}),
 ])
 @pytest.mark.parametrize("serialize", [False, True])
 def test_state_restore_and_repeat_is_bit_identical(drive, fmu, params, inputs, serialize):
@@ -339,6 +341,9 @@ def test_state_restore_and_repeat_is_bit_identical(drive, fmu, params, inputs, s
     ("Guidance", {"lateral.law": "pure"}, "guidance.lateral.law = 'pure'"),
     ("Guidance", {"vertical.lookahead": -2.0}, "guidance.vertical.lookahead = -2:"),
     ("Guidance", {"filter.rate_max": 0.0}, "guidance.filter.rate_max = 0:"),
+    ("Guidance", {"mode": "carrot"}, "guidance.mode = 'carrot': must be one of trajectory, path"),
+    ("Guidance", {"mode": "path", "speed": 0.0}, "guidance.speed = 0: must be positive"),
+    ("Guidance", {"mode": "path", "trajectory": "circle"}, "unknown trajectory 'circle'"),
     ("PID", {"K_P.psi": 0.0}, "PID K_P[psi] = 0:"),
     ("SMC", {"phi": 0.0}, "SMC phi = 0:"),
     ("SMC", {"mapping.speed_floor": -1.0}, "mapping.speed_floor = -1:"),

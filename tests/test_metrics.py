@@ -112,3 +112,49 @@ def test_rows_reserved_and_committed_in_place_equal_appended_rows_across_growth(
     assert len(written.reserve(5)) == 0
     with pytest.raises(IndexError, match="1 rows cannot be committed"):
         written.commit(1)
+
+
+def _path_following_series(n=12001, lag=None, cross=None, vertical=None, speed=2.0):
+    """A path-following record: the vehicle on a straight path along x at ``speed`` over ground
+    in still water, with the given along-track lag and cross- and vertical-track errors (m)."""
+    s = TimeSeries(SIGNALS, n)
+    index = {sig.name: i for i, sig in enumerate(SIGNALS)}
+    t = np.arange(n) * H
+    rows = np.zeros((n, len(SIGNALS)))
+    rows[:, index["time"]] = t
+    rows[:, index["ref_dot.x"]] = speed
+    rows[:, index["eta_dot.x"]] = speed
+    rows[:, index["path.x"]] = 1.5 * t  # the Reference's time-parametrised point: not the path point here
+    rows[:, index["track.lag"]] = 0.0 if lag is None else lag
+    rows[:, index["track.cross"]] = 0.0 if cross is None else cross
+    rows[:, index["track.vertical"]] = 0.0 if vertical is None else vertical
+    rows[:, index["eta.x"]] = speed * t
+    for row in rows:
+        s.append(row)
+    return s
+
+
+def test_path_following_is_judged_by_the_cross_and_vertical_track_distances_and_the_lag_is_reported_apart():
+    from auv_cosim.report.metrics import format_table, settled_by
+    n = 12001
+    t = np.arange(n) * H
+    lag = 0.1 * t                      # 12 m behind the speed law's point at the end
+    cross = np.where(t < 30.0, 4.0, -1.5)
+    s = _path_following_series(n, lag=lag, cross=cross, vertical=np.full(n, 0.8))
+    judged = summarize(s, 40.0, path_following=True)
+    assert judged["mode"] == "path" and judged["judged_dofs"] == ["y", "z", "theta", "psi"]
+    assert judged["within_limits"] is True and judged["within_limits_per_dof"]["x"] is False
+    wm = judged["window_metrics"]
+    assert wm["x"]["max_abs"] == pytest.approx(12.0) and wm["y"]["max_abs"] == pytest.approx(1.5)
+    assert wm["y"]["final"] == pytest.approx(1.5) and wm["z"]["final"] == pytest.approx(-0.8)  # desired - actual
+    assert settled_by(judged) == pytest.approx(30.0)  # the lag never settles and does not count
+    pf = judged["path_following"]
+    assert pf["along_track_lag"]["max_abs"] == pytest.approx(12.0)
+    assert pf["ground_speed_along_path"]["mean"] == pytest.approx(2.0) and pf["water_speed"]["min"] == pytest.approx(2.0)
+    assert judged["total_sae"] == pytest.approx(sum(judged["metrics"][d]["sae"] for d in ("y", "z", "theta", "psi")))
+    assert "| lag 12.000 | 1.500 | 0.800 |" in format_table({"MBC": judged})
+    # the same record judged as trajectory tracking: x against the Reference's point, out by far
+    tracked = summarize(s, 40.0)
+    assert tracked["mode"] == "trajectory" and tracked["within_limits"] is False and "path_following" not in tracked
+    assert summarize(_path_following_series(n, cross=np.full(n, 2.5)), 40.0, path_following=True)["within_limits"] \
+        is False

@@ -98,6 +98,12 @@ def test_swapping_the_controller_changes_only_the_controller_component():
     ({"guidance": {"lateral": {"sigma": -1}}}, r"guidance.lateral.sigma = -1: must be at least 0"),
     ({"guidance": {"vertical": {"speed": 1}}}, r"guidance.vertical.speed: unknown key"),
     ({"guidance": {"rate_max_deg": 0}}, r"guidance.rate_max_deg = 0: must be positive"),
+    ({"guidance": {"mode": "carrot"}}, r"guidance.mode = 'carrot': unknown \(known: trajectory, path\)"),
+    ({"guidance": {"speed": 2.0}}, r"guidance.speed: only path following has a speed law of its own"),
+    ({"guidance": {"mode": "path", "speed": 0}}, r"guidance.speed = 0: must be positive"),
+    ({"guidance": {"mode": "path", "speed": 30}}, r"guidance.speed = 30: must be at most 20"),
+    ({"guidance": {"mode": "path", "speed_start": -0.5}}, r"guidance.speed_start = -0.5: must be at least 0"),
+    ({"guidance": {"mode": "path", "speed_ramp": "long"}}, r"guidance.speed_ramp = 'long': must be a number"),
     ({"initial": {"drift": 1}}, r"initial.drift = 1: must be true or false"),
     ({"scenario": {"current_aware": "yes"}}, r"scenario.current_aware = 'yes': must be true or false"),
     ({"evaluation": {"from_s": -3}}, r"evaluation.from_s = -3: must be at least 0"),
@@ -119,3 +125,16 @@ def test_missing_and_malformed_files_are_refused(tmp_path):
     bad.write_text("[scenario\nname = 1")
     with pytest.raises(ScenarioError, match="not valid TOML"):
         load_scenario(bad)
+
+
+def test_path_following_follows_the_scenario_s_own_path_at_the_speed_law_s_speed():
+    doc = {"scenario": {"name": "p", "trajectory": "complex"},
+           "guidance": {"mode": "path", "speed": 1.8, "speed_start": 0.3, "law": "los"}}
+    scenario = parse_scenario(doc, origin="p.toml")
+    assert scenario.path_following and scenario.path_speed() == 1.8
+    params = scenario.system().component("guidance").parameters
+    assert params["mode"] == "path" and params["trajectory"] == "complex"
+    assert (params["speed"], params["speed_start"]) == (1.8, 0.3) and "speed_ramp" not in params
+    tracking = parse_scenario({"scenario": {"name": "t", "trajectory": "depth"}}, origin="t.toml")
+    assert not tracking.path_following and tracking.path_speed() == 1.0  # the depth trajectory's cruise speed
+    assert dict(tracking.system().component("guidance").parameters) == {"trajectory": "depth"}

@@ -107,6 +107,9 @@ class Scenario:
     def system(self, step_size: float = 0.01) -> SystemDescription:
         """The co-simulation system of this scenario.
 
+        The Reference and the Guidance get the scenario's trajectory (the Guidance follows its
+        path in path following, also where ``-p guidance.mode=path`` turns that mode on).
+
         The Vehicle and controller FMUs' actuator, buoyancy and C_A parameters start at the
         flat-fish values; for another parameter set they are set to that set's values
         (:func:`parameter_set_values`), and the scenario's overrides come on top.
@@ -121,7 +124,8 @@ class Scenario:
                       **({"current_aware": True} if self.current_aware else {}),
                       **self.controller_parameters.get(self.controller, {})}
         return standard_system(self.controller, vehicle=vehicle, current={**self.current, "seed": self.seed},
-                               reference={"trajectory": self.trajectory}, guidance=dict(self.guidance),
+                               reference={"trajectory": self.trajectory},
+                               guidance={"trajectory": self.trajectory, **self.guidance},
                                controller_parameters=controller, step_size=step_size)
 
     def initial_nu(self) -> tuple[float, ...]:
@@ -321,7 +325,7 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
         if key in cur:
             current[target] = _number(origin, "current", key, cur[key], **bounds.CURRENT[key]) * factor
 
-    guidance = _guidance(origin, doc, trajectory)
+    guidance = _guidance(origin, doc)
     ev = _table(origin, doc, "evaluation", _EVALUATION)
     evaluate_from = None
     if "from_s" in ev:
@@ -361,11 +365,12 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
                     current_aware=current_aware, drift=drift, evaluate_from=evaluate_from)
 
 
-def _guidance(origin: str, doc: Mapping[str, Any], trajectory: str) -> dict[str, Any]:
+def _guidance(origin: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     """The Guidance FMU parameters of the [guidance] table: ``law`` and the plane keys apply
     to both planes, [guidance.lateral] and [guidance.vertical] override them per plane;
-    ``mode = "path"`` follows the scenario's trajectory's path with the speed law of the
-    ``speed`` keys (which only that mode takes)."""
+    ``mode = "path"`` follows the path of the scenario's trajectory (:meth:`Scenario.system`
+    gives the Guidance the trajectory's name) with the speed law of the ``speed`` keys (which
+    only that mode takes)."""
     from auv_cosim.models.guidance import GUIDANCE_LAWS
     gui = _table(origin, doc, "guidance", {"law", "current_feedforward", "mode"} | set(_GUIDANCE_PLANE)
                  | set(_GUIDANCE_FILTER) | set(_GUIDANCE_SPEED) | set(_PLANES))
@@ -411,7 +416,7 @@ def _guidance(origin: str, doc: Mapping[str, Any], trajectory: str) -> dict[str,
                                     f"(mode = \"path\"; this scenario tracks the trajectory)")
             params[name] = _number(origin, "guidance", key, gui[key], **limits)
     if mode == "path":
-        params.update(mode=mode, trajectory=trajectory)
+        params["mode"] = mode
     return params
 
 

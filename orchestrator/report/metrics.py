@@ -214,7 +214,7 @@ def summarize(series: TimeSeries, from_s: float | None = None,
     if path_following:
         summary["path_following"] = path_following_metrics(series, window)
     if limits is not None:
-        summary["control_quality"] = control_quality(series, window, limits, errors)
+        summary["control_quality"] = control_quality(series, window, limits, errors, path_following)
         summary["clean"], summary["clean_reasons"] = clean_verdict(summary)
     return summary
 

@@ -26,7 +26,8 @@ size.
 
 Against the path (the errors against the guidance's command only say that the
 controller follows its own command): pitch and heading against the path tangent
-(``path_ref.theta``, ``path_ref.psi``); the flight-path angle gamma = atan2(-z_dot,
+(``path_ref.theta``, ``path_ref.psi``; in path following the tangent at the vehicle's
+projection, ``point.theta``, ``point.psi``); the flight-path angle gamma = atan2(-z_dot,
 |(x_dot, y_dot)|) and the ground course chi = atan2(y_dot, x_dot) against the same
 tangent; and the crab angles theta - gamma and psi - chi, which a current (or the
 angle of attack and side-slip in still water) needs. Roll, which is not actuated, is
@@ -146,13 +147,15 @@ def actuator_quality(series: TimeSeries, window: np.ndarray, limits: Mapping[str
     return out
 
 
-def path_errors(series: TimeSeries) -> dict[str, np.ndarray]:
-    """The attitude and flight-direction errors against the path tangent, and the crab
-    angles, at every recorded point (rad; see the module docstring)."""
+def path_errors(series: TimeSeries, path_following: bool = False) -> dict[str, np.ndarray]:
+    """The attitude and flight-direction errors against the path tangent (in path following
+    the tangent at the projection), and the crab angles, at every recorded point (rad; see
+    the module docstring)."""
     xd, yd, zd = series["eta_dot.x"], series["eta_dot.y"], series["eta_dot.z"]
     chi = np.arctan2(yd, xd)                       # ground course
     gamma = np.arctan2(-zd, np.hypot(xd, yd))      # flight-path angle, nose-up positive (z down)
-    theta_p, psi_p = series["path_ref.theta"], series["path_ref.psi"]
+    where = "point" if path_following else "path_ref"
+    theta_p, psi_p = series[f"{where}.theta"], series[f"{where}.psi"]
     theta, psi = series["eta.theta"], series["eta.psi"]
     return {"theta_path": ssa(theta_p - theta), "psi_path": ssa(psi_p - psi),
             "flight_path": ssa(theta_p - gamma), "course": ssa(psi_p - chi),
@@ -167,17 +170,19 @@ def _extremes(e: np.ndarray) -> dict[str, float]:
 
 
 def control_quality(series: TimeSeries, window: np.ndarray, limits: Mapping[str, float],
-                    attitude_errors: Mapping[str, np.ndarray]) -> dict[str, object]:
+                    attitude_errors: Mapping[str, np.ndarray], path_following: bool = False) -> dict[str, object]:
     """The control-quality part of a run summary (JSON-ready, SI units): actuators,
     oscillations, errors against the path and crab angles, roll, over the window.
-    ``attitude_errors``: theta and psi against the guidance's command (rad)."""
+    ``attitude_errors``: theta and psi against the guidance's command (rad);
+    ``path_following``: the path tangent is the one at the vehicle's projection."""
     t = series["time"][window]
     oscillations = {f"cmd.{c}": sustained_oscillation(t, series[f"cmd.{c}"][window], float(limits[c]))
                     for c in CHANNELS}
     for d in ("theta", "psi"):
         oscillations[d] = sustained_oscillation(t, attitude_errors[d][window], ATTITUDE_SCALE)
-    against_path = {name: _extremes(e[window]) for name, e in path_errors(series).items()} \
-        if "path_ref.theta" in series else None
+    tangent = "point.theta" if path_following else "path_ref.theta"
+    against_path = {name: _extremes(e[window]) for name, e in path_errors(series, path_following).items()} \
+        if tangent in series else None
     roll = float(np.max(np.abs(series["eta.phi"][window]))) if window.any() else 0.0
     return {"actuators": actuator_quality(series, window, limits), "oscillation": oscillations,
             "against_path": against_path,
