@@ -24,6 +24,13 @@ that start leaves a residual the full multistart runs. The trim is equivariant i
 restoring force g(eta) does not depend on psi, so the trim at a relative velocity turned by
 d_psi about the vertical is the same commands at the heading psi + d_psi (what
 :func:`turned_start` uses to carry a trim along a turning path).
+
+Speed envelope (:func:`speed_envelope`): along a path direction (unit tangent t_p) at
+the ground speed U the relative velocity is ``v_r = U t_p - v_c``; scanning U and
+refining every change of verdict by bisection gives the ranges of ground speeds along
+the path at which the steady flight is within the limits, and why it is not elsewhere
+(:data:`VERDICTS`). A path that bends is held quasi-steadily: each of its tangents as a
+straight flight (the turn rates of the path's curvature are left out).
 """
 from __future__ import annotations
 
@@ -54,6 +61,17 @@ _NEWTON_EVALS = 40
 _LM_EVALS = 300
 #: Relative step of the forward-difference Jacobian (-): about the square root of the float epsilon.
 _FD_STEP = 1.5e-8
+#: Largest surface angle the speed envelope searches, to say how far beyond the limit a flight
+#: would need the fins (rad).
+ENVELOPE_SURFACE_BOUND = math.radians(60.0)
+#: Ground speeds along the path the envelope scans (m/s): 0.25 to 5 m/s in steps of 0.25 m/s.
+ENVELOPE_SPEEDS = tuple(0.25 * k for k in range(1, 21))
+#: Width to which the envelope's boundaries are refined by bisection (m/s).
+ENVELOPE_TOLERANCE = 1e-3
+#: The verdicts of a steady flight in the speed envelope.
+VERDICTS = ("within the limits", "stern beyond its limit", "rudder beyond its limit",
+            "stern and rudder beyond their limits", "thrust beyond its limit",
+            "no steady flight even with the fins at 60 deg")
 
 
 @dataclass(frozen=True, eq=False)
@@ -295,3 +313,76 @@ def steady_trim_at_pitch(model: VehicleModel, path_velocity: np.ndarray, current
         max(abs(command[1]), abs(command[2])) <= act.surface_max * (1.0 + 1e-9)
     return Trim(command=command, attitude=np.array([z[3], theta, z[4]]), residual=residual,
                 within_limits=bool(within)), float(z[5])
+
+
+def verdict(model: VehicleModel, trim: Trim) -> str:
+    """Why a trim of the speed envelope (searched with the fins to
+    :data:`ENVELOPE_SURFACE_BOUND`) is or is not a flight within the limits (:data:`VERDICTS`)."""
+    act = model.params.actuators
+    if trim.within_limits:
+        return VERDICTS[0]
+    if not trim.solved:  # the search's bounds stopped it: the thrust's own limit, or the fins at 60 deg
+        if abs(trim.command[0]) >= act.thrust_max * (1.0 - 1e-9) and \
+                max(abs(trim.command[1]), abs(trim.command[2])) < ENVELOPE_SURFACE_BOUND * (1.0 - 1e-6):
+            return VERDICTS[4]
+        return VERDICTS[5]
+    stern, rudder = (abs(trim.command[k]) > act.surface_max * (1.0 + 1e-9) for k in (1, 2))
+    return VERDICTS[3] if stern and rudder else VERDICTS[1] if stern else VERDICTS[2]
+
+
+@dataclass(frozen=True, eq=False)
+class SpeedBand:
+    """A range of ground speeds along a path direction with one verdict (m/s), and the
+    trims at its ends (the fins searched to :data:`ENVELOPE_SURFACE_BOUND`)."""
+
+    low: float
+    high: float
+    verdict: str
+    low_trim: Trim
+    high_trim: Trim
+
+    @property
+    def holdable(self) -> bool:
+        """The steady flight is within the limits across the band."""
+        return self.verdict == VERDICTS[0]
+
+
+def speed_envelope(model: VehicleModel, direction: np.ndarray, current: np.ndarray, *,
+                   speeds: tuple[float, ...] = ENVELOPE_SPEEDS,
+                   tolerance: float = ENVELOPE_TOLERANCE) -> list[SpeedBand]:
+    """The bands of ground speed U along the unit ``direction`` (earth frame) in the constant
+    ``current`` (m/s) with their verdicts: the steady trim at v_r = U t_p - v_c on the scanned
+    ``speeds``, each change of verdict between two of them refined by bisection to
+    ``tolerance`` (m/s). The bands cover speeds[0] to speeds[-1]; a band narrower than the
+    scan's step can be missed."""
+    t_p = np.asarray(direction, dtype=float)
+    v_c = np.asarray(current, dtype=float)
+
+    def trim_at(u: float, start: Trim | None) -> tuple[Trim, str]:
+        starts = () if start is None else (np.concatenate((start.command, start.attitude)),)
+        trim = steady_trim(model, u * t_p - v_c, surface_bound=ENVELOPE_SURFACE_BOUND, starts=starts)
+        return trim, verdict(model, trim)
+
+    scanned = []
+    previous = None
+    for u in speeds:
+        trim, what = trim_at(float(u), previous)
+        scanned.append((float(u), trim, what))
+        previous = trim if trim.solved else None
+    bands: list[SpeedBand] = []
+    low, low_trim, what = scanned[0]
+    for (u0, trim0, what0), (u1, trim1, what1) in zip(scanned, scanned[1:]):
+        if what1 == what0:
+            continue
+        a, b, trim_a, trim_b = u0, u1, trim0, trim1
+        while b - a > tolerance:  # what0 at a, what1 at b
+            mid = 0.5 * (a + b)
+            trim_m, what_m = trim_at(mid, trim_a if trim_a.solved else None)
+            if what_m == what0:
+                a, trim_a = mid, trim_m
+            else:
+                b, trim_b = mid, trim_m
+        bands.append(SpeedBand(low, a, what, low_trim, trim_a))
+        low, low_trim, what = b, trim_b, what1
+    bands.append(SpeedBand(low, scanned[-1][0], what, low_trim, scanned[-1][1]))
+    return bands

@@ -21,6 +21,7 @@ from typing import Any, Mapping
 from auv_cosim.fmus.support import parameter_set_values as fmu_set_values
 from auv_cosim.models.control import CONTROLLERS
 from auv_cosim.models.errors import ParameterError, number_text
+from auv_cosim.models.guidance import GUIDANCE_MODES, PATH_SPEED_MAX
 from auv_cosim.models.parameters import load_vehicle
 from auv_cosim.models.trajectory import TRAJECTORIES
 
@@ -75,6 +76,20 @@ class Scenario:
         fields["controller_parameters"] = {k: dict(v) for k, v in fields["controller_parameters"].items()}
         return (_rebuild_scenario, (fields,))
 
+    @property
+    def path_following(self) -> bool:
+        """Whether the guidance follows the path at a speed of its own (``mode = "path"``)."""
+        return self.guidance.get("mode") == "path"
+
+    def path_speed(self) -> float:
+        """The ground speed along the path (m/s): the speed law's in path following, the
+        trajectory's cruise speed otherwise."""
+        from auv_cosim.models.guidance import PATH_SPEED_DEFAULT
+        from auv_cosim.models.trajectory import get_trajectory
+        if self.path_following:
+            return float(self.guidance.get("speed", PATH_SPEED_DEFAULT))
+        return get_trajectory(self.trajectory).speed.U_max
+
     def with_parameters(self, controller_parameters: Mapping[str, Any] | None = None,
                         vehicle_parameters: Mapping[str, Any] | None = None, **fields: Any) -> "Scenario":
         """A copy with overrides added to the current controller's or the vehicle's parameters,
@@ -92,6 +107,9 @@ class Scenario:
     def system(self, step_size: float = 0.01) -> SystemDescription:
         """The co-simulation system of this scenario.
 
+        The Reference and the Guidance get the scenario's trajectory (the Guidance follows its
+        path in path following, also where ``-p guidance.mode=path`` turns that mode on).
+
         The Vehicle and controller FMUs' actuator, buoyancy and C_A parameters start at the
         flat-fish values; for another parameter set they are set to that set's values
         (:func:`parameter_set_values`), and the scenario's overrides come on top.
@@ -106,7 +124,8 @@ class Scenario:
                       **({"current_aware": True} if self.current_aware else {}),
                       **self.controller_parameters.get(self.controller, {})}
         return standard_system(self.controller, vehicle=vehicle, current={**self.current, "seed": self.seed},
-                               reference={"trajectory": self.trajectory}, guidance=dict(self.guidance),
+                               reference={"trajectory": self.trajectory},
+                               guidance={"trajectory": self.trajectory, **self.guidance},
                                controller_parameters=controller, step_size=step_size)
 
     def initial_nu(self) -> tuple[float, ...]:
@@ -243,6 +262,10 @@ _GUIDANCE_PLANE = {"lookahead": ("lookahead", 1.0), "sigma": ("sigma", 1.0), "ga
 _GUIDANCE_FILTER = {"filter_omega": ("filter.omega", 1.0), "filter_zeta": ("filter.zeta", 1.0),
                     "rate_max_deg": ("filter.rate_max", _DEG), "accel_max_deg": ("filter.accel_max", _DEG),
                     "feedforward_min_speed": ("feedforward_min_speed", 1.0)}
+#: [guidance] keys of the speed law of path following (mode = "path"): FMU name, (minimum, maximum).
+_GUIDANCE_SPEED = {"speed": ("speed", {"positive": True, "maximum": PATH_SPEED_MAX}),
+                   "speed_start": ("speed_start", {"minimum": 0.0, "maximum": PATH_SPEED_MAX}),
+                   "speed_ramp": ("speed_ramp", {"positive": True, "maximum": bounds.MAX_DURATION_S})}
 _PLANES = ("lateral", "vertical")
 _EVALUATION = {"from_s"}
 
@@ -344,10 +367,13 @@ def parse_scenario(doc: Mapping[str, Any], origin: str = "<scenario>") -> Scenar
 
 def _guidance(origin: str, doc: Mapping[str, Any]) -> dict[str, Any]:
     """The Guidance FMU parameters of the [guidance] table: ``law`` and the plane keys apply
-    to both planes, [guidance.lateral] and [guidance.vertical] override them per plane."""
+    to both planes, [guidance.lateral] and [guidance.vertical] override them per plane;
+    ``mode = "path"`` follows the path of the scenario's trajectory (:meth:`Scenario.system`
+    gives the Guidance the trajectory's name) with the speed law of the ``speed`` keys (which
+    only that mode takes)."""
     from auv_cosim.models.guidance import GUIDANCE_LAWS
-    gui = _table(origin, doc, "guidance", {"law", "current_feedforward"} | set(_GUIDANCE_PLANE)
-                 | set(_GUIDANCE_FILTER) | set(_PLANES))
+    gui = _table(origin, doc, "guidance", {"law", "current_feedforward", "mode"} | set(_GUIDANCE_PLANE)
+                 | set(_GUIDANCE_FILTER) | set(_GUIDANCE_SPEED) | set(_PLANES))
 
     def plane_keys(table: Mapping[str, Any], section: str) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -380,6 +406,17 @@ def _guidance(origin: str, doc: Mapping[str, Any]) -> dict[str, Any]:
             raise ScenarioError(f"{origin}: guidance.current_feedforward = {gui['current_feedforward']!r}: "
                                 "must be true or false")
         params["current_feedforward"] = gui["current_feedforward"]
+    mode = _string(origin, "guidance", "mode", gui.get("mode", "trajectory"))
+    if mode not in GUIDANCE_MODES:
+        raise ScenarioError(f"{origin}: guidance.mode = {mode!r}: unknown (known: {', '.join(GUIDANCE_MODES)})")
+    for key, (name, limits) in _GUIDANCE_SPEED.items():
+        if key in gui:
+            if mode != "path":
+                raise ScenarioError(f"{origin}: guidance.{key}: only path following has a speed law of its own "
+                                    f"(mode = \"path\"; this scenario tracks the trajectory)")
+            params[name] = _number(origin, "guidance", key, gui[key], **limits)
+    if mode == "path":
+        params["mode"] = mode
     return params
 
 
