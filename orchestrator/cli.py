@@ -167,17 +167,14 @@ def _controllers(text: str, *, others: bool = False) -> list[str]:
 
 
 def _controller_fmus(scenario, args) -> list:
-    """The checked ``--controller-fmu`` files of ``run`` or ``compare`` (the FMUs built first:
-    the check reads the other components' outputs)."""
-    from .engine.build import build_all
+    """The checked ``--controller-fmu`` files of ``run`` or ``compare`` (against the other
+    components' variables as the project's FMUs declare them: nothing is built)."""
     from .engine.controller_fmu import check_controller_fmu
+    from .engine.preflight import declared_or_read
     given = args.controller_fmu or []
     if isinstance(given, str):
         given = [given]
-    if not given:
-        return []
-    build_all(Path(args.fmus))
-    return [check_controller_fmu(path, scenario.system(), Path(args.fmus)) for path in given]
+    return [check_controller_fmu(path, scenario.system(), declared_or_read()) for path in given]
 
 
 def _default_folder(name: str, coupling: str) -> Path:
@@ -185,11 +182,11 @@ def _default_folder(name: str, coupling: str) -> Path:
     return Path("results") / (name if coupling == "gauss-seidel" else f"{name}-{coupling}")
 
 
-def _whole_steps(duration: float, step_size: float) -> int:
+def _whole_steps(duration: float, step_size: float, option: str = "--stop-time") -> int:
     """The number of communication steps in ``duration`` (s); refused unless whole."""
     steps = round(duration / step_size)
     if steps < 1 or abs(steps * step_size - duration) > 1e-9:
-        raise CliError(f"--stop-time {duration:g}: must be a whole number of {step_size:g} s steps")
+        raise CliError(f"{option} {duration:g}: must be a whole number of {step_size:g} s steps")
     return steps
 
 
@@ -202,47 +199,94 @@ def _with_stop_time(scenario, stop_time: float | None):
     return dataclasses.replace(scenario, duration=stop_time)
 
 
-def _failure_line(label: str, failure, folder: Path) -> str:
-    """The one line that says why a run stopped (a signal, or a component's failure)."""
+def _kept_text(folder: Path) -> str:
+    return f"{folder} keeps the complete earlier run of the same inputs (this one is not kept)"
+
+
+def _failure_line(label: str, failure, folder: Path, kept: bool = False) -> str:
+    """The one line that says why a run stopped (a signal, or a component's failure) and
+    where its results are (``kept``: the folder kept the complete earlier run instead)."""
     if failure.component == "master" and failure.message.startswith("interrupted by"):
-        return f"auv-cosim: {label}: {failure.message} at t = {failure.time:g} s; results up to then in {folder}"
+        where = _kept_text(folder) if kept else f"results up to then in {folder}"
+        return f"auv-cosim: {label}: {failure.message} at t = {failure.time:g} s; {where}"
     prefix = f"{failure.component}: "
     message = failure.message[len(prefix):] if failure.message.startswith(prefix) else failure.message
     return f"auv-cosim: {label}: {failure.component} failed at t = {failure.time:.2f} s: {message} " \
-           f"(results up to then in {folder})"
+           f"({_kept_text(folder) if kept else f'results up to then in {folder}'})"
 
 
-def _claim_run(scenario, args, folder: Path, system=None) -> None:
-    """Check the parameter values of the scenario's system (or ``system``) in-process and
-    claim the run's folder, before anything runs (bad input: exit 2, nothing created)."""
-    from .engine.preflight import check_system
+def _claim_folder(folder: Path, args, *, record: str | None, identity: dict, numbered: bool) -> Path:
+    """Claim a result folder before anything runs (see :func:`auv_cosim.report.output.claim`;
+    ``numbered``: a default folder, which another run's results send to NAME-2, ...) and say
+    so where the results go elsewhere; returns the folder (as given, or numbered)."""
     from .report.output import claim
-    check_system(scenario.system() if system is None else system)
-    claim(folder, record="summary.json", force=args.force,
-          identity={"scenario": scenario.name, "controller": scenario.controller, "coupling": args.coupling})
+    held = claim(folder, record=record, identity=identity, force=args.force, numbered=numbered)
+    if held.asked is None:
+        return Path(folder)
+    chosen = Path(folder).with_name(held.path.name)
+    print(f"auv-cosim: note: {folder} holds the results of another run; this one goes to {chosen}", file=sys.stderr)
+    return chosen
 
 
-def _run_one(scenario, args, folder: Path, controller_fmu=None) -> tuple[dict, object, object]:
-    """Run a scenario (with ``controller_fmu``, a checked controller FMU, in the controller's
-    place) with the command line's start values and write its folder; returns the summary,
-    the result and the system that ran."""
-    import contextlib
-    import dataclasses
-    from .engine.build import build_all
-    from .engine.controller_fmu import fmu_folder, with_controller_fmu
-    from .engine.master import run_system
+@dataclasses.dataclass
+class _RunSetup:
+    """A run checked and ready: what runs, the fingerprint of its inputs, where it writes."""
+
+    scenario: object
+    system: object
+    controller_fmu: object
+    inputs: str
+    extra: dict
+    folder: Path | None = None
+
+
+def _setup_run(scenario, args, controller_fmu=None) -> _RunSetup:
+    """A scenario's run (with ``controller_fmu``, a checked controller FMU, in the controller's
+    place) with the command line's start values, checked in-process and nothing built: the
+    start values typed by the FMUs' declared variables, the parameter values by the FMUs'
+    own checks; bad input is refused here, before anything is created."""
+    from .engine.controller_fmu import with_controller_fmu
+    from .engine.build import intended_hash
+    from .engine.preflight import check_system, declared_or_read
     from .inputs.overrides import apply_start_values
+    from .report.output import INPUTS, file_digest, fingerprint
+    system, extra, others = scenario.system(), {}, {}
+    if controller_fmu is not None:  # the run is named after the FMU
+        system = with_controller_fmu(system, controller_fmu)
+        scenario = dataclasses.replace(scenario, controller=controller_fmu.name)
+        extra["controller_fmu"] = str(controller_fmu.path)
+        others[controller_fmu.name] = controller_fmu.path
+    system, start_values = apply_start_values(system, declared_or_read(others), args.start_value or [])
+    check_system(system)
+    inputs = fingerprint("run", scenario, system, file_digest(controller_fmu.path) if controller_fmu else None,
+                         intended_hash(Path(args.fmus)), args.coupling, args.decimate, args.format, args.seeds)
+    extra[INPUTS] = inputs
+    if start_values:
+        extra["start_values"] = start_values
+    return _RunSetup(scenario, system, controller_fmu, inputs, extra)
+
+
+def _claim_run(setup: _RunSetup, args, folder: Path, numbered: bool) -> None:
+    """Claim the run's folder (the same run's, or another run's only with ``--force``)."""
+    from .report.output import INPUTS
+    identity = {"scenario": setup.scenario.name, "controller": setup.scenario.controller, "coupling": args.coupling,
+                INPUTS: setup.inputs}
+    setup.folder = _claim_folder(folder, args, record="summary.json", identity=identity, numbered=numbered)
+
+
+def _run_one(setup: _RunSetup, args) -> tuple[dict, object, object]:
+    """Run a set-up run (the FMUs built) and write its folder; returns the summary, the result
+    and the system that ran."""
+    import contextlib
+    from .engine.controller_fmu import fmu_folder
+    from .engine.master import run_system
+    from .report.output import claim
     from .report.results import Progress, write_run
-    build_all(Path(args.fmus))
-    system, fmu_dir, extra = scenario.system(), Path(args.fmus), {}
+    scenario, system, folder, extra = setup.scenario, setup.system, setup.folder, dict(setup.extra)
     with contextlib.ExitStack() as stack:
-        if controller_fmu is not None:  # the run is named after the FMU
-            system = with_controller_fmu(system, controller_fmu)
-            fmu_dir = stack.enter_context(fmu_folder(system, fmu_dir, controller_fmu))
-            scenario = dataclasses.replace(scenario, controller=controller_fmu.name)
-            extra["controller_fmu"] = str(controller_fmu.path)
-        system, start_values = apply_start_values(system, fmu_dir, args.start_value or [])
-        _claim_run(scenario, args, folder, system)
+        fmu_dir = Path(args.fmus)
+        if setup.controller_fmu is not None:
+            fmu_dir = stack.enter_context(fmu_folder(system, fmu_dir, setup.controller_fmu))
         bar = Progress(f"{scenario.name} {scenario.controller}", enabled=not args.quiet)
         try:
             result = run_system(system, fmu_dir, scenario.steps(), coupling=args.coupling,
@@ -255,11 +299,13 @@ def _run_one(scenario, args, folder: Path, controller_fmu=None) -> tuple[dict, o
                 extra["seed_statistics"] = stats
             if stopped_by is not None:
                 extra["seeds_interrupted_by"] = stopped_by
-    if start_values:
-        extra["start_values"] = start_values
-    summary = write_run(folder, scenario, result, fmt=args.format, system=system, extra=extra or None)
+    summary = write_run(folder, scenario, result, fmt=args.format, system=system, extra=extra)
+    kept = claim(folder).kept
+    label = f"{scenario.name} with {scenario.controller}"
     if result.failure is not None:
-        print(_failure_line(f"{scenario.name} with {scenario.controller}", result.failure, folder), file=sys.stderr)
+        print(_failure_line(label, result.failure, folder, kept), file=sys.stderr)
+    elif kept:
+        print(f"auv-cosim: {label}: {_kept_text(folder)}", file=sys.stderr)
     return summary, result, system
 
 
@@ -321,7 +367,7 @@ def _run_ssp(args: argparse.Namespace) -> int:
     from .inputs.overrides import apply_start_values
     from .interop.ssp_read import read_ssp_file
     from .report.metrics import format_table
-    from .report.output import claim
+    from .report.output import INPUTS, claim, file_digest, fingerprint
     from .report.results import Progress, write_run
     if args.controller or args.controller_fmu:
         option = "--controller" if args.controller else "--controller-fmu"
@@ -338,18 +384,20 @@ def _run_ssp(args: argparse.Namespace) -> int:
         for comp in system.components:  # FMUs of this very build: their values checked in-process
             if built_hash(ssp.fmu_dir / f"{comp.fmu}.fmu") == ours:
                 configured_slave(comp)
+        inputs = fingerprint("ssp", file_digest(path), system, steps, ssp.start_time, args.coupling, args.decimate,
+                             args.format)
+        folder = _claim_folder(folder, args, record="summary.json", numbered=not args.out,
+                               identity={"ssp": str(path), "coupling": args.coupling, INPUTS: inputs})
         with signals.deferred(), CoSimulation(system, ssp.fmu_dir, coupling=args.coupling) as sim:
-            # the FMUs load (a broken one is refused) before the folder is claimed
-            claim(folder, record="summary.json", force=args.force,
-                  identity={"ssp": str(path), "coupling": args.coupling})
             bar = Progress(path.stem, enabled=not args.quiet)
             try:
                 result = sim.run(steps, record_every=args.decimate, progress=bar, start_time=ssp.start_time)
             finally:
                 bar.close()
-    extra = {"ssp": str(path), "start_time_s": ssp.start_time,
+    extra = {"ssp": str(path), "start_time_s": ssp.start_time, INPUTS: inputs,
              **({"start_values": start_values} if start_values else {})}
     summary = write_run(folder, info, result, fmt=args.format, system=system, extra=extra)
+    kept = claim(folder).kept
     if args.json:
         print(json.dumps(summary, indent=1))
     elif not args.quiet:
@@ -357,7 +405,7 @@ def _run_ssp(args: argparse.Namespace) -> int:
             print(format_table({(info.controller or path.stem).upper(): summary}))
         print(f"results in {folder}")
     if result.failure is not None:
-        print(_failure_line(path.name, result.failure, folder), file=sys.stderr)
+        print(_failure_line(path.name, result.failure, folder, kept), file=sys.stderr)
     return _exit_code(result)
 
 
@@ -373,7 +421,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     custom = _controller_fmus(scenario, args)
     name = custom[0].name if custom else scenario.controller
     folder = Path(args.out) if args.out else _default_folder(f"{scenario.name}-{name}", args.coupling)
-    summary, result, _ = _run_one(scenario, args, folder, custom[0] if custom else None)
+    setup = _setup_run(scenario, args, custom[0] if custom else None)
+    _claim_run(setup, args, folder, numbered=not args.out)
+    from .engine.build import build_all
+    build_all(Path(args.fmus))
+    summary, result, _ = _run_one(setup, args)
+    folder = setup.folder
     if args.json:
         print(json.dumps(summary, indent=1))
     elif not args.quiet:
@@ -395,10 +448,11 @@ def _exit_code(result, summary=None) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    from .engine.build import build_all
+    from .report.output import INPUTS, claim, fingerprint
     from .report.results import write_comparison
     from .inputs.scenario import load_scenario
     base = _with_stop_time(load_scenario(args.scenario), args.stop_time)
-    from .report.output import claim
     folder = Path(args.out) if args.out else _default_folder(f"{base.name}-compare", args.coupling)
     names = _controllers(args.controllers, others=bool(args.controller_fmu))
     custom = _controller_fmus(base, args)
@@ -409,25 +463,29 @@ def cmd_compare(args: argparse.Namespace) -> int:
             raise CliError(f"compare: two runs named {name!r}; give each controller once and each "
                            "--controller-fmu a file name of its own")
         seen.add(name.lower())
-    claim(folder)
-    import dataclasses
-    from .engine.controller_fmu import with_controller_fmu
-    for name, scenario, fmu in runs:  # every run's parameters and folder before the first run
-        if fmu is None:
-            _claim_run(scenario, args, folder / name)
-        else:
-            _claim_run(dataclasses.replace(scenario, controller=name), args, folder / name,
-                       with_controller_fmu(scenario.system(), fmu))
+    setups = [(name, _setup_run(scenario, args, fmu)) for name, scenario, fmu in runs]  # every run checked first
+    inputs = fingerprint("compare", base, [(name, setup.inputs) for name, setup in setups])
+    folder = _claim_folder(folder, args, record=None, identity={"scenario": base.name, INPUTS: inputs},
+                           numbered=not args.out)
+    for name, setup in setups:  # every run's folder before the first run
+        _claim_run(setup, args, folder / name, numbered=False)
+    build_all(Path(args.fmus))
     summaries, series, code, system = {}, {}, 0, None
-    for name, scenario, fmu in runs:
-        summary, result, system = _run_one(scenario, args, folder / name, fmu)
+    for name, setup in setups:
+        summary, result, system = _run_one(setup, args)
         summaries[name], series[name] = summary, result.series
         code = max(code, _exit_code(result, summary))
         if result.interrupted_by is not None or summary.get("seeds_interrupted_by"):
             break
+    partial = len(summaries) < len(setups) or any(s.get("interrupted") or s.get("seeds_interrupted_by")
+                                                  for s in summaries.values())
     text = write_comparison(folder, base, series, summaries, fmt=args.format, system=system,
                             statistics={n: s["seed_statistics"] for n, s in summaries.items()
-                                        if s.get("seed_statistics")})
+                                        if s.get("seed_statistics")},
+                            about={"scenario": base.name, INPUTS: inputs, "interrupted": partial})
+    if claim(folder).kept:
+        print(f"auv-cosim: compare {base.name}: {folder} keeps the complete earlier comparison of the same inputs",
+              file=sys.stderr)
     if args.json:
         print(json.dumps({"scenario": base.name, "runs": list(summaries.values())}, indent=1))
     elif not args.quiet:
@@ -447,14 +505,19 @@ def cmd_export(args: argparse.Namespace) -> int:
     if not args.ssp and not args.osp:
         raise CliError("give --ssp FILE.ssp and/or --osp DIR")
     from .engine.preflight import check_system
+    from .report.output import check_target
     system = scenario.system()
     check_system(system)  # an SSP file with a value its FMU refuses is not written
+    if args.ssp:  # the targets before the build
+        if not args.ssp.endswith(".ssp"):
+            raise CliError(f"--ssp {args.ssp!r}: the file name must end in .ssp")
+        check_target(args.ssp, folder=False)
+    if args.osp:
+        check_target(args.osp, folder=True)
     fmu_dir = Path(args.fmus)
     build_all(fmu_dir)
     duration = scenario.steps() * system.step_size
     if args.ssp:
-        if not args.ssp.endswith(".ssp"):
-            raise CliError(f"--ssp {args.ssp!r}: the file name must end in .ssp")
         from .report.output import replaced
         with replaced(Path(args.ssp)) as tmp:  # never a cut archive under the final name
             write_ssp(system, fmu_dir, tmp, name=scenario.name, stop_time=duration)
@@ -470,23 +533,45 @@ def _workers(args: argparse.Namespace) -> dict:
     return {"workers": args.workers, "scheduler": args.scheduler}
 
 
-def _check_batch(specs, folder: Path, record: str, identity: dict, force: bool) -> None:
-    """Every run's parameter values checked in-process and the output folder claimed, before
-    the first run (bad input: exit 2, nothing created)."""
+def _check_scheduler(args: argparse.Namespace) -> None:
+    """Refuse a malformed ``--scheduler`` address before anything is built or run."""
+    from .studies.cluster import ClusterError, check_address
+    if getattr(args, "scheduler", None) is not None:
+        try:
+            check_address(args.scheduler)
+        except ClusterError as exc:
+            raise CliError(str(exc)) from None
+
+
+def _study_inputs(kind: str, args: argparse.Namespace, *parts) -> str:
+    """The fingerprint of a study's inputs: ``parts`` (its scenarios, levels, grid), the FMUs'
+    build and the format of its figures."""
+    from .engine.build import intended_hash
+    from .report.output import fingerprint
+    return fingerprint(kind, *parts, intended_hash(Path(args.fmus)), args.format)
+
+
+def _check_batch(specs, folder: Path, record: str, identity: dict, args: argparse.Namespace) -> Path:
+    """Every run's parameter values and the scheduler's address checked in-process and the
+    output folder claimed (a default one numbered if it holds another study), before the
+    first run (bad input: exit 2, nothing created); returns the folder."""
     from .engine.preflight import check_system
-    from .report.output import claim
     for spec in specs:
         try:
             check_system(spec.scenario.system())
         except MasterError as exc:
             raise CliError(f"run {spec.label}: {exc}") from None
-    claim(folder, record=record, identity=identity, force=force)
+    _check_scheduler(args)
+    return _claim_folder(folder, args, record=record, identity=identity, numbered=not args.out)
 
 
 def _interrupted_batch(what: str, exc, folder: Path) -> int:
+    from .report.output import claim
     done = sum(o is not None for o in exc.outcomes)
+    where = (f"{folder} keeps the complete earlier {what} of the same inputs (the finished runs are not kept)"
+             if claim(folder).kept else f"the finished runs are in {folder}")
     print(f"auv-cosim: {what} interrupted by {signals.describe(exc.signum)} after {done} of {len(exc.outcomes)} "
-          f"runs; the finished runs are in {folder}", file=sys.stderr)
+          f"runs; {where}", file=sys.stderr)
     return signals.exit_code(exc.signum)
 
 
@@ -511,8 +596,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
         print(f"auv-cosim: levels: {levels_from}; objective: {OBJECTIVES[args.objective]}", file=sys.stderr)
     names = "+".join(s.name for s in scenarios)
     folder = Path(args.out) if args.out else Path("results") / f"{names}-tune-{args.controller}"
-    identity = {"scenario": names, "controller": args.controller}
-    _check_batch(tune_specs(scenarios, factors, Path(args.fmus)), folder, "tune.json", identity, args.force)
+    from .report.output import INPUTS
+    identity = {"scenario": names, "controller": args.controller,
+                INPUTS: _study_inputs("tune", args, scenarios, factors, args.objective)}
+    folder = _check_batch(tune_specs(scenarios, factors, Path(args.fmus)), folder, "tune.json", identity, args)
     progress = None if args.quiet else print_progress(f"tune {names} {args.controller}")
     try:
         result = tune(scenarios, factors, Path(args.fmus), progress=progress, quiet=args.quiet,
@@ -534,15 +621,18 @@ def cmd_tune(args: argparse.Namespace) -> int:
         print(tune_text(result, report))
         print(f"results in {folder}")
     if result.interrupted_by is not None:
+        from .report.output import claim
+        where = (f"{folder} keeps the complete earlier tuning of the same inputs" if claim(folder).kept
+                 else f"the array's runs and analysis are in {folder}")
         print(f"auv-cosim: the confirmation run was interrupted by {signals.describe(result.interrupted_by)}; "
-              f"the array's runs and analysis are in {folder}", file=sys.stderr)
+              f"{where}", file=sys.stderr)
         return signals.exit_code(result.interrupted_by)
     return 0
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .inputs.scenario import load_scenario
-    from .report.output import staged, write_rows_csv
+    from .report.output import INPUTS, staged, write_rows_csv
     from .report.plots import plot_sweep
     from .studies.sweep import (BatchInterrupted, parse_vary, print_progress, run_batch, statistics, sweep_rows,
                                 sweep_specs)
@@ -550,7 +640,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     vary = parse_vary(args.vary or [])
     specs = sweep_specs(base, vary, args.seeds, Path(args.fmus))
     folder = Path(args.out) if args.out else Path("results") / f"{base.name}-sweep"
-    _check_batch(specs, folder, "sweep.json", {"scenario": base.name}, args.force)
+    inputs = _study_inputs("sweep", args, base, vary, args.seeds)
+    folder = _check_batch(specs, folder, "sweep.json", {"scenario": base.name, INPUTS: inputs}, args)
     progress = None if args.quiet else print_progress(f"sweep {base.name}")
     interrupted = None
     try:
@@ -561,7 +652,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     factors = [key for key, _ in vary]
     rows = sweep_rows([s for s, _ in finished], [o for _, o in finished])
     stats = statistics(rows, factors)
-    report = {"scenario": base.name, "factors": factors, "seeds": args.seeds, "interrupted": interrupted is not None,
+    report = {"scenario": base.name, INPUTS: inputs, "factors": factors, "seeds": args.seeds,
+              "interrupted": interrupted is not None,
               "runs_done": len(rows), "runs_total": len(specs), "runs": rows, "statistics": stats}
     with staged(folder, record="sweep.json") as stage:
         if rows:
@@ -618,15 +710,18 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     directions = _numbers("--directions", args.directions)
     folder = Path(args.out) if args.out else Path("results") / f"{paper.name}-envelope-{paper.controller}"
     from .engine.preflight import check_system
-    from .report.output import claim
+    from .report.output import INPUTS
     for scenario in configs.values():
         check_system(scenario.system())
-    claim(folder, record="envelope.json", identity={"scenario": f"{paper.name} ({paper.controller.upper()})"},
-          force=args.force)
+    _check_scheduler(args)
+    label = f"{paper.name} ({paper.controller.upper()})"
+    inputs = _study_inputs("envelope", args, configs, speeds, directions, args.alpha_deg)
+    folder = _claim_folder(folder, args, record="envelope.json", identity={"scenario": label, INPUTS: inputs},
+                           numbered=not args.out)
     progress = None if args.quiet else print_progress(f"envelope {paper.name} {paper.controller}")
     cells = envelope(configs, Path(args.fmus), speeds=speeds, directions=directions, alpha_deg=args.alpha_deg,
                      progress=progress, **_workers(args))
-    doc = write_envelope(cells, folder, scenario=f"{paper.name} ({paper.controller.upper()})", fmt=args.format)
+    doc = write_envelope(cells, folder, scenario=label, fmt=args.format, extra={INPUTS: inputs})
     if args.json:
         print(json.dumps(doc, indent=1))
     elif not args.quiet:
@@ -674,7 +769,9 @@ def cmd_trim(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- bench
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    from auv_cosim.fmus.support import COMMUNICATION_STEP
     from .studies.bench import benchmark, format_report
+    _whole_steps(args.sweep_seconds, COMMUNICATION_STEP, "--sweep-seconds")
     say = (lambda text: None) if args.quiet or args.json else (lambda text: print(text, file=sys.stderr, flush=True))
     result = benchmark(Path(args.fmus), repeat=args.repeat, sweep_seconds=args.sweep_seconds,
                        long_run=not args.no_long_run, sweep=not args.no_sweep, libcosim=not args.no_libcosim,
@@ -687,9 +784,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .studies.reproduce import reproduce
+    _check_scheduler(args)
     return reproduce(Path(args.out), fmu_dir=Path(args.fmus), quiet=args.quiet, workers=args.workers,
                      scheduler=args.scheduler, only=args.only, decimate=args.decimate, fmt=args.format,
-                     seeds=args.seeds)
+                     seeds=args.seeds, resume=args.resume, force=args.force)
 
 
 # --------------------------------------------------------------------------- list
@@ -863,6 +961,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="worker processes of a local Dask cluster (default: all cores; 0: serial, no Dask)")
     group.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these scenarios of the main job")
+    p.add_argument("--resume", action="store_true", help="finish an interrupted main job: its finished runs of the "
+                   "same inputs are not run again")
+    p.add_argument("--force", action="store_true", help="write over folders in --out that hold other commands' "
+                   "results")
     p.add_argument("--seeds", type=_positive_int, default=MAIN_JOB_SEEDS, metavar="N",
                    help=f"seeds of each scenario with random disturbances (default: {MAIN_JOB_SEEDS}; 1: only the "
                         "scenario's own)")
@@ -951,7 +1053,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="measure the cost of a run, of a sweep and of each part (on demand)")
     p.add_argument("--repeat", type=_positive_int, default=3, help="repetitions of each timing (the minimum "
                    "CPU and wall time are reported)")
-    p.add_argument("--sweep-seconds", type=float, default=50.0, help="simulated length of each tuning-array run")
+    p.add_argument("--sweep-seconds", type=_seconds, default=50.0, help="simulated length of each tuning-array run")
     p.add_argument("--no-long-run", action="store_true", help="skip the 2-hour mission memory check")
     p.add_argument("--no-sweep", action="store_true", help="skip the serial and parallel L25 sweep")
     p.add_argument("--no-libcosim", action="store_true", help="skip the run in OSP libcosim")
@@ -1070,10 +1172,10 @@ def entry() -> None:
     with signals.deferred():  # nothing interrupts the cleanup
         if signals.interrupted() is not None:
             code = signals.exit_code(signals.interrupted())
-        from .engine.master import cleanup_extracted
+        from .engine import scratch
         from .report.output import release_all
         release_all()
-        cleanup_extracted()
+        scratch.cleanup()
         try:
             sys.stdout.flush()
         except BrokenPipeError:

@@ -164,3 +164,114 @@ def test_claim_refuses_another_run_and_a_busy_folder(tmp_path):
             holder.stderr
     finally:
         held.release()
+
+
+# --------------------------------------------------------------------------- inputs: new folders, kept runs
+
+def _record(stage, inputs: str, *, interrupted: bool = False, text: str = "csv") -> None:
+    stage.path("results.csv").write_text(text)
+    stage.write_record({"scenario": "s", "controller": "mbc", output.INPUTS: inputs, "interrupted": interrupted,
+                        "failure": None})
+
+
+def _ident(inputs: str) -> dict:
+    return {"scenario": "s", output.INPUTS: inputs}
+
+
+def test_a_default_folder_of_another_run_sends_the_run_to_a_numbered_folder(tmp_path):
+    folder = tmp_path / "run"
+    with staged(folder, record="summary.json") as stage:
+        _record(stage, "a")
+    other = claim(folder, record="summary.json", identity=_ident("b"), numbered=True)
+    try:
+        assert other.path == tmp_path / "run-2" and other.asked == folder
+        with staged(other.path, record="summary.json") as stage:
+            _record(stage, "b")
+    finally:
+        other.release()
+    for inputs, where in (("a", "run"), ("b", "run-2"), ("c", "run-3")):  # the same run's folder, or the next free
+        held = claim(folder, record="summary.json", identity=_ident(inputs), numbered=True)
+        held.release()
+        assert held.path == tmp_path / where
+    with pytest.raises(OutputError, match="holds the results of another run"):  # a folder named by the user
+        claim(folder, record="summary.json", identity=_ident("b"))
+    assert not (tmp_path / "run-3").exists()  # claimed and left empty: removed again
+
+
+def test_a_record_without_inputs_is_another_run(tmp_path):
+    """Results of a version that kept no fingerprint are never taken for the same run."""
+    folder = tmp_path / "run"
+    with staged(folder, record="summary.json") as stage:
+        _results(stage, "old")
+    with pytest.raises(OutputError, match="holds the results of another run"):
+        claim(folder, record="summary.json", identity={"scenario": "s", output.INPUTS: "x"})
+
+
+def test_a_partial_rerun_keeps_the_complete_run_and_force_replaces_it(tmp_path):
+    folder = tmp_path / "run"
+    with staged(folder, record="summary.json") as stage:
+        _record(stage, "a", text="complete")
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    held = claim(folder, record="summary.json", identity=_ident("a"))
+    try:
+        with staged(folder, record="summary.json") as stage:
+            _record(stage, "a", interrupted=True, text="partial")
+        assert held.kept
+    finally:
+        held.release()
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # the partial run's staging folder is gone
+    with staged(folder, record="summary.json") as stage:  # a complete rerun replaces it
+        _record(stage, "a", text="again")
+    assert (folder / "results.csv").read_text() == "again"
+    forced = claim(folder, record="summary.json", identity=_ident("a"), force=True)
+    try:
+        with staged(folder, record="summary.json") as stage:
+            _record(stage, "a", interrupted=True, text="partial")
+        assert not forced.kept
+    finally:
+        forced.release()
+    assert (folder / "results.csv").read_text() == "partial"
+
+
+def test_a_partial_run_replaces_a_partial_or_failed_one(tmp_path):
+    folder = tmp_path / "run"
+    with staged(folder, record="summary.json") as stage:
+        _record(stage, "a", interrupted=True, text="first")
+    with staged(folder, record="summary.json") as stage:
+        _record(stage, "a", interrupted=True, text="second")
+    assert (folder / "results.csv").read_text() == "second"
+
+
+def test_a_folder_without_record_keeps_its_complete_results_too(tmp_path):
+    folder = tmp_path / "cmp"
+    with staged(folder, about={output.INPUTS: "a", "interrupted": False}) as stage:
+        stage.write_text("comparison.md", "complete")
+    with staged(folder, about={output.INPUTS: "a", "interrupted": True}) as stage:
+        stage.write_text("comparison.md", "partial")
+    assert (folder / "comparison.md").read_text() == "complete"
+    with pytest.raises(OutputError, match="holds the results of another run"):
+        claim(folder, identity={output.INPUTS: "b"})
+
+
+def test_the_fingerprint_tells_every_input_apart():
+    from auv_cosim.inputs.scenario import load_scenario
+    fig4 = load_scenario("fig4")
+    assert output.fingerprint(fig4) == output.fingerprint(load_scenario("fig4"))
+    assert output.fingerprint(fig4) != output.fingerprint(fig4.with_controller("pid"))
+    assert output.fingerprint({"K_P.x": 10}) != output.fingerprint({"K_P.x": 10.0})  # an Integer is not a Real
+    assert output.fingerprint(0.1 + 0.2) != output.fingerprint(0.3)
+    with pytest.raises(TypeError, match="no fingerprint of a object"):
+        output.fingerprint(object())
+
+
+def test_an_output_path_is_checked_without_creating_anything(tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(OutputError, match="is not a folder"):
+        output.check_target(tmp_path / "file" / "x.ssp", folder=False)
+    with pytest.raises(OutputError, match="exists and is not a folder"):
+        output.check_target(tmp_path / "file", folder=True)
+    with pytest.raises(OutputError, match="exists and is not a file"):
+        output.check_target(tmp_path, folder=False)
+    output.check_target(tmp_path / "new" / "deeper", folder=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]

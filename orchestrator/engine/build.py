@@ -38,7 +38,7 @@ import auv_cosim.fmus
 import auv_cosim.models
 
 from . import compile as kernel_compile
-from . import native
+from . import native, scratch
 
 #: The folders of the two packages an FMU bundles (``auv_cosim.fmus`` and ``auv_cosim.models``,
 #: the repository's fmus/ and models/), wherever they are installed.
@@ -265,7 +265,7 @@ def _warn(message: str, category: type[Warning], log) -> None:
 
 #: Kernels compiled in this process, by source hash (builds into other folders reuse them).
 _COMPILED: dict[str, kernel_compile.CompiledKernels] = {}
-_COMPILED_DIR: list[tempfile.TemporaryDirectory] = []
+_COMPILED_DIR: list[Path] = []
 
 
 def compile_kernels(digest: str, log=None) -> kernel_compile.CompiledKernels:
@@ -274,9 +274,9 @@ def compile_kernels(digest: str, log=None) -> kernel_compile.CompiledKernels:
     KernelCompileWarning`) says which stay Python source."""
     kernels = _COMPILED.get(digest)
     if kernels is None or not all(path.is_file() for path in kernels.modules.values()):
-        if not _COMPILED_DIR:
-            _COMPILED_DIR.append(tempfile.TemporaryDirectory(prefix="auv_kernels_"))  # removed at exit
-        work = Path(_COMPILED_DIR[0].name) / digest[:16]
+        if not _COMPILED_DIR or not _COMPILED_DIR[0].is_dir():
+            _COMPILED_DIR[:] = [scratch.folder("auv_kernels_")]  # removed before the process ends
+        work = _COMPILED_DIR[0] / digest[:16]
         shutil.rmtree(work, ignore_errors=True)
         names = bundle_names(digest)
         package = work / "src" / names["models"]
@@ -305,6 +305,20 @@ def _built_as_source(out: Path, specs: list[FmuSpec]) -> bool:
                == kernel_compile.PYTHON for s in specs)
 
 
+def _intended(out: Path, specs: list[FmuSpec], compiled: bool | None) -> tuple[str, str]:
+    """The kernels' kind and the source hash of what :func:`build_all` makes of ``specs`` in ``out``."""
+    if compiled is None:
+        compiled = not _built_as_source(out, specs)
+    kernel_kind = kernel_compile.intended_kernels(compiled)
+    return kernel_kind, source_hash(kernel_kind)
+
+
+def intended_hash(out: Path = DEFAULT_OUT, compiled: bool | None = None) -> str:
+    """The source hash the FMUs in ``out`` carry after :func:`build_all`: what names their
+    build before it is made (a result's inputs), without building anything."""
+    return _intended(Path(out), list(FMUS), compiled)[1]
+
+
 def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str, ...] | None = None,
               log=None, compiled: bool | None = None) -> dict[str, Path]:
     """Build the FMUs (all, or ``names``) into ``out``; unchanged ones are skipped.
@@ -320,10 +334,7 @@ def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     todo = [spec for spec in FMUS if names is None or spec.name in names]
-    if compiled is None:
-        compiled = not _built_as_source(out, todo)
-    kernel_kind = kernel_compile.intended_kernels(compiled)
-    digest = source_hash(kernel_kind)
+    kernel_kind, digest = _intended(out, todo, compiled)
     kind = native.intended_binary()
     built, library, kernels = {}, None, None
     with tempfile.TemporaryDirectory(prefix="auv_native_") as tmp:

@@ -30,7 +30,7 @@ from typing import Iterator
 
 from ..inputs import bounds
 from .build import FMUS
-from .master import MasterError, read_variables
+from .master import MasterError, VariableSource, fmu_variables, read_variables
 from .system import CONTROLLER, Component, SystemDescription
 
 #: The outputs a controller FMU must have, with their units.
@@ -53,9 +53,12 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
-def check_controller_fmu(path: str | Path, system: SystemDescription, fmu_dir: Path) -> ControllerFmu:
+def check_controller_fmu(path: str | Path, system: SystemDescription,
+                         fmu_dir: Path | VariableSource) -> ControllerFmu:
     """Check that the FMU at ``path`` can replace the controller of ``system`` (whose other
-    components' FMUs are in ``fmu_dir``); raises :class:`ControllerFmuError`."""
+    components' FMUs are in ``fmu_dir``, or whose variables it gives); raises
+    :class:`ControllerFmuError`."""
+    variables_of = fmu_variables(fmu_dir)
     where = f"--controller-fmu {str(path)!r}"
     path = Path(path)
     if not path.exists():
@@ -88,8 +91,7 @@ def check_controller_fmu(path: str | Path, system: SystemDescription, fmu_dir: P
     produced = {}  # the other components' outputs: name -> (component, unit)
     for comp in system.components:
         if comp.name != CONTROLLER:
-            _, theirs = read_variables(Path(fmu_dir) / f"{comp.fmu}.fmu")
-            for var in theirs.values():
+            for var in variables_of(comp).values():
                 if var.causality == "output":
                     produced[var.name] = (comp.name, var.unit)
     inputs = [v for v in variables.values() if v.causality == "input"]

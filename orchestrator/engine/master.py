@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import ctypes
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,7 +39,7 @@ import numpy as np
 
 from auv_cosim.models.errors import number_text
 
-from . import signals
+from . import scratch, signals
 from . import stepper as _stepper
 from .inprocess import Failure
 from .system import Component, SystemDescription, SystemError_, connect_by_name, end_text
@@ -51,7 +50,6 @@ _STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pend
 _EXTRACTED: dict[tuple[Path, int, int], Path] = {}  # (FMU file, mtime ns, size) -> extracted folder
 _DESCRIPTIONS: dict[tuple[Path, int, int, bool], tuple] = {}  # (FMU file, mtime ns, size, validated) -> read
 _LOADED_LIBRARIES: dict[int, object] = {}  # FMU libraries stay loaded for the life of the process
-_TEMP_DIRS: list[tempfile.TemporaryDirectory] = []
 
 
 #: How the master makes a step: in C where it can (``auto``), or from Python.
@@ -76,6 +74,19 @@ class VariableInfo:
     type: str
     causality: str
     unit: str
+
+
+#: Where the variables of a component's FMU come from: the component -> its variables by name.
+VariableSource = Callable[[Component], dict[str, VariableInfo]]
+
+
+def fmu_variables(fmu_dir: Path | VariableSource) -> VariableSource:
+    """The variables of the FMUs in the folder ``fmu_dir``, read from their model
+    descriptions (a :data:`VariableSource` is returned as it is)."""
+    if callable(fmu_dir):
+        return fmu_dir
+    folder = Path(fmu_dir)
+    return lambda comp: read_variables(folder / f"{comp.fmu}.fmu", validate=False)[1]
 
 
 def read_variables(fmu: Path, *, validate: bool = True) -> tuple[object, dict[str, VariableInfo]]:
@@ -106,11 +117,13 @@ def _read_description(fmu: Path, validate: bool) -> tuple[object, dict[str, Vari
     return md, variables
 
 
+#: The group of :mod:`~auv_cosim.engine.scratch` folders the FMUs are extracted to.
+_EXTRACTION = "extracted"
+
+
 def cleanup_extracted() -> None:
     """Remove the folders the FMUs were extracted to (also done at interpreter exit)."""
-    for tmp in _TEMP_DIRS:
-        tmp.cleanup()
-    _TEMP_DIRS.clear()
+    scratch.cleanup(_EXTRACTION)
     _EXTRACTED.clear()
 
 
@@ -123,13 +136,12 @@ def _extract(fmu: Path) -> Path:
     key = (fmu, info.st_mtime_ns, info.st_size)
     folder = _EXTRACTED.get(key)
     if folder is None or not (folder / "modelDescription.xml").is_file():
-        tmp = tempfile.TemporaryDirectory(prefix=f"auv_{fmu.stem}_")
-        _TEMP_DIRS.append(tmp)
+        target = scratch.folder(f"auv_{fmu.stem}_", _EXTRACTION)
         try:
-            extract_archive(fmu, Path(tmp.name), "FMU")
+            extract_archive(fmu, target, "FMU")
         except ArchiveError as exc:
             raise MasterError(str(exc)) from None
-        folder = _EXTRACTED[key] = Path(tmp.name)
+        folder = _EXTRACTED[key] = target
     return folder
 
 

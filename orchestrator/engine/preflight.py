@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import importlib
 import math
-from typing import Any
+from pathlib import Path
+from typing import Any, Mapping
 
 from .build import FMUS
-from .master import MasterError
+from .master import MasterError, VariableInfo, VariableSource, read_variables
 from .system import Component, SystemDescription
 
 #: The range of an FMI Integer (fmi2Integer is a 32-bit signed integer).
@@ -32,6 +33,32 @@ def slave_class(fmu: str) -> type | None:
         if spec.name == fmu:
             return getattr(importlib.import_module(f"auv_cosim.fmus.{spec.module}"), spec.name)
     return None
+
+
+def declared_variables(fmu: str) -> dict[str, VariableInfo] | None:
+    """The variables of one of the project's FMUs (by model name) as its slave class declares
+    them, which is what its model description lists (value reference = declaration index),
+    read without building it; None for an FMU that is not one of the project's."""
+    cls = slave_class(fmu)
+    if cls is None:
+        return None
+    declared = cls.PARAMETERS + cls.INPUTS + cls.OUTPUTS
+    return {v.name: VariableInfo(v.name, vr, v.type, v.causality, v.unit or "") for vr, v in enumerate(declared)}
+
+
+def declared_or_read(others: Mapping[str, Path] | None = None) -> VariableSource:
+    """The variables of the project's FMUs from their declarations (nothing built), and of
+    the other FMUs (``others``: model name -> file) from their model descriptions."""
+    files = dict(others or {})
+
+    def variables_of(comp: Component) -> dict[str, VariableInfo]:
+        declared = declared_variables(comp.fmu)
+        if declared is not None:
+            return declared
+        if comp.fmu not in files:
+            raise MasterError(f"{comp.name}: {comp.fmu} is not one of this project's FMUs and no file was given")
+        return read_variables(files[comp.fmu])[1]
+    return variables_of
 
 
 def _typed(slave: Any, comp: Component, name: str, value: Any) -> None:
@@ -85,4 +112,5 @@ def check_system(system: SystemDescription) -> None:
     configured_slaves(system)
 
 
-__all__ = ["ParameterCheckError", "slave_class", "configured_slave", "configured_slaves", "check_system"]
+__all__ = ["ParameterCheckError", "slave_class", "declared_variables", "declared_or_read", "configured_slave", "configured_slaves",
+           "check_system"]

@@ -17,12 +17,11 @@ import ctypes
 import hashlib
 import os
 import platform
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from . import native
+from . import native, scratch
 
 SOURCE = Path(__file__).with_name("stepper.c")
 #: C options (the library is plain C without the Python API).
@@ -33,7 +32,6 @@ TIMEOUT = 120.0
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
 
 _STATE: dict[str, object] = {}  #: the loaded library (``lib``) or why not (``why``), once per process
-_TEMPORARY: list[tempfile.TemporaryDirectory] = []
 
 
 class Plan(ctypes.Structure):
@@ -104,8 +102,7 @@ def library() -> tuple[ctypes.CDLL | None, str]:
             return None, str(_STATE["why"])
         for folder in (cache_folder(), None):
             if folder is None:  # the cache cannot be written: a folder of this process
-                _TEMPORARY.append(tempfile.TemporaryDirectory(prefix="auv_stepper_"))
-                folder = Path(_TEMPORARY[-1].name)
+                folder = scratch.folder("auv_stepper_")
             target = folder / name
             why = "" if target.is_file() else _compile(target)
             if not why:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -121,6 +121,26 @@ class TimeSeries:
         17 significant digits."""
         np.savetxt(Path(path), self.data[::every], delimiter=",", fmt="%.17g",
                    header=",".join(self.names), comments="")
+
+    @classmethod
+    def read_csv(cls, path: Path, units: Mapping[str, str] | None = None) -> "TimeSeries":
+        """A co-simulation's record written by :meth:`write_csv` read back, every value exactly
+        (17 significant digits give a float back bit for bit); a column ``instance.name`` is
+        that instance's signal; ``units``: the units by column (``units.json``)."""
+        path = Path(path)
+        with open(path) as fh:
+            header = fh.readline().strip().split(",")
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2).reshape(-1, len(header))
+        units = units or {}
+        signals = []
+        for column in header:
+            instance, dot, name = column.partition(".")
+            signals.append(Signal(name, units.get(column, ""), instance) if dot
+                           else Signal(column, units.get(column, "")))
+        out = cls(signals, max(1, len(data)))
+        out._data = data.copy()
+        out.rows = len(data)
+        return out
 
     def write_units(self, path: Path) -> None:
         """Write the side file of units: a JSON object column -> SI unit."""

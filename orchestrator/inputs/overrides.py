@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..engine.master import read_variables
+from ..engine.master import VariableSource, fmu_variables
 from ..engine.system import Component, SystemDescription
 
 _BOOLEAN = {"true": True, "1": True, "false": False, "0": False}
@@ -64,13 +64,15 @@ def typed_value(var_type: str, text: str, where: str) -> Any:
     return text
 
 
-def apply_start_values(system: SystemDescription, fmu_dir: Path, items: Sequence[str]) -> tuple[
+def apply_start_values(system: SystemDescription, fmu_dir: Path | VariableSource, items: Sequence[str]) -> tuple[
         SystemDescription, dict[str, Any]]:
     """The system with the start values set, and the typed values by ``component.name``.
 
-    The FMUs' model descriptions (in ``fmu_dir``) say which variables exist, which are
-    parameters and their types.
+    The FMUs' model descriptions (in ``fmu_dir``, or the variables a
+    :data:`~auv_cosim.engine.master.VariableSource` gives: the project's FMUs before they
+    are built) say which variables exist, which are parameters and their types.
     """
+    variables_of = fmu_variables(fmu_dir)
     names = [c.name for c in system.components]
     parameters = {c.name: dict(c.parameters) for c in system.components}
     variables: dict[str, dict] = {}
@@ -82,7 +84,7 @@ def apply_start_values(system: SystemDescription, fmu_dir: Path, items: Sequence
                                   f"(components: {', '.join(names)})")
         comp = system.component(sv.component)
         if sv.component not in variables:
-            variables[sv.component] = read_variables(Path(fmu_dir) / f"{comp.fmu}.fmu", validate=False)[1]
+            variables[sv.component] = variables_of(comp)
         var = variables[sv.component].get(sv.name)
         if var is None:
             raise StartValueError(f"start value {item!r}: {comp.fmu} ({sv.component}) has no variable {sv.name!r} "

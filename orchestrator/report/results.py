@@ -167,12 +167,14 @@ def comparison_text(scenario: Scenario, summaries: Mapping[str, Mapping[str, obj
 
 def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSeries],
                      summaries: dict[str, dict], *, fmt: str = "png", system: SystemDescription | None = None,
-                     statistics: Mapping[str, Mapping[str, object]] | None = None) -> str:
+                     statistics: Mapping[str, Mapping[str, object]] | None = None,
+                     about: Mapping[str, object] | None = None) -> str:
     """The comparison table (comparison.md, :func:`comparison_text`) and figures of several
     controllers on one scenario; ``system`` (default: the scenario's) gives the actuator
-    limits; ``statistics``: seed statistics by controller."""
+    limits; ``statistics``: seed statistics by controller; ``about``: what the folder's
+    hidden list of files says of it (its inputs, whether it is interrupted)."""
     text = comparison_text(scenario, summaries, statistics)
-    with staged(folder) as stage:
+    with staged(folder, about=about) as stage:
         stage.write_text("comparison.md", text)
         plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1 and has_tracking_signals(s)}
         if plotted:

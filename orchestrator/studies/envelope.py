@@ -18,7 +18,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -102,14 +102,16 @@ def within_up_to(cells: Sequence[Cell], config: str) -> float | None:
     return best
 
 
-def write_envelope(cells: Sequence[Cell], folder: Path, *, scenario: str, fmt: str = "png") -> dict:
-    """envelope.csv, the polar maps and envelope.json (the record, last), committed at once
-    (:func:`auv_cosim.report.output.staged`); returns the JSON document."""
+def write_envelope(cells: Sequence[Cell], folder: Path, *, scenario: str, fmt: str = "png",
+                   extra: Mapping[str, Any] | None = None) -> dict:
+    """envelope.csv, the polar maps and envelope.json (the record, last, with ``extra``
+    entries: the study's inputs), committed at once (:func:`auv_cosim.report.output.staged`);
+    returns the JSON document."""
     with staged(folder, record="envelope.json") as stage:
-        return _write_envelope(cells, stage, scenario, fmt)
+        return _write_envelope(cells, stage, scenario, fmt, extra or {})
 
 
-def _write_envelope(cells: Sequence[Cell], stage: Stage, scenario: str, fmt: str) -> dict:
+def _write_envelope(cells: Sequence[Cell], stage: Stage, scenario: str, fmt: str, extra: Mapping[str, Any]) -> dict:
     with open(stage.path("envelope.csv"), "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(["config", "V_c_m_s", "beta_deg", "alpha_deg", "max_cross_track_m", "max_attitude_rad",
@@ -118,7 +120,7 @@ def _write_envelope(cells: Sequence[Cell], stage: Stage, scenario: str, fmt: str
             writer.writerow([c.config, c.speed, c.direction, c.alpha, c.max_cross, c.max_attitude, c.within,
                              c.diverged, c.error])
     configs = list(dict.fromkeys(c.config for c in cells))
-    doc = {"scenario": scenario, "units": {"V_c": "m/s", "beta": "deg", "max_cross_track": "m",
+    doc = {"scenario": scenario, **extra, "units": {"V_c": "m/s", "beta": "deg", "max_cross_track": "m",
                                             "max_attitude": "rad"},
            "within_up_to_m_s": {k: within_up_to(cells, k) for k in configs},
            "cells": [dataclasses.asdict(c) | {"max_cross": None if math.isnan(c.max_cross) else c.max_cross,

@@ -12,10 +12,13 @@ Writes under the output folder ``<scenario>-compare/`` per scenario (``compariso
 the comparison figures, and one folder per controller with ``results.csv`` (every
 ``decimate``-th step), ``units.json``, ``summary.json`` (computed from every step) and
 that controller's figures), ``roll/`` with the zero-dynamics analysis (Fig. 3), and
-``README.md``: every table, each followed by its figures (relative links).
+``README.md``: every table, each followed by its figures (relative links). Where the output
+folder holds a complete job, the new one runs in ``partial/`` and replaces it only when it is
+complete; an interrupted job is finished with ``resume`` (:mod:`auv_cosim.studies.jobfolder`).
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -29,17 +32,18 @@ from auv_cosim.models.parameters import load_vehicle
 from auv_cosim.models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
 from ..engine import signals
-from ..engine.build import build_all
+from ..engine.build import build_all, intended_hash
 from ..engine.master import run_system
 from ..engine.timeseries import TimeSeries
 from ..inputs.scenario import Scenario, ScenarioError, load_scenario
 from ..report.metrics import format_table
 from ..report.quality import ROLL_LIMIT, SATURATION_LIMIT_PERCENT, format_quality_table, verdict_notes
-from ..report.output import claim, write_file
+from ..report.output import INPUTS, claim, fingerprint, staged, write_file
 from ..report.authority import (authority_sentence, run_authority, run_trim, scenario_trim, trim_matters,
                                 trim_sentence)
 from ..report.plots import plot_roll_locus
 from ..report.results import summary_of, write_comparison, write_run
+from . import jobfolder
 from .seeds import MAIN_JOB_SEEDS, extra_seed_specs, is_random, seed_statistics
 from .sweep import BatchInterrupted, RunOutcome, RunSpec, run_batch
 
@@ -121,6 +125,7 @@ class ReproduceRun(RunSpec):
     decimate: int = 1
     fmt: str = "png"
     write: bool = True
+    inputs: str = ""   #: the fingerprint of the run's inputs (:func:`run_inputs`)
 
 
 @dataclass(frozen=True)
@@ -130,9 +135,28 @@ class ReproduceOutcome(RunOutcome):
     series: TimeSeries | None = None
 
 
+def run_inputs(spec: ReproduceRun, build: str) -> str:
+    """The fingerprint of a main-job run's inputs: the scenario, its system, the coupling,
+    the FMUs' build (``build``: their source hash) and, for a run that writes files, the
+    CSV's decimation and the figures' format."""
+    return fingerprint("reproduce", spec.scenario, spec.scenario.system(), spec.coupling,
+                       spec.decimate if spec.write else None, spec.fmt if spec.write else None, build)
+
+
+def _with_inputs(spec: ReproduceRun, build: str) -> ReproduceRun:
+    return dataclasses.replace(spec, inputs=run_inputs(spec, build))
+
+
+def comparison_series(series: TimeSeries) -> TimeSeries:
+    """A run's record thinned for the comparison figures (at most :data:`COMPARISON_POINTS`
+    points), from the rows its CSV keeps: a resumed job draws the same figures from the CSV."""
+    return series.every(max(1, math.ceil(series.rows / COMPARISON_POINTS)))
+
+
 def run_and_write(spec: ReproduceRun) -> ReproduceOutcome:
     """Run one scenario and write its folder (CSV, units, summary, figures); in a worker
-    or in this process. Never raises: an error comes back in the outcome."""
+    or in this process. Never raises: an error comes back in the outcome. A run a signal
+    cut short writes nothing (it is no result; the job's batch drops it)."""
     start = time.perf_counter()
     try:
         # the FMUs were built by the client (a worker runs them from its cache, never builds)
@@ -140,14 +164,15 @@ def run_and_write(spec: ReproduceRun) -> ReproduceOutcome:
                             coupling=spec.coupling)
         summary = summary_of(spec.scenario, result)
         error = None if result.failure is None else str(result.failure)
-        if not spec.write:
+        if not spec.write or result.interrupted_by is not None:
             return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start)
         trim = run_trim(spec.scenario, result, summary)  # could any controller hold the path, its flight?
         authority = None if trim is None else run_authority(spec.scenario, result, summary, trim)
-        extra = {key: value for key, value in (("trim", trim), ("authority", authority)) if value is not None}
+        extra = {INPUTS: spec.inputs, **{key: value for key, value in (("trim", trim), ("authority", authority))
+                                         if value is not None}}
         summary = write_run(Path(spec.folder), spec.scenario, result, fmt=spec.fmt, csv_every=spec.decimate,
                             summary=summary, extra=extra)
-        series = result.series.every(max(1, math.ceil(result.series.rows / COMPARISON_POINTS)))
+        series = comparison_series(result.series.every(spec.decimate))
         return ReproduceOutcome(spec.label, summary, error, time.perf_counter() - start, series)
     except Exception as exc:  # noqa: BLE001 - a task reports, never raises
         return ReproduceOutcome(spec.label, None, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
@@ -163,11 +188,12 @@ class _Job:
 
 
 def plan(names: Sequence[str], out: Path, fmu_dir: Path, *, decimate: int, fmt: str,
-         load: Callable[[str], Scenario] = load_scenario, seeds: int = MAIN_JOB_SEEDS
+         load: Callable[[str], Scenario] = load_scenario, seeds: int = MAIN_JOB_SEEDS, build: str = ""
          ) -> tuple[list[_Job], dict[str, Scenario]]:
     """The runs of the scenarios with every controller; a run whose system equals an
     earlier one's points to it instead. A random scenario's run (:func:`~auv_cosim.
-    studies.seeds.is_random`) is followed by the runs of its next ``seeds - 1`` seeds."""
+    studies.seeds.is_random`) is followed by the runs of its next ``seeds - 1`` seeds.
+    ``build``: the FMUs' source hash, part of every run's inputs."""
     jobs, bases, seen = [], {}, []
     for name in names:
         base = bases[name] = load(name)
@@ -179,11 +205,12 @@ def plan(names: Sequence[str], out: Path, fmu_dir: Path, *, decimate: int, fmt: 
                 jobs.append(_Job(name, ctrl, None, same))
                 continue
             seen.append((key, (name, ctrl)))
-            jobs.append(_Job(name, ctrl, ReproduceRun(f"{name} {ctrl}", scenario, str(fmu_dir),
-                                                      folder=str(out / f"{name}-compare" / ctrl),
-                                                      decimate=decimate, fmt=fmt)))
+            jobs.append(_Job(name, ctrl, _with_inputs(ReproduceRun(f"{name} {ctrl}", scenario, str(fmu_dir),
+                                                                   folder=str(out / f"{name}-compare" / ctrl),
+                                                                   decimate=decimate, fmt=fmt), build)))
             if seeds > 1 and is_random(scenario):
-                jobs += [_Job(name, ctrl, ReproduceRun(spec.label, spec.scenario, spec.fmu_dir, write=False),
+                jobs += [_Job(name, ctrl, _with_inputs(ReproduceRun(spec.label, spec.scenario, spec.fmu_dir,
+                                                                    write=False), build),
                               seed=spec.scenario.seed) for spec in extra_seed_specs(scenario, seeds, fmu_dir)]
     return jobs, bases
 
@@ -220,18 +247,18 @@ def _folder_size(folder: Path) -> int:
 
 
 def _roll(out: Path, fmt: str) -> list[tuple[str, Path]]:
-    (out / "roll").mkdir(parents=True, exist_ok=True)
     figures = []
-    for vehicle, stem, title in (("flatfish", "roll", "flat-fish, the paper's values, Fig. 3"),
-                                 ("remus100", "remus100", "REMUS 100")):
-        params = load_vehicle(vehicle)
-        if vehicle == "flatfish":
-            params = params.with_buoyancy_excess(PAPER_BUOYANCY_EXCESS_MASS)
-        report, locus = roll_report(params)
-        (out / "roll" / f"{stem}.json").write_text(json.dumps(report, indent=1) + "\n")
-        figures.append((f"Roll zero dynamics ({title})",
-                        plot_roll_locus(locus, out / "roll" / f"{stem}_locus.{fmt}",
-                                        title=f"Roll zero dynamics ({title})")))
+    with staged(out / jobfolder.ROLL, about={"job": jobfolder.MADE_BY}) as stage:
+        for vehicle, stem, title in (("flatfish", "roll", "flat-fish, the paper's values, Fig. 3"),
+                                     ("remus100", "remus100", "REMUS 100")):
+            params = load_vehicle(vehicle)
+            if vehicle == "flatfish":
+                params = params.with_buoyancy_excess(PAPER_BUOYANCY_EXCESS_MASS)
+            report, locus = roll_report(params)
+            stage.write_text(f"{stem}.json", json.dumps(report, indent=1) + "\n")
+            name = f"{stem}_locus.{fmt}"
+            plot_roll_locus(locus, stage.path(name), title=f"Roll zero dynamics ({title})")
+            figures.append((f"Roll zero dynamics ({title})", out / jobfolder.ROLL / name))
     return figures
 
 
@@ -262,12 +289,13 @@ def _scenario_table(rows: Sequence[tuple[str, str, dict]], stats: Mapping[tuple[
 
 def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario], jobs: Sequence[_Job],
                  summaries: dict[tuple[str, str], dict], fmt: str, roll_figures: Sequence[tuple[str, Path]],
-                 footer: str, statistics: Mapping[tuple[str, str], dict] | None = None) -> Path:
+                 footer: str, statistics: Mapping[tuple[str, str], dict] | None = None, banner: str = "") -> Path:
     """results/README.md: every table, each followed by the figures of its scenarios;
-    ``statistics``: the seed statistics of the random scenarios' runs by (scenario, controller)."""
+    ``statistics``: the seed statistics of the random scenarios' runs by (scenario, controller);
+    ``banner``: a paragraph at the top (that the report is partial)."""
     by_key = {(j.scenario, j.controller): j for j in jobs if j.seed is None}
     statistics = statistics or {}
-    text = ["# Results of `auv-cosim reproduce`", "", *README_INTRO, ""]
+    text = ["# Results of `auv-cosim reproduce`", "", *([banner, ""] if banner else []), *README_INTRO, ""]
     for table in tables:
         present = [name for name in table.scenarios if name in bases]
         rows, notes, stats = [], [], {}
@@ -330,11 +358,15 @@ def write_readme(out: Path, tables: Sequence[Table], bases: dict[str, Scenario],
 def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | None = None,
               scheduler: str | None = None, only: Sequence[str] | None = None,
               decimate: int = DEFAULT_DECIMATE, fmt: str = "png", tables: Sequence[Table] = TABLES,
-              load: Callable[[str], Scenario] = load_scenario, seeds: int = MAIN_JOB_SEEDS) -> int:
+              load: Callable[[str], Scenario] = load_scenario, seeds: int = MAIN_JOB_SEEDS, resume: bool = False,
+              force: bool = False) -> int:
     """Run everything; returns 0, 1 if a run failed (its results are still written), or 128 +
-    the signal number after SIGINT, SIGTERM or SIGHUP (the results so far are written).
+    the signal number after SIGINT, SIGTERM or SIGHUP (the results so far are written, and
+    a complete earlier job stays in place: :mod:`~auv_cosim.studies.jobfolder`).
     ``only`` restricts the job to these scenarios; ``workers`` None means
-    :func:`default_workers`; a random scenario's runs are judged over ``seeds`` seeds."""
+    :func:`default_workers`; a random scenario's runs are judged over ``seeds`` seeds;
+    ``resume`` finishes an interrupted job (its finished runs of the same inputs are not run
+    again); ``force`` writes over folders of ``out`` that hold other commands' results."""
     def say(text: str) -> None:
         if not quiet:
             print(text, file=sys.stderr, flush=True)
@@ -348,12 +380,31 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
         names = [n for n in names if n in only]
     workers = default_workers() if workers is None else workers
     start = time.perf_counter()
-    jobs, bases = plan(names, out, fmu_dir, decimate=decimate, fmt=fmt, load=load,  # bad input: before any file
-                       seeds=seeds)
-    # longest first, so that no worker is left with a long run at the end (the order of the
-    # results does not depend on it)
-    runs = sorted((j for j in jobs if j.run is not None), key=lambda j: -j.run.scenario.steps())
-    claim(out)  # created, writable and locked before anything runs
+    home = Path(out)  # --out; ``out`` below: where this job writes (``home``, or its partial/)
+    build = intended_hash(fmu_dir)
+
+    def planned() -> tuple[Path, list[_Job], dict[str, Scenario], list[_Job]]:
+        target = jobfolder.job_folder(home, resume)
+        jobs, bases = plan(names, target, fmu_dir, decimate=decimate, fmt=fmt, load=load, seeds=seeds, build=build)
+        # longest first, so that no worker is left with a long run at the end (the order of the
+        # results does not depend on it)
+        return target, jobs, bases, sorted((j for j in jobs if j.run is not None), key=lambda j: -j.run.scenario.steps())
+
+    out, jobs, bases, runs = planned()  # bad input: before any file
+    claim(home)  # created, writable and locked before anything runs
+    if jobfolder.finish_commit(home):
+        say(f"finished moving the complete main job from {home / jobfolder.PARTIAL} into place (a kill had cut the "
+            "move short)")
+        out, jobs, bases, runs = planned()
+    jobfolder.check_entries(home, out, names, force)
+    options = {"out": str(home), "only": list(only) if only else None, "seeds": seeds, "decimate": decimate,
+               "format": fmt}
+    command = jobfolder.resume_command(options, {"out": "results", "seeds": MAIN_JOB_SEEDS,
+                                                 "decimate": DEFAULT_DECIMATE, "format": "png"})
+    dropped = jobfolder.start(out, fresh=not resume, record={"runs_total": len(runs), "options": options})
+    if dropped is not None:
+        say(f"note: the interrupted job in {out} ({dropped.get('runs_done')} of {dropped.get('runs_total')} runs) is "
+            "dropped for this new one (--resume finishes an interrupted job)")
     build_all(fmu_dir, log=say)
     roll_figures = _roll(out, fmt)
     for j in jobs:
@@ -364,7 +415,13 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
     extra = sum(j.seed is not None for j in runs)
     say(f"{len(runs)} runs of {len(names)} scenarios on {where}"
         + (f" ({extra} of them other seeds of the random scenarios, for their statistics)" if extra else ""))
-    counter = Counter([j.run.scenario.steps() for j in runs], say)
+    journal = jobfolder.Journal(out)
+    restored = _restore(runs, range(len(runs)), journal) if resume else {}
+    if resume:
+        say(f"--resume: {len(restored)} of {len(runs)} runs finished before with the same inputs; "
+            f"{len(runs) - len(restored)} to run")
+    todo = [k for k in range(len(runs)) if k not in restored]
+    counter = Counter([runs[k].run.scenario.steps() for k in todo], say)
     summaries: dict[tuple[str, str], dict] = {}
     series: dict[tuple[str, str], TimeSeries] = {}
     seed_runs: dict[tuple[str, str], dict[int, dict | None]] = {}
@@ -385,17 +442,28 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
         members = [j for j in jobs if j.scenario == name and j.seed is None]
         sources = {j.controller: j.same_as or (name, j.controller) for j in members}
         if all(src in summaries and (src not in wanted or src in statistics) for src in sources.values()):
+            members_inputs = [by_key[src].run.inputs for src in sources.values()]
             text = write_comparison(out / f"{name}-compare", bases[name],
                                     {c: series[src] for c, src in sources.items() if src in series},
                                     {c: summaries[src] for c, src in sources.items()}, fmt=fmt,
-                                    statistics={c: statistics[src] for c, src in sources.items() if src in statistics})
+                                    statistics={c: statistics[src] for c, src in sources.items() if src in statistics},
+                                    about={"job": jobfolder.MADE_BY, INPUTS: fingerprint(name, members_inputs),
+                                           "interrupted": False})
             if not quiet:
                 print(text, flush=True)
 
-    def on_result(k: int, outcome: RunOutcome) -> None:
+    by_key = {(j.scenario, j.controller): j for j in jobs if j.run is not None and j.seed is None}
+
+    def on_result(i: int, outcome: RunOutcome) -> None:  # the i-th run of the batch
+        counter(i, runs[todo[i]].run.label, outcome)
+        journal.note(runs[todo[i]].run.label, runs[todo[i]].run.inputs,
+                     outcome.summary if not runs[todo[i]].run.write else None)
+        record(todo[i], outcome)
+
+    def record(k: int, outcome: RunOutcome) -> None:  # the k-th run of the job, run now or before
         nonlocal failed
         job = runs[k]
-        counter(k, job.run.label, outcome)
+        finished.add(k)
         key = (job.scenario, job.controller)
         failed |= outcome.error is not None
         if job.seed is not None:
@@ -409,25 +477,82 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
         for name in dict.fromkeys(j.scenario for j in jobs if key in (j.same_as, (j.scenario, j.controller))):
             compare_when_complete(name)
 
+    finished: set[int] = set()
+    for k, outcome in restored.items():
+        record(k, outcome)
     stopped_by = None
     try:
-        run_batch([j.run for j in runs], workers=workers, scheduler=scheduler, task=run_and_write,
+        run_batch([runs[k].run for k in todo], workers=workers, scheduler=scheduler, task=run_and_write,
                   on_result=on_result, quiet=quiet)
     except BatchInterrupted as exc:  # the runs that finished are written; the table shows them
         stopped_by = exc.signum
+        for k, outcome in _restore(runs, [k for k in todo if k not in finished], journal).items():
+            record(k, outcome)  # runs that a worker finished and wrote after the signal
     wall = time.perf_counter() - start
     size = _folder_size(out)
-    footer = (f"{counter.done} of {len(runs)} runs ({len(jobs) - len(runs)} identical runs not repeated) in "
+    done = len(finished)
+    footer = (f"{done} of {len(runs)} runs ({len(jobs) - len(runs)} identical runs not repeated"
+              + (f"; {len(restored)} finished before the job was resumed" if restored else "") + f") in "
               f"{_clock(wall)} (wall) on {where}; CSV files keep one step in {decimate}. Disk use of the "
               f"results: {size / 1e6:.1f} MB.")
-    readme = write_readme(out, tables, bases, jobs, summaries, fmt, roll_figures, footer, statistics)
+    banner = "" if stopped_by is None else _partial_banner(stopped_by, jobs, runs, finished, summaries, command)
+    readme = write_readme(out, tables, bases, jobs, summaries, fmt, roll_figures, footer, statistics, banner)
+    jobfolder.write_record(out, {"complete": stopped_by is None, "runs_done": done, "runs_total": len(runs),
+                                 "signal": None if stopped_by is None else signals.name(stopped_by),
+                                 "options": options})
+    if stopped_by is None:
+        (out / jobfolder.JOURNAL).unlink(missing_ok=True)
+        if out != home:  # the complete job replaces the previous one
+            jobfolder.commit(home, out, names)
+            readme = home / jobfolder.README
     state = "done" if stopped_by is None else f"interrupted by {signals.describe(stopped_by)}"
     if not quiet:
-        print(f"{state}: {counter.done} of {len(runs)} runs in {_clock(wall)}; results in {out} "
+        print(f"{state}: {done} of {len(runs)} runs in {_clock(wall)}; results in {home if stopped_by is None else out} "
               f"({size / 1e6:.1f} MB; tables and figures: {readme})", file=sys.stderr, flush=True)
     if stopped_by is not None:
+        kept = (f"{home / jobfolder.README} keeps the previous complete main job; this job's finished runs are in "
+                f"{out} (its README.md says which)" if out != home else f"{readme} is marked partial")
+        print(f"auv-cosim: {kept}; `{command}` finishes the job", file=sys.stderr, flush=True)
         return signals.exit_code(stopped_by)
     return 1 if failed else 0
+
+
+def _restore(runs: Sequence[_Job], indices: Sequence[int], journal: jobfolder.Journal) -> dict[int, ReproduceOutcome]:
+    """The outcomes of the runs (by index) that finished before with the same inputs: from
+    their folders (the comparison figures' points from their CSV), or for the runs of other
+    seeds from the job's journal."""
+    noted = journal.finished()
+    out: dict[int, ReproduceOutcome] = {}
+    for k in indices:
+        spec = runs[k].run
+        if spec.write:
+            summary = jobfolder.finished_run(Path(spec.folder), spec.inputs)
+            if summary is None:
+                continue
+            folder = Path(spec.folder)
+            units = json.loads((folder / "units.json").read_text())
+            series = comparison_series(TimeSeries.read_csv(folder / "results.csv", units))
+        else:
+            summary, series = noted.get((spec.label, spec.inputs)), None
+            if summary is None:
+                continue
+        out[k] = ReproduceOutcome(spec.label, summary, jobfolder.failure_text(summary),
+                                  float(summary.get("wall_s") or 0.0), series)
+    return out
+
+
+def _partial_banner(signum: int, jobs: Sequence[_Job], runs: Sequence[_Job], finished: set[int],
+                    summaries: Mapping[tuple[str, str], dict], command: str) -> str:
+    """The top of an interrupted job's README: the runs it holds and lacks, how to finish it."""
+    held: dict[str, list[str]] = {}
+    missing: dict[str, list[str]] = {}
+    for j in jobs:
+        if j.seed is None:
+            source = j.same_as or (j.scenario, j.controller)
+            (held if source in summaries else missing).setdefault(j.scenario, []).append(j.controller)
+    seeds = [k for k, j in enumerate(runs) if j.seed is not None]
+    return jobfolder.banner(signals.describe(signum), len(finished), len(runs), held, missing,
+                            sum(k in finished for k in seeds), len(seeds), command)
 
 
 __all__ = ["TABLES", "Table", "CONTROLLERS", "DEFAULT_DECIMATE", "reproduce", "plan", "run_and_write",
