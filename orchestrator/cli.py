@@ -592,14 +592,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
         factors = around_factors(first)
         steps = ", ".join(f"{v:.3g}" for v in AROUND_LEVELS[len(factors[0].levels)])
         levels_from = f"multipliers ({steps}) of the gains of {first.name}"
-    if not args.quiet:
-        print(f"auv-cosim: levels: {levels_from}; objective: {OBJECTIVES[args.objective]}", file=sys.stderr)
     names = "+".join(s.name for s in scenarios)
     folder = Path(args.out) if args.out else Path("results") / f"{names}-tune-{args.controller}"
     from .report.output import INPUTS
     identity = {"scenario": names, "controller": args.controller,
                 INPUTS: _study_inputs("tune", args, scenarios, factors, args.objective)}
     folder = _check_batch(tune_specs(scenarios, factors, Path(args.fmus)), folder, "tune.json", identity, args)
+    if not args.quiet:
+        print(f"auv-cosim: levels: {levels_from}; objective: {OBJECTIVES[args.objective]}", file=sys.stderr)
     progress = None if args.quiet else print_progress(f"tune {names} {args.controller}")
     try:
         result = tune(scenarios, factors, Path(args.fmus), progress=progress, quiet=args.quiet,

@@ -353,8 +353,9 @@ def check_target(path: Path | str, *, folder: bool) -> None:
 
 
 def release_all() -> None:
-    """Release every claim of this process (at exit)."""
-    for c in list(_CLAIMS.values()):
+    """Release every claim of this process (at exit), the last first (a folder inside another
+    that was claimed before it goes first)."""
+    for c in reversed(list(_CLAIMS.values())):
         c.release()
 
 

@@ -92,8 +92,11 @@ def _made_by_job(out: Path, name: str) -> bool:
     about = held_record(entry)
     if about is not None and about.get("job") == MADE_BY:
         return True
-    legacy = about is None or (INPUTS not in about and "job" not in about)
-    return legacy and holds_complete_job(out) and read_job(out) is None  # a report of a version without records
+    if about is not None and (INPUTS in about or "job" in about):  # another command's results
+        return False
+    # no list of its own (the job's folder before its comparison is written) or one of a
+    # version that kept none: the job's where --out holds a job
+    return read_job(out) is not None or (out / README).is_file()
 
 
 def check_entries(out: Path, target: Path, names: Iterable[str], force: bool) -> None:
