@@ -519,7 +519,8 @@ def test_a_full_disk_keeps_the_previous_results(tmp_path, scenario_file, fmu_dir
 
 def test_a_rerun_that_fails_at_t0_leaves_no_plots_of_the_old_run(tmp_path, scenario_file, fmu_dir):
     """A gain the FMU refuses (what used to fail at t = 0): refused before the run, the old
-    run stays whole. A rerun that writes no plots (one recorded row): the old plots go."""
+    run stays whole. A rerun that writes no plots (one recorded row; another run, as the CSV
+    differs: ``--force``): the old plots go."""
     out = tmp_path / "out"
     assert _cli("run", scenario_file(2.0), "--fmus", fmu_dir, "--out", out, "--quiet").returncode == 0
     before = _digests(out)
@@ -527,7 +528,9 @@ def test_a_rerun_that_fails_at_t0_leaves_no_plots_of_the_old_run(tmp_path, scena
     bad = scenario_file(2.0, name="out", extra='[controller_parameters.mbc]\n"K_P.x" = -1.0\n')
     _refused(_cli("run", bad, "--fmus", fmu_dir, "--out", out, "--quiet"), contains="K_P[x] = -1:")
     assert _digests(out) == before
-    proc = _cli("run", scenario_file(2.0), "--fmus", fmu_dir, "--out", out, "--quiet", "--decimate", "1000")
+    again = ("run", scenario_file(2.0), "--fmus", fmu_dir, "--out", out, "--quiet", "--decimate", "1000")
+    _refused(_cli(*again), contains="holds the results of another run")
+    proc = _cli(*again, "--force")
     _clean(proc)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())

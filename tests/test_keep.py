@@ -84,25 +84,31 @@ def _interrupt_after_line(proc: subprocess.Popen, text: str, sig: int) -> str:
 
 # --------------------------------------------------------------------------- runs and studies
 
-def test_a_run_of_other_inputs_goes_to_a_new_folder_and_says_so(fmu_dir, tmp_path):
-    scen = _scenario(tmp_path, 5.0)
-    common = ("run", scen, "--fmus", fmu_dir, "--quiet")
-    assert _cli(*common, cwd=tmp_path).returncode == 0
-    first = tmp_path / "results" / "keep-mbc"
+def _other_inputs_beside(tmp_path: Path, command: tuple, other: tuple, folder: str) -> Path:
+    """Run ``command`` into its default folder ``results/<folder>``, then with the options
+    ``other``: the second run goes to ``results/<folder>-2`` and says so, the first stays byte
+    for byte; returns the second's folder."""
+    assert _cli(*command, cwd=tmp_path).returncode == 0
+    first = tmp_path / "results" / folder
     before = _files(first)
-    other = _cli(*common, "-p", "controller.K_P.x=10", cwd=tmp_path)
-    assert other.returncode == 0, other.stderr
-    assert "results/keep-mbc holds the results of another run; this one goes to results/keep-mbc-2" in other.stderr
+    proc = _cli(*command, *other, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert f"results/{folder} holds the results of another run; this one goes to results/{folder}-2" in proc.stderr
     assert _files(first) == before
-    second = json.loads((tmp_path / "results" / "keep-mbc-2" / "summary.json").read_text())
-    assert second["start_values"] == {"controller.K_P.x": 10.0}
+    return first.with_name(f"{folder}-2")
+
+
+def test_a_run_of_other_inputs_goes_to_a_new_folder_and_says_so(fmu_dir, tmp_path):
+    common = ("run", _scenario(tmp_path, 5.0), "--fmus", fmu_dir, "--quiet")
+    second = _other_inputs_beside(tmp_path, common, ("-p", "controller.K_P.x=10"), "keep-mbc")
+    assert json.loads((second / "summary.json").read_text())["start_values"] == {"controller.K_P.x": 10.0}
     again = _cli(*common, cwd=tmp_path)  # the same inputs again: their own folders
     assert again.returncode == 0 and "holds the results of another run" not in again.stderr
     again = _cli(*common, "-p", "controller.K_P.x=10", cwd=tmp_path)
     assert again.returncode == 0 and "this one goes to results/keep-mbc-2" in again.stderr
     assert sorted(p.name for p in (tmp_path / "results").iterdir()) == ["keep-mbc", "keep-mbc-2"]
-    named = _cli(*common, "--controller", "pid", "--out", first, cwd=tmp_path)  # a folder the user names
-    assert named.returncode == 2 and "holds the results of another run" in named.stderr
+    named = _cli(*common, "--controller", "pid", "--out", tmp_path / "results" / "keep-mbc", cwd=tmp_path)
+    assert named.returncode == 2 and "holds the results of another run" in named.stderr  # a folder the user names
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -124,21 +130,12 @@ def test_an_interrupted_rerun_keeps_the_complete_run(fmu_dir, tmp_path, sig):
 
 def test_a_second_study_of_other_inputs_goes_to_a_new_folder(fmu_dir, tmp_path):
     scen = _scenario(tmp_path, 2.0)
-    common = ("tune", scen, "--controller", "pid", "--workers", "0", "--fmus", fmu_dir, "--quiet")
-    assert _cli(*common, cwd=tmp_path).returncode == 0
-    first = tmp_path / "results" / "keep-tune-pid"
-    before = _files(first)
-    other = _cli(*common, "--levels", "paper", cwd=tmp_path)
-    assert other.returncode == 0, other.stderr
-    assert "this one goes to results/keep-tune-pid-2" in other.stderr
-    assert _files(first) == before
-    assert json.loads((first.with_name("keep-tune-pid-2") / "tune.json").read_text())["levels_from"].startswith(
-        "the paper's levels")
+    tune = ("tune", scen, "--controller", "pid", "--workers", "0", "--fmus", fmu_dir, "--quiet")
+    second = _other_inputs_beside(tmp_path, tune, ("--levels", "paper"), "keep-tune-pid")
+    assert json.loads((second / "tune.json").read_text())["levels_from"].startswith("the paper's levels")
     sweep = ("sweep", scen, "--vary", "seed=1,2", "--workers", "0", "--fmus", fmu_dir, "--quiet")
-    assert _cli(*sweep, cwd=tmp_path).returncode == 0
-    assert _cli(*sweep, "--seeds", "2", cwd=tmp_path).returncode == 0
-    assert json.loads((tmp_path / "results" / "keep-sweep" / "sweep.json").read_text())["seeds"] == 1
-    assert json.loads((tmp_path / "results" / "keep-sweep-2" / "sweep.json").read_text())["seeds"] == 2
+    second = _other_inputs_beside(tmp_path, sweep, ("--seeds", "2"), "keep-sweep")
+    assert json.loads((second / "sweep.json").read_text())["seeds"] == 2
 
 
 # --------------------------------------------------------------------------- the main job

@@ -128,6 +128,7 @@ def start(target: Path, *, fresh: bool, record: Mapping[str, Any]) -> dict | Non
 
 
 def write_record(target: Path, record: Mapping[str, Any]) -> None:
+    """The job's record in its folder (written atomically)."""
     write_file(target, JOB, json.dumps(dict(record), indent=1) + "\n")
 
 

@@ -511,7 +511,7 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
               f"({size / 1e6:.1f} MB; tables and figures: {readme})", file=sys.stderr, flush=True)
     if stopped_by is not None:
         kept = (f"{home / jobfolder.README} keeps the previous complete main job; this job's finished runs are in "
-                f"{out} (its README.md says which)" if out != home else f"{readme} is marked partial")
+                f"{out} (its README.md says which)" if out != home else f"{out / jobfolder.README} is marked partial")
         print(f"auv-cosim: {kept}; `{command}` finishes the job", file=sys.stderr, flush=True)
         return signals.exit_code(stopped_by)
     return 1 if failed else 0
