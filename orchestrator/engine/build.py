@@ -353,7 +353,7 @@ def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str,
                           "crash them at exit", native.NativeBuildWarning, log)
                     library = False
             if kernels is None:
-                kernels = (compile_kernels(digest, log) if compiled
+                kernels = (compile_kernels(digest, log) if kernel_kind == kernel_compile.COMPILED
                            else kernel_compile.CompiledKernels())
             build_fmu(spec, out, digest, library or None, kernels)
             if log:
