@@ -16,7 +16,9 @@ parameter; Breivik and Fossen 2005):
   below half the Gauss-Newton term ``g = 1 + y_d'^2 + z_d'^2`` (the vehicle near or beyond
   a centre of curvature) the step uses g. At the root p - p(w_p) is normal to the path, so
   the along-track error at the projection is zero and the cross- and vertical-track
-  errors are the distances from the path;
+  errors are the distances from the path (exactly where the path bends in one plane at a
+  time; where it climbs and turns at once the tangent frame of the angles below is turned
+  from the tangent by a fraction of a degree, and a small along-track error remains);
 * arc length: s_p advances by ``integral of sqrt(g(w)) dw`` from the previous w_p to the
   new one (Simpson's rule);
 * speed law: the commanded ground speed along the path ``U_d(t) = U_0 + (U - U_0) r(t)``,
