@@ -204,6 +204,14 @@ def test_the_effort_objective_counts_the_window_sae_the_travel_and_the_time_at_t
     assert response(ok, 100, "sae") == 999.0
     assert response(RunOutcome("r", summary, "Vehicle failed", 0.0), 100, "sae+effort") == math.inf
     assert row_response([10.0, 1000.0]) == pytest.approx(100.0)                # geometric: each scenario weighs the same
+    # path following: the lag (x) is not an error, the cross- and vertical-track distances are
+    path = {**summary, "total_sae_dofs": ["y", "z", "theta", "psi"],
+            "window_metrics": {**summary["window_metrics"], "z": {"sae": 4.0}}}
+    assert response(RunOutcome("p", path, None, 0.0), 100, "sae+effort") == pytest.approx(59.0 + 14.0 + 10.0)
+    held = {"steps": 100, "total_sae": 10.0, "total_sae_dofs": ["y", "z", "theta", "psi"],
+            "metrics": {"x": {"final": 30.0}, "y": {"final": 0.5}, "z": {"final": 0.1}, "theta": {"final": -0.1},
+                        "psi": {"final": 0.2}}}
+    assert response(RunOutcome("q", held, "vehicle failed", 0.0), 200) == pytest.approx(10.0 + 100 * 0.9)
 
 
 def test_tuning_on_two_scenarios_runs_every_row_on_each(short, fmu_dir):

@@ -16,6 +16,9 @@ whatever the size of its errors. The response is the objective:
   between the stops, chatter and saturation cost what they cost the actuators, not only
   what they do to the errors.
 
+On a path-following scenario both take the SAE of y, z, theta and psi instead of x, theta and
+psi (the summary's ``total_sae``): the along-track lag is not an error there.
+
 The analysis of means picks the best level per factor, and a confirmation run at those
 levels (on every scenario) is compared with Taguchi's additive prediction and with the
 best row of the array (the prediction ignores interactions).
@@ -168,14 +171,14 @@ OBJECTIVES = {"sae": "total SAE (x + theta + psi, whole run)",
 
 def window_sae_and_effort(summary: Mapping[str, Any]) -> float:
     """The ``sae+effort`` response of a run summary: over the evaluation window, the SAE of
-    x, theta and psi plus per actuator its command's total variation over its limit and the
-    seconds its command is at the limit; inf without a window or without control-quality
-    metrics."""
+    x, theta and psi (in path following y, z, theta and psi: the summary's ``total_sae_dofs``)
+    plus per actuator its command's total variation over its limit and the seconds its command
+    is at the limit; inf without a window or without control-quality metrics."""
     window, quality = summary.get("window"), summary.get("control_quality")
     if not window or not quality:
         return math.inf
     duration = float(window["to_s"]) - float(window["from_s"])
-    sae = sum(summary["window_metrics"][d]["sae"] for d in ACTUATED)
+    sae = sum(summary["window_metrics"][d]["sae"] for d in summary.get("total_sae_dofs", ACTUATED))
     return sae + sum(a["total_variation"] / a["limit"] + a["command_at_limit_percent"] / 100.0 * duration
                      for a in quality["actuators"].values())
 
@@ -192,7 +195,7 @@ def response(outcome: RunOutcome, steps: int, objective: str = "sae") -> float:
     value = float(s["total_sae"])
     if outcome.error is not None:
         remaining = steps + 1 - (s["steps"] + 1)
-        value += remaining * sum(abs(s["metrics"][d]["final"]) for d in ACTUATED)
+        value += remaining * sum(abs(s["metrics"][d]["final"]) for d in s.get("total_sae_dofs", ACTUATED))
     return value
 
 
