@@ -1,11 +1,21 @@
-"""Exceptions of the physics library.
+"""Exceptions of the physics library, and the base class of every exception of auv-cosim.
 
-All are ``ValueError`` subclasses, so that callers (FMU slaves, the command line)
-can catch one family and print its message, which always names the offending item.
+All of the library's are ``ValueError`` subclasses, so that callers (FMU slaves, the
+command line) can catch one family and print its message, which always names the
+offending item. Every refusal of the toolkit (a bad scenario, name, value or option, an
+unusable folder) and every failure to write results derives from :class:`AuvCosimError`
+as well: the command line prints the message of one and exits, a script catches that one
+class (``auv_cosim.AuvCosimError``).
 """
 
 
-class ModelError(ValueError):
+class AuvCosimError(Exception):
+    """Base class of the exceptions that auv-cosim raises with a message of its own: a
+    refusal names the item, the value and the rule it breaks (the command line prints it
+    as ``auv-cosim: error: MESSAGE``)."""
+
+
+class ModelError(AuvCosimError, ValueError):
     """Base class of every error raised by ``models``."""
 
 

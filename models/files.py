@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .errors import AuvCosimError
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -27,7 +29,7 @@ MAX_INPUT_BYTES = 1 << 20
 MAX_TOML_DEPTH = 32
 
 
-class InputFileError(ValueError):
+class InputFileError(AuvCosimError, ValueError):
     """An input file is missing, not a regular file, too large or not readable as text."""
 
 

@@ -10,7 +10,6 @@ if __name__ == "__main__":  # started as a script: take the signals before the i
     _signals.install("startup")
 
 import argparse
-import dataclasses
 import json
 import math
 import os
@@ -18,37 +17,26 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from auv_cosim.models.errors import ModelError, number_text
+from auv_cosim.models.errors import AuvCosimError, number_text
 from auv_cosim.models.parameters import load_vehicle, vehicle_names
 from auv_cosim.models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
+from . import api
 from .studies import taguchi
-from .engine.build import BuildError
-from .engine.controller_fmu import ControllerFmuError
-from .engine.hostenv import HostEnvError
-from .interop.export import ExportError
-from .engine.master import MasterError
-from .inputs.scenario import ScenarioError
-from .report.results import OutputError
-from .studies.sweep import BatchInterrupted, SweepError
-from .studies.tune import TuneError
-from .engine.system import SystemError_
+from .studies.sweep import BatchInterrupted
 from .engine import signals
 from .report.output import WriteError
-from .studies.taguchi import TaguchiError
-from .inputs.overrides import StartValueError
-from .report.plots import PlotError
 
 EXIT_USAGE = 2
 #: ``validate``: the artefact was read and has problems (2: it cannot be read at all).
 EXIT_PROBLEMS = 1
-DEFAULT_FMUS = str(Path("build") / "fmus")
+DEFAULT_FMUS = str(api.DEFAULT_FMUS)
 #: Exit code when the reader of the output went away (128 + SIGPIPE), as a shell reports it.
 EXIT_BROKEN_PIPE = 141
 
 
-class CliError(ValueError):
-    """A bad command-line request (unknown name, unusable path)."""
+#: A bad command-line request (unknown name, unusable path): the API's refusal of a request.
+CliError = api.RequestError
 
 
 # --------------------------------------------------------------------------- roll
@@ -118,23 +106,15 @@ def cmd_taguchi_analyze(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- build, validate
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from .engine.build import build_all
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr))
-    built = build_all(Path(args.out), force=args.force, log=log, compiled=not args.no_compile)
+    built = api.build(args.out, force=args.force, log=log, compiled=not args.no_compile)
     for name, path in built.items():
         print(path)
     return 0
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from .interop.validate import ValidationError, validate_path
-    path = Path(args.path)
-    if not path.exists() and args.path == DEFAULT_FMUS:
-        raise CliError(f"{args.path!r} not found (build the FMUs with: auv-cosim build)")
-    try:
-        findings = validate_path(path)
-    except ValidationError as exc:
-        raise CliError(str(exc)) from None
+    findings = api.validate(args.path)
     for finding in findings:
         print(finding.line())
     return 0 if all(f.ok for f in findings) else EXIT_PROBLEMS
@@ -154,52 +134,16 @@ EXIT_RUN_FAILED = 1
 SSP_STOP_TIME = 200.0
 
 
-def _controllers(text: str, *, others: bool = False) -> list[str]:
-    """The controllers of ``--controllers`` (none allowed where ``others``: controller FMUs)."""
-    from auv_cosim.models.control import CONTROLLERS
-    names = [c.strip() for c in text.split(",") if c.strip()]
-    for name in names:
-        if name not in CONTROLLERS:
-            raise CliError(f"--controllers: unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
-    if not names and not others:
-        raise CliError("--controllers: give at least one controller")
-    return names
-
-
 def _controller_fmus(scenario, args) -> list:
     """The checked ``--controller-fmu`` files of ``run`` or ``compare`` (the FMUs built first:
     the check reads the other components' outputs)."""
-    from .engine.build import build_all
-    from .engine.controller_fmu import check_controller_fmu
     given = args.controller_fmu or []
-    if isinstance(given, str):
-        given = [given]
-    if not given:
-        return []
-    build_all(Path(args.fmus))
-    return [check_controller_fmu(path, scenario.system(), Path(args.fmus)) for path in given]
+    return api._controller_fmus(scenario, [given] if isinstance(given, str) else given, Path(args.fmus))
 
 
 def _default_folder(name: str, coupling: str) -> Path:
     """results/<name>, with the coupling when it is not the default (Gauss-Seidel)."""
     return Path("results") / (name if coupling == "gauss-seidel" else f"{name}-{coupling}")
-
-
-def _whole_steps(duration: float, step_size: float) -> int:
-    """The number of communication steps in ``duration`` (s); refused unless whole."""
-    steps = round(duration / step_size)
-    if steps < 1 or abs(steps * step_size - duration) > 1e-9:
-        raise CliError(f"--stop-time {duration:g}: must be a whole number of {step_size:g} s steps")
-    return steps
-
-
-def _with_stop_time(scenario, stop_time: float | None):
-    """The scenario ending at ``stop_time`` (s) instead of its own duration."""
-    if stop_time is None:
-        return scenario
-    import dataclasses
-    _whole_steps(stop_time, scenario.system().step_size)
-    return dataclasses.replace(scenario, duration=stop_time)
 
 
 def _failure_line(label: str, failure, folder: Path) -> str:
@@ -212,87 +156,20 @@ def _failure_line(label: str, failure, folder: Path) -> str:
            f"(results up to then in {folder})"
 
 
-def _claim_run(scenario, args, folder: Path, system=None) -> None:
-    """Check the parameter values of the scenario's system (or ``system``) in-process and
-    claim the run's folder, before anything runs (bad input: exit 2, nothing created)."""
-    from .engine.preflight import check_system
-    from .report.output import claim
-    check_system(scenario.system() if system is None else system)
-    claim(folder, record="summary.json", force=args.force,
-          identity={"scenario": scenario.name, "controller": scenario.controller, "coupling": args.coupling})
+def _run_options(args: argparse.Namespace) -> dict:
+    """The options of ``run`` and ``compare`` as the API's keywords."""
+    return {"parameters": args.start_value or [], "seeds": args.seeds, "coupling": args.coupling,
+            "decimate": args.decimate, "fmus": args.fmus, "force": args.force, "fmt": args.format,
+            "progress": not args.quiet}
 
 
-def _run_one(scenario, args, folder: Path, controller_fmu=None) -> tuple[dict, object, object]:
-    """Run a scenario (with ``controller_fmu``, a checked controller FMU, in the controller's
-    place) with the command line's start values and write its folder; returns the summary,
-    the result and the system that ran."""
-    import contextlib
-    import dataclasses
-    from .engine.build import build_all
-    from .engine.controller_fmu import fmu_folder, with_controller_fmu
-    from .engine.master import run_system
-    from .inputs.overrides import apply_start_values
-    from .report.results import Progress, write_run
-    build_all(Path(args.fmus))
-    system, fmu_dir, extra = scenario.system(), Path(args.fmus), {}
-    with contextlib.ExitStack() as stack:
-        if controller_fmu is not None:  # the run is named after the FMU
-            system = with_controller_fmu(system, controller_fmu)
-            fmu_dir = stack.enter_context(fmu_folder(system, fmu_dir, controller_fmu))
-            scenario = dataclasses.replace(scenario, controller=controller_fmu.name)
-            extra["controller_fmu"] = str(controller_fmu.path)
-        system, start_values = apply_start_values(system, fmu_dir, args.start_value or [])
-        _claim_run(scenario, args, folder, system)
-        bar = Progress(f"{scenario.name} {scenario.controller}", enabled=not args.quiet)
-        try:
-            result = run_system(system, fmu_dir, scenario.steps(), coupling=args.coupling,
-                                record_every=args.decimate, progress=bar)
-        finally:
-            bar.close()
-        if result.interrupted_by is None and args.seeds > 1:
-            stats, stopped_by = _seed_statistics(scenario, system, result, args, fmu_dir)
-            if stats is not None:
-                extra["seed_statistics"] = stats
-            if stopped_by is not None:
-                extra["seeds_interrupted_by"] = stopped_by
-    if start_values:
-        extra["start_values"] = start_values
-    summary = write_run(folder, scenario, result, fmt=args.format, system=system, extra=extra or None)
-    if result.failure is not None:
-        print(_failure_line(f"{scenario.name} with {scenario.controller}", result.failure, folder), file=sys.stderr)
-    return summary, result, system
-
-
-def _seed_statistics(scenario, system, result, args, fmu_dir: Path) -> tuple[dict | None, str | None]:
-    """The run's statistics over ``args.seeds`` seeds (the run's own first, then the next
-    ones, run here one after the other, for their summaries only), and the signal that
-    stopped them; no statistics (with a note) when the system has nothing random or a
-    signal stopped the seeds' runs."""
-    from .engine.master import run_system
-    from .engine.system import CURRENT
-    from .report.results import summary_of
-    from .studies.seeds import is_random, seed_statistics, seeds_of
-    label = f"{scenario.name} {scenario.controller}"
-    if not is_random(scenario, system):
-        _note(args, f"{scenario.name} has nothing random (no disturbances, no varying current): every seed gives "
-                    "the same run, so it ran once")
-        return None, None
-    own = int(system.component(CURRENT).parameters.get("seed", scenario.seed))
-    seeds = seeds_of(dataclasses.replace(scenario, seed=own), args.seeds)
-    summaries = [summary_of(scenario, result, system)]
-    show = not args.quiet and sys.stderr.isatty()
-    for k, seed in enumerate(seeds[1:], 2):
-        if show:
-            print(f"\r{label}: seed {seed} ({k} of {len(seeds)})", end="", file=sys.stderr, flush=True)
-        other = run_system(system.with_parameters(CURRENT, {"seed": seed}), fmu_dir, scenario.steps(),
-                           coupling=args.coupling)
-        if other.interrupted_by is not None:
-            _note(args, f"the runs of the other seeds were interrupted by {other.interrupted_by}; no seed statistics")
-            return None, other.interrupted_by
-        summaries.append(summary_of(scenario, other, system))
-    if show:
-        print(file=sys.stderr)
-    return seed_statistics(seeds, summaries), None
+def _ran(args: argparse.Namespace, run: api.RunResult) -> None:
+    """The notes of a run and why it stopped, on stderr."""
+    for text in run.notes:
+        _note(args, text)
+    if run.record.failure is not None:
+        label = f"{run.scenario.name} with {run.scenario.controller}"
+        print(_failure_line(label, run.record.failure, run.folder), file=sys.stderr)
 
 
 def _note(args, text: str) -> None:
@@ -331,8 +208,8 @@ def _run_ssp(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="auv_ssp_") as tmp:
         ssp = read_ssp_file(path, Path(tmp))
         info = _ssp_info(ssp.name, path, ssp.system)
-        steps = ssp.steps if args.stop_time is None else _whole_steps(args.stop_time - ssp.start_time,
-                                                                        ssp.system.step_size)
+        steps = ssp.steps if args.stop_time is None else api._whole_steps(args.stop_time - ssp.start_time,
+                                                                            ssp.system.step_size)
         system, start_values = apply_start_values(ssp.system, ssp.fmu_dir, args.start_value or [])
         ours = source_hash()
         for comp in system.components:  # FMUs of this very build: their values checked in-process
@@ -362,27 +239,20 @@ def _run_ssp(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .inputs.scenario import load_scenario
     if str(args.scenario).endswith(".ssp"):
         return _run_ssp(args)
-    scenario = _with_stop_time(load_scenario(args.scenario), args.stop_time)
-    if args.controller and args.controller_fmu:
-        raise CliError("give --controller or --controller-fmu, not both")
-    if args.controller:
-        scenario = scenario.with_controller(args.controller)
-    custom = _controller_fmus(scenario, args)
-    name = custom[0].name if custom else scenario.controller
+    scenario, custom = api._prepare(args.scenario, args.controller, args.controller_fmu, args.stop_time,
+                                    Path(args.fmus))
+    name = custom.name if custom else scenario.controller
     folder = Path(args.out) if args.out else _default_folder(f"{scenario.name}-{name}", args.coupling)
-    summary, result, _ = _run_one(scenario, args, folder, custom[0] if custom else None)
+    run = api.run(scenario, controller_fmu=custom, out=folder, **_run_options(args))
+    _ran(args, run)
+    summary, result = run.summary, run.record
     if args.json:
         print(json.dumps(summary, indent=1))
     elif not args.quiet:
-        from .report.metrics import format_table
-        from .report.quality import verdict_notes
         if "metrics" in summary:
-            label, stats = name.upper(), summary.get("seed_statistics")
-            print(format_table({label: summary}, {label: stats} if stats else None))
-            print("\n".join(verdict_notes(label, summary, stats)))
+            print(run.table())
         print(f"results in {folder}")
     return _exit_code(result, summary)
 
@@ -395,43 +265,16 @@ def _exit_code(result, summary=None) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .report.results import write_comparison
     from .inputs.scenario import load_scenario
-    base = _with_stop_time(load_scenario(args.scenario), args.stop_time)
-    from .report.output import claim
+    base = api._with_stop_time(load_scenario(args.scenario), args.stop_time)
     folder = Path(args.out) if args.out else _default_folder(f"{base.name}-compare", args.coupling)
-    names = _controllers(args.controllers, others=bool(args.controller_fmu))
-    custom = _controller_fmus(base, args)
-    runs = [(name, base.with_controller(name), None) for name in names] + [(c.name, base, c) for c in custom]
-    seen: set[str] = set()
-    for name, _, _ in runs:  # each run has its folder, named by its controller (an FMU by its file)
-        if name.lower() in seen:
-            raise CliError(f"compare: two runs named {name!r}; give each controller once and each "
-                           "--controller-fmu a file name of its own")
-        seen.add(name.lower())
-    claim(folder)
-    import dataclasses
-    from .engine.controller_fmu import with_controller_fmu
-    for name, scenario, fmu in runs:  # every run's parameters and folder before the first run
-        if fmu is None:
-            _claim_run(scenario, args, folder / name)
-        else:
-            _claim_run(dataclasses.replace(scenario, controller=name), args, folder / name,
-                       with_controller_fmu(scenario.system(), fmu))
-    summaries, series, code, system = {}, {}, 0, None
-    for name, scenario, fmu in runs:
-        summary, result, system = _run_one(scenario, args, folder / name, fmu)
-        summaries[name], series[name] = summary, result.series
-        code = max(code, _exit_code(result, summary))
-        if result.interrupted_by is not None or summary.get("seeds_interrupted_by"):
-            break
-    text = write_comparison(folder, base, series, summaries, fmt=args.format, system=system,
-                            statistics={n: s["seed_statistics"] for n, s in summaries.items()
-                                        if s.get("seed_statistics")})
+    comparison = api.compare(base, args.controllers, controller_fmus=args.controller_fmu or [], out=folder,
+                             each=lambda run: _ran(args, run), **_run_options(args))
+    code = max((_exit_code(r.record, r.summary) for r in comparison.runs.values()), default=0)
     if args.json:
-        print(json.dumps({"scenario": base.name, "runs": list(summaries.values())}, indent=1))
+        print(json.dumps({"scenario": base.name, "runs": list(comparison.summaries.values())}, indent=1))
     elif not args.quiet:
-        print(text + f"\nresults in {folder}")
+        print(comparison.table() + f"\nresults in {folder}")
     return code
 
 
@@ -470,68 +313,36 @@ def _workers(args: argparse.Namespace) -> dict:
     return {"workers": args.workers, "scheduler": args.scheduler}
 
 
-def _check_batch(specs, folder: Path, record: str, identity: dict, force: bool) -> None:
-    """Every run's parameter values checked in-process and the output folder claimed, before
-    the first run (bad input: exit 2, nothing created)."""
-    from .engine.preflight import check_system
-    from .report.output import claim
-    for spec in specs:
-        try:
-            check_system(spec.scenario.system())
-        except MasterError as exc:
-            raise CliError(f"run {spec.label}: {exc}") from None
-    claim(folder, record=record, identity=identity, force=force)
-
-
-def _interrupted_batch(what: str, exc, folder: Path) -> int:
-    done = sum(o is not None for o in exc.outcomes)
-    print(f"auv-cosim: {what} interrupted by {signals.describe(exc.signum)} after {done} of {len(exc.outcomes)} "
+def _interrupted_batch(what: str, signum: int, done: int, total: int, folder: Path) -> int:
+    print(f"auv-cosim: {what} interrupted by {signals.describe(signum)} after {done} of {total} "
           f"runs; the finished runs are in {folder}", file=sys.stderr)
-    return signals.exit_code(exc.signum)
+    return signals.exit_code(signum)
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
     from .inputs.scenario import load_scenario
-    from .studies.sweep import BatchInterrupted, print_progress
-    from .studies.tune import (AROUND_LEVELS, OBJECTIVES, PAPER_FACTORS, around_factors, load_levels, tune,
-                               tune_specs, write_tune, write_tune_interrupted)
+    from .studies.tune import OBJECTIVES
     scenarios = [load_scenario(name).with_controller(args.controller) for name in args.scenario]
-    first = scenarios[0]
-    if args.levels == "paper":
-        if args.controller not in PAPER_FACTORS:
-            raise CliError(f"the paper gives no Taguchi levels for {args.controller}; pass --levels FILE")
-        factors, levels_from = PAPER_FACTORS[args.controller], "the paper's levels (Annexure A.2)"
-    elif args.levels:
-        factors, levels_from = load_levels(Path(args.levels)), f"the levels file {args.levels}"
-    else:
-        factors = around_factors(first)
-        steps = ", ".join(f"{v:.3g}" for v in AROUND_LEVELS[len(factors[0].levels)])
-        levels_from = f"multipliers ({steps}) of the gains of {first.name}"
+    levels = api.tune_levels(scenarios[0], args.controller, args.levels)
     if not args.quiet:
-        print(f"auv-cosim: levels: {levels_from}; objective: {OBJECTIVES[args.objective]}", file=sys.stderr)
+        print(f"auv-cosim: levels: {levels.source}; objective: {OBJECTIVES[args.objective]}", file=sys.stderr)
     names = "+".join(s.name for s in scenarios)
     folder = Path(args.out) if args.out else Path("results") / f"{names}-tune-{args.controller}"
-    identity = {"scenario": names, "controller": args.controller}
-    _check_batch(tune_specs(scenarios, factors, Path(args.fmus)), folder, "tune.json", identity, args.force)
-    progress = None if args.quiet else print_progress(f"tune {names} {args.controller}")
     try:
-        result = tune(scenarios, factors, Path(args.fmus), progress=progress, quiet=args.quiet,
-                      objective=args.objective, levels_from=levels_from, **_workers(args))
+        tuning = api.tune(scenarios, args.controller, levels=levels, objective=args.objective, fmus=args.fmus,
+                          out=folder, force=args.force, fmt=args.format, progress=not args.quiet, **_workers(args))
     except BatchInterrupted as exc:
-        write_tune_interrupted(folder, factors, exc.outcomes, scenarios, signals.name(exc.signum), args.objective,
-                               identity)
         print("auv-cosim: no Taguchi analysis: it needs every run of the array", file=sys.stderr)
-        return _interrupted_batch("tune", exc, folder)
-    write_tune(result, folder, identity, fmt=args.format)
-    report = result.to_dict()
+        return _interrupted_batch("tune", exc.signum, sum(o is not None for o in exc.outcomes), len(exc.outcomes),
+                                  folder)
+    result, report = tuning.result, tuning.report
     if not args.quiet:
         for warning in result.warnings:
             print(f"auv-cosim: warning: {warning}", file=sys.stderr)
     if args.json:
         print(json.dumps(report, indent=1))
     elif not args.quiet:
-        from .report.text import tune_text
-        print(tune_text(result, report))
+        print(tuning.text())
         print(f"results in {folder}")
     if result.interrupted_by is not None:
         print(f"auv-cosim: the confirmation run was interrupted by {signals.describe(result.interrupted_by)}; "
@@ -542,38 +353,13 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .inputs.scenario import load_scenario
-    from .report.output import staged, write_rows_csv
-    from .report.plots import plot_sweep
-    from .studies.sweep import (BatchInterrupted, parse_vary, print_progress, run_batch, statistics, sweep_rows,
-                                sweep_specs)
     base = load_scenario(args.scenario)
-    vary = parse_vary(args.vary or [])
-    specs = sweep_specs(base, vary, args.seeds, Path(args.fmus))
     folder = Path(args.out) if args.out else Path("results") / f"{base.name}-sweep"
-    _check_batch(specs, folder, "sweep.json", {"scenario": base.name}, args.force)
-    progress = None if args.quiet else print_progress(f"sweep {base.name}")
-    interrupted = None
-    try:
-        outcomes = run_batch(specs, progress=progress, quiet=args.quiet, **_workers(args))
-    except BatchInterrupted as exc:
-        outcomes, interrupted = exc.outcomes, exc
-    finished = [(s, o) for s, o in zip(specs, outcomes) if o is not None]  # None: not run (interrupted)
-    factors = [key for key, _ in vary]
-    rows = sweep_rows([s for s, _ in finished], [o for _, o in finished])
-    stats = statistics(rows, factors)
-    report = {"scenario": base.name, "factors": factors, "seeds": args.seeds, "interrupted": interrupted is not None,
-              "runs_done": len(rows), "runs_total": len(specs), "runs": rows, "statistics": stats}
-    with staged(folder, record="sweep.json") as stage:
-        if rows:
-            write_rows_csv(stage.path("sweep.csv"), rows)
-            write_rows_csv(stage.path("sweep_stats.csv"), stats)
-        if any(r["total_sae_mean"] is not None for r in stats):
-            plot_sweep(stats, factors, stage.path(f"sweep.{args.format}"),
-                       title=f"Sweep of {base.name}: total SAE over {args.seeds} seed{'s' if args.seeds > 1 else ''} "
-                             "per combination")
-        stage.write_record(report)
-    if interrupted is not None:
-        return _interrupted_batch("sweep", interrupted, folder)
+    done = api.sweep(base, args.vary or [], seeds=args.seeds, fmus=args.fmus, out=folder, force=args.force,
+                     fmt=args.format, progress=not args.quiet, **_workers(args))
+    report, rows, stats, factors = done.report, done.report["runs"], done.report["statistics"], done.factors
+    if done.interrupted_by is not None:
+        return _interrupted_batch("sweep", done.interrupted_by, report["runs_done"], report["runs_total"], folder)
     failed = [r for r in rows if r["error"]]
     if args.json:
         print(json.dumps(report, indent=1))
@@ -590,62 +376,32 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_RUN_FAILED if failed else 0
 
 
-def _numbers(option: str, text: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise CliError(f"{option} {text!r}: must be comma-separated numbers") from None
-    if not values or not all(math.isfinite(v) for v in values):
-        raise CliError(f"{option} {text!r}: must be comma-separated finite numbers")
-    return values
-
-
 def cmd_envelope(args: argparse.Namespace) -> int:
     from .inputs.scenario import load_scenario
     from .report.metrics import POSITION_LIMIT
-    from .studies.envelope import envelope, write_envelope
-    from .studies.sweep import print_progress
     paper = load_scenario(args.scenario)
-    recommended = load_scenario(args.recommended or f"{paper.name}_guided")
-    if args.controller:
-        paper, recommended = paper.with_controller(args.controller), recommended.with_controller(args.controller)
-    if args.from_s < 0.0 or not math.isfinite(args.from_s):
-        raise CliError(f"--from-s {args.from_s!r}: must be a non-negative number of seconds")
-    import dataclasses
-    configs = {"paper": dataclasses.replace(paper, evaluate_from=args.from_s),
-               "recommended": dataclasses.replace(recommended, evaluate_from=args.from_s)}
-    speeds = _numbers("--speeds", args.speeds)
-    directions = _numbers("--directions", args.directions)
-    folder = Path(args.out) if args.out else Path("results") / f"{paper.name}-envelope-{paper.controller}"
-    from .engine.preflight import check_system
-    from .report.output import claim
-    for scenario in configs.values():
-        check_system(scenario.system())
-    claim(folder, record="envelope.json", identity={"scenario": f"{paper.name} ({paper.controller.upper()})"},
-          force=args.force)
-    progress = None if args.quiet else print_progress(f"envelope {paper.name} {paper.controller}")
-    cells = envelope(configs, Path(args.fmus), speeds=speeds, directions=directions, alpha_deg=args.alpha_deg,
-                     progress=progress, **_workers(args))
-    doc = write_envelope(cells, folder, scenario=f"{paper.name} ({paper.controller.upper()})", fmt=args.format)
+    folder = Path(args.out) if args.out else Path("results") / f"{paper.name}-envelope-{args.controller or paper.controller}"
+    done = api.envelope(paper, recommended=args.recommended, controller=args.controller, speeds=args.speeds,
+                        directions_deg=args.directions, alpha_deg=args.alpha_deg, from_s=args.from_s, fmus=args.fmus,
+                        out=folder, force=args.force, fmt=args.format, progress=not args.quiet, **_workers(args))
+    doc = done.report
     if args.json:
         print(json.dumps(doc, indent=1))
     elif not args.quiet:
-        for name, scenario in configs.items():
+        for name, scenario_name in done.configs.items():
             up_to = doc["within_up_to_m_s"][name]
-            print(f"{name} ({scenario.name}): within Table 2 in every direction up to "
+            print(f"{name} ({scenario_name}): within Table 2 in every direction up to "
                   + ("no tested speed" if up_to is None else f"{up_to:g} m/s"))
         print(f"results in {folder} (cells within {POSITION_LIMIT:g} m and 5 deg are dotted in envelope.{args.format})")
     return 0
 
 
 def cmd_trim(args: argparse.Namespace) -> int:
-    import numpy as np
-    from .engine.runner import inprocess_setup
     from .inputs.scenario import load_scenario
-    from .report.authority import scenario_trim, trim_verdict
+    from .report.authority import pitch_trims, trim_verdict
     scenario = load_scenario(args.scenario)
-    report = scenario_trim(scenario)
-    speed, current = report["path_speed"], np.array(report["current"])
+    report = api.trim(scenario)
+    speed = report["path_speed"]
     if args.json:
         print(json.dumps(report, indent=1))
         return 0
@@ -658,16 +414,13 @@ def cmd_trim(args: argparse.Namespace) -> int:
     print(f"  limits: surfaces {deg * report['surface_limit']:.1f} deg, thrust {report['thrust_limit']:g} N; "
           f"{trim_verdict(report)}")
     if args.pitch_deg:
-        from auv_cosim.models.trim import steady_trim_at_pitch
-        from .report.authority import SEARCH_BOUND
-        model = inprocess_setup(scenario).plant
         print("  letting the depth go (the path's horizontal velocity kept), per pitch angle:")
-        for theta_deg in _numbers("--pitch-deg", args.pitch_deg):
-            trim, w = steady_trim_at_pitch(model, np.array([speed, 0.0, 0.0]), current, theta_deg / deg,
-                                           surface_bound=SEARCH_BOUND)
-            state = "within the limits" if trim.within_limits else "beyond the limits"
-            print(f"    pitch {theta_deg:6.1f} deg: stern {deg * trim.command[1]:7.2f} deg, rudder "
-                  f"{deg * trim.command[2]:6.2f} deg, vertical speed {w:+.2f} m/s (down +): {state}")
+        pitches = api._numbers("--pitch-deg", args.pitch_deg)
+        for theta_deg, flight in zip(pitches, pitch_trims(scenario, [p / deg for p in pitches], report)):
+            state = "within the limits" if flight["within_limits"] else "beyond the limits"
+            print(f"    pitch {theta_deg:6.1f} deg: stern {deg * flight['stern']:7.2f} deg, rudder "
+                  f"{deg * flight['rudder']:6.2f} deg, vertical speed {flight['vertical_speed']:+.2f} m/s (down +): "
+                  f"{state}")
     return 0
 
 
@@ -1027,14 +780,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError,
-            ExportError, SweepError, TuneError, OutputError, HostEnvError, StartValueError, PlotError,
-            ControllerFmuError) as exc:
-        print(f"auv-cosim: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except WriteError as exc:
+    except WriteError as exc:  # the results could not be written
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_RUN_FAILED
+    except AuvCosimError as exc:  # a refusal: bad input, nothing run
+        print(f"auv-cosim: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     except BatchInterrupted as exc:  # a batch without its own partial results (envelope)
         done = sum(o is not None for o in exc.outcomes)
         print(f"auv-cosim: interrupted by {signals.describe(exc.signum)} after {done} of {len(exc.outcomes)} runs; "

@@ -36,6 +36,7 @@ import pythonfmu
 
 import auv_cosim.fmus
 import auv_cosim.models
+from auv_cosim.models.errors import AuvCosimError
 
 from . import compile as kernel_compile
 from . import native
@@ -70,7 +71,7 @@ FMUS: tuple[FmuSpec, ...] = (
 CONTROLLER_FMUS = {"mbc": "MBC", "pid": "PID", "smc": "SMC"}
 
 
-class BuildError(ValueError):
+class BuildError(AuvCosimError, ValueError):
     """An FMU could not be built or fails validation."""
 
 

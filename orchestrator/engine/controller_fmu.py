@@ -28,6 +28,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterator
 
+from auv_cosim.models.errors import AuvCosimError
+
 from ..inputs import bounds
 from .build import FMUS
 from .master import MasterError, read_variables
@@ -37,7 +39,7 @@ from .system import CONTROLLER, Component, SystemDescription
 REQUIRED_OUTPUTS = (("cmd.thrust", "N"), ("cmd.stern", "rad"), ("cmd.rudder", "rad"))
 
 
-class ControllerFmuError(ValueError):
+class ControllerFmuError(AuvCosimError, ValueError):
     """A controller FMU given on the command line cannot take the controller's place."""
 
 

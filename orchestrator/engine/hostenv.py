@@ -15,13 +15,15 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from auv_cosim.models.errors import AuvCosimError
+
 from . import native
 from .build import FMUS, built_binary
 
 SHELLS = ("sh", "csh", "fish")
 
 
-class HostEnvError(ValueError):
+class HostEnvError(AuvCosimError, ValueError):
     """The host environment cannot be described (no FMUs, no shared libpython)."""
 
 

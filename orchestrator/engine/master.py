@@ -38,7 +38,7 @@ from typing import Callable
 
 import numpy as np
 
-from auv_cosim.models.errors import number_text
+from auv_cosim.models.errors import AuvCosimError, number_text
 
 from . import signals
 from . import stepper as _stepper
@@ -65,7 +65,7 @@ def _raise(function: str, status: int) -> None:
     raise FMICallException(function=function, status=status)
 
 
-class MasterError(ValueError):
+class MasterError(AuvCosimError, ValueError):
     """The system cannot be loaded or set up (missing FMU, unknown variable, bad value)."""
 
 

@@ -12,8 +12,10 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Mapping
 
+from auv_cosim.models.errors import AuvCosimError
 
-class SystemError_(ValueError):
+
+class SystemError_(AuvCosimError, ValueError):
     """A system description is inconsistent (unknown component, variable or connection)."""
 
 

@@ -17,6 +17,7 @@ import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
 
+from auv_cosim.models.errors import AuvCosimError
 from auv_cosim.models.files import (MAX_INPUT_BYTES, MAX_TOML_DEPTH, InputFileError, read_input_file, read_text_file,
                                     read_toml_file)
 
@@ -30,7 +31,7 @@ _COMPRESSION = {zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED}
 _CHUNK = 1 << 20
 
 
-class ArchiveError(ValueError):
+class ArchiveError(AuvCosimError, ValueError):
     """An archive is not a usable zip file or goes beyond the limits."""
 
 

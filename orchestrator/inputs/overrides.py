@@ -13,13 +13,15 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
+from auv_cosim.models.errors import AuvCosimError
+
 from ..engine.master import read_variables
 from ..engine.system import Component, SystemDescription
 
 _BOOLEAN = {"true": True, "1": True, "false": False, "0": False}
 
 
-class StartValueError(ValueError):
+class StartValueError(AuvCosimError, ValueError):
     """A start value on the command line names no parameter, or has the wrong type."""
 
 

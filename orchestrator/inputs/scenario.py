@@ -20,7 +20,7 @@ from typing import Any, Mapping
 
 from auv_cosim.fmus.support import parameter_set_values as fmu_set_values
 from auv_cosim.models.control import CONTROLLERS
-from auv_cosim.models.errors import ParameterError, number_text
+from auv_cosim.models.errors import AuvCosimError, ParameterError, number_text
 from auv_cosim.models.parameters import load_vehicle
 from auv_cosim.models.trajectory import TRAJECTORIES
 
@@ -35,7 +35,7 @@ _UNIT_FACTORS = {"deg": _DEG, "deg/s": _DEG, "deg/s2": _DEG, "rad": 1.0, "rad/s"
                  "1/s2": 1.0, "-": 1.0}
 
 
-class ScenarioError(ValueError):
+class ScenarioError(AuvCosimError, ValueError):
     """A scenario file is missing, malformed or holds a bad value."""
 
 
@@ -88,6 +88,74 @@ class Scenario:
         """The same scenario with another controller (its overrides, if any, apply)."""
         check_controller(controller, f"controller {controller!r}")
         return dataclasses.replace(self, controller=controller)
+
+    def with_current(self, **values: float) -> "Scenario":
+        """A copy with the given OceanCurrent parameters replaced and the others kept.
+
+        The names are the OceanCurrent FMU's, in SI units: ``V_c`` (m/s), ``alpha`` and
+        ``beta`` (rad: the angle of attack and the side-slip angle of the current, eq. 31),
+        ``sigma_V`` (m/s), ``sigma_alpha``, ``sigma_beta`` (rad), ``time_constant`` (s),
+        ``force_amplitude`` (N), ``moment_amplitude`` (N m), ``ramp_time`` (s). The ranges
+        of a scenario file's ``[current]`` table apply; a value outside them, or an unknown
+        name, raises :class:`ScenarioError`.
+        """
+        current = dict(self.current)
+        allowed = {target: key for key, (target, _) in _CURRENT.items()}
+        for name, value in values.items():
+            if name not in allowed:
+                raise ScenarioError(f"{self.name}: current.{name}: unknown key (allowed: {', '.join(allowed)})")
+            key = allowed[name]
+            current[name] = _number(self.name, "current", name, value, **_si_limits(bounds.CURRENT[key],
+                                                                                    _CURRENT[key][1]))
+        return dataclasses.replace(self, current=current)
+
+    def with_guidance(self, *, lateral: Mapping[str, Any] | None = None, vertical: Mapping[str, Any] | None = None,
+                      **values: Any) -> "Scenario":
+        """A copy with Guidance FMU parameters replaced, as a scenario file's ``[guidance]``
+        table sets them, in SI units: the plane keys ``law`` (none, los, ilos, alos),
+        ``lookahead`` (m), ``sigma`` (ILOS gain, m/s), ``gamma`` (ALOS gain, rad/(m s)),
+        ``max_estimate`` and ``max_correction`` (rad) set both planes, and ``lateral`` and
+        ``vertical`` (mappings of the same keys) one plane; ``filter_omega`` (rad/s),
+        ``filter_zeta`` (-), ``rate_max`` (rad/s), ``accel_max`` (rad/s2),
+        ``feedforward_min_speed`` (m/s) and ``current_feedforward`` (bool) set the
+        reference filter and the feedforward. The file's ranges apply
+        (:class:`ScenarioError` otherwise)."""
+        plane_keys = {key.removesuffix("_deg"): key for key in _GUIDANCE_PLANE}
+        filter_keys = {key.removesuffix("_deg"): key for key in _GUIDANCE_FILTER}
+        guidance = dict(self.guidance)
+        for name, value in values.items():
+            if name in filter_keys:
+                key = filter_keys[name]
+                target, factor = _GUIDANCE_FILTER[key]
+                guidance[target] = _number(self.name, "guidance", name, value, positive=True,
+                                           maximum=bounds.GUIDANCE_MAX[key] * factor)
+            elif name == "current_feedforward":
+                if not isinstance(value, bool):
+                    raise ScenarioError(f"{self.name}: guidance.current_feedforward = {bounds.show(value)}: "
+                                        "must be true or false")
+                guidance[name] = value
+            elif name not in plane_keys and name != "law":
+                raise ScenarioError(f"{self.name}: guidance.{name}: unknown key (allowed: "
+                                    f"{', '.join(['law', *plane_keys, *filter_keys, 'current_feedforward'])}, "
+                                    "lateral, vertical)")
+        common = {k: v for k, v in values.items() if k == "law" or k in plane_keys}
+        for plane, own in zip(_PLANES, (lateral or {}, vertical or {})):
+            for name, value in {**common, **own}.items():
+                section = "guidance" if name in common and name not in own else f"guidance.{plane}"
+                guidance[f"{plane}.{name}"] = _plane_value(self.name, section, name, value, plane_keys)
+        return dataclasses.replace(self, guidance=guidance)
+
+    def with_gains(self, values: Mapping[str, Any], *, controller: str | None = None) -> "Scenario":
+        """A copy with controller FMU parameters set (``{"K_P.x": 10.0}``, SI units, or
+        ``{"value": 20, "unit": "deg"}`` as in a scenario file) for ``controller`` (default:
+        the scenario's); the values are checked as a file's ``[controller_parameters]``."""
+        controller = self.controller if controller is None else check_controller(controller,
+                                                                                   f"controller {controller!r}")
+        section = f"controller_parameters.{controller}"
+        checked = {k: _override(self.name, section, str(k), v) for k, v in values.items()}
+        cp = {k: dict(v) for k, v in self.controller_parameters.items()}
+        cp.setdefault(controller, {}).update(checked)
+        return dataclasses.replace(self, controller_parameters=cp)
 
     def system(self, step_size: float = 0.01) -> SystemDescription:
         """The co-simulation system of this scenario.
@@ -208,6 +276,28 @@ def _override(origin: str, section: str, key: str, value: Any) -> Any:
         _number(origin, section, key, value, **bounds.PARAMETER)
         return value
     return _number(origin, section, key, value, **bounds.PARAMETER)
+
+
+def _si_limits(limits: Mapping[str, Any], factor: float) -> dict[str, Any]:
+    """The range of a scenario file's key (in the file's unit) in SI units (``factor``: SI per file unit)."""
+    return {k: v * factor if k in ("minimum", "maximum") else v for k, v in limits.items()}
+
+
+def _plane_value(origin: str, section: str, name: str, value: Any, plane_keys: Mapping[str, str]) -> Any:
+    """One Guidance plane parameter given in SI units (:meth:`Scenario.with_guidance`), checked
+    as the file's key."""
+    from auv_cosim.models.guidance import GUIDANCE_LAWS
+    if name == "law":
+        if value not in GUIDANCE_LAWS:
+            raise ScenarioError(f"{_where(origin, section, 'law')} = {bounds.show(value)}: unknown "
+                                f"(known: {', '.join(GUIDANCE_LAWS)})")
+        return value
+    if name not in plane_keys:
+        raise ScenarioError(f"{_where(origin, section, name)}: unknown key (allowed: law, {', '.join(plane_keys)})")
+    key = plane_keys[name]
+    target, factor = _GUIDANCE_PLANE[key]
+    return _number(origin, section, target, value, positive=key not in ("sigma", "gamma"), minimum=0.0,
+                   maximum=bounds.GUIDANCE_MAX[key] * factor)
 
 
 def _first_path(table: Mapping[str, Any]) -> list[str]:

@@ -22,6 +22,8 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
+from auv_cosim.models.errors import AuvCosimError
+
 from ..engine.master import VariableInfo, read_variables, resolve_connections
 from ..engine.system import Component, Connection, SystemDescription, SystemError_
 
@@ -39,7 +41,7 @@ for prefix, uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP_ANNOTA
     ET.register_namespace(prefix, uri)
 
 
-class ExportError(ValueError):
+class ExportError(AuvCosimError, ValueError):
     """The system cannot be exported or an SSP file cannot be read."""
 
 

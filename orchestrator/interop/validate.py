@@ -30,6 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from auv_cosim.models.errors import AuvCosimError
+
 from ..engine.master import MasterError, read_variables
 from ..engine.system import SystemError_
 from .export import OSP_MODEL, OSP_STRUCTURE, ExportError, read_osp, read_ssp
@@ -42,7 +44,7 @@ OSP_MODEL_SUFFIX = "_OspModelDescription.xml"
 SSP_EXTRA = "pip install lxml pyssp-standard (the project's 'ssp' extra)"
 
 
-class ValidationError(ValueError):
+class ValidationError(AuvCosimError, ValueError):
     """The path cannot be validated: missing, of an unknown kind, or not readable as what it claims."""
 
 

@@ -12,7 +12,7 @@ be kept there by any control law with these actuators.
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -82,6 +82,26 @@ def scenario_trim(scenario) -> dict[str, object]:
     current = CurrentParameters(**{**scenario.current, "seed": scenario.seed}).mean_velocity
     return {"scenario": scenario.name, "vehicle": scenario.vehicle, "path_speed": speed,
             "current": [float(c) for c in current], **path_trim(inprocess_setup(scenario).plant, np.array([speed, 0.0, 0.0]), current)}
+
+
+def pitch_trims(scenario, pitches: Sequence[float], trim: Mapping[str, object] | None = None
+                ) -> list[dict[str, object]]:
+    """The steady flights at the pitch angles ``pitches`` (theta, rad) that keep the horizontal
+    velocity of :func:`scenario_trim` (``trim``, computed if not given) but let the depth go:
+    per angle the commands (N, rad), the vertical speed (m/s, down positive) and whether they
+    are within the vehicle's limits (surfaces searched to 60 deg)."""
+    from auv_cosim.models.trim import steady_trim_at_pitch
+    from ..engine.runner import inprocess_setup
+    trim = scenario_trim(scenario) if trim is None else trim
+    model = inprocess_setup(scenario).plant
+    rows = []
+    for theta in pitches:
+        flight, w = steady_trim_at_pitch(model, np.array([trim["path_speed"], 0.0, 0.0]), np.array(trim["current"]),
+                                         theta, surface_bound=SEARCH_BOUND)
+        rows.append({"pitch": float(theta), "thrust": float(flight.command[0]), "stern": float(flight.command[1]),
+                     "rudder": float(flight.command[2]), "vertical_speed": float(w),
+                     "within_limits": bool(flight.within_limits)})
+    return rows
 
 
 def _degrees_text(angle: object) -> str:

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
+from auv_cosim.models.errors import AuvCosimError
 from auv_cosim.models.files import InputFileError, read_text_file
 
 from ..engine import signals
@@ -65,12 +66,12 @@ _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
 
 
-class OutputError(ValueError):
+class OutputError(AuvCosimError, ValueError):
     """An output folder cannot be used: not a folder, not writable, in use, or it holds the
     results of another run."""
 
 
-class WriteError(RuntimeError):
+class WriteError(AuvCosimError, RuntimeError):
     """The results could not be written (a full disk, an I/O error); the folder keeps its
     previous results."""
 

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Mapping, Sequence
 import numpy as np
 
 from auv_cosim.models.roll import RollEigenvalues
+from auv_cosim.models.errors import AuvCosimError
 
 from ..engine.timeseries import TimeSeries
 from .metrics import DOFS, diverged as errors_diverged, limit_of, tracking_errors, window_bounds
@@ -57,7 +58,7 @@ _MARGIN = 0.06
 _MIN_SPAN = 0.02
 
 
-class PlotError(ValueError):
+class PlotError(AuvCosimError, ValueError):
     """A figure cannot be written (unknown format)."""
 
 

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from dataclasses import dataclass
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 from ..engine.master import MasterResult
 from ..engine.system import VEHICLE, SystemDescription, SystemError_
@@ -21,7 +21,10 @@ from ..inputs.scenario import Scenario
 from .metrics import format_table, summarize
 from .quality import ROLL_LIMIT, SATURATION_LIMIT_PERCENT, format_quality_table, verdict_notes
 from .output import OutputError, staged
-from .plots import plot_commands, plot_errors, plot_path_3d
+from .plots import PlotError, actuators_figure, errors_figure, path_figure, save_figure
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
 
 #: Signals that the tracking metrics and the figures need.
 TRACKING_SIGNALS = ("eta.x", "path.x", "ref.theta", "ref_dot.x", "act.thrust", "cmd.thrust")
@@ -61,16 +64,61 @@ def window_of(summary: Mapping[str, object]) -> tuple[float, float] | None:
     return (float(window["from_s"]), float(window["to_s"])) if isinstance(window, Mapping) else None
 
 
+#: The figures of runs, by kind: the file each is written to (without its suffix).
+FIGURES = {"errors": "errors", "path": "path3d", "actuators": "actuators"}
+
+
+def run_figure(kind: str, runs: Mapping[str, TimeSeries], *, title: str,
+               limits: Mapping[str, float] | None = None,
+               diverged: Mapping[str, bool | None] | None = None,
+               window: tuple[float, float] | None = None) -> Figure:
+    """One figure of the runs (by label): ``errors`` (:func:`~auv_cosim.report.plots.errors_figure`,
+    the evaluation ``window`` shaded), ``path`` (:func:`~auv_cosim.report.plots.path_figure`) or
+    ``actuators`` (:func:`~auv_cosim.report.plots.actuators_figure`, the saturation ``limits``);
+    ``diverged`` flags runs; ``title`` names the run or the comparison."""
+    if kind == "errors":
+        return errors_figure(runs, f"{title}: tracking errors", window=window, diverged=diverged)
+    if kind == "path":
+        return path_figure(runs, f"{title}: path", diverged=diverged)
+    if kind == "actuators":
+        return actuators_figure(runs, f"{title}: actuators, command and actual", limits=limits)
+    raise PlotError(f"figure {kind!r}: unknown (known: {', '.join(FIGURES)})")
+
+
 def write_plots(folder: Path, runs: Mapping[str, TimeSeries], *, title: str, fmt: str = "png",
                 limits: Mapping[str, float] | None = None,
                 diverged: Mapping[str, bool | None] | None = None,
                 window: tuple[float, float] | None = None) -> list[Path]:
     """errors, path3d and actuators figures of the runs in ``fmt`` (png, svg, pdf)."""
-    return [plot_errors(runs, folder / f"errors.{fmt}", title=f"{title}: tracking errors", window=window,
-                        diverged=diverged),
-            plot_path_3d(runs, folder / f"path3d.{fmt}", title=f"{title}: path", diverged=diverged),
-            plot_commands(runs, folder / f"actuators.{fmt}", title=f"{title}: actuators, command and actual",
-                          limits=limits)]
+    return [save_figure(run_figure(kind, runs, title=title, limits=limits, diverged=diverged, window=window),
+                        folder / f"{name}.{fmt}") for kind, name in FIGURES.items()]
+
+
+def run_plot_options(scenario: Scenario | RunInfo, summary: Mapping[str, object],
+                     system: SystemDescription | None = None) -> dict[str, object]:
+    """The title, actuator limits, divergence flag and evaluation window that a run's
+    figures show (:func:`run_figure`); ``system`` (default: the scenario's) gives the limits."""
+    label = scenario.controller.upper()
+    if system is None and isinstance(scenario, Scenario):
+        system = scenario.system()
+    return {"title": f"{scenario.name}, {label}", "limits": actuator_limits(system) if system is not None else None,
+            "diverged": {label: summary.get("diverged")}, "window": window_of(summary)}
+
+
+def plotted_runs(runs: Mapping[str, TimeSeries]) -> dict[str, TimeSeries]:
+    """The runs that a comparison's figures show, by label (the controller's name in capitals):
+    those with more than one row and the tracking signals."""
+    return {name.upper(): s for name, s in runs.items() if s.rows > 1 and has_tracking_signals(s)}
+
+
+def comparison_plot_options(scenario: Scenario, runs: Mapping[str, TimeSeries],
+                            summaries: Mapping[str, Mapping[str, object]],
+                            system: SystemDescription | None = None) -> dict[str, object]:
+    """What a comparison's figures show besides the runs (:func:`run_figure`); ``system``
+    (default: the scenario's) gives the actuator limits."""
+    return {"title": scenario.name, "limits": actuator_limits(scenario.system() if system is None else system),
+            "diverged": {name.upper(): summaries.get(name, {}).get("diverged") for name in runs},
+            "window": next((window_of(s) for s in summaries.values() if window_of(s)), None)}
 
 
 def summary_of(scenario: Scenario | RunInfo, result: MasterResult, system: SystemDescription | None = None) -> dict:
@@ -130,12 +178,8 @@ def write_run(folder: Path, scenario: Scenario | RunInfo, result: MasterResult, 
         result.series.write_units(stage.path("units.json"))
         summary = {**(summary_of(scenario, result, system) if summary is None else summary), **(extra or {})}
         if plots and result.series.rows > 1 and has_tracking_signals(result.series):
-            label = scenario.controller.upper()
-            if system is None and isinstance(scenario, Scenario):
-                system = scenario.system()
-            write_plots(stage.dir, {label: result.series}, title=f"{scenario.name}, {label}", fmt=fmt,
-                        limits=actuator_limits(system) if system is not None else None,
-                        diverged={label: summary.get("diverged")}, window=window_of(summary))
+            write_plots(stage.dir, {scenario.controller.upper(): result.series}, fmt=fmt,
+                        **run_plot_options(scenario, summary, system))
         stage.write_record(summary)
     return summary
 
@@ -174,14 +218,12 @@ def write_comparison(folder: Path, scenario: Scenario, runs: dict[str, TimeSerie
     text = comparison_text(scenario, summaries, statistics)
     with staged(folder) as stage:
         stage.write_text("comparison.md", text)
-        plotted = {name.upper(): s for name, s in runs.items() if s.rows > 1 and has_tracking_signals(s)}
+        plotted = plotted_runs(runs)
         if plotted:
-            write_plots(stage.dir, plotted, title=scenario.name, fmt=fmt,
-                        limits=actuator_limits(scenario.system() if system is None else system),
-                        diverged={name.upper(): summaries.get(name, {}).get("diverged") for name in runs},
-                        window=next((window_of(s) for s in summaries.values() if window_of(s)), None))
+            write_plots(stage.dir, plotted, fmt=fmt, **comparison_plot_options(scenario, runs, summaries, system))
     return text
 
 
 __all__ = ["summary_of", "Progress", "OutputError", "write_run", "write_comparison", "format_table",
-           "RunInfo", "actuator_limits", "has_tracking_signals", "write_plots", "TRACKING_SIGNALS"]
+           "RunInfo", "actuator_limits", "has_tracking_signals", "write_plots", "TRACKING_SIGNALS", "FIGURES",
+           "run_figure", "run_plot_options", "plotted_runs", "comparison_plot_options", "window_of"]

@@ -32,6 +32,8 @@ import tempfile
 from contextlib import ExitStack, closing, contextmanager
 from typing import Callable, Iterator
 
+from auv_cosim.models.errors import AuvCosimError
+
 #: Longest wait for a scheduler to answer (s).
 CONNECT_TIMEOUT_S = 10.0
 _ADDRESS = re.compile(r"(?:(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)"
@@ -52,7 +54,7 @@ BATCH_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.
 _NOISY = ("distributed", "tornado", "asyncio", "bokeh")
 
 
-class ClusterError(ValueError):
+class ClusterError(AuvCosimError, ValueError):
     """A scheduler address is malformed or the scheduler cannot be reached."""
 
 

@@ -18,13 +18,16 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
 from ..inputs.scenario import Scenario
 from ..report.output import Stage, staged
 from .sweep import RunOutcome, RunSpec, SweepError, run_batch
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
 
 #: Default grid: current speeds (m/s) and directions (deg).
 DEFAULT_SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -117,19 +120,37 @@ def _write_envelope(cells: Sequence[Cell], stage: Stage, scenario: str, fmt: str
         for c in cells:
             writer.writerow([c.config, c.speed, c.direction, c.alpha, c.max_cross, c.max_attitude, c.within,
                              c.diverged, c.error])
-    configs = list(dict.fromkeys(c.config for c in cells))
-    doc = {"scenario": scenario, "units": {"V_c": "m/s", "beta": "deg", "max_cross_track": "m",
-                                            "max_attitude": "rad"},
-           "within_up_to_m_s": {k: within_up_to(cells, k) for k in configs},
-           "cells": [dataclasses.asdict(c) | {"max_cross": None if math.isnan(c.max_cross) else c.max_cross,
-                                              "max_attitude": None if math.isnan(c.max_attitude)
-                                              else c.max_attitude} for c in cells]}
-    plot_envelope(cells, stage.path(f"envelope.{fmt}"), title=f"{scenario}: robustness envelope in a current")
+    doc = envelope_doc(cells, scenario)
+    plot_envelope(cells, stage.path(f"envelope.{fmt}"), title=envelope_title(scenario))
     stage.write_record(doc)
     return doc
 
 
+def envelope_doc(cells: Sequence[Cell], scenario: str) -> dict:
+    """The record of an envelope (envelope.json without its list of files): the units, the
+    speed up to which each configuration stays within Table 2 (:func:`within_up_to`) and the
+    cells (JSON-ready: a run without a window gives None)."""
+    configs = list(dict.fromkeys(c.config for c in cells))
+    return {"scenario": scenario, "units": {"V_c": "m/s", "beta": "deg", "max_cross_track": "m",
+                                             "max_attitude": "rad"},
+            "within_up_to_m_s": {k: within_up_to(cells, k) for k in configs},
+            "cells": [dataclasses.asdict(c) | {"max_cross": None if math.isnan(c.max_cross) else c.max_cross,
+                                               "max_attitude": None if math.isnan(c.max_attitude)
+                                               else c.max_attitude} for c in cells]}
+
+
+def envelope_title(scenario: str) -> str:
+    """The title of an envelope's figure."""
+    return f"{scenario}: robustness envelope in a current"
+
+
 def plot_envelope(cells: Sequence[Cell], path: Path, title: str = "") -> Path:
+    """:func:`envelope_figure` written to ``path`` (its suffix chooses the format)."""
+    from ..report.plots import save_figure
+    return save_figure(envelope_figure(cells, title), path)
+
+
+def envelope_figure(cells: Sequence[Cell], title: str = "") -> Figure:
     """Polar maps, one row per configuration: max cross-track error (m) and max pitch/yaw
     error (deg) over the evaluation window, by current direction (angle) and speed
     (radius); cells within Table 2 are marked with a dot, diverged runs with a cross."""
@@ -169,5 +190,4 @@ def plot_envelope(cells: Sequence[Cell], path: Path, title: str = "") -> Path:
             ax.set_rlabel_position(22.5)
             fig.colorbar(mesh, ax=ax, shrink=0.75, label=f"{label}; dot: within {limit:g}, x: diverged")
     fig.suptitle(title or "Robustness envelope (direction: where the current flows; radius: V_c in m/s)")
-    from ..report.plots import save_figure
-    return save_figure(fig, path)
+    return fig

@@ -17,6 +17,8 @@ import statistics
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from auv_cosim.models.errors import AuvCosimError
+
 from ..engine.system import CURRENT, SystemDescription, SystemError_
 from ..inputs import bounds
 from ..inputs.scenario import Scenario
@@ -27,7 +29,7 @@ from .sweep import RunSpec
 MAIN_JOB_SEEDS = 20
 
 
-class SeedError(ValueError):
+class SeedError(AuvCosimError, ValueError):
     """A seed request cannot be served (a seed beyond the largest one)."""
 
 

@@ -26,7 +26,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from auv_cosim.models.errors import number_text
+from auv_cosim.models.errors import AuvCosimError, number_text
 
 from ..inputs import bounds
 from ..inputs.scenario import Scenario
@@ -40,7 +40,7 @@ MAX_RUNS = 10_000
 _POLL_S = 0.1
 
 
-class SweepError(ValueError):
+class SweepError(AuvCosimError, ValueError):
     """A sweep request is malformed (bad --vary, unknown key, no values)."""
 
 
@@ -391,6 +391,45 @@ def statistics(rows: Sequence[Mapping[str, Any]], factors: Sequence[str]) -> lis
                           f"{metric}_max": float(v.max()) if v.size else None})
         table.append(entry)
     return table
+
+
+def sweep_report(name: str, factors: Sequence[str], seeds: int, specs: Sequence[RunSpec],
+                 outcomes: Sequence[RunOutcome | None], interrupted: bool = False) -> dict[str, Any]:
+    """The record of a sweep (sweep.json without its list of files): the scenario's name,
+    the varied keys, the seeds per combination, whether a signal stopped it, a row per run
+    that finished (:func:`sweep_rows`; ``None`` outcomes: not run) and the statistics per
+    combination (:func:`statistics`)."""
+    finished = [(s, o) for s, o in zip(specs, outcomes) if o is not None]
+    rows = sweep_rows([s for s, _ in finished], [o for _, o in finished])
+    return {"scenario": name, "factors": list(factors), "seeds": seeds, "interrupted": interrupted,
+            "runs_done": len(rows), "runs_total": len(specs), "runs": rows, "statistics": statistics(rows, factors)}
+
+
+def sweep_title(report: Mapping[str, Any]) -> str:
+    """The title of a sweep's figure (:func:`auv_cosim.report.plots.sweep_figure`)."""
+    seeds = report["seeds"]
+    return f"Sweep of {report['scenario']}: total SAE over {seeds} seed{'s' if seeds > 1 else ''} per combination"
+
+
+def has_figure(report: Mapping[str, Any]) -> bool:
+    """Whether a sweep has a figure: a combination with a total SAE."""
+    return any(r["total_sae_mean"] is not None for r in report["statistics"])
+
+
+def write_sweep(folder: Path, report: Mapping[str, Any], fmt: str = "png") -> None:
+    """sweep.csv (a row per run), sweep_stats.csv (a row per combination), the figure
+    ``sweep.<fmt>`` and sweep.json (the record, last), committed at once
+    (:func:`auv_cosim.report.output.staged`)."""
+    from ..report.output import staged, write_rows_csv
+    from ..report.plots import plot_sweep
+    rows, stats = report["runs"], report["statistics"]
+    with staged(folder, record="sweep.json") as stage:
+        if rows:
+            write_rows_csv(stage.path("sweep.csv"), rows)
+            write_rows_csv(stage.path("sweep_stats.csv"), stats)
+        if has_figure(report):
+            plot_sweep(stats, report["factors"], stage.path(f"sweep.{fmt}"), title=sweep_title(report))
+        stage.write_record(report)
 
 
 def print_progress(label: str) -> Callable[[int, int], None]:

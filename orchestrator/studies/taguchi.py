@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from auv_cosim.models.errors import AuvCosimError
+
 from ..inputs.files import InputFileError, read_text_file
 
 __all__ = [
@@ -78,7 +80,7 @@ _CONVENTIONS = ("taguchi", "power")
 _PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 
-class TaguchiError(ValueError):
+class TaguchiError(AuvCosimError, ValueError):
     """A bad design, response, CSV file or argument; the message names the item and value."""
 
 

@@ -37,6 +37,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from auv_cosim.models.errors import AuvCosimError
+
 from . import taguchi
 from ..inputs.bounds import MAX_PARAMETER_MAGNITUDE
 from ..inputs.files import InputFileError, read_toml_file
@@ -51,7 +53,7 @@ ACTUATED = ("x", "theta", "psi")
 PREDICTION_TOLERANCE = 2.0
 
 
-class TuneError(ValueError):
+class TuneError(AuvCosimError, ValueError):
     """A tuning request is malformed (bad levels file, unknown controller)."""
 
 
@@ -418,14 +420,19 @@ def write_tune(result: TuneResult, folder: Path, identity: Mapping[str, Any] | N
     committed at once (:func:`auv_cosim.report.output.staged`)."""
     with staged(folder, record="tune.json") as stage:
         write_rows_csv(stage.path("tune_runs.csv"), result.table())
-        taguchi.main_effects_plot(result.analysis, stage.path(f"main_effects.{fmt}"),
-                                  level_values={f.name: f.levels for f in result.factors},
-                                  level_label={f.name: ", ".join(f.parameters)
-                                               + (" (x their scenario value)" if f.base is not None else "")
-                                               for f in result.factors},
-                                  title=f"Main effects: {', '.join(result.scenarios)}, {result.controller.upper()} "
-                                        f"({result.array}, response {result.objective})")
+        taguchi.main_effects_plot(result.analysis, stage.path(f"main_effects.{fmt}"), **main_effects_options(result))
         stage.write_record({**(identity or {}), **result.to_dict()})
+
+
+def main_effects_options(result: TuneResult) -> dict[str, Any]:
+    """What the main-effects figure of a tuning shows besides the analysis
+    (:func:`auv_cosim.studies.taguchi.main_effects_figure`): the gain values of the levels,
+    the parameters they set, and the title."""
+    return {"level_values": {f.name: f.levels for f in result.factors},
+            "level_label": {f.name: ", ".join(f.parameters) + (" (x their scenario value)" if f.base is not None
+                                                               else "") for f in result.factors},
+            "title": f"Main effects: {', '.join(result.scenarios)}, {result.controller.upper()} "
+                     f"({result.array}, response {result.objective})"}
 
 
 def write_tune_interrupted(folder: Path, factors: Sequence[Factor], outcomes: Sequence[RunOutcome | None],
@@ -450,4 +457,5 @@ def write_tune_interrupted(folder: Path, factors: Sequence[Factor], outcomes: Se
 
 __all__ = ["Factor", "PAPER_FACTORS", "AROUND_LEVELS", "OBJECTIVES", "TuneError", "TuneResult", "around_factors",
            "choose_array", "load_levels", "response", "row_response",
-           "run_table", "tune_specs", "tune", "write_tune", "write_tune_interrupted", "ScenarioError"]
+           "run_table", "tune_specs", "tune", "write_tune", "write_tune_interrupted", "ScenarioError",
+           "main_effects_options"]
