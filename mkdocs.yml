@@ -11,6 +11,22 @@ markdown_extensions:
   - tables
   - fenced_code
   - admonition
+# The API reference is generated from the docstrings (mkdocstrings, Python handler: Google-style
+# sections, Markdown text; the names of auv_cosim.api's __all__).
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          options:
+            docstring_style: google
+            show_source: false
+            show_signature_annotations: true
+            separate_signature: true
+            show_if_no_docstring: false
+            merge_init_into_class: true
+            heading_level: 2
 # Every page is in the nav and every link and anchor resolves: `mkdocs build --strict` fails otherwise
 # (tests/test_docs.py).
 validation:
@@ -29,6 +45,8 @@ nav:
       - Your own controller FMU: guide/own-controller.md
       - The FMUs in other tools: guide/other-tools.md
       - Tuning, sweeps and clusters: guide/studies.md
+      - The Python API: guide/python.md
+  - Python API reference: reference/api.md
   - The model: model.md
   - Results: results.md
   - Design: design.md

@@ -1,21 +1,23 @@
 """The Python API: runs, comparisons and studies from a script or a notebook.
 
 In the manner of FMPy's ``simulate_fmu``, one call makes what a command of the command
-line makes, and returns it as an object instead of writing it: ::
+line makes, and returns it as an object instead of writing it:
 
-    import auv_cosim
+```python
+import auv_cosim
 
-    run = auv_cosim.run("fig4", controller="pid", parameters={"controller.K_P.x": 10.0})
-    run.total_sae                  # the paper's figure of merit, SAE_x + SAE_theta + SAE_psi
-    run.series                     # a pandas DataFrame, SI units in run.series.attrs["units"]
-    run.figure("errors", "errors.png")
+run = auv_cosim.run("fig4", controller="pid", parameters={"controller.K_P.x": 10.0})
+run.total_sae                  # the paper's figure of merit, SAE_x + SAE_theta + SAE_psi
+run.series                     # a pandas DataFrame, SI units in run.series.attrs["units"]
+run.figure("errors", "errors.png")
+```
 
-* :func:`run` runs a scenario (a shipped one by name, a TOML file, or a
-  :class:`~auv_cosim.inputs.scenario.Scenario` changed in code with its ``with_current``,
+* [`run`][auv_cosim.api.run] runs a scenario (a shipped one by name, a TOML file, or a
+  [`Scenario`][auv_cosim.inputs.scenario.Scenario] changed in code with its ``with_current``,
   ``with_guidance``, ``with_gains`` and ``with_controller``) through the FMU
-  co-simulation, :func:`compare` runs several controllers on one scenario;
-* :func:`sweep`, :func:`tune` (Taguchi), :func:`envelope` and :func:`trim` are the studies;
-* :func:`build` and :func:`validate` make and check the FMUs.
+  co-simulation, [`compare`][auv_cosim.api.compare] runs several controllers on one scenario;
+* [`sweep`][auv_cosim.api.sweep], [`tune`][auv_cosim.api.tune] (Taguchi), [`envelope`][auv_cosim.api.envelope] and [`trim`][auv_cosim.api.trim] are the studies;
+* [`build`][auv_cosim.api.build] and [`validate`][auv_cosim.api.validate] make and check the FMUs.
 
 The units are SI (m, rad, s, N) everywhere, as in the FMUs' variables; only names that
 end in ``_deg`` are in degrees, as in a scenario file. Nothing is written unless ``out``
@@ -24,12 +26,12 @@ the same records). The results are the command line's own: ``auv_cosim.run("fig4
 bit for bit the series and the summary of ``auv-cosim run fig4``.
 
 Every refusal (an unknown name, a bad value, an option that does not apply, an unusable
-folder) raises an :class:`AuvCosimError` with the command line's message, before anything
+folder) raises an [`AuvCosimError`][auv_cosim.models.errors.AuvCosimError] with the command line's message, before anything
 runs or is written. A run that a component stops (a failure, an error status) is no
-exception: its result holds the rows up to then and says why (:attr:`RunResult.failure`).
+exception: its result holds the rows up to then and says why ([`RunResult.failure`][auv_cosim.api.RunResult.failure]).
 A signal (Ctrl-C, the kernel's interrupt) stops a run between two steps and returns what it
-has (:attr:`RunResult.interrupted_by`); it stops a batch (:func:`tune`, :func:`envelope`)
-with :class:`~auv_cosim.studies.sweep.BatchInterrupted`.
+has ([`RunResult.interrupted_by`][auv_cosim.api.RunResult.interrupted_by]); it stops a batch ([`tune`][auv_cosim.api.tune], [`envelope`][auv_cosim.api.envelope])
+with [`BatchInterrupted`][auv_cosim.studies.sweep.BatchInterrupted].
 
 The FMUs are built into ``fmus`` (default ``build/fmus`` in the working folder) when they
 are missing or older than the sources, as by the command line.
@@ -64,12 +66,12 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: The FMUs' folder when none is given: ``build/fmus`` in the working folder, as on the command line.
 DEFAULT_FMUS = Path("build") / "fmus"
-#: The controllers that :func:`compare` runs when none are given.
+#: The controllers that [`compare`][auv_cosim.api.compare] runs when none are given.
 DEFAULT_CONTROLLERS = ("mbc", "pid", "smc")
-#: The current speeds (m/s) and directions (deg) of :func:`envelope`'s grid by default.
+#: The current speeds (m/s) and directions (deg) of [`envelope`][auv_cosim.api.envelope]'s grid by default.
 ENVELOPE_SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0)
 ENVELOPE_DIRECTIONS_DEG = tuple(float(d) for d in range(0, 360, 30))
-#: The start of the window over which :func:`envelope` judges both configurations (s): after
+#: The start of the window over which [`envelope`][auv_cosim.api.envelope] judges both configurations (s): after
 #: the start transient in a current.
 ENVELOPE_FROM_S = 60.0
 #: Worker processes of a local Dask cluster for the batch studies by default (0: in this process).
@@ -103,7 +105,7 @@ def load_scenario(scenario: str | Path) -> Scenario:
     The result is immutable; its methods give changed copies without a file:
     ``with_controller("pid")``, ``with_current(V_c=0.5, beta=math.radians(90))``,
     ``with_guidance(law="los", lookahead=20.0)``, ``with_gains({"K_P.x": 10.0})``.
-    Raises :class:`~auv_cosim.inputs.scenario.ScenarioError` for an unknown name or a bad file.
+    Raises [`ScenarioError`][auv_cosim.inputs.scenario.ScenarioError] for an unknown name or a bad file.
     """
     from .inputs.scenario import load_scenario as load
     return load(scenario)
@@ -192,7 +194,7 @@ def _start_value_text(value: Any) -> str | None:
 
 
 def _start_values(parameters: ParameterValues) -> tuple[str, ...]:
-    """The ``COMPONENT.NAME=VALUE`` items of ``parameters`` (see :data:`ParameterValues`)."""
+    """The ``COMPONENT.NAME=VALUE`` items of ``parameters`` (see `ParameterValues`)."""
     from .inputs.bounds import show
     if parameters is None:
         return ()
@@ -216,7 +218,7 @@ def _start_values(parameters: ParameterValues) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class _RunOptions:
-    """How the runs of :func:`run` and :func:`compare` are made and written."""
+    """How the runs of [`run`][auv_cosim.api.run] and [`compare`][auv_cosim.api.compare] are made and written."""
 
     fmus: Path = DEFAULT_FMUS
     coupling: str = "gauss-seidel"
@@ -237,7 +239,7 @@ class _RunOptions:
 
 
 class _Claims:
-    """The output folders one call claims (:func:`auv_cosim.report.output.claim`), released
+    """The output folders one call claims (`auv_cosim.report.output.claim`), released
     when the call ends: a script or a notebook does not keep them locked."""
 
     def __init__(self) -> None:
@@ -261,7 +263,7 @@ class _Claims:
 # --------------------------------------------------------------------------- results
 
 def _frame(series: Any) -> pd.DataFrame:
-    """A recorded :class:`~auv_cosim.engine.timeseries.TimeSeries` as a DataFrame: the columns of
+    """A recorded `TimeSeries` as a DataFrame: the columns of
     results.csv (``time`` first, then ``instance.variable``), the units in ``attrs["units"]``."""
     import numpy as np
     import pandas as pd
@@ -287,7 +289,7 @@ class RunResult:
     """One run of a scenario: its summary (summary.json), its record and its figures.
 
     ``scenario`` is the scenario as it ran (with a controller FMU, named after the FMU);
-    ``record`` the master's raw result (:class:`~auv_cosim.engine.master.MasterResult`);
+    ``record`` the master's raw result ([`MasterResult`][auv_cosim.engine.master.MasterResult]);
     ``system`` the co-simulation system that ran (with the parameter values set);
     ``folder`` where it was written (None: nowhere); ``notes`` what the command line
     prints as notes (e.g. that a scenario without anything random ran once for ``seeds``).
@@ -314,7 +316,7 @@ class RunResult:
 
     @property
     def units(self) -> dict[str, str]:
-        """The SI unit of each column of :attr:`series` (units.json)."""
+        """The SI unit of each column of `series` (units.json)."""
         return {s.column: s.unit for s in self.record.series.signals}
 
     @property
@@ -447,7 +449,7 @@ class Comparison:
         return _rows_frame(rows).set_index("run") if rows else _rows_frame(rows)
 
     def figure(self, kind: str = "errors", path: str | Path | None = None) -> Figure:
-        """One figure of all the runs, as ``auv-cosim compare`` writes it (see :meth:`RunResult.figure`)."""
+        """One figure of all the runs, as ``auv-cosim compare`` writes it (see [`RunResult.figure`][auv_cosim.api.RunResult.figure])."""
         from .report.results import comparison_plot_options, plotted_runs, run_figure
         series = {name: r.record.series for name, r in self.runs.items()}
         plotted = plotted_runs(series)
@@ -502,7 +504,7 @@ class SweepResult:
 
 @dataclass(frozen=True)
 class Levels:
-    """The factors of a tuning (:class:`~auv_cosim.studies.tune.Factor`: the gains each sets
+    """The factors of a tuning ([`Factor`][auv_cosim.studies.tune.Factor]: the gains each sets
     and its levels) and where they come from (the tune record's ``levels_from``)."""
 
     factors: tuple[Factor, ...]
@@ -511,7 +513,7 @@ class Levels:
 
 @dataclass(frozen=True, eq=False)
 class Tuning:
-    """A Taguchi tuning: ``result`` (:class:`~auv_cosim.studies.tune.TuneResult`: the array,
+    """A Taguchi tuning: ``result`` ([`TuneResult`][auv_cosim.studies.tune.TuneResult]: the array,
     its runs, the analysis of means, the best levels, the confirmation run)."""
 
     result: TuneResult
@@ -732,7 +734,7 @@ def run(scenario: Scenario | str | Path, *, controller: str | None = None,
 
     Args:
         scenario: a shipped scenario's name (``"fig4"``), a scenario file, or a
-            :class:`~auv_cosim.inputs.scenario.Scenario`.
+            [`Scenario`][auv_cosim.inputs.scenario.Scenario].
         controller: ``mbc``, ``pid`` or ``smc`` in place of the scenario's.
         controller_fmu: an FMI 2.0 co-simulation FMU of your own in the controller's place
             (outputs ``cmd.thrust``, ``cmd.stern``, ``cmd.rudder``; inputs by name).
@@ -774,7 +776,7 @@ def compare(scenario: Scenario | str | Path, controllers: str | Sequence[str] = 
 
     ``controllers`` (``("mbc", "pid", "smc")`` by default, or ``"mbc,smc"``; may be empty
     with ``controller_fmus``) and the ``controller_fmus`` (each named by its file) run one
-    after the other with the options of :func:`run`; ``each(run)`` is called as each ends.
+    after the other with the options of [`run`][auv_cosim.api.run]; ``each(run)`` is called as each ends.
     With ``out`` the folder gets comparison.md, the figures of all runs and a folder per run.
     A signal stops the comparison after the run it stopped.
     """
@@ -933,11 +935,11 @@ def tune(scenarios: Scenario | str | Path | Sequence[Scenario | str | Path], con
          progress: ProgressOption = False) -> Tuning:
     """Taguchi robust tuning of a controller's gains by co-simulation (``auv-cosim tune``).
 
-    Every row of the orthogonal array of the factors (:func:`tune_levels`) runs on each
+    Every row of the orthogonal array of the factors ([`tune_levels`][auv_cosim.api.tune_levels]) runs on each
     scenario (the noise conditions); the analysis of means picks the best level of each
     factor and a confirmation run checks it. ``objective``: ``sae`` (the paper's total SAE)
     or ``sae+effort`` (plus the actuators' command travel and time at the limit). A signal
-    during the array raises :class:`~auv_cosim.studies.sweep.BatchInterrupted` (with ``out``
+    during the array raises [`BatchInterrupted`][auv_cosim.studies.sweep.BatchInterrupted] (with ``out``
     the finished runs are written first); one during the confirmation leaves it out.
     """
     from .studies.sweep import BatchInterrupted
@@ -1052,7 +1054,7 @@ def build(out: str | Path = DEFAULT_FMUS, *, force: bool = False, compiled: bool
 def validate(path: str | Path = DEFAULT_FMUS) -> list[Finding]:
     """Check an FMU, a folder of FMUs, an exported OSP folder or an .ssp (``auv-cosim
     validate``): one finding per artefact (``ok``, ``problems``, ``line()``). Raises
-    :class:`~auv_cosim.interop.validate.ValidationError` if ``path`` is none of these."""
+    [`ValidationError`][auv_cosim.interop.validate.ValidationError] if ``path`` is none of these."""
     from .interop.validate import validate_path
     if not Path(path).exists() and str(path) == str(DEFAULT_FMUS):
         raise RequestError(f"{str(path)!r} not found (build the FMUs with: auv-cosim build)")

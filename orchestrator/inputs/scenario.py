@@ -97,7 +97,7 @@ class Scenario:
         ``sigma_V`` (m/s), ``sigma_alpha``, ``sigma_beta`` (rad), ``time_constant`` (s),
         ``force_amplitude`` (N), ``moment_amplitude`` (N m), ``ramp_time`` (s). The ranges
         of a scenario file's ``[current]`` table apply; a value outside them, or an unknown
-        name, raises :class:`ScenarioError`.
+        name, raises `ScenarioError`.
         """
         current = dict(self.current)
         allowed = {target: key for key, (target, _) in _CURRENT.items()}
@@ -119,7 +119,7 @@ class Scenario:
         ``filter_zeta`` (-), ``rate_max`` (rad/s), ``accel_max`` (rad/s2),
         ``feedforward_min_speed`` (m/s) and ``current_feedforward`` (bool) set the
         reference filter and the feedforward. The file's ranges apply
-        (:class:`ScenarioError` otherwise)."""
+        (`ScenarioError` otherwise)."""
         plane_keys = {key.removesuffix("_deg"): key for key in _GUIDANCE_PLANE}
         filter_keys = {key.removesuffix("_deg"): key for key in _GUIDANCE_FILTER}
         guidance = dict(self.guidance)
@@ -162,7 +162,7 @@ class Scenario:
 
         The Vehicle and controller FMUs' actuator, buoyancy and C_A parameters start at the
         flat-fish values; for another parameter set they are set to that set's values
-        (:func:`parameter_set_values`), and the scenario's overrides come on top.
+        (`parameter_set_values`), and the scenario's overrides come on top.
         """
         plant_set, model_set = parameter_set_values(self.vehicle)
         vehicle = {"vehicle": self.vehicle, **plant_set,

@@ -57,6 +57,7 @@ class Finding:
 
     @property
     def ok(self) -> bool:
+        """Whether the item has no problems."""
         return not self.problems
 
     def line(self) -> str:

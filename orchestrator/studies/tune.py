@@ -206,6 +206,12 @@ def row_response(values: Sequence[float]) -> float:
 
 @dataclass(frozen=True, eq=False)
 class TuneResult:
+    """A tuning: the orthogonal ``array`` (``L9``, ``L25``), the ``factors`` and the ``design``
+    (1-based levels per row), each row's run on every scenario (``outcomes``) and its
+    response, the analysis of means (``analysis``: S/N per run and level, the best levels),
+    the best levels' gains (``best_values``), Taguchi's additive prediction and the
+    confirmation runs at the best levels (None: a signal stopped them)."""
+
     array: str
     factors: tuple[Factor, ...]
     design: np.ndarray
@@ -225,12 +231,12 @@ class TuneResult:
 
     @property
     def confirmation_response(self) -> float | None:
-        """The confirmation's response over its scenarios (:func:`row_response`)."""
+        """The confirmation's response over its scenarios (`row_response`)."""
         return None if self.confirmation_responses is None else row_response(self.confirmation_responses)
 
     @property
     def row_responses(self) -> list[float]:
-        """Each row's response over its scenarios (:func:`row_response`)."""
+        """Each row's response over its scenarios (`row_response`)."""
         return [row_response(r) for r in self.responses]
 
     @property
@@ -276,9 +282,11 @@ class TuneResult:
         return out
 
     def table(self) -> list[dict[str, Any]]:
+        """A row per array run (tune_runs.csv): levels, gains, responses, S/N (dB), failures."""
         return run_table(self.factors, self.design, self.outcomes, self.responses, self.scenarios, self.analysis.sn)
 
     def to_dict(self) -> dict[str, Any]:
+        """The record of the tuning (tune.json without its identity and list of files)."""
         best = self.best_run
         confirmation = None if self.confirmation is None else {
             "response": self.confirmation_response,
