@@ -11,10 +11,12 @@ markdown_extensions:
   - tables
   - fenced_code
   - admonition
+  - attr_list
 # The API reference is generated from the docstrings (mkdocstrings, Python handler: Google-style
 # sections, Markdown text; the names of auv_cosim.api's __all__).
 plugins:
   - search
+  - autorefs
   - mkdocstrings:
       default_handler: python
       handlers:

@@ -181,7 +181,8 @@ def test_scenarios_changed_in_code_equal_their_files():
                       (lambda: fig4.with_guidance(law="pure"), "fig4: guidance.law = 'pure': unknown"),
                       (lambda: fig4.with_guidance(vertical={"lookahead": 0.0}),
                        "fig4: guidance.vertical.lookahead = 0: must be positive"),
-                      (lambda: fig4.with_gains({"K_P.x": 1e12}), "must be at most 1000000000"),
+                      (lambda: fig4.with_gains({"K_P.x": 1e12}),
+                       "fig4: controller_parameters.mbc.K_P.x = 1e+12: must be at most 1000000000"),
                       (lambda: auv_cosim.scenario_from_dict({"scenario": {"duration": -1}}, "mine"),
                        "mine: scenario.duration = -1: must be positive")]:
         with pytest.raises(auv_cosim.AuvCosimError, match=None) as caught:
@@ -216,7 +217,7 @@ def test_a_run_writes_only_when_asked_and_then_as_the_command_line(fmu_dir, shor
     saved = plain.save(tmp_path / "saved")
     assert json.loads((saved / "summary.json").read_text())["total_sae"] == plain.total_sae
     assert _lock_is_free(saved)
-    assert "| MBC |" in plain.table() and plain.table().startswith("| run |")
+    assert "| MBC, seed 4 |" in plain.table() and "| MBC, 2 seeds: worst |" in plain.table()
     fig = plain.figure("actuators", tmp_path / "act.pdf")
     assert (tmp_path / "act.pdf").read_bytes().startswith(b"%PDF") and len(fig.axes) >= 3
     with pytest.raises(auv_cosim.AuvCosimError, match="figure 'speed': unknown"):
