@@ -31,12 +31,23 @@ def _cli(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "auv_cosim.cli", *args], capture_output=True, text=True, cwd=cwd)
 
 
+#: A 20 s scenario with white disturbances (random: its seeds differ).
+SHORT = """
+[scenario]
+name = "short"
+trajectory = "fig4"
+duration = 20.0
+seed = 4
+[current]
+V_c = 0.3
+force_amplitude = 10.0
+"""
+
+
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
-    """A 20 s scenario with white disturbances (random: its seeds differ)."""
     path = tmp_path_factory.mktemp("scen") / "short.toml"
-    path.write_text('[scenario]\nname = "short"\ntrajectory = "fig4"\nduration = 20.0\nseed = 4\n'
-                    '[current]\nV_c = 0.3\nforce_amplitude = 10.0\n')
+    path.write_text(SHORT)
     return path
 
 
