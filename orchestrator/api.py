@@ -16,7 +16,8 @@ run.figure("errors", "errors.png")
   [`Scenario`][auv_cosim.inputs.scenario.Scenario] changed in code with its ``with_current``,
   ``with_guidance``, ``with_gains`` and ``with_controller``) through the FMU
   co-simulation, [`compare`][auv_cosim.api.compare] runs several controllers on one scenario;
-* [`sweep`][auv_cosim.api.sweep], [`tune`][auv_cosim.api.tune] (Taguchi), [`envelope`][auv_cosim.api.envelope] and [`trim`][auv_cosim.api.trim] are the studies;
+* [`sweep`][auv_cosim.api.sweep], [`tune`][auv_cosim.api.tune] (Taguchi),
+  [`envelope`][auv_cosim.api.envelope] and [`trim`][auv_cosim.api.trim] are the studies;
 * [`build`][auv_cosim.api.build] and [`validate`][auv_cosim.api.validate] make and check the FMUs.
 
 The units are SI (m, rad, s, N) everywhere, as in the FMUs' variables; only names that
@@ -26,12 +27,14 @@ the same records). The results are the command line's own: ``auv_cosim.run("fig4
 bit for bit the series and the summary of ``auv-cosim run fig4``.
 
 Every refusal (an unknown name, a bad value, an option that does not apply, an unusable
-folder) raises an [`AuvCosimError`][auv_cosim.models.errors.AuvCosimError] with the command line's message, before anything
-runs or is written. A run that a component stops (a failure, an error status) is no
-exception: its result holds the rows up to then and says why ([`RunResult.failure`][auv_cosim.api.RunResult.failure]).
-A signal (Ctrl-C, the kernel's interrupt) stops a run between two steps and returns what it
-has ([`RunResult.interrupted_by`][auv_cosim.api.RunResult.interrupted_by]); it stops a batch ([`tune`][auv_cosim.api.tune], [`envelope`][auv_cosim.api.envelope])
-with [`BatchInterrupted`][auv_cosim.studies.sweep.BatchInterrupted].
+folder) raises an [`AuvCosimError`][auv_cosim.models.errors.AuvCosimError] with the command
+line's message, before anything runs or is written. A run that a component stops (a failure,
+an error status) is no exception: its result holds the rows up to then and says why
+([`RunResult.failure`][auv_cosim.api.RunResult.failure]). A signal (Ctrl-C, the kernel's
+interrupt) stops a run between two steps and returns what it has
+([`RunResult.interrupted_by`][auv_cosim.api.RunResult.interrupted_by]); it stops a sweep with
+the runs that finished, and a tuning or an envelope with
+[`BatchInterrupted`][auv_cosim.studies.sweep.BatchInterrupted].
 
 The FMUs are built into ``fmus`` (default ``build/fmus`` in the working folder) when they
 are missing or older than the sources, as by the command line.
@@ -68,11 +71,8 @@ if TYPE_CHECKING:  # pragma: no cover
 DEFAULT_FMUS = Path("build") / "fmus"
 #: The controllers that [`compare`][auv_cosim.api.compare] runs when none are given.
 DEFAULT_CONTROLLERS = ("mbc", "pid", "smc")
-#: The current speeds (m/s) and directions (deg) of [`envelope`][auv_cosim.api.envelope]'s grid by default.
-ENVELOPE_SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0)
-ENVELOPE_DIRECTIONS_DEG = tuple(float(d) for d in range(0, 360, 30))
-#: The start of the window over which [`envelope`][auv_cosim.api.envelope] judges both configurations (s): after
-#: the start transient in a current.
+#: The start of the window over which [`envelope`][auv_cosim.api.envelope] judges both
+#: configurations (s): after the start transient in a current.
 ENVELOPE_FROM_S = 60.0
 #: Worker processes of a local Dask cluster for the batch studies by default (0: in this process).
 DEFAULT_WORKERS = 2
@@ -218,7 +218,8 @@ def _start_values(parameters: ParameterValues) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class _RunOptions:
-    """How the runs of [`run`][auv_cosim.api.run] and [`compare`][auv_cosim.api.compare] are made and written."""
+    """How the runs of [`run`][auv_cosim.api.run] and [`compare`][auv_cosim.api.compare] are
+    made and written."""
 
     fmus: Path = DEFAULT_FMUS
     coupling: str = "gauss-seidel"
@@ -392,7 +393,7 @@ class RunResult:
         from .report.results import write_run
         folder = Path(out)
         with _Claims() as claims:
-            _claim_run(self.scenario, folder, claims, force, self.record.coupling)
+            _claim_run(self.scenario, folder, claims, force, self.record.coupling, self.system)
             write_run(folder, self.scenario, self.record, fmt=_fmt(fmt), system=self.system, summary=self.summary)
         return folder
 
@@ -449,7 +450,8 @@ class Comparison:
         return _rows_frame(rows).set_index("run") if rows else _rows_frame(rows)
 
     def figure(self, kind: str = "errors", path: str | Path | None = None) -> Figure:
-        """One figure of all the runs, as ``auv-cosim compare`` writes it (see [`RunResult.figure`][auv_cosim.api.RunResult.figure])."""
+        """One figure of all the runs, as ``auv-cosim compare`` writes it (the kinds of
+        [`RunResult.figure`][auv_cosim.api.RunResult.figure])."""
         from .report.results import comparison_plot_options, plotted_runs, run_figure
         series = {name: r.record.series for name, r in self.runs.items()}
         plotted = plotted_runs(series)
@@ -768,7 +770,7 @@ def run(scenario: Scenario | str | Path, *, controller: str | None = None,
 
 
 def compare(scenario: Scenario | str | Path, controllers: str | Sequence[str] = DEFAULT_CONTROLLERS, *,
-            controller_fmus: Sequence[str | Path | ControllerFmu] = (), parameters: ParameterValues = None,
+            controller_fmus: str | Path | Sequence[str | Path | ControllerFmu] = (), parameters: ParameterValues = None,
             stop_time: float | None = None, seeds: int = 1, coupling: str = "gauss-seidel", decimate: int = 1,
             fmus: str | Path = DEFAULT_FMUS, out: str | Path | None = None, force: bool = False, fmt: str = "png",
             progress: ProgressOption = False, each: Callable[[RunResult], None] | None = None) -> Comparison:
@@ -784,8 +786,9 @@ def compare(scenario: Scenario | str | Path, controllers: str | Sequence[str] = 
                                   parameters=parameters, force=force, fmt=fmt, progress=progress)
     base = _with_stop_time(_scenario(scenario), stop_time)
     folder = _folder(out)
-    names = _controllers(controllers, others=bool(controller_fmus))
-    custom = _controller_fmus(base, list(controller_fmus), options.fmus)
+    own = [controller_fmus] if isinstance(controller_fmus, (str, Path)) else list(controller_fmus)
+    names = _controllers(controllers, others=bool(own))
+    custom = _controller_fmus(base, own, options.fmus)
     runs = [(name, base.with_controller(name), None) for name in names] + [(c.name, base, c) for c in custom]
     seen: set[str] = set()
     for name, _, _ in runs:  # each run has its folder, named by its controller (an FMU by its file)
@@ -988,18 +991,20 @@ def _numbers(option: str, values: str | Sequence[float]) -> list[float]:
 
 
 def envelope(scenario: Scenario | str | Path, *, recommended: Scenario | str | Path | None = None,
-             controller: str | None = None, speeds: str | Sequence[float] = ENVELOPE_SPEEDS,
-             directions_deg: str | Sequence[float] = ENVELOPE_DIRECTIONS_DEG, alpha_deg: float = 0.0,
+             controller: str | None = None, speeds: str | Sequence[float] | None = None,
+             directions_deg: str | Sequence[float] | None = None, alpha_deg: float = 0.0,
              from_s: float = ENVELOPE_FROM_S, workers: int = DEFAULT_WORKERS, scheduler: str | None = None,
              fmus: str | Path = DEFAULT_FMUS, out: str | Path | None = None, force: bool = False, fmt: str = "png",
              progress: ProgressOption = False) -> EnvelopeResult:
     """The robustness envelope (``auv-cosim envelope``): the scenario (the paper's
     configuration) and ``recommended`` (default: ``<scenario>_guided``) over a grid of current
-    speeds (m/s) and directions beta (deg; 0 along the path, 90 across it from port), with
-    the angle of attack ``alpha_deg``, both judged from ``from_s`` (s) on; ``controller``
-    replaces both scenarios' controller."""
+    ``speeds`` (m/s; default 0 to 1 by 0.25) and ``directions_deg`` (beta, deg; 0 along the
+    path, 90 across it from port; default every 30 deg), with the angle of attack
+    ``alpha_deg``, both judged from ``from_s`` (s) on; ``controller`` replaces both
+    scenarios' controller. Speeds and directions may be the command line's comma-separated
+    text."""
     from .engine.preflight import check_system
-    from .studies.envelope import envelope as run_envelope, write_envelope
+    from .studies.envelope import DEFAULT_DIRECTIONS, DEFAULT_SPEEDS, envelope as run_envelope, write_envelope
     batch = _batch_options(workers, scheduler)
     fmt = _fmt(fmt)
     paper = _scenario(scenario)
@@ -1010,7 +1015,8 @@ def envelope(scenario: Scenario | str | Path, *, recommended: Scenario | str | P
         raise RequestError(f"--from-s {from_s!r}: must be a non-negative number of seconds")
     configs = {"paper": dataclasses.replace(paper, evaluate_from=float(from_s)),
                "recommended": dataclasses.replace(better, evaluate_from=float(from_s))}
-    speeds, directions_deg = _numbers("--speeds", speeds), _numbers("--directions", directions_deg)
+    speeds = _numbers("--speeds", DEFAULT_SPEEDS if speeds is None else speeds)
+    directions_deg = _numbers("--directions", DEFAULT_DIRECTIONS if directions_deg is None else directions_deg)
     name = f"{paper.name} ({paper.controller.upper()})"
     folder = _folder(out)
     with _Claims() as claims:

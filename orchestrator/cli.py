@@ -380,7 +380,8 @@ def cmd_envelope(args: argparse.Namespace) -> int:
     from .inputs.scenario import load_scenario
     from .report.metrics import POSITION_LIMIT
     paper = load_scenario(args.scenario)
-    folder = Path(args.out) if args.out else Path("results") / f"{paper.name}-envelope-{args.controller or paper.controller}"
+    controller = args.controller or paper.controller
+    folder = Path(args.out) if args.out else Path("results") / f"{paper.name}-envelope-{controller}"
     done = api.envelope(paper, recommended=args.recommended, controller=args.controller, speeds=args.speeds,
                         directions_deg=args.directions, alpha_deg=args.alpha_deg, from_s=args.from_s, fmus=args.fmus,
                         out=folder, force=args.force, fmt=args.format, progress=not args.quiet, **_workers(args))
@@ -645,7 +646,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     def batch_options(p: argparse.ArgumentParser) -> None:
         group = p.add_mutually_exclusive_group()
-        group.add_argument("--workers", type=_nonnegative_int, default=2,
+        group.add_argument("--workers", type=_nonnegative_int, default=api.DEFAULT_WORKERS,
                            help="worker processes of a local Dask cluster (0: serial, no Dask; default 2)")
         group.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
         p.add_argument("--fmus", default=DEFAULT_FMUS, help="folder of the FMUs, built if needed")
@@ -688,8 +689,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="current directions beta in deg (default every 30 deg)")
     p.add_argument("--alpha-deg", type=float, default=0.0, help="angle of attack of the current: a vertical "
                    "component (deg, default 0)")
-    p.add_argument("--from-s", type=float, default=60.0, help="both configurations are judged over the cruise "
-                   "part from this time on (s, default 60: after the start transient in a current)")
+    p.add_argument("--from-s", type=float, default=api.ENVELOPE_FROM_S, help="both configurations are judged over "
+                   "the cruise part from this time on (s, default 60: after the start transient in a current)")
     batch_options(p)
     p.set_defaults(func=cmd_envelope)
 

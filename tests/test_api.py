@@ -180,7 +180,8 @@ def test_scenarios_changed_in_code_equal_their_files():
                                 moment_amplitude=50.0)
     assert dict(current.current) == dict(fig11.current)
     guided = auv_cosim.load_scenario("fig4_guided")
-    assert dict(fig4.with_guidance(law="los", lookahead=20.0, current_feedforward=True).guidance) == dict(guided.guidance)
+    los = fig4.with_guidance(law="los", lookahead=20.0, current_feedforward=True)
+    assert dict(los.guidance) == dict(guided.guidance)
     gains = dict(guided.controller_parameters["mbc"])
     assert dict(fig4.with_gains(gains).controller_parameters["mbc"]) == gains
     doc = {"scenario": {"name": "mine", "trajectory": "fig4", "duration": 10.0}, "current": {"beta_deg": 90.0}}
@@ -249,8 +250,8 @@ def test_a_failing_run_is_a_result_not_an_exception(fmu_dir, tmp_path):
 
 def test_compare_and_sweep_return_their_runs(fmu_dir, short, tmp_path):
     seen = []
-    comparison = auv_cosim.compare(short, ["mbc", "smc"], stop_time=10.0, fmus=fmu_dir, each=lambda r: seen.append(r.name),
-                                   out=tmp_path / "cmp")
+    comparison = auv_cosim.compare(short, ["mbc", "smc"], stop_time=10.0, fmus=fmu_dir, out=tmp_path / "cmp",
+                                   each=lambda r: seen.append(r.name))
     assert seen == ["mbc", "smc"] == list(comparison.runs)
     assert list(comparison.metrics.index) == ["mbc", "smc"]
     assert comparison.metrics.loc["smc", "total_sae"] == comparison.runs["smc"].total_sae
