@@ -37,6 +37,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from auv_cosim.models.errors import AuvCosimError
+
 from . import taguchi
 from ..inputs.bounds import MAX_PARAMETER_MAGNITUDE
 from ..inputs.files import InputFileError, read_toml_file
@@ -51,7 +53,7 @@ ACTUATED = ("x", "theta", "psi")
 PREDICTION_TOLERANCE = 2.0
 
 
-class TuneError(ValueError):
+class TuneError(AuvCosimError, ValueError):
     """A tuning request is malformed (bad levels file, unknown controller)."""
 
 
@@ -224,6 +226,12 @@ def row_response(values: Sequence[float]) -> float:
 
 @dataclass(frozen=True, eq=False)
 class TuneResult:
+    """A tuning: the orthogonal ``array`` (``L9``, ``L25``), the ``factors`` and the ``design``
+    (1-based levels per row), each row's run on every scenario (``outcomes``) and its
+    response, the analysis of means (``analysis``: S/N per run and level, the best levels),
+    the best levels' gains (``best_values``), Taguchi's additive prediction and the
+    confirmation runs at the best levels (None: a signal stopped them)."""
+
     array: str
     factors: tuple[Factor, ...]
     design: np.ndarray
@@ -243,12 +251,12 @@ class TuneResult:
 
     @property
     def confirmation_response(self) -> float | None:
-        """The confirmation's response over its scenarios (:func:`row_response`)."""
+        """The confirmation's response over its scenarios (`row_response`)."""
         return None if self.confirmation_responses is None else row_response(self.confirmation_responses)
 
     @property
     def row_responses(self) -> list[float]:
-        """Each row's response over its scenarios (:func:`row_response`)."""
+        """Each row's response over its scenarios (`row_response`)."""
         return [row_response(r) for r in self.responses]
 
     @property
@@ -294,9 +302,11 @@ class TuneResult:
         return out
 
     def table(self) -> list[dict[str, Any]]:
+        """A row per array run (tune_runs.csv): levels, gains, responses, S/N (dB), failures."""
         return run_table(self.factors, self.design, self.outcomes, self.responses, self.scenarios, self.analysis.sn)
 
     def to_dict(self) -> dict[str, Any]:
+        """The record of the tuning (tune.json without its identity and list of files)."""
         best = self.best_run
         confirmation = None if self.confirmation is None else {
             "response": self.confirmation_response,
@@ -438,14 +448,19 @@ def write_tune(result: TuneResult, folder: Path, identity: Mapping[str, Any] | N
     committed at once (:func:`auv_cosim.report.output.staged`)."""
     with staged(folder, record="tune.json") as stage:
         write_rows_csv(stage.path("tune_runs.csv"), result.table())
-        taguchi.main_effects_plot(result.analysis, stage.path(f"main_effects.{fmt}"),
-                                  level_values={f.name: f.levels for f in result.factors},
-                                  level_label={f.name: ", ".join(f.parameters)
-                                               + (" (x their scenario value)" if f.base is not None else "")
-                                               for f in result.factors},
-                                  title=f"Main effects: {', '.join(result.scenarios)}, {result.controller.upper()} "
-                                        f"({result.array}, response {result.objective})")
+        taguchi.main_effects_plot(result.analysis, stage.path(f"main_effects.{fmt}"), **main_effects_options(result))
         stage.write_record({**(identity or {}), **result.to_dict()})
+
+
+def main_effects_options(result: TuneResult) -> dict[str, Any]:
+    """What the main-effects figure of a tuning shows besides the analysis
+    (:func:`auv_cosim.studies.taguchi.main_effects_figure`): the gain values of the levels,
+    the parameters they set, and the title."""
+    return {"level_values": {f.name: f.levels for f in result.factors},
+            "level_label": {f.name: ", ".join(f.parameters) + (" (x their scenario value)" if f.base is not None
+                                                               else "") for f in result.factors},
+            "title": f"Main effects: {', '.join(result.scenarios)}, {result.controller.upper()} "
+                     f"({result.array}, response {result.objective})"}
 
 
 def write_tune_interrupted(folder: Path, factors: Sequence[Factor], outcomes: Sequence[RunOutcome | None],
@@ -470,4 +485,5 @@ def write_tune_interrupted(folder: Path, factors: Sequence[Factor], outcomes: Se
 
 __all__ = ["Factor", "PAPER_FACTORS", "AROUND_LEVELS", "OBJECTIVES", "TuneError", "TuneResult", "around_factors",
            "choose_array", "load_levels", "response", "row_response",
-           "run_table", "tune_specs", "tune", "write_tune", "write_tune_interrupted", "ScenarioError"]
+           "run_table", "tune_specs", "tune", "write_tune", "write_tune_interrupted", "ScenarioError",
+           "main_effects_options"]
