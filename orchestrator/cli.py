@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from auv_cosim.models.errors import ModelError, number_text
+from auv_cosim.models.errors import AuvCosimError, ModelError, number_text
 from auv_cosim.models.parameters import load_vehicle, vehicle_names
 from auv_cosim.models.roll import PAPER_BUOYANCY_EXCESS_MASS, roll_report
 
@@ -258,6 +258,8 @@ def _setup_run(scenario, args, controller_fmu=None) -> _RunSetup:
         others[controller_fmu.name] = controller_fmu.path
     system, start_values = apply_start_values(system, declared_or_read(others), args.start_value or [])
     check_system(system)
+    if args.seeds > 1:
+        _statistics_seeds(scenario, system, args.seeds)  # a seed beyond the largest: refused before the run
     inputs = fingerprint("run", scenario, system, file_digest(controller_fmu.path) if controller_fmu else None,
                          intended_hash(Path(args.fmus)), args.coupling, args.decimate, args.format, args.seeds)
     extra[INPUTS] = inputs
@@ -309,6 +311,15 @@ def _run_one(setup: _RunSetup, args) -> tuple[dict, object, object]:
     return summary, result, system
 
 
+def _statistics_seeds(scenario, system, count: int) -> list[int]:
+    """The seeds of a run's statistics: the current's seed in ``system`` (its own) and the
+    next ``count - 1``; refused (:class:`~auv_cosim.studies.seeds.SeedError`) beyond the largest."""
+    from .engine.system import CURRENT
+    from .studies.seeds import seeds_of
+    own = int(system.component(CURRENT).parameters.get("seed", scenario.seed))
+    return seeds_of(dataclasses.replace(scenario, seed=own), count)
+
+
 def _seed_statistics(scenario, system, result, args, fmu_dir: Path) -> tuple[dict | None, str | None]:
     """The run's statistics over ``args.seeds`` seeds (the run's own first, then the next
     ones, run here one after the other, for their summaries only), and the signal that
@@ -323,8 +334,7 @@ def _seed_statistics(scenario, system, result, args, fmu_dir: Path) -> tuple[dic
         _note(args, f"{scenario.name} has nothing random (no disturbances, no varying current): every seed gives "
                     "the same run, so it ran once")
         return None, None
-    own = int(system.component(CURRENT).parameters.get("seed", scenario.seed))
-    seeds = seeds_of(dataclasses.replace(scenario, seed=own), args.seeds)
+    seeds = _statistics_seeds(scenario, system, args.seeds)
     summaries = [summary_of(scenario, result, system)]
     show = not args.quiet and sys.stderr.isatty()
     for k, seed in enumerate(seeds[1:], 2):
@@ -1137,14 +1147,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError,
-            ExportError, SweepError, TuneError, OutputError, HostEnvError, StartValueError, PlotError,
-            ControllerFmuError) as exc:
-        print(f"auv-cosim: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except WriteError as exc:
+    except WriteError as exc:  # the results could not be written
         print(f"auv-cosim: error: {exc}", file=sys.stderr)
         return EXIT_RUN_FAILED
+    except (ModelError, TaguchiError, CliError, BuildError, MasterError, SystemError_, ScenarioError,
+            ExportError, SweepError, TuneError, OutputError, HostEnvError, StartValueError, PlotError,
+            ControllerFmuError, AuvCosimError) as exc:  # bad input, named with its value
+        print(f"auv-cosim: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     except BatchInterrupted as exc:  # a batch without its own partial results (envelope)
         done = sum(o is not None for o in exc.outcomes)
         print(f"auv-cosim: interrupted by {signals.describe(exc.signum)} after {done} of {len(exc.outcomes)} runs; "

@@ -19,8 +19,9 @@ from auv_cosim.report.output import LOCK
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK = ROOT / "docs" / "examples" / "current_sweep.ipynb"
-#: Keys of a summary that measure the host, not the run (and the record's list of files).
-HOST_KEYS = {"wall_s", "realtime_factor", "files"}
+#: Keys of a summary that measure the host, not the run (and the record's list of files, and the
+#: command line's fingerprint of its inputs, which the API's runs do not record).
+HOST_KEYS = {"wall_s", "realtime_factor", "files", "inputs"}
 #: The modules that ``import auv_cosim`` must not import (the heavy ones).
 HEAVY = ("numpy", "pandas", "matplotlib", "fmpy", "scipy", "distributed")
 #: Longest run of the notebook (s).
