@@ -306,12 +306,13 @@ def _built_as_source(out: Path, specs: list[FmuSpec]) -> bool:
                == kernel_compile.PYTHON for s in specs)
 
 
-def _intended(out: Path, specs: list[FmuSpec], compiled: bool | None) -> tuple[str, str]:
-    """The kernels' kind and the source hash of what :func:`build_all` makes of ``specs`` in ``out``."""
+def _intended(out: Path, specs: list[FmuSpec], compiled: bool | None) -> tuple[bool, str]:
+    """Whether :func:`build_all` compiles the kernels of ``specs`` in ``out`` (``compiled``
+    None: as the FMUs there are while their sources are unchanged, else yes), and the source
+    hash of what it makes."""
     if compiled is None:
         compiled = not _built_as_source(out, specs)
-    kernel_kind = kernel_compile.intended_kernels(compiled)
-    return kernel_kind, source_hash(kernel_kind)
+    return compiled, source_hash(kernel_compile.intended_kernels(compiled))
 
 
 def intended_hash(out: Path = DEFAULT_OUT, compiled: bool | None = None) -> str:
@@ -335,7 +336,7 @@ def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     todo = [spec for spec in FMUS if names is None or spec.name in names]
-    kernel_kind, digest = _intended(out, todo, compiled)
+    compiled, digest = _intended(out, todo, compiled)
     kind = native.intended_binary()
     built, library, kernels = {}, None, None
     with tempfile.TemporaryDirectory(prefix="auv_native_") as tmp:
@@ -354,7 +355,7 @@ def build_all(out: Path = DEFAULT_OUT, *, force: bool = False, names: tuple[str,
                           "crash them at exit", native.NativeBuildWarning, log)
                     library = False
             if kernels is None:
-                kernels = (compile_kernels(digest, log) if kernel_kind == kernel_compile.COMPILED
+                kernels = (compile_kernels(digest, log) if compiled
                            else kernel_compile.CompiledKernels())
             build_fmu(spec, out, digest, library or None, kernels)
             if log:
