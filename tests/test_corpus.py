@@ -497,7 +497,8 @@ def test_two_processes_on_one_out(tmp_path, scenario_file, fmu_dir):
 
 def test_a_full_disk_keeps_the_previous_results(tmp_path, scenario_file, fmu_dir):
     """A file-size limit (what a full disk does to a write: ENOSPC, here EFBIG) while the
-    CSV is written: exit 1, one line naming the folder, the previous run untouched."""
+    CSV is written (of a longer run: ``--force``): exit 1, one line naming the folder, the
+    previous run untouched."""
     out = tmp_path / "out"
     assert _cli("run", scenario_file(2.0), "--fmus", fmu_dir, "--out", out, "--quiet").returncode == 0
     before = _digests(out)
@@ -507,8 +508,8 @@ def test_a_full_disk_keeps_the_previous_results(tmp_path, scenario_file, fmu_dir
         resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
 
     proc = subprocess.run([sys.executable, "-m", "auv_cosim.cli", "run", str(scenario_file(60.0)), "--fmus",
-                           str(fmu_dir), "--out", str(out), "--quiet"], capture_output=True, text=True,
-                          timeout=TIMEOUT_S, preexec_fn=limit)
+                           str(fmu_dir), "--out", str(out), "--quiet", "--force"], capture_output=True,
+                          text=True, timeout=TIMEOUT_S, preexec_fn=limit)
     _clean(proc)
     assert proc.returncode == 1, proc.stderr
     assert proc.stderr.strip() == (f"auv-cosim: error: cannot write the results to {out}: File too large "

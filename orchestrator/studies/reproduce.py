@@ -575,11 +575,11 @@ def reproduce(out: Path, *, fmu_dir: Path, quiet: bool = False, workers: int | N
             jobfolder.commit(home, out, names)
             readme = home / jobfolder.README
     state = "done" if stopped_by is None else f"interrupted by {signals.describe(stopped_by)}"
-    if not quiet:
-        print(f"{state}: {done} of {len(runs)} runs in {_clock(wall)}; results in {home if stopped_by is None else out} "
-              f"({size / 1e6:.1f} MB; tables and figures: {readme})", file=sys.stderr, flush=True)
+    if not quiet:  # where the time went, then the last line: where the results are
         print(costs_sentence(timing["cpu_s"], timing["other_cpu_s"], timing["wall_s"], where), file=sys.stderr,
               flush=True)
+        print(f"{state}: {done} of {len(runs)} runs in {_clock(wall)}; results in {home if stopped_by is None else out} "
+              f"({size / 1e6:.1f} MB; tables and figures: {readme})", file=sys.stderr, flush=True)
     if stopped_by is not None:
         kept = (f"{home / jobfolder.README} keeps the previous complete main job; this job's finished runs are in "
                 f"{out} (its README.md says which)" if out != home else f"{out / jobfolder.README} is marked partial")
