@@ -135,7 +135,8 @@ def test_a_diverged_run_does_not_flatten_the_others(fig4_runs):
         shown = np.concatenate([scale * tracking_errors(runs[label])[dof] for label in kept])
         lo, hi = ax.get_ylim()
         assert lo <= shown.min() and shown.max() <= hi
-        assert hi - lo <= 1.3 * max(shown.max() - shown.min(), 0.08 if dof in "xyz" else 0.2), dof
+        smallest = 0.08 if dof in "xyz" else 0.4 if dof == "phi" else 0.2  # 2 % of +/- the limit (roll: 10 deg)
+        assert hi - lo <= 1.3 * max(shown.max() - shown.min(), smallest), dof
         pid = next(line for line in ax.get_lines() if line.get_label().startswith("PID"))
         y = pid.get_ydata()
         # drawn until it leaves the scale: every point inside but the last
